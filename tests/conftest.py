@@ -1,0 +1,21 @@
+"""Shared test set-up: model files come from ../shared/models, never from the internet."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SHARED = REPO_ROOT.parent / "shared"
+SEQUENCES = SHARED / "data" / "sequences"
+
+os.environ.setdefault("USVDASH_MODEL_DIR", str(SHARED / "models"))
+
+
+@pytest.fixture(scope="session")
+def sequences_dir() -> Path:
+    if not SEQUENCES.is_dir():
+        pytest.skip(f"shared sequences not found at {SEQUENCES}")
+    return SEQUENCES

@@ -1,0 +1,5 @@
+import sys
+
+from usvdash.cli import main
+
+sys.exit(main())

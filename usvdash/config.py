@@ -1,0 +1,251 @@
+"""Typed settings: one nested pydantic model, loaded from an optional YAML file plus
+``USVDASH_*`` environment overrides (nested with ``__``, e.g. ``USVDASH_API__PORT=8001``).
+
+Nothing here runs at import time: ``load_settings(path)`` returns a value the app factory,
+the trial runner and the benchmark take. Every model forbids unknown keys, so a misspelt
+setting is an error that names it instead of a silent new option.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
+
+from usvdash.errors import ConfigError
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+# ---------------------------------------------------------------- simulator (the world)
+class VehicleSettings(_Section):
+    """The reference catamaran (paper) plus Fossen/Otter-style added mass and drag."""
+
+    length_m: float = Field(1.5, gt=0)
+    beam_m: float = Field(0.8, gt=0)
+    mass_kg: float = Field(20.0, gt=0)
+    izz_kg_m2: float = Field(3.2, gt=0)
+    thruster_arm_m: float = Field(0.4, gt=0, description="half the distance between the thrusters")
+    added_mass_surge_kg: float = Field(22.0, ge=0)
+    added_mass_yaw_kg_m2: float = Field(8.64, ge=0)
+    surge_drag_lin_n_s_m: float = Field(16.7, ge=0)
+    surge_drag_quad_n_s2_m2: float = Field(5.6, ge=0)
+    sway_drag_lin_n_s_m: float = Field(40.0, ge=0)
+    sway_drag_quad_n_s2_m2: float = Field(30.0, ge=0)
+    yaw_drag_lin_n_m_s: float = Field(8.6, ge=0)
+    yaw_drag_quad_n_m_s2: float = Field(86.0, ge=0)
+    cruise_speed_m_s: float = Field(1.5, gt=0)
+
+
+class ThrusterSettings(_Section):
+    min_n: float = Field(-25.0, le=0, description="most reverse thrust per side")
+    max_n: float = Field(50.0, gt=0, description="most forward thrust per side")
+    lag_s: float = Field(0.15, ge=0, description="first-order lag time constant")
+    deadband_n: float = Field(0.5, ge=0, description="commands smaller than this give no thrust")
+
+
+SeaStateName = Literal["calm", "moderate", "rough"]
+VisibilityName = Literal["clear", "haze", "fog", "dust"]
+
+
+class SeaSettings(_Section):
+    state: SeaStateName = "moderate"
+    wave_direction_rad: float = 0.0
+    severity: float = Field(1.0, ge=0, le=10, description="scales roll/pitch response for stress tests")
+    current_m_s: tuple[float, float] = (0.0, 0.0)
+
+
+class WindSettings(_Section):
+    mean_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_sigma_m_s: float = Field(0.0, ge=0)
+    gust_tau_s: float = Field(2.0, gt=0)
+
+
+class VisibilitySettings(_Section):
+    kind: VisibilityName = "clear"
+    visibility_m: float | None = Field(None, gt=0, description="None: the kind's default")
+
+
+class CameraSettings(_Section):
+    width_px: int = Field(640, ge=64, le=1920)
+    height_px: int = Field(480, ge=48, le=1080)
+    fps: float = Field(30.0, gt=0, le=120)
+    hfov_deg: float = Field(60.0, gt=1, lt=179)
+    mount_height_m: float = Field(0.6, gt=0)
+
+
+class LidarSettings(_Section):
+    range_max_m: float = Field(30.0, gt=0)
+    fov_deg: float = Field(270.0, gt=0, le=360)
+    noise_m: float = Field(0.01, ge=0)
+    dropout_prob: float = Field(0.02, ge=0, le=1)
+    rate_hz: float = Field(30.0, gt=0)
+
+
+class ImuSettings(_Section):
+    attitude_noise_rad: float = Field(0.002, ge=0)
+    yaw_rate_noise_rad_s: float = Field(0.002, ge=0)
+    yaw_rate_bias_rad_s: float = Field(0.0005)
+
+
+class DvlSettings(_Section):
+    noise_m_s: float = Field(0.01, ge=0)
+
+
+ScenarioName = Literal["line", "triangle", "circle", "waypoints", "evasive"]
+
+
+class TargetSettings(_Section):
+    scenario: ScenarioName = "triangle"
+    speed_m_s: float = Field(0.8, ge=0)
+    start_distance_m: float = Field(15.0, gt=0)
+    length_m: float = Field(2.0, gt=0)
+    beam_m: float = Field(0.9, gt=0)
+    hull_bgr: tuple[int, int, int] = (235, 235, 235)
+    cabin_bgr: tuple[int, int, int] = (60, 60, 180)
+    waypoints_m: list[tuple[float, float]] = Field(default_factory=list)
+    distractors: int = Field(0, ge=0, le=10)
+
+
+class SimSettings(_Section):
+    seed: int = 0
+    dt_s: float = Field(0.01, gt=0, le=0.01, description="RK4 step")
+    vehicle: VehicleSettings = VehicleSettings()
+    thrusters: ThrusterSettings = ThrusterSettings()
+    sea: SeaSettings = SeaSettings()
+    wind: WindSettings = WindSettings()
+    visibility: VisibilitySettings = VisibilitySettings()
+    camera: CameraSettings = CameraSettings()
+    lidar: LidarSettings = LidarSettings()
+    imu: ImuSettings = ImuSettings()
+    dvl: DvlSettings = DvlSettings()
+    target: TargetSettings = TargetSettings()
+
+
+# ---------------------------------------------------------------- perception + guidance
+class GuidanceSettings(_Section):
+    speed_law: Literal["standoff", "paper"] = "standoff"
+    standoff_m: float = Field(8.0, gt=0, description="d_desired: distance to hold behind the target")
+    range_max_m: float = Field(30.0, gt=0, description="R_max: beyond it, full speed")
+    u_max_m_s: float = Field(2.0, gt=0)
+    k_range_1_s: float = Field(0.3, ge=0, description="standoff law gain on range error")
+    coast_s: float = Field(2.0, ge=0, description="keep the predicted target this long after loss")
+    search_s: float = Field(10.0, ge=0, description="then turn toward the last bearing this long")
+    search_speed_m_s: float = Field(0.3, ge=0)
+    search_turn_rad: float = Field(0.5, ge=0)
+
+
+class PipelineSettings(_Section):
+    tracker: str = "nanotrack"
+    tracker_params: dict[str, Any] = Field(default_factory=dict)
+    guidance: GuidanceSettings = GuidanceSettings()
+
+
+# ---------------------------------------------------------------- control
+class ControlSettings(_Section):
+    controller: str = "lqr"
+    rate_hz: float = Field(50.0, gt=0, le=1000)
+    gains: dict[str, dict[str, float]] = Field(
+        default_factory=dict, description="per controller name, gain overrides"
+    )
+    actuator: str = "sim"
+    actuator_params: dict[str, Any] = Field(default_factory=dict)
+
+
+# ---------------------------------------------------------------- operator link
+class ApiSettings(_Section):
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=0, le=65535)
+    operator_tokens: list[str] = Field(default_factory=list)
+    viewer_tokens: list[str] = Field(default_factory=list)
+    allowed_origins: list[str] = Field(default_factory=list, description="extra WebSocket origins")
+    heartbeat_timeout_s: float = Field(0.5, gt=0)
+    disarm_timeout_s: float = Field(5.0, gt=0)
+    max_message_bytes: int = Field(4096, gt=0)
+    max_messages_per_s: float = Field(100.0, gt=0)
+    jpeg_quality: int = Field(80, ge=10, le=100)
+    viser_port: int = Field(8080, ge=0, le=65535)
+    enable_viser: bool = True
+
+
+class Settings(BaseSettings):
+    """All of usvdash's settings. Sections: sim, pipeline, control, api."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="USVDASH_", env_nested_delimiter="__", extra="forbid", validate_assignment=True
+    )
+
+    sim: SimSettings = SimSettings()
+    pipeline: PipelineSettings = PipelineSettings()
+    control: ControlSettings = ControlSettings()
+    api: ApiSettings = ApiSettings()
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        # Environment wins over the YAML file (passed as init values).
+        return (env_settings, init_settings)
+
+
+def load_settings(path: str | Path | None = None, **overrides: Any) -> Settings:
+    """Settings from a YAML file (or ``$USVDASH_CONFIG``), environment, then ``overrides``.
+
+    Raises ConfigError naming the bad field and the reason.
+    """
+    path = path or os.environ.get("USVDASH_CONFIG")
+    data: dict[str, Any] = {}
+    if path:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"settings file '{p}' not found")
+        loaded = yaml.safe_load(p.read_text()) or {}
+        if not isinstance(loaded, dict):
+            raise ConfigError(f"settings file '{p}' must hold a mapping at the top level")
+        data = loaded
+    try:
+        settings = Settings(**data)
+        for dotted, value in overrides.items():
+            settings = with_override(settings, dotted, value)
+        return settings
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc)) from None
+
+
+def with_override(settings: Settings, dotted: str, value: Any) -> Settings:
+    """A copy of ``settings`` with one dotted field (``sim.sea.state``) replaced and validated."""
+    parts = dotted.replace("__", ".").split(".")
+    dumped = settings.model_dump()
+    node = dumped
+    for part in parts[:-1]:
+        if not isinstance(node, dict) or part not in node:
+            raise ConfigError(f"setting '{dotted}' unknown (no section '{part}')")
+        node = node[part]
+    if parts[-1] not in node:
+        raise ConfigError(f"setting '{dotted}' unknown; '{'.'.join(parts[:-1]) or 'root'}' has: "
+                          f"{', '.join(sorted(node))}")
+    node[parts[-1]] = value
+    try:
+        return Settings.model_validate(dumped)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc)) from None
+
+
+def format_validation_error(exc: ValidationError) -> str:
+    """One line per problem: ``sim.camera.width_px: Input should be less than or equal to 1920``."""
+    lines = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"])
+        lines.append(f"{loc}: {err['msg']} (got {err.get('input')!r})")
+    return "; ".join(lines)

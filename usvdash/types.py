@@ -1,0 +1,208 @@
+"""Core value types shared by perception, guidance, control, the simulator and the API.
+
+Conventions (docs/architecture.md):
+- SI units, with the unit in the field name (``range_m``, ``psi_rad``, ``t1_n``).
+- World frame: x east, y north, z up; heading ``psi`` counter-clockwise from +x.
+- Image: origin top-left, x right, y down; boxes are ``(x, y, w, h)`` in pixels, top-left corner.
+- A target right of the image centre has a NEGATIVE bearing (clockwise of the bow).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+Visibility = Literal["visible", "partly_out_of_view", "out_of_view", "too_small"]
+"""Ground-truth visibility state of the target in a rendered camera frame."""
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """Wrap an angle to (-pi, pi]."""
+    wrapped = math.remainder(angle_rad, 2.0 * math.pi)  # in [-pi, pi]
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box in image pixels: top-left corner ``(x, y)``, width and height."""
+
+    x: float
+    y: float
+    w: float
+    h: float
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """Geometric centre ``(x + w/2, y + h/2)`` in pixels."""
+        return (self.x + 0.5 * self.w, self.y + 0.5 * self.h)
+
+    @property
+    def area(self) -> float:
+        return max(self.w, 0.0) * max(self.h, 0.0)
+
+    def as_tuple(self) -> tuple[float, float, float, float]:
+        return (self.x, self.y, self.w, self.h)
+
+    def is_finite(self) -> bool:
+        return all(math.isfinite(v) for v in self.as_tuple())
+
+    @classmethod
+    def from_corners(cls, x0: float, y0: float, x1: float, y1: float) -> Box:
+        """Box from any two opposite corners (order-independent)."""
+        return cls(min(x0, x1), min(y0, y1), abs(x1 - x0), abs(y1 - y0))
+
+    @classmethod
+    def from_normalized(
+        cls, x0: float, y0: float, x1: float, y1: float, width_px: int, height_px: int
+    ) -> Box:
+        """Box from normalized 0..1 corners (QGroundControl / MAVLink track-rectangle style)."""
+        return cls.from_corners(x0 * width_px, y0 * height_px, x1 * width_px, y1 * height_px)
+
+    def iou(self, other: Box) -> float:
+        """Continuous intersection over union; 0 when either box is empty."""
+        ix = max(0.0, min(self.x + self.w, other.x + other.w) - max(self.x, other.x))
+        iy = max(0.0, min(self.y + self.h, other.y + other.h) - max(self.y, other.y))
+        inter = ix * iy
+        union = self.area + other.area - inter
+        return inter / union if union > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """One tracker update: the box (None when the tracker has no estimate), a score, and ok."""
+
+    box: Box | None
+    score: float
+    ok: bool
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics in pixels."""
+
+    width_px: int
+    height_px: int
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+
+    @classmethod
+    def from_hfov(cls, width_px: int, height_px: int, hfov_deg: float) -> CameraIntrinsics:
+        """Square pixels, principal point at the centre, ``fx = (W/2) / tan(HFOV/2)``."""
+        fx = (width_px / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
+        return cls(width_px, height_px, fx, fx, width_px / 2.0, height_px / 2.0)
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """What the controller sees of the USV (from IMU + DVL, or the simulator's truth).
+
+    ``psi_rad`` is the heading (CCW from east), ``u_m_s`` surge speed, ``r_rad_s`` yaw rate.
+    """
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    psi_rad: float = 0.0
+    u_m_s: float = 0.0
+    v_m_s: float = 0.0
+    r_rad_s: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    t_s: float = 0.0
+
+    def is_finite(self) -> bool:
+        return all(
+            math.isfinite(v)
+            for v in (self.x_m, self.y_m, self.psi_rad, self.u_m_s, self.v_m_s, self.r_rad_s)
+        )
+
+
+@dataclass(frozen=True)
+class TargetState:
+    """Ground truth of the target boat in the world frame."""
+
+    x_m: float
+    y_m: float
+    psi_rad: float
+    u_m_s: float
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """What guidance asks of the controller: a heading and a surge speed."""
+
+    psi_rad: float
+    u_m_s: float
+
+
+@dataclass(frozen=True)
+class Wrench:
+    """Controller output: total thrust ``t1_n`` (surge) and differential thrust ``t2_n`` (yaw).
+
+    ``T_L = T1/2 - T2/2`` and ``T_R = T1/2 + T2/2``, so positive ``t2_n`` turns left.
+    """
+
+    t1_n: float
+    t2_n: float
+
+
+@dataclass(frozen=True)
+class Thrust:
+    """Per-thruster force commands in newtons (positive pushes the boat forward)."""
+
+    left_n: float
+    right_n: float
+
+    @classmethod
+    def zero(cls) -> Thrust:
+        return cls(0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class ImuReading:
+    """Attitude and yaw rate as an IMU reports them (noise and bias included)."""
+
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    yaw_rate_rad_s: float
+    t_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class DvlReading:
+    """Surge speed over ground from the DVL."""
+
+    u_m_s: float
+    t_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class LidarReading:
+    """Range and bearing to the target; both None when it is outside R_max, the FOV, or dropped.
+
+    ``bearing_rad`` is in the body frame, positive to the left (CCW), like the heading.
+    ``obstacles`` lists ``(range_m, bearing_rad)`` of other returns (distractor boats).
+    """
+
+    range_m: float | None
+    bearing_rad: float | None
+    obstacles: tuple[tuple[float, float], ...] = ()
+    t_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """A camera image (BGR uint8, H x W x 3) with its time stamp and, in simulation, ground truth."""
+
+    image: np.ndarray
+    t_s: float
+    intrinsics: CameraIntrinsics
+    gt_box: Box | None = None
+    visibility: Visibility | None = None
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0

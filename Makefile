@@ -3,6 +3,9 @@ PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 ARGS ?=
+# Model files: the user cache (filled by `usvdash models fetch`), or the team's shared copy when present.
+SHARED_MODELS := $(wildcard $(abspath ..)/shared/models)
+export USVDASH_MODEL_DIR ?= $(SHARED_MODELS)
 
 .PHONY: serve test install install-dev browser clean
 
@@ -23,11 +26,11 @@ browser:
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium fonts-dejavu-core; }
 
 serve: install
-	$(BIN)/usvdash models fetch --missing-only || true
+	$(BIN)/usvdash models fetch || echo "usvdash: could not fetch model files; trackers that need them are off"
 	$(BIN)/usvdash serve $(ARGS)
 
 test: install-dev browser
-	USVDASH_MODEL_DIR=$${USVDASH_MODEL_DIR:-$(abspath ..)/shared/models} $(BIN)/python -m pytest -q $(ARGS)
+	$(BIN)/python -m pytest -q $(ARGS)
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -25,7 +25,7 @@ class _Section(BaseModel):
 
 # ---------------------------------------------------------------- simulator (the world)
 class VehicleSettings(_Section):
-    """The reference catamaran (paper) plus Fossen/Otter-style added mass and drag."""
+    """The reference catamaran (paper) plus Fossen/Otter-style added mass, drag and windage."""
 
     length_m: float = Field(1.5, gt=0)
     beam_m: float = Field(0.8, gt=0)
@@ -33,6 +33,7 @@ class VehicleSettings(_Section):
     izz_kg_m2: float = Field(3.2, gt=0)
     thruster_arm_m: float = Field(0.4, gt=0, description="half the distance between the thrusters")
     added_mass_surge_kg: float = Field(22.0, ge=0)
+    added_mass_sway_kg: float = Field(30.0, ge=0)
     added_mass_yaw_kg_m2: float = Field(8.64, ge=0)
     surge_drag_lin_n_s_m: float = Field(16.7, ge=0)
     surge_drag_quad_n_s2_m2: float = Field(5.6, ge=0)
@@ -41,6 +42,11 @@ class VehicleSettings(_Section):
     yaw_drag_lin_n_m_s: float = Field(8.6, ge=0)
     yaw_drag_quad_n_m_s2: float = Field(86.0, ge=0)
     cruise_speed_m_s: float = Field(1.5, gt=0)
+    windage_front_m2: float = Field(0.3, ge=0, description="frontal area above water")
+    windage_side_m2: float = Field(0.6, ge=0, description="lateral area above water")
+    wind_cx: float = Field(0.6, ge=0, description="surge wind-force coefficient")
+    wind_cy: float = Field(0.55, ge=0, description="sway wind-force coefficient")
+    wind_cn: float = Field(0.05, ge=0, description="yaw wind-moment coefficient (per length)")
 
 
 class ThrusterSettings(_Section):
@@ -55,9 +61,15 @@ VisibilityName = Literal["clear", "haze", "fog", "dust"]
 
 
 class SeaSettings(_Section):
+    """Pierson-Moskowitz waves; ``state`` picks gain and period unless they are given."""
+
     state: SeaStateName = "moderate"
+    gain: float | None = Field(None, ge=0, le=5, description="None: the state's gain")
+    period_s: float | None = Field(None, gt=0.5, le=30, description="None: the state's period")
     wave_direction_rad: float = 0.0
     severity: float = Field(1.0, ge=0, le=10, description="scales roll/pitch response for stress tests")
+    roll_period_s: float = Field(1.0, gt=0, description="natural period of the roll/pitch filter")
+    roll_damping: float = Field(0.2, gt=0, description="damping ratio of the roll/pitch filter")
     current_m_s: tuple[float, float] = (0.0, 0.0)
 
 
@@ -65,11 +77,17 @@ class WindSettings(_Section):
     mean_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_sigma_m_s: float = Field(0.0, ge=0)
     gust_tau_s: float = Field(2.0, gt=0)
+    air_density_kg_m3: float = Field(1.224, gt=0)
 
 
 class VisibilitySettings(_Section):
+    """Haze/fog/dust (I = J t + A (1 - t), t = exp(-beta d)) and the sun that makes glint."""
+
     kind: VisibilityName = "clear"
     visibility_m: float | None = Field(None, gt=0, description="None: the kind's default")
+    sun_azimuth_rad: float = Field(0.5, description="world azimuth of the sun (CCW from east)")
+    sun_elevation_deg: float = Field(25.0, gt=0, lt=90)
+    glint_gain: float = Field(0.5, ge=0, le=3, description="strength of sun glint on the sea")
 
 
 class CameraSettings(_Section):
@@ -78,18 +96,24 @@ class CameraSettings(_Section):
     fps: float = Field(30.0, gt=0, le=120)
     hfov_deg: float = Field(60.0, gt=1, lt=179)
     mount_height_m: float = Field(0.6, gt=0)
+    noise_sigma: float = Field(0.007, ge=0, le=0.2, description="pixel noise, fraction of 255")
+    droplets: int = Field(0, ge=0, le=50, description="water droplets on the lens")
+    splash_rate_hz: float = Field(0.0, ge=0, le=5, description="mean rate of splash-blur events")
 
 
 class LidarSettings(_Section):
     range_max_m: float = Field(30.0, gt=0)
+    range_min_m: float = Field(0.04, ge=0)
     fov_deg: float = Field(270.0, gt=0, le=360)
     noise_m: float = Field(0.01, ge=0)
+    bearing_noise_rad: float = Field(0.003, ge=0)
     dropout_prob: float = Field(0.02, ge=0, le=1)
     rate_hz: float = Field(30.0, gt=0)
 
 
 class ImuSettings(_Section):
     attitude_noise_rad: float = Field(0.002, ge=0)
+    yaw_noise_rad: float = Field(0.005, ge=0)
     yaw_rate_noise_rad_s: float = Field(0.002, ge=0)
     yaw_rate_bias_rad_s: float = Field(0.0005)
 
@@ -102,14 +126,25 @@ ScenarioName = Literal["line", "triangle", "circle", "waypoints", "evasive"]
 
 
 class TargetSettings(_Section):
+    """The target boat: its path (``scenario``), simple dynamics, shape and colours."""
+
     scenario: ScenarioName = "triangle"
     speed_m_s: float = Field(0.8, ge=0)
     start_distance_m: float = Field(15.0, gt=0)
     length_m: float = Field(2.0, gt=0)
     beam_m: float = Field(0.9, gt=0)
+    freeboard_m: float = Field(0.35, gt=0, description="hull height above the waterline")
+    cabin_height_m: float = Field(0.45, ge=0)
     hull_bgr: tuple[int, int, int] = (235, 235, 235)
     cabin_bgr: tuple[int, int, int] = (60, 60, 180)
-    waypoints_m: list[tuple[float, float]] = Field(default_factory=list)
+    waypoints_m: list[tuple[float, float]] = Field(
+        default_factory=list, description="world x, y of the 'waypoints' scenario (looped)"
+    )
+    triangle_side_m: float = Field(20.0, gt=0)
+    circle_radius_m: float = Field(10.0, gt=0)
+    turn_rate_max_rad_s: float = Field(0.5, gt=0)
+    speed_tau_s: float = Field(1.5, gt=0, description="first-order lag of the target's speed")
+    evasive_leg_s: float = Field(4.0, gt=0, description="mean time between evasive manoeuvres")
     distractors: int = Field(0, ge=0, le=10)
 
 
@@ -130,6 +165,8 @@ class SimSettings(_Section):
 
 # ---------------------------------------------------------------- perception + guidance
 class GuidanceSettings(_Section):
+    """Box -> heading and speed setpoint (docs/control.md). Laws: ``standoff`` (default), ``paper``."""
+
     speed_law: Literal["standoff", "paper"] = "standoff"
     standoff_m: float = Field(8.0, gt=0, description="d_desired: distance to hold behind the target")
     range_max_m: float = Field(30.0, gt=0, description="R_max: beyond it, full speed")
@@ -138,7 +175,12 @@ class GuidanceSettings(_Section):
     coast_s: float = Field(2.0, ge=0, description="keep the predicted target this long after loss")
     search_s: float = Field(10.0, ge=0, description="then turn toward the last bearing this long")
     search_speed_m_s: float = Field(0.3, ge=0)
-    search_turn_rad: float = Field(0.5, ge=0)
+    search_turn_rad: float = Field(0.5, ge=0, description="search heading: last bearing + this, toward its side")
+    lidar_gate_rad: float = Field(0.2, gt=0, description="a LiDAR return this close to the camera bearing is the target")
+    bearing_sigma_rad: float = Field(0.01, gt=0, description="target filter: bearing measurement noise")
+    bearing_accel_rad_s2: float = Field(0.2, gt=0, description="target filter: bearing process noise")
+    range_sigma_m: float = Field(0.05, gt=0, description="target filter: range measurement noise")
+    range_accel_m_s2: float = Field(0.5, gt=0, description="target filter: range process noise")
 
 
 class PipelineSettings(_Section):

@@ -1,0 +1,112 @@
+"""What a person does on the page, as functions the browser tests share (log in, drag, arm, ...)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+from tests.browser.conftest import Server
+
+FRAME_TIMEOUT_S = 20.0
+MIN_PICK_AREA_FRAC = 0.012  # a little over QGroundControl's 1 %: smaller drags are ignored
+
+
+def wait_for(what: str, check: Callable[[], Any], timeout_s: float, every_s: float = 0.05) -> Any:
+    """Poll ``check`` until it returns something truthy; fail naming ``what`` after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    last: Any = None
+    while time.monotonic() < deadline:
+        last = check()
+        if last:
+            return last
+        time.sleep(every_s)
+    raise AssertionError(f"timed out after {timeout_s:.1f} s waiting for {what} (last: {last!r})")
+
+
+def open_dashboard(browser: Any, server: Server, token: str, *, viewport: tuple[int, int] = (1440, 900)) -> Any:
+    """A fresh browser context (own cookie jar) logged in with ``token``; frames already showing."""
+    context = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
+    page = context.new_page()
+    page.on("dialog", lambda d: d.accept())  # confirm() for take-over and reset
+    page.goto(server.base_url + "/")
+    page.fill("#token-input", token)
+    page.click("#login-btn")
+    page.wait_for_selector("#dashboard", state="visible", timeout=10_000)
+    page.wait_for_function("window.__usvdash && window.__usvdash.framesShown >= 5",
+                           timeout=FRAME_TIMEOUT_S * 1000)
+    return page
+
+
+def stats(page: Any) -> dict[str, Any]:
+    return page.evaluate("""() => { const s = window.__usvdash;
+        return {framesShown: s.framesShown, lastSeq: s.lastSeq, lastMeta: s.lastMeta, status: s.status,
+                plotUpdates: s.plotUpdates, telemetryCount: s.telemetryCount, role: s.role,
+                heartbeatsSent: s.heartbeatsSent, manualSent: s.manualSent,
+                latencies_ms: s.latencies_ms.slice(-200)}; }""")
+
+
+def pick_box(truth_box: list[float], width_px: int, height_px: int) -> tuple[float, float, float, float]:
+    """The ground-truth box, grown about its centre to at least ``MIN_PICK_AREA_FRAC`` of the frame."""
+    x, y, w, h = truth_box
+    need = MIN_PICK_AREA_FRAC * width_px * height_px
+    if w * h < need:
+        k = (need / max(w * h, 1.0)) ** 0.5
+        cx, cy = x + w / 2, y + h / 2
+        w, h = w * k, h * k
+        x, y = cx - w / 2, cy - h / 2
+    x0, y0 = max(0.0, x), max(0.0, y)
+    return x0, y0, min(float(width_px), x + w), min(float(height_px), y + h)
+
+
+def drag_on_video(page: Any, box_px: tuple[float, float, float, float], width_px: int, height_px: int) -> None:
+    """Press, move and release the mouse over the canvas from one corner of ``box_px`` to the other."""
+    bb = page.locator("#video").bounding_box()
+    sx, sy = bb["width"] / width_px, bb["height"] / height_px
+    x0, y0, x1, y1 = box_px
+    page.mouse.move(bb["x"] + x0 * sx, bb["y"] + y0 * sy)
+    page.mouse.down()
+    page.mouse.move(bb["x"] + x1 * sx, bb["y"] + y1 * sy, steps=6)
+    page.mouse.up()
+
+
+def iou(a: list[float], b: list[float]) -> float:
+    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = a[2] * a[3] + b[2] * b[3] - inter
+    return inter / union if union > 0 else 0.0
+
+
+def lock_on_target(page: Any, server: Server) -> dict[str, Any]:
+    """Drag a box on the boat (from the simulator's truth) and wait until the tracker follows it."""
+    meta = stats(page)["lastMeta"]
+    w_px, h_px = meta["width"], meta["height"]
+    truth = wait_for("the boat in view", lambda: (t := server.truth())["box"] and t, 10)
+    with page.expect_response("**/api/target") as resp:
+        drag_on_video(page, pick_box(truth["box"], w_px, h_px), w_px, h_px)
+    assert resp.value.status == 200, resp.value.text()
+
+    def locked() -> dict[str, Any] | None:
+        m = stats(page)["lastMeta"]
+        t = server.truth()
+        if m["track_state"] == "tracking" and m["box"] and t["box"] and iou(m["box"], t["box"]) > 0.3:
+            return m
+        return None
+
+    return wait_for("the tracker to lock on the boat", locked, 10)
+
+
+def take_control_and_arm(page: Any, server: Server) -> dict[str, Any]:
+    """Click "Take control" (taking over if needed) then Arm; returns the armed status."""
+    page.click("#lease-btn")
+    wait_for("the lease", lambda: page.evaluate("window.__usvdash.status.you_hold_lease"), 5)
+    with page.expect_response("**/api/arm") as resp:
+        page.click("#arm-btn")
+    assert resp.value.status == 200, resp.value.text()
+    return wait_for("armed", lambda: (s := server.status())["armed"] and s, 5)
+
+
+def thrust_n(status: dict[str, Any]) -> float:
+    th = status["thrust"]
+    return abs(th["left_n"]) + abs(th["right_n"])

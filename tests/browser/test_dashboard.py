@@ -1,0 +1,244 @@
+"""The issue's Must show, in Debian's chromium against a real ``usvdash serve`` (tests/browser/conftest.py).
+
+Each test opens its own browser context (its own session cookie), so each is a separate operator
+or viewer; ``settled`` puts the server back to disarmed / no e-stop / no target first.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.browser.conftest import OPERATOR_TOKEN, VIEWER_TOKEN, Server
+from tests.browser.pages import (
+    iou,
+    lock_on_target,
+    open_dashboard,
+    stats,
+    take_control_and_arm,
+    thrust_n,
+    wait_for,
+)
+from usvdash.config import load_settings
+
+pytestmark = pytest.mark.browser
+
+SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "img" / "dashboard.png"
+
+
+def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> None:
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
+    try:
+        assert page.locator("#role").inner_text().lower() == "operator"
+        first = stats(page)
+        time.sleep(2.0)
+        later = stats(page)
+        fps = (later["framesShown"] - first["framesShown"]) / 2.0
+        assert fps >= 5, f"only {fps:.1f} frames/s shown"
+        assert later["lastSeq"] > first["lastSeq"]
+        plot_hz = (later["plotUpdates"] - first["plotUpdates"]) / 2.0
+        assert plot_hz >= 10, f"plots redrawn at {plot_hz:.1f} Hz, goal >= 10"
+        assert later["telemetryCount"] > first["telemetryCount"]
+        assert page.locator("#status-mode").inner_text() == "idle"
+        # Both selects are filled from the API and show what the server runs.
+        status = settled.status()
+        assert page.locator("#tracker-select").input_value() == status["tracker"]
+        assert page.locator("#controller-select").input_value() == status["controller"]
+        names = page.locator("#tracker-select option").all_inner_texts()
+        assert status["tracker"] in names and len(names) >= 2
+        # A click-sized drag (under 1 % of the frame) is ignored: no request, a message instead.
+        requests: list[str] = []
+        page.on("request", lambda r: requests.append(r.url) if "/api/target" in r.url else None)
+        bb = page.locator("#video").bounding_box()
+        page.mouse.move(bb["x"] + 100, bb["y"] + 100)
+        page.mouse.down()
+        page.mouse.move(bb["x"] + 110, bb["y"] + 105)
+        page.mouse.up()
+        page.wait_for_function("document.getElementById('message').textContent.includes('1%')", timeout=3000)
+        assert requests == []
+    finally:
+        page.context.close()
+
+
+def test_drag_lock_arm_closes_to_standoff(browser, settled: Server) -> None:
+    standoff_m = load_settings().pipeline.guidance.standoff_m
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
+    try:
+        lock_on_target(page, settled)
+        start = take_control_and_arm(page, settled)
+        start_range_m = settled.truth()["range_m"]
+        t0_s = start["t_s"]
+        assert start_range_m > standoff_m + 2.0, f"starts at {start_range_m:.1f} m: nothing to close"
+
+        def at_standoff() -> dict | None:
+            s, t = settled.status(), settled.truth()
+            assert s["t_s"] - t0_s <= 60.0, (
+                f"not at {standoff_m} m after 60 s of sim time: range {t['range_m']:.1f} m, status {s}")
+            assert s["armed"], f"disarmed on the way: {s}"
+            return t if abs(t["range_m"] - standoff_m) <= 1.5 else None
+
+        truth = wait_for("the stand-off distance", at_standoff, 60.0 / settled.sim_speed + 30, every_s=0.2)
+        assert stats(page)["lastMeta"]["track_state"] == "tracking"
+        page.wait_for_timeout(1500)  # let the plots fill a little for the README picture
+        SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SCREENSHOT))
+        assert SCREENSHOT.stat().st_size > 50_000
+        assert page.locator("#status-mode").inner_text() in ("auto", "lost")
+        assert truth["range_m"] < start_range_m - 2.0
+    finally:
+        page.context.close()
+
+
+def test_estop_zeroes_thrust_within_one_control_period(browser, settled: Server) -> None:
+    period_s = 1.0 / load_settings().control.rate_hz  # in sim time
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
+    try:
+        lock_on_target(page, settled)
+        take_control_and_arm(page, settled)
+        wait_for("thrust while armed", lambda: thrust_n(settled.status()) > 0.5, 5)
+        with page.expect_response("**/api/estop") as resp:
+            page.click("#estop-btn")
+        assert resp.value.status == 200
+        latched_t_s = resp.value.json()["t_s"]  # the sim time when the latch was set
+        # From then on every sample more than one control period later must show zero thrust.
+        samples = []
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline:
+            samples.append(settled.status())
+        late = [s for s in samples if s["t_s"] > latched_t_s + period_s + 1e-6]
+        assert late, "no status sample after one control period"
+        bad = [s for s in late if thrust_n(s) != 0.0]
+        assert not bad, f"thrust still on {bad[0]['t_s'] - latched_t_s:.3f} s after E-STOP: {bad[0]['thrust']}"
+        assert all(s["estop"] and s["mode"] == "estop" for s in samples)
+        page.wait_for_function("document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
+        # Latched: arming again is refused with the reason shown in the message line.
+        page.click("#arm-btn")
+        page.wait_for_function("document.getElementById('message').textContent.includes('409')", timeout=3000)
+        assert settled.status()["estop"]
+        page.click("#reset-btn")  # confirm() is accepted by the dialog handler
+        wait_for("the latch cleared", lambda: not settled.status()["estop"], 3)
+        assert not settled.status()["armed"], "reset must leave the boat disarmed"
+    finally:
+        page.context.close()
+
+
+def test_viewer_sees_video_but_cannot_arm(browser, settled: Server) -> None:
+    page = open_dashboard(browser, settled, VIEWER_TOKEN)
+    try:
+        assert page.locator("#role").inner_text().lower() == "viewer"
+        a = stats(page)["framesShown"]
+        page.wait_for_timeout(1000)
+        assert stats(page)["framesShown"] > a, "the viewer's video stopped"
+        for sel in ("#arm-btn", "#disarm-btn", "#estop-btn", "#reset-btn", "#lease-btn",
+                    "#tracker-select", "#controller-select", "#sea-state"):
+            assert page.locator(sel).is_disabled(), f"{sel} is enabled for a viewer"
+        # The server, not just the page, refuses: Arm from the viewer's own session is a 403.
+        code = page.evaluate("fetch('/api/arm', {method: 'POST'}).then(r => r.status)")
+        assert code == 403
+        assert settled.viewer.post("/api/arm").status_code == 403
+        assert not settled.status()["armed"]
+    finally:
+        page.context.close()
+
+
+def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, settled: Server) -> None:
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
+    context = page.context
+    try:
+        lock_on_target(page, settled)
+        take_control_and_arm(page, settled)
+        wait_for("thrust while armed", lambda: thrust_n(settled.status()) > 0.5, 5)
+        t_close = time.monotonic()
+        page.close()
+        wait_for("zero thrust after the tab closed", lambda: thrust_n(settled.status()) == 0.0, 2.0, every_s=0.01)
+        elapsed_s = time.monotonic() - t_close
+        assert elapsed_s <= 0.5, f"thrust still on {elapsed_s:.2f} s after the tab closed"
+    finally:
+        context.close()
+
+
+def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, settled: Server) -> None:
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
+    try:
+        lock_on_target(page, settled)
+        take_control_and_arm(page, settled)
+        status = settled.status()
+        trackers = settled.operator.get("/api/trackers").json()
+        ready = [t["name"] for t in trackers if t["ready"] and t["name"] != status["tracker"]]
+        preferred = [n for n in ("vittrack", "csrt", "kcf", "mil") if n in ready] or ready
+        assert preferred, f"no second ready tracker to switch to: {trackers}"
+        controllers = [c["name"] for c in settled.operator.get("/api/controllers").json()]
+        other_ctrl = next(c for c in controllers if c != status["controller"])
+
+        page.select_option("#tracker-select", preferred[0])
+        wait_for("the tracker switch", lambda: settled.status()["tracker"] == preferred[0], 5)
+        page.select_option("#controller-select", other_ctrl)
+        wait_for("the controller switch", lambda: settled.status()["controller"] == other_ctrl, 5)
+        page.wait_for_timeout(2000)
+        s = settled.status()
+        assert s["armed"] and s["mode"] == "auto", f"switching dropped autonomy: {s}"
+        meta, truth = stats(page)["lastMeta"], settled.truth()
+        assert meta["track_state"] == "tracking"
+        assert meta["box"] and truth["box"] and iou(meta["box"], truth["box"]) > 0.3, (meta, truth)
+        assert page.locator("#tracker-select").input_value() == preferred[0]
+    finally:
+        page.context.close()
+
+
+def test_keyboard_teleop_is_a_deadman(browser, settled: Server) -> None:
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
+    try:
+        page.click("#lease-btn")
+        wait_for("the lease", lambda: page.evaluate("window.__usvdash.status.you_hold_lease"), 5)
+        page.locator("#video").focus()
+        page.keyboard.down("w")
+        s = wait_for("manual thrust while W is held", lambda: (x := settled.status())["mode"] == "manual"
+                     and thrust_n(x) > 0.5 and x, 3)
+        assert s["thrust"]["left_n"] > 0 and s["thrust"]["right_n"] > 0  # W is straight ahead
+        sent = stats(page)["manualSent"]
+        page.keyboard.up("w")
+        t_up = time.monotonic()
+        wait_for("thrust to stop after W is released", lambda: thrust_n(settled.status()) == 0.0, 2.0, every_s=0.01)
+        assert time.monotonic() - t_up <= 0.6
+        page.wait_for_timeout(300)
+        assert stats(page)["manualSent"] - sent <= 1, "manual messages kept coming after release"
+        assert stats(page)["heartbeatsSent"] > 0
+    finally:
+        page.context.close()
+
+
+def test_page_modules_decode_pick_and_gamepad_rules(browser, server: Server) -> None:
+    """The pure rules inside the page's modules, run in chromium on the files the server serves."""
+    page = browser.new_page()
+    try:
+        page.goto(server.base_url + "/")
+        out = page.evaluate("""async () => {
+            const v = await import('/static/js/video.js');
+            const t = await import('/static/js/teleop.js');
+            const meta = new TextEncoder().encode(JSON.stringify({seq: 7, box: [1, 2, 3, 4]}));
+            const buf = new ArrayBuffer(4 + meta.length + 3);
+            new DataView(buf).setUint32(0, meta.length, true);
+            new Uint8Array(buf, 4).set(meta);
+            new Uint8Array(buf, 4 + meta.length).set([0xff, 0xd8, 0xff]);
+            const f = v.decodeFrame(buf);
+            return {
+                seq: f.meta.seq, box: f.meta.box, jpeg: Array.from(f.jpeg),
+                small: v.dragToBox({x: 0.5, y: 0.5}, {x: 0.58, y: 0.62}),
+                big: v.dragToBox({x: 0.6, y: 0.7}, {x: 0.4, y: 0.5}),
+                clamped: v.dragToBox({x: -0.2, y: 0.1}, {x: 0.3, y: 1.4}),
+                rest: t.gamepadCommand([{connected: true, axes: [0.05, -0.1]}]),
+                ahead: t.gamepadCommand([{connected: true, axes: [0.0, -0.9]}]),
+                left: t.gamepadCommand([null, {connected: true, axes: [-0.5, 0.02]}]),
+            };
+        }""")
+    finally:
+        page.close()
+    assert out["seq"] == 7 and out["box"] == [1, 2, 3, 4] and out["jpeg"] == [0xFF, 0xD8, 0xFF]
+    assert out["small"] is None  # 0.08 x 0.12 = 0.96 % of the frame: a click, not a pick
+    assert out["big"] == pytest.approx({"x0": 0.4, "y0": 0.5, "x1": 0.6, "y1": 0.7})
+    assert out["clamped"] == pytest.approx({"x0": 0.0, "y0": 0.1, "x1": 0.3, "y1": 1.0})
+    assert out["rest"] is None  # inside the dead zone: no manual command, heartbeat only
+    assert out["ahead"] == pytest.approx({"surge": 0.9, "yaw": 0.0})
+    assert out["left"] == pytest.approx({"surge": 0.0, "yaw": 0.5})  # stick left = positive yaw

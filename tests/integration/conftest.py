@@ -1,0 +1,76 @@
+"""A real uvicorn server on 127.0.0.1 (port 0), in a thread of the test process."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import httpx
+import pytest
+import uvicorn
+
+from usvdash.api.app import create_app
+from usvdash.api.auth import Authenticator
+from usvdash.config import load_settings
+
+OPERATOR = "op-secret-token"
+OPERATOR2 = "op2-secret-token"
+VIEWER = "viewer-secret-token"
+
+
+@dataclass
+class LiveServer:
+    base_url: str
+    port: int
+    app: object
+
+    def client(self, token: str | None = None) -> httpx.Client:
+        headers = {"Authorization": f"Bearer {token}"} if token else {}
+        return httpx.Client(base_url=self.base_url, headers=headers, timeout=10.0)
+
+    def ws_url(self, path: str) -> str:
+        return f"ws://127.0.0.1:{self.port}{path}"
+
+    @property
+    def loop(self):
+        return self.app.state.loop
+
+
+def _serve(sim_speed: float, **overrides) -> Iterator[LiveServer]:
+    settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm", **overrides})
+    auth = Authenticator([OPERATOR, OPERATOR2], [VIEWER])
+    app = create_app(settings, auth, sim_speed=sim_speed)
+    config = uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning",
+                            ws_per_message_deflate=False)
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not server.started:
+        if time.monotonic() > deadline or not thread.is_alive():
+            raise RuntimeError("uvicorn did not start")
+        time.sleep(0.05)
+    port = server.servers[0].sockets[0].getsockname()[1]
+    try:
+        yield LiveServer(f"http://127.0.0.1:{port}", port, app)
+    finally:
+        server.should_exit = True
+        thread.join(timeout=15)
+        assert not thread.is_alive(), "server thread did not stop"
+        with socket.socket() as probe:  # nothing listens on the port after shutdown
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            probe.bind(("127.0.0.1", port))
+
+
+@pytest.fixture(scope="module")
+def live_server() -> Iterator[LiveServer]:
+    yield from _serve(sim_speed=1.0)
+
+
+@pytest.fixture(scope="module")
+def fast_server() -> Iterator[LiveServer]:
+    """Sim time at 3x wall time, for closed-loop checks."""
+    yield from _serve(sim_speed=3.0)

@@ -1,0 +1,195 @@
+"""The operator API against a real uvicorn on 127.0.0.1: auth, roles, video, validation, safety."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import cv2
+import numpy as np
+import pytest
+from websockets.exceptions import ConnectionClosed, InvalidStatus
+from websockets.sync.client import connect
+
+from usvdash.pipeline.encode import decode_video_message
+
+from .conftest import OPERATOR, OPERATOR2, VIEWER
+
+
+class Heartbeat:
+    """An operator's /ws/control link sending heartbeats at 20 Hz from a thread (bounded)."""
+
+    def __init__(self, server, token: str, max_s: float = 120.0) -> None:
+        self.ws = connect(server.ws_url("/ws/control"),
+                          additional_headers={"Authorization": f"Bearer {token}"})
+        self._stop = threading.Event()
+        self._deadline = time.monotonic() + max_s
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.05) and time.monotonic() < self._deadline:
+            try:
+                self.ws.send(json.dumps({"type": "heartbeat"}))
+            except ConnectionClosed:
+                return
+
+    def pause(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+
+    def close(self) -> None:
+        self.pause()
+        self.ws.close()
+
+
+def _wait_for(predicate, timeout_s: float, interval_s: float = 0.02):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(interval_s)
+    return predicate()
+
+
+def _select_truth_target(client) -> None:
+    truth = _wait_for(lambda: client.get("/api/sim/truth").json()["box"], 10)
+    assert truth, "the simulated target is not in view"
+    x, y, w, h = truth
+    W, H = 640, 480
+    pad = 4
+    body = {"x0": max(x - pad, 0) / W, "y0": max(y - pad, 0) / H,
+            "x1": min(x + w + pad, W) / W, "y1": min(y + h + pad, H) / H}
+    if (body["x1"] - body["x0"]) * (body["y1"] - body["y0"]) < 0.011:
+        cx, cy = (body["x0"] + body["x1"]) / 2, (body["y0"] + body["y1"]) / 2
+        body = {"x0": cx - 0.06, "y0": cy - 0.06, "x1": cx + 0.06, "y1": cy + 0.06}
+    r = client.post("/api/target", json=body)
+    assert r.status_code == 200, r.text
+
+
+def test_login_roles_and_status(live_server):
+    with live_server.client() as anon:
+        assert anon.get("/api/status").status_code == 401
+        r = anon.post("/api/login", json={"token": "wrong"})
+        assert r.status_code == 401 and "token" in r.json()["detail"]
+        r = anon.post("/api/login", json={"token": VIEWER})
+        assert r.status_code == 200 and r.json() == {"role": "viewer"}
+        status = anon.get("/api/status").json()  # the session cookie now authenticates
+        assert status["role"] == "viewer"
+        assert status["mode"] == "idle" and status["thrust"] == {"left_n": 0.0, "right_n": 0.0}
+        assert anon.post("/api/arm").status_code == 403
+        anon.post("/api/logout")
+        assert anon.get("/api/status").status_code == 401
+
+
+def test_page_and_openapi_are_served(live_server):
+    with live_server.client() as anon:
+        assert "usvdash" in anon.get("/").text.lower()
+        schema = anon.get("/openapi.json").json()
+        assert "/api/arm" in schema["paths"] and "/api/sim/environment" in schema["paths"]
+
+
+def test_video_frames_arrive_as_jpeg_with_metadata(live_server):
+    with connect(live_server.ws_url("/ws/video"),
+                 additional_headers={"Authorization": f"Bearer {VIEWER}"}) as ws:
+        seqs = []
+        for _ in range(5):
+            meta, jpeg = decode_video_message(ws.recv(timeout=10))
+            seqs.append(meta["seq"])
+        image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert image.shape == (480, 640, 3)
+    assert meta["width"] == 640 and meta["height"] == 480 and meta["t_wall_s"] > 0
+    assert seqs == sorted(seqs) and len(set(seqs)) == 5
+
+
+def test_websocket_refuses_foreign_origin_and_missing_auth(live_server):
+    with pytest.raises(InvalidStatus):
+        connect(live_server.ws_url("/ws/video"),
+                additional_headers={"Authorization": f"Bearer {VIEWER}", "Origin": "http://evil.example"})
+    with pytest.raises(InvalidStatus):
+        connect(live_server.ws_url("/ws/telemetry"))
+    with pytest.raises(InvalidStatus):  # viewers may not open the control link
+        connect(live_server.ws_url("/ws/control"), additional_headers={"Authorization": f"Bearer {VIEWER}"})
+
+
+def test_bad_requests_name_the_field_and_do_not_stop_the_loop(live_server):
+    with live_server.client(OPERATOR) as op:
+        t0 = op.get("/api/status").json()["t_s"]
+        r = op.post("/api/target", json={"x0": 0.5, "y0": 0.5, "x1": 0.52, "y1": 0.52})
+        assert r.status_code == 422 and "1%" in r.text
+        r = op.post("/api/target", json={"x0": -1, "y0": 0.5, "x1": 0.9, "y1": 0.9})
+        assert r.status_code == 422 and "x0" in r.text
+        r = op.put("/api/selection", json={"tracker": "csrt2"})
+        assert r.status_code == 422 and "csrt" in r.json()["detail"] and "tracker" in r.json()["detail"]
+        r = op.put("/api/selection", json={"controller": "mpc"})
+        assert r.status_code == 422 and "lqr" in r.json()["detail"]
+        r = op.put("/api/sim/environment", json={"visibility": "smoke"})
+        assert r.status_code == 422 and "visibility" in r.text
+        r = op.put("/api/sim/environment", json={"bogus": 1})
+        assert r.status_code == 422 and "bogus" in r.text
+        r = op.post("/api/arm")
+        assert r.status_code == 409  # no lease / no target: a state conflict with a reason
+        assert r.json()["detail"]
+        time.sleep(0.3)
+        assert op.get("/api/status").json()["t_s"] > t0  # the loop kept running
+
+
+def test_control_socket_caps_size_and_validates_messages(live_server):
+    headers = {"Authorization": f"Bearer {OPERATOR}"}
+    with connect(live_server.ws_url("/ws/control"), additional_headers=headers) as ws:
+        ws.send(json.dumps({"type": "manual", "surge": 3, "yaw": 0}))
+        reply = json.loads(ws.recv(timeout=5))
+        assert reply["type"] == "error" and "surge" in reply["detail"]
+        ws.send("x" * 10000)
+        with pytest.raises(ConnectionClosed) as info:
+            ws.recv(timeout=5)
+        assert info.value.rcvd.code == 1009
+
+
+def test_environment_changes_live(live_server):
+    with live_server.client(OPERATOR) as op:
+        env = op.put("/api/sim/environment", json={"visibility": "dust", "visibility_m": 200,
+                                                    "wind_m_s": [1.5, -5.0]}).json()
+        assert env["visibility"] == "dust" and env["visibility_m"] == pytest.approx(200)
+        assert op.get("/api/sim/environment").json()["visibility"] == "dust"
+        op.put("/api/sim/environment", json={"visibility": "clear", "wind_m_s": [0.0, 0.0]})
+
+
+def test_lease_arm_estop_and_link_loss(fast_server):
+    server = fast_server
+    with server.client(OPERATOR) as op, server.client(OPERATOR2) as op2:
+        assert op.post("/api/lease").json()["you_hold_lease"] is True
+        assert op2.post("/api/lease").status_code == 409  # one operator holds control
+        link = Heartbeat(server, OPERATOR)
+        try:
+            _select_truth_target(op)
+            assert _wait_for(lambda: op.get("/api/status").json()["track_state"] == "tracking", 10)
+            r = op.post("/api/arm")
+            assert r.status_code == 200, r.text
+            assert _wait_for(lambda: op.get("/api/status").json()["mode"] == "auto", 5)
+            thrust = _wait_for(lambda: any(op.get("/api/status").json()["thrust"].values()), 5)
+            assert thrust, "armed but no thrust"
+
+            # E-stop from the other operator wins at once and stays latched.
+            assert op2.post("/api/estop").status_code == 200
+            status = op.get("/api/status").json()
+            assert status["estop"] is True and status["thrust"] == {"left_n": 0.0, "right_n": 0.0}
+            assert op.post("/api/arm").status_code == 409
+            assert op.post("/api/reset", json={"confirm": False}).status_code == 409
+            assert op.post("/api/reset", json={"confirm": True}).status_code == 200
+            assert op.get("/api/status").json()["mode"] == "idle"  # reset leaves it disarmed
+
+            # Re-arm, then drop the link: thrust goes to zero within 0.5 s.
+            assert op.post("/api/arm").status_code == 200, op.post("/api/arm").text
+            assert _wait_for(lambda: any(op.get("/api/status").json()["thrust"].values()), 5)
+            link.close()
+            t_closed = time.monotonic()
+            zero = _wait_for(lambda: not any(op.get("/api/status").json()["thrust"].values()), 2,
+                             interval_s=0.01)
+            assert zero and time.monotonic() - t_closed < 0.5
+        finally:
+            link.close()
+            op.post("/api/disarm")
+            op.delete("/api/lease")

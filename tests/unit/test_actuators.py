@@ -1,0 +1,186 @@
+"""Actuators: the registry, the sim actuator, and VESC-over-CAN on python-can's virtual bus.
+
+The CAN frames are decoded by a second Bus on the same virtual channel through cantools and a
+DBC written here from the VESC protocol, so the framing is checked independently of our encoder.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import can
+import cantools
+import pytest
+
+from usvdash.control.actuators import Actuator, actuator_names, make_actuator
+from usvdash.errors import ConfigError, UnknownNameError
+from usvdash.types import Thrust
+
+# VESC CAN_PACKET_SET_CURRENT (1) to controllers 1 and 2: extended ids 0x101, 0x102
+# (bit 31 marks an extended id in a DBC). Big-endian (@0) signed (-) int32 in mA.
+VESC_DBC = """
+VERSION ""
+BU_: USV VESC
+BO_ 2147483905 SetCurrent1: 4 USV
+ SG_ current_ma : 7|32@0- (1,0) [-2147483648|2147483647] "mA" VESC
+BO_ 2147483906 SetCurrent2: 4 USV
+ SG_ current_ma : 7|32@0- (1,0) [-2147483648|2147483647] "mA" VESC
+"""
+_channels = itertools.count()
+
+
+@pytest.fixture()
+def channel() -> str:
+    return f"usvdash-test-{next(_channels)}"
+
+
+@pytest.fixture()
+def db() -> cantools.database.Database:
+    return cantools.database.load_string(VESC_DBC, "dbc")
+
+
+def collect(rx: can.BusABC, duration_s: float) -> list[can.Message]:
+    frames = []
+    deadline = time.monotonic() + duration_s
+    while (left := deadline - time.monotonic()) > 0:
+        msg = rx.recv(timeout=left)
+        if msg is not None:
+            frames.append(msg)
+    return frames
+
+
+def drain(rx: can.BusABC) -> None:
+    while rx.recv(timeout=0) is not None:
+        pass
+
+
+def decode(db, frames: list[can.Message]) -> list[tuple[int, float]]:
+    """(controller id, current in A) per frame."""
+    out = []
+    for msg in frames:
+        assert msg.is_extended_id
+        assert msg.arbitration_id >> 8 == 1  # CAN_PACKET_SET_CURRENT
+        ma = db.decode_message(msg.arbitration_id, msg.data, force_extended_id=True)["current_ma"]
+        out.append((msg.arbitration_id & 0xFF, ma / 1000.0))
+    return out
+
+
+def make_can(channel: str, **kw):
+    params = dict(
+        channel=channel, interface="virtual", left_id=1, right_id=2, max_current_a=10.0, n_per_a=2.0
+    )
+    return make_actuator("can", **(params | kw))
+
+
+def test_registry_lists_and_rejects_unknown() -> None:
+    assert actuator_names() == ["can", "sim"]
+    with pytest.raises(UnknownNameError, match="actuator 'vesc' unknown; choose one of: can, sim"):
+        make_actuator("vesc")
+    with pytest.raises(ConfigError, match="'sim' has no parameter 'wrld'; choose from: world"):
+        make_actuator("sim", wrld=None)
+
+
+def test_sim_actuator_stores_command_and_stops() -> None:
+    act = make_actuator("sim", world=None)
+    assert isinstance(act, Actuator)
+    assert act.command == Thrust.zero()
+    act.send(Thrust(12.0, -3.0))
+    assert act.command == Thrust(12.0, -3.0)
+    act.send(Thrust(math.nan, 5.0))
+    assert act.command == Thrust.zero()
+    act.send(Thrust(4.0, 4.0))
+    act.stop()
+    act.stop()
+    assert act.command == Thrust.zero()
+
+
+def test_can_frames_decode_to_commanded_current_at_about_50_hz(channel: str, db) -> None:
+    rx = can.Bus(channel=channel, interface="virtual")
+    act = make_can(channel)
+    try:
+        assert isinstance(act, Actuator)
+        act.send(Thrust(10.0, -4.0))  # 5 A left, -2 A right
+        time.sleep(0.05)
+        drain(rx)
+        frames = decode(db, collect(rx, 0.4))
+    finally:
+        act.close()
+        rx.shutdown()
+    left = [a for cid, a in frames if cid == 1]
+    right = [a for cid, a in frames if cid == 2]
+    assert set(left) == {5.0} and set(right) == {-2.0}
+    assert 8 <= len(left) <= 24  # ~50 Hz over 0.4 s (20), loose for a shared 2-core machine
+
+
+def test_can_command_expires_to_zero_without_send(channel: str, db) -> None:
+    rx = can.Bus(channel=channel, interface="virtual")
+    act = make_can(channel, expiry_s=0.5)
+    try:
+        act.send(Thrust(6.0, 6.0))
+        time.sleep(0.6)
+        drain(rx)
+        frames = decode(db, collect(rx, 0.2))
+        assert act.currents_a == (0.0, 0.0)
+    finally:
+        act.close()
+        rx.shutdown()
+    assert frames, "the resend thread must keep sending (zeros) after expiry"
+    assert all(a == 0.0 for _, a in frames)
+
+
+def test_can_stop_sends_zero_immediately_and_is_idempotent(channel: str, db) -> None:
+    rx = can.Bus(channel=channel, interface="virtual")
+    act = make_can(channel, resend_hz=2.0)  # slow resend: the zero must come from stop() itself
+    try:
+        act.send(Thrust(8.0, 8.0))
+        time.sleep(0.05)
+        drain(rx)
+        t0 = time.monotonic()
+        act.stop()
+        first = rx.recv(timeout=0.2)
+        assert first is not None and time.monotonic() - t0 < 0.1
+        second = rx.recv(timeout=0.2)
+        assert {cid: a for cid, a in decode(db, [first, second])} == {1: 0.0, 2: 0.0}
+        act.stop()
+    finally:
+        act.close()
+        act.close()
+        act.stop()  # safe after close too
+        rx.shutdown()
+
+
+def test_can_values_are_clamped_and_sides_can_be_inverted(channel: str, db) -> None:
+    rx = can.Bus(channel=channel, interface="virtual")
+    act = make_can(channel, max_current_a=10.0, n_per_a=2.0, invert_right=True)
+    try:
+        assert act.currents_for(Thrust(1000.0, 1000.0)) == (10.0, -10.0)
+        assert act.currents_for(Thrust(-1000.0, math.inf)) == (0.0, 0.0)
+        act.send(Thrust(-500.0, 3.0))
+        time.sleep(0.05)
+        drain(rx)
+        frames = decode(db, collect(rx, 0.1))
+    finally:
+        act.close()
+        rx.shutdown()
+    assert {cid: a for cid, a in frames} == {1: -10.0, 2: -1.5}
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"left_id": 300}, "can.left_id must be an integer 0..255, got 300"),
+        ({"right_id": 1}, "must differ"),
+        ({"max_current_a": -1.0}, r"can.max_current_a must be in \(0, 500.0\], got -1.0"),
+        ({"n_per_a": math.nan}, "can.n_per_a must be in"),
+    ],
+)
+def test_can_rejects_bad_parameters(channel: str, kw: dict, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        make_can(channel, **kw)
+
+
+def test_can_unopenable_interface_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="cannot open interface 'socketcan' channel 'nocan9'"):
+        make_actuator("can", channel="nocan9", interface="socketcan")

@@ -1,0 +1,142 @@
+"""Guidance: attitude-compensated bearing, sign conventions, LiDAR gating, coast/search/hold."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from usvdash.config import GuidanceSettings
+from usvdash.errors import UnknownNameError
+from usvdash.pipeline.guidance import Guidance, pixel_bearing
+from usvdash.pipeline.speed_laws import SpeedInput, paper_speed, speed_law, standoff_speed
+from usvdash.types import Box, CameraIntrinsics, DvlReading, ImuReading, LidarReading, TrackResult
+
+K = CameraIntrinsics.from_hfov(640, 480, 60.0)
+IMU = ImuReading(0.0, 0.0, 0.5, 0.0)
+DVL = DvlReading(1.0)
+NO_LIDAR = LidarReading(None, None)
+
+
+def box_at(cx: float, cy: float = 240.0) -> TrackResult:
+    return TrackResult(Box(cx - 20, cy - 10, 40, 20), 0.9, True)
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def test_bearing_sign_and_level_formula() -> None:
+    assert pixel_bearing(320.0, 240.0, K) == 0.0
+    assert pixel_bearing(500.0, 240.0, K) < 0 < pixel_bearing(100.0, 240.0, K)
+    assert pixel_bearing(500.0, 100.0, K) == pytest.approx(-math.atan((500 - 320) / K.fx_px))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(-0.45, 0.45), st.floats(-0.05, 0.05), st.floats(-0.25, 0.25), st.floats(-0.2, 0.2)
+)
+def test_attitude_compensation_recovers_level_bearing(
+    bearing: float, elevation: float, roll: float, pitch: float
+) -> None:
+    """A ray at a known level-frame bearing, seen through a rolled and pitched camera."""
+    level = np.array([
+        math.cos(elevation) * math.cos(bearing), math.cos(elevation) * math.sin(bearing),
+        math.sin(elevation),
+    ])
+    body = (rot_y(pitch) @ rot_x(roll)).T @ level  # level -> body (FLU)
+    assert body[0] > 0
+    x = K.cx_px - K.fx_px * body[1] / body[0]
+    y = K.cy_px - K.fy_px * body[2] / body[0]
+    assert pixel_bearing(x, y, K, roll, pitch) == pytest.approx(bearing, abs=1e-9)
+
+
+def test_track_mode_setpoint_is_yaw_plus_bearing() -> None:
+    g = Guidance(GuidanceSettings(), K)
+    out = g.update(box_at(480.0), IMU, LidarReading(12.0, -0.25), DVL, 0.0)
+    assert out.mode == "track"
+    assert out.bearing_rad is not None and out.bearing_rad < 0
+    assert out.setpoint is not None
+    assert out.setpoint.psi_rad == pytest.approx(0.5 + out.bearing_rad)
+    assert out.heading_error_rad == pytest.approx(out.bearing_rad)
+    assert out.pixel_error_px == (160.0, 0.0)
+    assert out.range_m == pytest.approx(12.0, abs=0.1) and out.range_error_m == pytest.approx(4.0, abs=0.1)
+
+
+def test_lidar_return_outside_the_gate_is_not_the_target() -> None:
+    g = Guidance(GuidanceSettings(lidar_gate_rad=0.1), K)
+    out = g.update(box_at(320.0), IMU, LidarReading(5.0, 1.2), DVL, 0.0)  # a distractor to port
+    assert out.range_m is None
+    assert out.setpoint is not None and out.setpoint.u_m_s == pytest.approx(2.0)  # unknown range: u_max
+
+
+def test_hold_before_any_target() -> None:
+    out = Guidance(GuidanceSettings(), K).update(None, IMU, NO_LIDAR, DVL, 0.0)
+    assert out.mode == "hold" and out.setpoint is None
+
+
+def test_coast_then_search_then_hold() -> None:
+    s = GuidanceSettings(coast_s=2.0, search_s=3.0, search_speed_m_s=0.3, search_turn_rad=0.5)
+    g = Guidance(s, K)
+    t = 0.0
+    for _ in range(30):  # 1 s of a target drifting right (world bearing decreasing)
+        out = g.update(box_at(330.0 + 60 * t), IMU, LidarReading(10.0 - t, None), DVL, t)
+        t += 1 / 30
+    assert out.mode == "track"
+    last_psi = out.setpoint.psi_rad
+    modes, psis = [], []
+    while t < 7.0:
+        out = g.update(TrackResult(None, 0.0, False), IMU, NO_LIDAR, DVL, t)
+        modes.append((round(t, 2), out.mode))
+        psis.append(None if out.setpoint is None else out.setpoint.psi_rad)
+        t += 1 / 30
+    by_mode = {m: [tt for tt, mm in modes if mm == m] for m in ("coast", "search", "hold")}
+    assert by_mode["coast"][0] < 1.1 and by_mode["coast"][-1] == pytest.approx(3.0, abs=0.05)
+    assert by_mode["search"][0] == pytest.approx(3.0, abs=0.05)
+    assert by_mode["search"][-1] == pytest.approx(6.0, abs=0.05)
+    assert by_mode["hold"][0] == pytest.approx(6.0, abs=0.05) and psis[-1] is None
+    assert psis[0] < last_psi  # coast keeps turning the way the target moved (right)
+    search_psi = psis[len(by_mode["coast"])]
+    assert search_psi < psis[len(by_mode["coast"]) - 1]  # search turns further to the last side
+
+
+def test_reset_forgets_the_target() -> None:
+    g = Guidance(GuidanceSettings(), K)
+    g.update(box_at(320.0), IMU, NO_LIDAR, DVL, 0.0)
+    g.reset()
+    assert g.update(None, IMU, NO_LIDAR, DVL, 0.1).mode == "hold"
+
+
+def test_bad_box_counts_as_missed_frame() -> None:
+    g = Guidance(GuidanceSettings(), K)
+    g.update(box_at(320.0), IMU, NO_LIDAR, DVL, 0.0)
+    out = g.update(TrackResult(Box(float("nan"), 0, 10, 10), 0.5, True), IMU, NO_LIDAR, DVL, 0.1)
+    assert out.mode == "coast"
+
+
+S = GuidanceSettings(standoff_m=8.0, u_max_m_s=2.0, k_range_1_s=0.3)
+
+
+def test_standoff_law_holds_the_distance() -> None:
+    # At the stand-off, the target moving away at 0.8 m/s and we at 0.8 m/s: u = 0.8, no more.
+    assert standoff_speed(S, SpeedInput(8.0, 0.0, 0.8, 0.0)) == pytest.approx(0.8)
+    assert standoff_speed(S, SpeedInput(3.0, -0.2, 0.5, 0.0)) == 0.0  # too close: stop
+    assert standoff_speed(S, SpeedInput(12.0, 0.0, 0.0, 0.0)) == pytest.approx(1.2)
+    assert standoff_speed(S, SpeedInput(12.0, 0.0, 0.0, math.pi / 2)) == pytest.approx(0.0, abs=1e-12)
+    assert standoff_speed(S, SpeedInput(40.0, 0.0, 1.0, 0.0)) == 2.0  # beyond R_max
+
+
+def test_paper_law_pitfall_full_speed_at_standoff() -> None:
+    assert paper_speed(S, SpeedInput(8.0, 0.0, 0.8, 0.0)) == pytest.approx(2.0)
+    assert paper_speed(S, SpeedInput(4.0, 0.0, 0.8, 0.0)) == pytest.approx(1.0)
+    with pytest.raises(UnknownNameError, match="choose one of: paper, standoff"):
+        speed_law("bang")

@@ -1,0 +1,102 @@
+"""``usvdash serve``: the operator dashboard on uvicorn, default world = the embedded simulator."""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import logging
+import sys
+
+import uvicorn
+
+from usvdash.api.app import create_app
+from usvdash.api.auth import Authenticator
+from usvdash.config import Settings, load_settings, with_override
+from usvdash.errors import ConfigError
+
+FALLBACK_TRACKER = "csrt"
+"""Needs no model file: the dashboard still starts when the default tracker's files are missing."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--host", help="bind address (default: api.host = 127.0.0.1)")
+    parser.add_argument("--port", type=int, help="port (default: api.port = 8000)")
+    parser.add_argument("--scenario", help="target scenario: line, triangle, circle, waypoints, evasive")
+    parser.add_argument("--sea", help="sea state: calm, moderate, rough")
+    parser.add_argument("--tracker", help="initial tracker (default: pipeline.tracker = nanotrack)")
+    parser.add_argument("--controller", help="initial controller (default: control.controller = lqr)")
+    parser.add_argument("--sim-speed", type=float, default=1.0,
+                        help="simulated seconds per wall-clock second (tests use > 1)")
+    parser.add_argument("--no-viser", action="store_true", help="do not start the 3D scene")
+    parser.add_argument("--ssl-certfile", help="TLS certificate (needed to bind beyond loopback safely)")
+    parser.add_argument("--ssl-keyfile", help="TLS private key")
+
+
+def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
+    for dotted, value in (
+        ("api.host", args.host), ("api.port", args.port), ("sim.target.scenario", args.scenario),
+        ("sim.sea.state", args.sea), ("pipeline.tracker", args.tracker),
+        ("control.controller", args.controller),
+    ):
+        if value is not None:
+            settings = with_override(settings, dotted, value)
+    if args.no_viser:
+        settings = with_override(settings, "api.enable_viser", False)
+    return settings
+
+
+def _is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _authenticator(settings: Settings) -> Authenticator:
+    api = settings.api
+    if api.operator_tokens or api.viewer_tokens:
+        print("usvdash: tokens from settings (api.operator_tokens / api.viewer_tokens)")
+        return Authenticator(api.operator_tokens, api.viewer_tokens)
+    auth, operator, viewer = Authenticator.generated()
+    print("usvdash: no tokens configured; generated for this run only:")
+    print(f"  operator token: {operator}")
+    print(f"  viewer token:   {viewer}")
+    return auth
+
+
+def run(args: argparse.Namespace) -> int:
+    settings = _apply_cli(load_settings(args.config), args)
+    if not args.sim_speed > 0:
+        raise ConfigError(f"--sim-speed must be > 0, got {args.sim_speed}")
+    from usvdash.control import available_controllers
+    from usvdash.pipeline.trackers import available
+
+    ready = available()
+    reason = ready.get(settings.pipeline.tracker, "unknown tracker")
+    if reason is not None and args.tracker is None and ready.get(FALLBACK_TRACKER, "") is None:
+        print(f"usvdash: WARNING: tracker '{settings.pipeline.tracker}' is not ready ({reason}); "
+              f"starting with '{FALLBACK_TRACKER}' instead", file=sys.stderr)
+        settings = with_override(settings, "pipeline.tracker", FALLBACK_TRACKER)
+    elif reason is not None:
+        raise ConfigError(f"tracker '{settings.pipeline.tracker}' is not ready: {reason}")
+    if settings.control.controller not in available_controllers():
+        raise ConfigError(f"controller '{settings.control.controller}' unknown; choose one of: "
+                          f"{', '.join(available_controllers())}")
+    api = settings.api
+    tls = bool(args.ssl_certfile and args.ssl_keyfile)
+    if not _is_loopback(api.host) and not tls:
+        print("!" * 78 + f"\nWARNING: binding {api.host} without TLS: tokens and video cross the network "
+              "in clear text.\nUse --ssl-certfile/--ssl-keyfile or a TLS proxy in front.\n" + "!" * 78,
+              file=sys.stderr)
+    auth = _authenticator(settings)
+    scheme = "https" if tls else "http"
+    print(f"usvdash: dashboard at {scheme}://{api.host}:{api.port}/ (log in with a token above); "
+          f"API docs at /docs", flush=True)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    app = create_app(settings, auth, sim_speed=args.sim_speed)
+    uvicorn.run(app, host=api.host, port=api.port, log_level="warning", ws_per_message_deflate=False,
+                ws_max_size=max(api.max_message_bytes * 4, 65536),
+                ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
+    return 0

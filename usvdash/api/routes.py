@@ -1,0 +1,183 @@
+"""REST routes under /api (docs/api.md). Each handler is a thin call into the live loop."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, Request, Response
+
+from usvdash.api.auth import SESSION_COOKIE
+from usvdash.api.deps import AuthDep, LoopDep, Operator, Viewer
+from usvdash.api.schemas import (
+    EnvironmentRequest,
+    LeaseRequest,
+    LoginRequest,
+    LoginResponse,
+    ResetRequest,
+    SelectionRequest,
+    TargetRequest,
+)
+from usvdash.control import available_controllers
+from usvdash.control.safety import SafetyError
+from usvdash.errors import ConfigError
+from usvdash.pipeline.trackers import available as trackers_available
+from usvdash.pipeline.trackers.registry import describe as describe_trackers
+from usvdash.types import Box
+
+router = APIRouter(prefix="/api")
+
+
+def _status(loop: LoopDep, who: Viewer) -> dict[str, Any]:
+    status = loop.status()
+    status["role"] = who.role
+    status["you_hold_lease"] = status["lease_holder"] == who.client_id
+    return status
+
+
+def _conflict(exc: Exception) -> HTTPException:
+    return HTTPException(409, str(exc))
+
+
+@router.post("/login", response_model=LoginResponse)
+def login(body: LoginRequest, auth: AuthDep, request: Request, response: Response) -> LoginResponse:
+    result = auth.login(body.token)
+    if result is None:
+        raise HTTPException(401, "token: unknown token")
+    session_id, principal = result
+    response.set_cookie(
+        SESSION_COOKIE, session_id, httponly=True, samesite="strict",
+        secure=request.url.scheme == "https",
+    )
+    return LoginResponse(role=principal.role)
+
+
+@router.post("/logout")
+def logout(auth: AuthDep, request: Request, response: Response) -> dict[str, bool]:
+    session_id = request.cookies.get(SESSION_COOKIE)
+    if session_id:
+        auth.logout(session_id)
+    response.delete_cookie(SESSION_COOKIE)
+    return {"ok": True}
+
+
+@router.get("/status")
+def status(loop: LoopDep, who: Viewer) -> dict[str, Any]:
+    return _status(loop, who)
+
+
+@router.get("/trackers")
+def trackers(who: Viewer) -> list[dict[str, Any]]:
+    ready = trackers_available()
+    return [
+        {
+            "name": d["name"],
+            "description": d["description"],
+            "ready": ready.get(d["name"]) is None,
+            "reason": ready.get(d["name"]),
+        }
+        for d in describe_trackers()
+        if d["name"] != "oracle"  # needs the simulator's truth: for trials, not for operators
+    ]
+
+
+@router.get("/controllers")
+def controllers(who: Viewer) -> list[dict[str, str]]:
+    return [{"name": n, "description": d} for n, d in available_controllers().items()]
+
+
+@router.put("/selection")
+def selection(body: SelectionRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
+    switches = (("tracker", body.tracker, loop.switch_tracker),
+                ("controller", body.controller, loop.switch_controller))
+    for field, name, switch in switches:
+        if name is None:
+            continue
+        try:
+            switch(name)
+        except ConfigError as exc:
+            raise HTTPException(422, f"{field}: {exc}") from None
+    return _status(loop, who)
+
+
+@router.post("/target")
+def set_target(body: TargetRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
+    width, height = loop.frame_size()
+    box = Box.from_normalized(body.x0, body.y0, body.x1, body.y1, width, height)
+    loop.select_target(box)
+    return {"box": list(box.as_tuple())}
+
+
+@router.delete("/target")
+def clear_target(loop: LoopDep, who: Operator) -> dict[str, Any]:
+    loop.clear_target()
+    return _status(loop, who)
+
+
+@router.post("/lease")
+def take_lease(loop: LoopDep, who: Operator, body: LeaseRequest | None = None) -> dict[str, Any]:
+    try:
+        loop.safety.acquire_lease(who.client_id, take_over=bool(body and body.take_over))
+    except SafetyError as exc:
+        raise _conflict(exc) from None
+    return _status(loop, who)
+
+
+@router.delete("/lease")
+def release_lease(loop: LoopDep, who: Operator) -> dict[str, Any]:
+    loop.safety.release_lease(who.client_id)
+    return _status(loop, who)
+
+
+@router.post("/arm")
+def arm(loop: LoopDep, who: Operator) -> dict[str, Any]:
+    try:
+        loop.arm(who.client_id)
+    except SafetyError as exc:
+        raise _conflict(exc) from None
+    return _status(loop, who)
+
+
+@router.post("/disarm")
+def disarm(loop: LoopDep, who: Operator) -> dict[str, Any]:
+    loop.safety.disarm()
+    return _status(loop, who)
+
+
+@router.post("/estop")
+def estop(loop: LoopDep, who: Operator) -> dict[str, Any]:
+    loop.estop(who.client_id)
+    return _status(loop, who)
+
+
+@router.post("/reset")
+def reset(loop: LoopDep, who: Operator, body: ResetRequest | None = None) -> dict[str, Any]:
+    try:
+        loop.safety.reset_estop(confirm=bool(body and body.confirm))
+    except SafetyError as exc:
+        raise _conflict(exc) from None
+    return _status(loop, who)
+
+
+@router.get("/sim/environment")
+def get_environment(loop: LoopDep, who: Viewer) -> dict[str, Any]:
+    return loop.environment()
+
+
+@router.put("/sim/environment")
+def put_environment(body: EnvironmentRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
+    changes = body.model_dump(exclude_none=True)
+    try:
+        return loop.set_environment(**changes)
+    except ConfigError as exc:
+        raise HTTPException(422, str(exc)) from None
+
+
+@router.get("/sim/truth")
+def truth(loop: LoopDep, who: Viewer) -> dict[str, Any]:
+    return loop.truth()
+
+
+@router.get("/viz")
+def viz(request: Request, who: Viewer) -> dict[str, Any]:
+    scene = request.app.state.scene
+    return {"enabled": scene is not None, "path": "/viz/" if scene is not None else None}

@@ -1,0 +1,86 @@
+"""Request and response models: one per direction, unknown fields refused."""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+
+class _In(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class LoginRequest(_In):
+    token: str = Field(min_length=1, max_length=256)
+
+
+class LoginResponse(BaseModel):
+    role: Literal["viewer", "operator"]
+
+
+class SelectionRequest(_In):
+    tracker: str | None = Field(None, max_length=64)
+    controller: str | None = Field(None, max_length=64)
+
+
+MIN_TARGET_AREA_FRACTION = 0.01
+"""QGroundControl ignores selection boxes under 1% of the frame."""
+
+
+class TargetRequest(_In):
+    """A drag rectangle in normalized image coordinates (0..1, top-left origin)."""
+
+    x0: float = Field(ge=0, le=1)
+    y0: float = Field(ge=0, le=1)
+    x1: float = Field(ge=0, le=1)
+    y1: float = Field(ge=0, le=1)
+
+    @model_validator(mode="after")
+    def _big_enough(self) -> TargetRequest:
+        area = abs(self.x1 - self.x0) * abs(self.y1 - self.y0)
+        if area < MIN_TARGET_AREA_FRACTION:
+            raise ValueError(
+                f"target box covers {area * 100:.2f}% of the frame; it must cover at least "
+                f"{MIN_TARGET_AREA_FRACTION * 100:.0f}%"
+            )
+        return self
+
+
+class LeaseRequest(_In):
+    take_over: bool = False
+
+
+class ResetRequest(_In):
+    confirm: bool = False
+
+
+class EnvironmentRequest(_In):
+    sea_state: Literal["calm", "moderate", "rough"] | None = None
+    wind_m_s: tuple[float, float] | None = None
+    gust_sigma_m_s: float | None = Field(None, ge=0, le=10)
+    visibility: Literal["clear", "haze", "fog", "dust"] | None = None
+    visibility_m: float | None = Field(None, gt=0, le=100000)
+    severity: float | None = Field(None, ge=0, le=10)
+
+    @field_validator("wind_m_s")
+    @classmethod
+    def _wind_finite(cls, v: tuple[float, float] | None) -> tuple[float, float] | None:
+        if v is not None and not all(math.isfinite(c) and abs(c) <= 30 for c in v):
+            raise ValueError("wind components must be finite and within +-30 m/s")
+        return v
+
+
+class ManualMessage(_In):
+    type: Literal["manual"]
+    surge: float = Field(ge=-1, le=1)
+    yaw: float = Field(ge=-1, le=1)
+
+
+class HeartbeatMessage(_In):
+    type: Literal["heartbeat"]
+
+
+class EstopMessage(_In):
+    type: Literal["estop"]

@@ -1,0 +1,71 @@
+"""Wrench (T1 surge, T2 yaw) to per-side thrust with limits, keeping yaw authority first.
+
+Unconstrained allocation (Wrench convention, ``usvdash.types``):
+
+    T_L = T1/2 - T2/2,    T_R = T1/2 + T2/2
+
+With each side in ``[min_n, max_n]`` the reachable set is a diamond. Yaw first means: clip T2 to
+``|T2| <= max_n - min_n``, then clip T1 to what is left for that T2,
+
+    2 min_n + |T2| <= T1 <= 2 max_n - |T2|
+
+so a boat asked for full speed still turns (the surge demand gives way, not the heading).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from usvdash.config import ThrusterSettings
+from usvdash.errors import ConfigError
+from usvdash.types import Thrust, Wrench
+
+
+@dataclass(frozen=True)
+class MixResult:
+    """The thrust sent, the wrench it really produces, and whether any limit was hit."""
+
+    thrust: Thrust
+    achieved: Wrench
+    saturated: bool
+
+
+class Mixer:
+    """Per-side thrust limits with yaw priority. ``mix`` never returns NaN."""
+
+    def __init__(self, min_n: float = -25.0, max_n: float = 50.0) -> None:
+        if not (math.isfinite(min_n) and math.isfinite(max_n)):
+            raise ConfigError(f"mixer limits must be finite, got min_n={min_n}, max_n={max_n}")
+        if min_n > 0:
+            raise ConfigError(f"mixer min_n must be <= 0, got {min_n}")
+        if max_n <= 0:
+            raise ConfigError(f"mixer max_n must be > 0, got {max_n}")
+        self.min_n = float(min_n)
+        self.max_n = float(max_n)
+        self.t2_max_n = self.max_n - self.min_n
+
+    @classmethod
+    def from_settings(cls, thrusters: ThrusterSettings) -> Mixer:
+        return cls(min_n=thrusters.min_n, max_n=thrusters.max_n)
+
+    def mix(self, wrench: Wrench) -> Thrust:
+        """``Thrust(left_n, right_n)`` within limits; a non-finite wrench gives zero thrust."""
+        return self.mix_info(wrench).thrust
+
+    def mix_info(self, wrench: Wrench) -> MixResult:
+        t1, t2 = wrench.t1_n, wrench.t2_n
+        if not (math.isfinite(t1) and math.isfinite(t2)):
+            return MixResult(Thrust.zero(), Wrench(0.0, 0.0), True)
+        t2c = min(max(t2, -self.t2_max_n), self.t2_max_n)
+        lo = 2.0 * self.min_n + abs(t2c)
+        hi = 2.0 * self.max_n - abs(t2c)
+        t1c = min(max(t1, lo), hi)
+        left = min(max(0.5 * (t1c - t2c), self.min_n), self.max_n)
+        right = min(max(0.5 * (t1c + t2c), self.min_n), self.max_n)
+        saturated = t1c != t1 or t2c != t2
+        return MixResult(Thrust(left, right), Wrench(left + right, right - left), saturated)
+
+    def achievable(self, wrench: Wrench) -> Wrench:
+        """The wrench the thrusters can really give for this demand (used for anti-windup)."""
+        return self.mix_info(wrench).achieved

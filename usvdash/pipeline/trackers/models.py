@@ -1,0 +1,162 @@
+"""Model files of the deep trackers: where they come from, their sha256, their licence, the cache.
+
+The cache folder is ``$USVDASH_MODEL_DIR`` when set (tests and CI point it at ../shared/models),
+else ``$XDG_CACHE_HOME/usvdash/models`` (``~/.cache/usvdash/models``). Files are fetched only by
+``usvdash models fetch`` (urllib, written to a ``.part`` file, renamed after the sha256 matches);
+nothing here downloads on its own.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import urllib.request
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from usvdash.errors import ModelFileCorrupt, ModelFileMissing, check_choice
+
+FETCH_HINT = "run: usvdash models fetch"
+_SIAMTRACKERS = "https://raw.githubusercontent.com/HonglinChu/SiamTrackers/master/NanoTrack/models"
+_OPENCV_ZOO_LFS = "https://media.githubusercontent.com/media/opencv/opencv_zoo/main/models"
+
+
+@dataclass(frozen=True)
+class ModelFile:
+    """One model file: cached under ``name``, fetched from ``url``; any of ``sha256`` is accepted."""
+
+    name: str
+    description: str
+    url: str
+    sha256: tuple[str, ...]
+    size_bytes: int
+    licence: str
+
+
+MODEL_FILES: dict[str, ModelFile] = {
+    m.name: m
+    for m in (
+        ModelFile(
+            "nanotrack_v2_backbone.onnx", "NanoTrack v2 backbone (cv2.TrackerNano)",
+            f"{_SIAMTRACKERS}/nanotrackv2/nanotrack_backbone_sim.onnx",
+            ("530bdd0cd00f19afab79a863e71ba71e3312395a5dc9151af675082bdaaa2fc4",), 1056849, "Apache-2.0",
+        ),
+        ModelFile(
+            "nanotrack_v2_head.onnx", "NanoTrack v2 neck+head (cv2.TrackerNano)",
+            f"{_SIAMTRACKERS}/nanotrackv2/nanotrack_head_sim.onnx",
+            ("0d8c0637be849f092cc7236cae02e55c8b9455ebe37ba50601d6115db4247cd9",), 726198, "Apache-2.0",
+        ),
+        ModelFile(
+            "nanotrack_v3_backbone.onnx", "NanoTrack v3 backbone, 96 channels (nanotrack3)",
+            f"{_SIAMTRACKERS}/nanotrackv3/nanotrack_backbone.onnx",
+            ("50be1320abf9384fd3479ea829f95e244cf3f3838190c5ab60c750fb8c1ce828",), 1431635, "Apache-2.0",
+        ),
+        ModelFile(
+            "nanotrack_v3_head.onnx", "NanoTrack v3 head, 15x15 maps (nanotrack3)",
+            f"{_SIAMTRACKERS}/nanotrackv3/nanotrack_head.onnx",
+            ("75357903be3f4817c965af16cb5a11fd32b1467f597a408405a98635ac63f61d",), 1183740, "Apache-2.0",
+        ),
+        ModelFile(
+            # The released opencv_zoo file (Git LFS); the shared copy is the same model before
+            # onnx-simplification. Both load in cv2.TrackerVit, so both hashes are accepted.
+            "vittrack.onnx", "VitTrack (cv2.TrackerVit, OpenCV GSoC 2023)",
+            f"{_OPENCV_ZOO_LFS}/object_tracking_vittrack/object_tracking_vittrack_2023sep.onnx",
+            (
+                "2990f0b7cd44d92afa48cd97db6de7be113fc1d9594fddb74e2725c10478e91d",
+                "ac1418b43519a5118dba03e1db181b5ca83f3a61b76582841ce8a725d8bfa249",
+            ),
+            714726, "Apache-2.0",
+        ),
+    )
+}
+
+_verified: dict[tuple[str, int, int], bool] = {}  # (path, size, mtime_ns) -> sha256 matched
+
+
+def model_dir() -> Path:
+    """The model cache folder (not created here)."""
+    env = os.environ.get("USVDASH_MODEL_DIR")
+    if env:
+        return Path(env).expanduser()
+    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache) / "usvdash" / "models"
+
+
+def sha256_of(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def status(name: str) -> str | None:
+    """None when the file is cached and its sha256 matches, else the reason with the fix."""
+    spec = MODEL_FILES[check_choice("model file", name, MODEL_FILES)]
+    path = model_dir() / name
+    if not path.is_file():
+        return f"model file {name} missing in {path.parent}; {FETCH_HINT}"
+    st = path.stat()
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    if key not in _verified:
+        _verified[key] = sha256_of(path) in spec.sha256
+    if not _verified[key]:
+        return f"model file {path} is corrupt (sha256 mismatch); run: usvdash models fetch --force {name}"
+    return None
+
+
+def missing_reason(names: Iterable[str]) -> str | None:
+    """The first problem among ``names`` (see ``status``), or None when all are ready."""
+    for name in names:
+        reason = status(name)
+        if reason:
+            return reason
+    return None
+
+
+def model_path(name: str) -> Path:
+    """Path of a verified model file; raises ModelFileMissing / ModelFileCorrupt with the fix."""
+    reason = status(name)
+    if reason is None:
+        return model_dir() / name
+    if "corrupt" in reason:
+        raise ModelFileCorrupt(reason)
+    raise ModelFileMissing(reason)
+
+
+def fetch(
+    name: str, *, force: bool = False, progress: Callable[[int, int], None] | None = None,
+    timeout_s: float = 60.0,
+) -> Path:
+    """Download ``name`` into the cache unless a good copy is there; check its sha256 first.
+
+    Args:
+        progress: called with (bytes so far, total bytes) while downloading.
+    Returns:
+        The path of the verified file. Raises ModelFileCorrupt when the download's hash is wrong.
+    """
+    spec = MODEL_FILES[check_choice("model file", name, MODEL_FILES)]
+    path = model_dir() / name
+    if not force and status(name) is None:
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_name(path.name + ".part")
+    digest = hashlib.sha256()
+    with urllib.request.urlopen(spec.url, timeout=timeout_s) as resp, part.open("wb") as out:
+        total = int(resp.headers.get("Content-Length") or spec.size_bytes)
+        done = 0
+        for chunk in iter(lambda: resp.read(1 << 16), b""):
+            out.write(chunk)
+            digest.update(chunk)
+            done += len(chunk)
+            if progress:
+                progress(done, total)
+    if digest.hexdigest() not in spec.sha256:
+        part.unlink(missing_ok=True)
+        raise ModelFileCorrupt(
+            f"download of {name} from {spec.url} has sha256 {digest.hexdigest()}, "
+            f"expected {' or '.join(spec.sha256)}; nothing was written"
+        )
+    part.replace(path)
+    return path

@@ -1,0 +1,73 @@
+"""Named environment presets: partial ``SimSettings`` merged over the user's settings.
+
+``storm`` is the paper's test (waves gain 0.5, period 5 s, wind [1.5, -5.0, 0] m/s, dust storm);
+its severity of 2 doubles the roll/pitch response, because such waves alone tilt a small boat
+by only 1-2 degrees.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import ValidationError
+
+from usvdash.config import SimSettings, format_validation_error
+from usvdash.errors import ConfigError, check_choice
+
+_CLEAR_LENS = {"droplets": 0, "splash_rate_hz": 0.0}
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "calm": {
+        "sea": {"state": "calm", "gain": None, "period_s": None, "severity": 1.0},
+        "wind": {"mean_m_s": (0.0, 0.0, 0.0), "gust_sigma_m_s": 0.0},
+        "visibility": {"kind": "clear", "visibility_m": None},
+        "camera": _CLEAR_LENS,
+    },
+    "moderate": {
+        "sea": {"state": "moderate", "gain": None, "period_s": None, "severity": 1.0},
+        "wind": {"mean_m_s": (1.0, -2.0, 0.0), "gust_sigma_m_s": 0.5},
+        "visibility": {"kind": "clear", "visibility_m": None},
+        "camera": _CLEAR_LENS,
+    },
+    "rough": {
+        "sea": {"state": "rough", "gain": None, "period_s": None, "severity": 2.0},
+        "wind": {"mean_m_s": (3.0, -4.0, 0.0), "gust_sigma_m_s": 1.5},
+        "visibility": {"kind": "haze", "visibility_m": None},
+        "camera": {"droplets": 5, "splash_rate_hz": 0.1},
+    },
+    "storm": {
+        "sea": {"state": "moderate", "gain": 0.5, "period_s": 5.0, "severity": 2.0},
+        "wind": {"mean_m_s": (1.5, -5.0, 0.0), "gust_sigma_m_s": 1.0},
+        "visibility": {"kind": "dust", "visibility_m": 200.0},
+        "camera": {"droplets": 8, "splash_rate_hz": 0.2},
+    },
+    "fog": {
+        "sea": {"state": "moderate", "gain": None, "period_s": None, "severity": 1.0},
+        "wind": {"mean_m_s": (0.5, 0.0, 0.0), "gust_sigma_m_s": 0.3},
+        "visibility": {"kind": "fog", "visibility_m": 150.0},
+        "camera": {"droplets": 3, "splash_rate_hz": 0.0},
+    },
+    "glare": {
+        "sea": {"state": "moderate", "gain": None, "period_s": None, "severity": 1.0},
+        "wind": {"mean_m_s": (1.0, 0.0, 0.0), "gust_sigma_m_s": 0.3},
+        "visibility": {"kind": "clear", "visibility_m": None, "sun_azimuth_rad": 0.05,
+                       "sun_elevation_deg": 8.0, "glint_gain": 2.2},
+        "camera": _CLEAR_LENS,
+    },
+}
+
+
+def _merge(base: dict[str, Any], patch: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in patch.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def apply_preset(settings: SimSettings, name: str) -> SimSettings:
+    """A copy of ``settings`` with preset ``name`` merged in; UnknownNameError lists the presets."""
+    check_choice("preset", name, PRESETS)
+    try:
+        return SimSettings.model_validate(_merge(settings.model_dump(), PRESETS[name]))
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc)) from None

@@ -1,0 +1,78 @@
+"""``usvdash trial``: closed-loop controller x tracker trials in the simulator.
+
+    usvdash trial --scenario line,triangle --sea calm,storm --controller pid,smc,lqr \
+        --tracker oracle --seeds 3 --out out/trial [--duration-s 120] [--workers 2]
+
+Writes ``runs/*.npz`` (one per run; existing ones are reused), ``metrics.json``, ``metrics.csv``,
+the figures (PNG) and ``report.md`` under ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+from usvdash.config import load_settings, with_override
+from usvdash.errors import ConfigError
+
+
+def _names(text: str) -> list[str]:
+    return [n.strip() for n in text.split(",") if n.strip()]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", default="line,triangle",
+                        help="target paths, comma-separated: line, triangle, circle, evasive")
+    parser.add_argument("--sea", default="calm,storm",
+                        help="sea/weather presets, comma-separated (calm, moderate, storm, ...)")
+    parser.add_argument("--controller", default="pid,smc,lqr", help="controllers, comma-separated")
+    parser.add_argument("--tracker", default="oracle",
+                        help="trackers, comma-separated (oracle = ground truth, no rendering)")
+    parser.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per condition")
+    parser.add_argument("--duration-s", type=float, default=120.0, help="simulated time per run")
+    parser.add_argument("--out", default="out/trial", help="output folder")
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                        help="parallel processes (1 = in this process)")
+    parser.add_argument("--lock-s", type=float, default=20.0,
+                        help="range RMS is taken after this time (s)")
+    parser.add_argument("--speed-law", choices=["standoff", "paper"], default=None,
+                        help="override pipeline.guidance.speed_law")
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from usvdash.trials.metrics import MetricOptions
+    from usvdash.trials.report import write_report
+    from usvdash.trials.runner import run_all
+    from usvdash.trials.scenarios import build_specs
+
+    settings = load_settings(getattr(args, "config", None))
+    if args.speed_law:
+        settings = with_override(settings, "pipeline.guidance.speed_law", args.speed_law)
+    if args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    if not args.lock_s >= 0:
+        raise ConfigError(f"--lock-s must be >= 0, got {args.lock_s}")
+    specs = build_specs(
+        scenarios=_names(args.scenario), seas=_names(args.sea), controllers=_names(args.controller),
+        trackers=_names(args.tracker), seeds=args.seeds, duration_s=args.duration_s,
+    )
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    with tqdm(total=len(specs), desc="trial", unit="run") as bar:
+        def done(spec, err):  # type: ignore[no-untyped-def]
+            bar.set_postfix_str(f"{spec.key}{' FAILED' if err else ''}", refresh=False)
+            bar.update(1)
+
+        failures = run_all(specs, settings, out, workers=args.workers, on_done=done)
+    wall_s = time.perf_counter() - t0
+    doc = write_report(specs, out, standoff_m=settings.pipeline.guidance.standoff_m,
+                       failures=failures, opts=MetricOptions(lock_s=args.lock_s), wall_s=wall_s)
+    print(f"{len(doc['runs'])} runs in {wall_s:.1f} s -> {out / 'report.md'}")
+    if failures:
+        print(f"{len(failures)} runs failed; see {out / 'runs'}/*.error.txt")
+        return 1
+    return 0

@@ -1,0 +1,100 @@
+"""Trial specifications: which scenario, sea, controller, tracker and seed one closed-loop run uses.
+
+A spec is a frozen value with a stable file name, so the runner can write one result file per run
+and skip the runs already on disk (resume), and the report reads only those files.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from usvdash.config import Settings
+from usvdash.errors import ConfigError, UnknownNameError
+
+SCENARIOS = ("line", "triangle", "circle", "evasive")
+"""Target paths a trial may use (``usvdash.sim`` also has ``waypoints``, which needs points)."""
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One closed-loop run."""
+
+    scenario: str
+    sea: str
+    controller: str
+    tracker: str
+    seed: int
+    duration_s: float
+
+    @property
+    def key(self) -> str:
+        """File-name stem, unique per spec."""
+        return (f"{self.scenario}_{self.sea}_{self.controller}_{self.tracker}_s{self.seed}"
+                f"_{self.duration_s:g}s")
+
+    @property
+    def group(self) -> tuple[str, str, str, str]:
+        """What the mean +- std is taken over seeds of."""
+        return (self.scenario, self.sea, self.controller, self.tracker)
+
+
+def sea_presets() -> list[str]:
+    from usvdash.sim.presets import PRESETS
+
+    return sorted(PRESETS)
+
+
+def sim_settings_for(settings: Settings, spec: TrialSpec) -> Settings:
+    """``settings`` with the spec's sea preset and target scenario applied (seed set per run)."""
+    from usvdash.sim.presets import apply_preset
+
+    sim = apply_preset(settings.sim, spec.sea)
+    sim = sim.model_copy(update={
+        "seed": spec.seed,
+        "target": sim.target.model_copy(update={"scenario": spec.scenario}),
+    })
+    return settings.model_copy(update={"sim": sim})
+
+
+def build_specs(
+    *,
+    scenarios: Sequence[str],
+    seas: Sequence[str],
+    controllers: Sequence[str],
+    trackers: Sequence[str],
+    seeds: int,
+    duration_s: float,
+) -> list[TrialSpec]:
+    """The full grid, every name checked against its registry first (UnknownNameError lists them)."""
+    from usvdash.control import available_controllers
+    from usvdash.pipeline.trackers import available
+
+    if seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {seeds}")
+    if not duration_s > 0:
+        raise ConfigError(f"--duration-s must be > 0, got {duration_s}")
+    checks = (
+        ("scenario", scenarios, list(SCENARIOS)),
+        ("sea", seas, sea_presets()),
+        ("controller", controllers, list(available_controllers())),
+    )
+    for kind, names, choices in checks:
+        if not names:
+            raise ConfigError(f"give at least one {kind}; choose from: {', '.join(choices)}")
+        for name in names:
+            if name not in choices:
+                raise UnknownNameError(kind, name, choices)
+    ready = available()
+    for name in trackers:
+        if name not in ready:
+            raise UnknownNameError("tracker", name, ready)
+        if ready[name] is not None:
+            raise ConfigError(f"tracker '{name}' is not ready: {ready[name]}")
+    return [
+        TrialSpec(sc, sea, ctrl, trk, seed, float(duration_s))
+        for sc, sea, ctrl, trk, seed in itertools.product(
+            scenarios, seas, controllers, trackers, range(seeds)
+        )
+    ]

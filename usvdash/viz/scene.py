@@ -1,0 +1,83 @@
+"""The 3D view: USV, target, their trails and the camera frustum, in a viser scene.
+
+viser serves it on 127.0.0.1 only (it has no authentication); the API proxies it under /viz/.
+A daemon thread samples the telemetry bus at ``rate_hz``, so the scene never slows the loop.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import deque
+
+import numpy as np
+import viser
+
+from usvdash.pipeline.telemetry import TelemetryBus
+
+TRAIL_POINTS = 600
+
+
+def _yaw_wxyz(psi_rad: float) -> tuple[float, float, float, float]:
+    """Quaternion (w, x, y, z) of a rotation by ``psi_rad`` about +z."""
+    return (math.cos(psi_rad / 2), 0.0, 0.0, math.sin(psi_rad / 2))
+
+
+class Scene3D:
+    """A viser server mirroring the world from the telemetry bus."""
+
+    def __init__(self, bus: TelemetryBus, *, port: int = 0, hfov_deg: float = 60.0,
+                 aspect: float = 4 / 3, rate_hz: float = 10.0) -> None:
+        self._bus = bus
+        self._server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+        scene = self._server.scene
+        scene.set_up_direction("+z")
+        scene.add_grid("/sea", width=200.0, height=200.0, cell_size=5.0, section_size=25.0,
+                       cell_color=(40, 90, 140), section_color=(30, 60, 110))
+        self._usv = scene.add_box("/usv", color=(240, 160, 20), dimensions=(1.5, 0.8, 0.4))
+        self._target = scene.add_box("/target", color=(230, 230, 230), dimensions=(2.0, 0.9, 0.6))
+        self._frustum = scene.add_camera_frustum(
+            "/usv/camera", fov=math.radians(hfov_deg), aspect=aspect, scale=1.5,
+            color=(255, 200, 0),
+            # camera looks along +x of the boat: rotate the frustum's +z onto +x
+            wxyz=(0.5, -0.5, 0.5, -0.5), position=(0.4, 0.0, 0.6),
+        )
+        self._trails = {"usv": deque(maxlen=TRAIL_POINTS), "target": deque(maxlen=TRAIL_POINTS)}
+        self._period_s = 1.0 / rate_hz
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="usvdash-viz", daemon=True)
+        self._thread.start()
+
+    @property
+    def port(self) -> int:
+        return self._server.get_port()
+
+    def _run(self) -> None:
+        last_version = -1
+        while not self._stop.wait(self._period_s):
+            version = self._bus.version("telemetry")
+            sample = self._bus.latest("telemetry")
+            if sample is None or version == last_version:
+                continue
+            last_version = version
+            self._update(sample)
+
+    def _update(self, sample: dict) -> None:
+        for key, handle, colour in (("usv", self._usv, (240, 160, 20)),
+                                    ("target", self._target, (230, 230, 230))):
+            pose = sample[key]
+            handle.position = (pose["x_m"], pose["y_m"], 0.2)
+            handle.wxyz = _yaw_wxyz(pose["psi_rad"])
+            trail = self._trails[key]
+            trail.append((pose["x_m"], pose["y_m"], 0.05))
+            if len(trail) >= 2:
+                pts = np.asarray(trail, dtype=np.float32)
+                segments = np.stack([pts[:-1], pts[1:]], axis=1)
+                self._server.scene.add_line_segments(
+                    f"/trail_{key}", segments, colors=colour, thickness=0.08
+                )
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        self._server.stop()

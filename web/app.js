@@ -1,0 +1,172 @@
+// usvdash operator page: log-in, then the dashboard (video, plots, status, commands, teleop, sim
+// environment, 3D scene). Plain ES modules and vendored uPlot; no build step (docs/dashboard.md).
+
+import { api, ApiError, showMessage } from './js/api.js';
+import { ReconnectingSocket } from './js/socket.js';
+import { VideoView } from './js/video.js';
+import { Plots } from './js/plots.js';
+import { Teleop } from './js/teleop.js';
+import { renderStatus } from './js/status.js';
+import { applyRole, bindControls, bindEnvironment, fillEnvironment, fillSelections, syncSelections } from './js/controls.js';
+
+const $ = (id) => document.getElementById(id);
+
+// What the browser tests and bench/bench_latency.py read.
+const stats = (window.__usvdash = {
+  framesShown: 0, lastSeq: -1, latencies_ms: [], lastMeta: null, status: null, role: null,
+  telemetryCount: 0, plotUpdates: 0, heartbeatsSent: 0, manualSent: 0,
+});
+
+let role = null;
+let status = {};
+let sockets = [];
+let statusTimer = null;
+let started = false;
+
+function setLink(name, state) { $(`link-${name}`).dataset.state = state; }
+
+function onStatus(s, fromRest) {
+  // Lease ownership and role are per client: take them from REST, the rest from whichever is newer.
+  const keep = fromRest ? {} : { you_hold_lease: status.you_hold_lease, role: status.role };
+  status = { ...status, ...s, ...keep };
+  stats.status = status;
+  renderStatus(status);
+  syncSelections(status);
+  applyRole(role, status);
+}
+
+async function refreshStatus() {
+  try {
+    onStatus(await api('GET', '/api/status'), true);
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 401) logout(false, 'session expired: log in again');
+  }
+}
+
+function showLogin(text) {
+  $('dashboard').hidden = true;
+  $('login').hidden = false;
+  $('role').hidden = true;
+  $('logout-btn').hidden = true;
+  $('token-input').focus();
+  if (text) showMessage(text);
+}
+
+async function logout(callServer, text) {
+  sockets.forEach((s) => s.stop());
+  sockets = [];
+  clearInterval(statusTimer);
+  if (callServer) { try { await api('POST', '/api/logout'); } catch { /* already gone */ } }
+  if (text) sessionStorage.setItem('usvdash-msg', text);
+  location.reload();
+}
+
+function startDashboard(r) {
+  role = r;
+  stats.role = r;
+  $('login').hidden = true;
+  $('dashboard').hidden = false;
+  const roleEl = $('role');
+  roleEl.textContent = r;
+  roleEl.className = `role ${r}`;
+  roleEl.hidden = false;
+  $('logout-btn').hidden = false;
+  applyRole(role, status);
+  if (started) return;
+  started = true;
+
+  const authLost = (code) => {
+    if (code === 4401) logout(false, 'session expired: log in again');
+  };
+  const operator = () => role === 'operator';
+  let control = { send: () => false, open: false };
+
+  const video = new VideoView($('video'), stats, {
+    canPick: operator,
+    onPick: async (box) => {
+      try {
+        await api('POST', '/api/target', box);
+        showMessage('target picked: the tracker takes over', 'info');
+      } catch (err) {
+        showMessage(`${err.message} (${err.status || 'network'})`);
+      }
+      refreshStatus();
+    },
+    onTooSmall: () => showMessage('box under 1% of the frame ignored: drag a larger box', 'info'),
+  });
+  const plots = new Plots(stats);
+
+  sockets.push(new ReconnectingSocket('/ws/video', {
+    binary: true, onMessage: (d) => { if (d instanceof ArrayBuffer) video.push(d); },
+    onState: (s) => setLink('video', s), onAuthLost: authLost,
+  }));
+  sockets.push(new ReconnectingSocket('/ws/telemetry', {
+    onMessage: (d) => {
+      let msg;
+      try { msg = JSON.parse(d); } catch { return; }
+      if (msg.type !== 'telemetry') return;
+      stats.telemetryCount += 1;
+      plots.push(msg);
+      if (msg.status) onStatus(msg.status, false);
+    },
+    onState: (s) => setLink('telemetry', s), onAuthLost: authLost,
+  }));
+  if (operator()) {
+    control = new ReconnectingSocket('/ws/control', {
+      onMessage: (d) => {
+        try {
+          const msg = JSON.parse(d);
+          if (msg.type === 'error') showMessage(msg.detail);
+        } catch { /* not JSON: ignore */ }
+      },
+      onState: (s) => setLink('control', s), onAuthLost: authLost,
+    });
+    sockets.push(control);
+    new Teleop(control, stats, {
+      enabled: operator,
+      onDrive: (cmd) => {
+        const el = $('teleop-state');
+        el.classList.toggle('driving', Boolean(cmd));
+        el.textContent = cmd ? `Driving: surge ${cmd.surge.toFixed(2)}, yaw ${cmd.yaw.toFixed(2)} (release to stop)`
+          : 'Drive: hold W/A/S/D or arrows, or a gamepad stick (deadman).';
+      },
+    });
+  } else {
+    $('link-control').hidden = true;
+  }
+  bindControls({ control, refreshStatus, status: () => status });
+  bindEnvironment();
+  fillSelections().then(() => syncSelections(status)).catch((e) => showMessage(`trackers/controllers: ${e.message}`));
+  fillEnvironment().catch((e) => showMessage(`sim environment: ${e.message}`));
+  api('GET', '/api/viz').then((v) => {
+    if (v && v.enabled && v.path) { $('viz-frame').src = v.path; $('viz-panel').hidden = false; }
+  }).catch(() => { /* no 3D scene */ });
+  refreshStatus();
+  statusTimer = setInterval(refreshStatus, 1000);
+}
+
+async function boot() {
+  $('login-form').addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    try {
+      const r = await api('POST', '/api/login', { token: $('token-input').value });
+      $('token-input').value = '';
+      showMessage(`logged in as ${r.role}`, 'info');
+      startDashboard(r.role);
+    } catch (err) {
+      showMessage(`log-in failed: ${err.message}`);
+    }
+  });
+  $('logout-btn').addEventListener('click', () => logout(true));
+  const saved = sessionStorage.getItem('usvdash-msg');
+  if (saved) { sessionStorage.removeItem('usvdash-msg'); }
+  try {
+    const s = await api('GET', '/api/status');  // an existing session cookie skips the form
+    status = s;
+    startDashboard(s.role);
+  } catch {
+    showLogin(saved);
+  }
+}
+
+boot();

@@ -1,0 +1,139 @@
+// Operator controls: tracker/controller selects, arm/disarm/e-stop/reset/lease buttons, the simulated
+// environment. Every change goes to the REST API; failures show the server's detail in the message line.
+
+import { api, tryApi, showMessage } from './api.js';
+
+const $ = (id) => document.getElementById(id);
+
+export async function fillSelections() {
+  const [trackers, controllers] = await Promise.all([api('GET', '/api/trackers'), api('GET', '/api/controllers')]);
+  const ts = $('tracker-select');
+  ts.replaceChildren(...trackers.map((t) => {
+    const o = new Option(t.name, t.name);
+    o.disabled = !t.ready;
+    o.title = t.ready ? (t.description || '') : (t.reason || 'not ready');
+    return o;
+  }));
+  const cs = $('controller-select');
+  cs.replaceChildren(...controllers.map((c) => {
+    const o = new Option(c.name, c.name);
+    o.title = c.description || '';
+    return o;
+  }));
+}
+
+/** Keep the selects showing what the server runs, unless the operator is using them. */
+export function syncSelections(status) {
+  for (const [id, value] of [['tracker-select', status.tracker], ['controller-select', status.controller]]) {
+    const el = $(id);
+    if (value && document.activeElement !== el && el.value !== value) el.value = value;
+  }
+}
+
+export function bindControls(ctx) {
+  for (const kind of ['tracker', 'controller']) {
+    $(`${kind}-select`).addEventListener('change', async (ev) => {
+      const r = await tryApi('PUT', '/api/selection', { [kind]: ev.target.value }, `${kind}: ${ev.target.value}`);
+      if (r === undefined) ev.target.value = ctx.status()[kind] || '';  // refused: show what runs
+      ctx.refreshStatus();
+    });
+  }
+  $('arm-btn').addEventListener('click', async () => {
+    await tryApi('POST', '/api/arm', undefined, 'armed: autonomy follows the target');
+    ctx.refreshStatus();
+  });
+  $('disarm-btn').addEventListener('click', async () => {
+    await tryApi('POST', '/api/disarm', undefined, 'disarmed');
+    ctx.refreshStatus();
+  });
+  $('estop-btn').addEventListener('click', async () => {
+    ctx.control.send({ type: 'estop' });  // the fast path; REST below confirms it and reports errors
+    await tryApi('POST', '/api/estop', undefined, 'E-STOP latched: thrust is zero until reset');
+    ctx.refreshStatus();
+  });
+  $('reset-btn').addEventListener('click', async () => {
+    if (!window.confirm('Reset the E-STOP latch? The boat stays disarmed until you arm it again.')) return;
+    await tryApi('POST', '/api/reset', { confirm: true }, 'E-STOP reset');
+    ctx.refreshStatus();
+  });
+  $('clear-target-btn').addEventListener('click', async () => {
+    await tryApi('DELETE', '/api/target', undefined, 'target cleared');
+    ctx.refreshStatus();
+  });
+  $('lease-btn').addEventListener('click', async () => {
+    if (ctx.status().you_hold_lease) {
+      await tryApi('DELETE', '/api/lease', undefined, 'control released');
+    } else {
+      try {
+        await api('POST', '/api/lease', {});
+        showMessage('you hold control', 'info');
+      } catch (err) {
+        if (err.status === 409 && window.confirm(`${err.message}\nTake over control?`)) {
+          await tryApi('POST', '/api/lease', { take_over: true }, 'you took over control');
+        } else {
+          showMessage(`${err.message} (${err.status || 'network'})`);
+        }
+      }
+    }
+    ctx.refreshStatus();
+  });
+}
+
+/** Enable what the role and state allow. E-STOP stays enabled for every operator, always. */
+export function applyRole(role, status) {
+  const op = role === 'operator';
+  for (const id of ['arm-btn', 'disarm-btn', 'reset-btn', 'clear-target-btn', 'lease-btn',
+    'tracker-select', 'controller-select']) $(id).disabled = !op;
+  $('estop-btn').disabled = !op;
+  for (const el of document.querySelectorAll('#sim-panel select, #sim-panel input')) el.disabled = !op;
+  const lease = $('lease-btn');
+  lease.textContent = status && status.you_hold_lease ? 'Release control' : 'Take control';
+  lease.classList.toggle('active', Boolean(status && status.you_hold_lease));
+  $('video').classList.toggle('no-pick', !op);
+  $('video-hint').textContent = op ? 'drag a box around the target' : 'viewer: watching only';
+}
+
+// ------------------------------------------------------------------ simulated environment
+const SLIDERS = [
+  ['wind-x', (v) => `${v.toFixed(1)} m/s`], ['wind-y', (v) => `${v.toFixed(1)} m/s`],
+  ['gust-sigma', (v) => `${v.toFixed(1)} m/s`], ['visibility-m', (v) => `${v.toFixed(0)} m`],
+  ['severity', (v) => v.toFixed(1)],
+];
+
+function showSlider(id) { $(`${id}-out`).textContent = SLIDERS.find((s) => s[0] === id)[1](Number($(id).value)); }
+
+export async function fillEnvironment() {
+  const env = await api('GET', '/api/sim/environment');
+  if (env.sea_state) $('sea-state').value = env.sea_state;
+  if (Array.isArray(env.wind_m_s)) { $('wind-x').value = env.wind_m_s[0]; $('wind-y').value = env.wind_m_s[1]; }
+  if (typeof env.gust_sigma_m_s === 'number') $('gust-sigma').value = env.gust_sigma_m_s;
+  if (env.visibility) $('visibility').value = env.visibility;
+  if (typeof env.visibility_m === 'number') $('visibility-m').value = env.visibility_m;
+  if (typeof env.severity === 'number') $('severity').value = env.severity;
+  SLIDERS.forEach(([id]) => showSlider(id));
+  if (typeof env.visibility_m !== 'number') $('visibility-m-out').textContent = 'default';
+}
+
+export function bindEnvironment() {
+  let timer = null;
+  const pending = {};
+  const put = (patch) => {
+    Object.assign(pending, patch);
+    clearTimeout(timer);
+    timer = setTimeout(async () => {
+      const body = { ...pending };
+      for (const k of Object.keys(pending)) delete pending[k];
+      const r = await tryApi('PUT', '/api/sim/environment', body);
+      if (r === undefined) fillEnvironment().catch(() => {});
+    }, 150);
+  };
+  $('sea-state').addEventListener('change', (ev) => put({ sea_state: ev.target.value }));
+  $('visibility').addEventListener('change', (ev) => put({ visibility: ev.target.value }));
+  const wind = () => put({ wind_m_s: [Number($('wind-x').value), Number($('wind-y').value)] });
+  for (const [id] of SLIDERS) $(id).addEventListener('input', () => showSlider(id));
+  $('wind-x').addEventListener('change', wind);
+  $('wind-y').addEventListener('change', wind);
+  $('gust-sigma').addEventListener('change', (ev) => put({ gust_sigma_m_s: Number(ev.target.value) }));
+  $('visibility-m').addEventListener('change', (ev) => put({ visibility_m: Number(ev.target.value) }));
+  $('severity').addEventListener('change', (ev) => put({ severity: Number(ev.target.value) }));
+}

@@ -1,0 +1,95 @@
+// Live plots with uPlot (vendored, global `uPlot`): the last 60 s of telemetry, redrawn at ~15 Hz
+// (>= 10 Hz) from a ring of plain arrays. uPlot redraws 2500 points in well under a millisecond.
+
+const WINDOW_S = 60;
+const REDRAW_MS = 66;
+const AXIS = { stroke: '#9aa0a8', grid: { stroke: '#2e3238', width: 1 }, ticks: { stroke: '#2e3238', width: 1 } };
+
+const CHARTS = [
+  { el: 'plot-pixel', title: 'Pixel error', unit: 'px',
+    series: [{ key: 'pixel_error_x_px', label: 'e_x px', stroke: '#f2c230' }] },
+  { el: 'plot-heading', title: 'Heading error', unit: 'deg',
+    series: [{ key: 'heading_error_rad', label: 'e_psi deg', stroke: '#4aa3ff', scale: 180 / Math.PI }] },
+  { el: 'plot-range', title: 'Range and range error', unit: 'm',
+    series: [{ key: 'range_m', label: 'range m', stroke: '#3ecf5b' },
+             { key: 'range_error_m', label: 'range err m', stroke: '#f0a020' }] },
+  { el: 'plot-thrust', title: 'Thrust', unit: 'N',
+    series: [{ key: 'thrust_left_n', label: 'T_L N', stroke: '#ff6b6b' },
+             { key: 'thrust_right_n', label: 'T_R N', stroke: '#b18cff' }] },
+];
+
+function num(v) { return typeof v === 'number' && Number.isFinite(v) ? v : null; }
+
+export class Plots {
+  constructor(stats) {
+    this.stats = stats;
+    this.t = [];
+    this.cols = {};
+    this.dirty = false;
+    this.charts = CHARTS.map((spec) => this.make(spec));
+    setInterval(() => this.redraw(), REDRAW_MS);
+    const ro = new ResizeObserver(() => this.resize());
+    ro.observe(document.getElementById('plots'));
+  }
+
+  make(spec) {
+    const el = document.getElementById(spec.el);
+    spec.series.forEach((s) => { this.cols[s.key] = []; });
+    const opts = {
+      title: spec.title,
+      width: Math.max(200, el.clientWidth - 8),
+      height: 150,
+      scales: { x: { time: false } },
+      axes: [{ ...AXIS, values: (u, v) => v.map((x) => `${x.toFixed(0)}s`) },
+             { ...AXIS, size: 46, label: spec.unit, labelSize: 14 }],
+      series: [{ label: "t s" },
+               ...spec.series.map((s) => ({ label: s.label, stroke: s.stroke, width: 1.5,
+                 value: (u, v) => (v == null ? '-' : v.toFixed(2)) }))],
+      legend: { live: false },
+      cursor: { drag: { x: false, y: false } },
+    };
+    return { spec, el, plot: new uPlot(opts, [[], ...spec.series.map(() => [])], el) };
+  }
+
+  /** One /ws/telemetry message. */
+  push(msg) {
+    const t = num(msg.t_s);
+    if (t === null) return;
+    if (this.t.length && t < this.t[this.t.length - 1]) this.clear();  // the server restarted
+    this.t.push(t);
+    for (const { spec } of this.charts) {
+      for (const s of spec.series) {
+        const v = num(msg[s.key]);
+        this.cols[s.key].push(v === null ? null : v * (s.scale || 1));
+      }
+    }
+    let drop = 0;
+    while (drop < this.t.length && t - this.t[drop] > WINDOW_S) drop += 1;
+    if (drop) {
+      this.t.splice(0, drop);
+      for (const k of Object.keys(this.cols)) this.cols[k].splice(0, drop);
+    }
+    this.dirty = true;
+  }
+
+  clear() {
+    this.t = [];
+    for (const k of Object.keys(this.cols)) this.cols[k] = [];
+  }
+
+  redraw() {
+    if (!this.dirty) return;
+    this.dirty = false;
+    for (const { spec, plot } of this.charts) {
+      plot.setData([this.t, ...spec.series.map((s) => this.cols[s.key])]);
+    }
+    this.stats.plotUpdates += 1;
+  }
+
+  resize() {
+    for (const { el, plot } of this.charts) {
+      const w = Math.max(200, el.clientWidth - 8);
+      if (Math.abs(plot.width - w) > 2) plot.setSize({ width: w, height: 150 });
+    }
+  }
+}

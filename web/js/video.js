@@ -1,0 +1,215 @@
+// Live video: decode `uint32 LE n` + n bytes of JSON metadata + JPEG (docs/api.md, /ws/video), keep only
+// the newest decoded frame, draw it on requestAnimationFrame with overlays made from that frame's own
+// metadata (so box and image always match), and let an operator drag a box to pick the target
+// (QGroundControl semantics: normalized 0..1 corners, green while dragging, boxes under 1 % ignored).
+
+const STATE_COLOURS = {
+  tracking: '#ff3b30',  // the tracker's box: red (QGC)
+  coast: '#f0a020',     // predicted, not measured: amber
+  search: '#9aa0a8',
+  hold: '#9aa0a8',
+  none: '#9aa0a8',
+};
+const DRAG_COLOUR = '#3ecf5b';
+const MIN_AREA_FRAC = 0.01;
+const LATENCY_CAP = 2000;
+
+export function decodeFrame(buf) {
+  const view = new DataView(buf);
+  const n = view.getUint32(0, true);
+  const meta = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
+  const jpeg = new Uint8Array(buf, 4 + n);
+  return { meta, jpeg };
+}
+
+/** Normalized corners of a drag, or null when the box is under 1 % of the frame (a click, not a pick). */
+export function dragToBox(a, b) {
+  const clamp = (v) => Math.min(1, Math.max(0, v));
+  const x0 = clamp(Math.min(a.x, b.x)), x1 = clamp(Math.max(a.x, b.x));
+  const y0 = clamp(Math.min(a.y, b.y)), y1 = clamp(Math.max(a.y, b.y));
+  if ((x1 - x0) * (y1 - y0) < MIN_AREA_FRAC) return null;
+  return { x0, y0, x1, y1 };
+}
+
+export class VideoView {
+  constructor(canvas, stats, { canPick, onPick, onTooSmall }) {
+    this.canvas = canvas;
+    this.ctx = canvas.getContext('2d');
+    this.stats = stats;
+    this.canPick = canPick;
+    this.onPick = onPick;
+    this.onTooSmall = onTooSmall;
+    this.shown = null;        // {bitmap, meta} on screen
+    this.pending = null;      // newest decoded, not yet drawn
+    this.nextRaw = null;      // newest undecoded message while a decode runs
+    this.decoding = false;
+    this.newestSeq = -1;
+    this.drag = null;         // {a, b} normalized while dragging
+    this.picked = null;       // {box, until_ms}: the green box until the tracker answers
+    this.dirty = true;
+    this.bindPointer();
+    new ResizeObserver(() => this.fit()).observe(canvas.parentElement);
+    const loop = () => { this.draw(); requestAnimationFrame(loop); };
+    requestAnimationFrame(loop);
+  }
+
+  /** Called per /ws/video message; never queues more than one undecoded frame. */
+  push(buf) {
+    if (this.decoding) { this.nextRaw = buf; return; }
+    this.decode(buf);
+  }
+
+  async decode(buf) {
+    this.decoding = true;
+    try {
+      const { meta, jpeg } = decodeFrame(buf);
+      if (meta.seq > this.newestSeq) {
+        const bitmap = await createImageBitmap(new Blob([jpeg], { type: 'image/jpeg' }));
+        if (meta.seq > this.newestSeq) {
+          this.newestSeq = meta.seq;
+          if (this.pending) this.pending.bitmap.close();
+          this.pending = { bitmap, meta };
+        } else {
+          bitmap.close();
+        }
+      }
+    } catch (err) {
+      this.stats.decodeErrors = (this.stats.decodeErrors || 0) + 1;
+    } finally {
+      this.decoding = false;
+      if (this.nextRaw) { const next = this.nextRaw; this.nextRaw = null; this.decode(next); }
+    }
+  }
+
+  draw() {
+    if (this.pending) {
+      if (this.shown) this.shown.bitmap.close();
+      this.shown = this.pending;
+      this.pending = null;
+      const m = this.shown.meta;
+      const s = this.stats;
+      s.framesShown += 1;
+      s.lastSeq = m.seq;
+      s.lastMeta = m;
+      s.latencies_ms.push((Date.now() / 1000 - m.t_wall_s) * 1000);
+      if (s.latencies_ms.length > LATENCY_CAP) s.latencies_ms.splice(0, s.latencies_ms.length - LATENCY_CAP);
+      this.dirty = true;
+    }
+    if (!this.dirty || !this.shown) return;
+    this.dirty = false;
+    const { bitmap, meta } = this.shown;
+    const W = meta.width || bitmap.width, H = meta.height || bitmap.height;
+    if (this.canvas.width !== W || this.canvas.height !== H) {
+      this.canvas.width = W; this.canvas.height = H; this.fit();
+    }
+    const ctx = this.ctx;
+    ctx.drawImage(bitmap, 0, 0, W, H);
+    this.drawOverlays(ctx, meta, W, H);
+  }
+
+  /** Largest size with the frame's aspect ratio that fits the video box (no letterbox maths later). */
+  fit() {
+    const box = this.canvas.parentElement;
+    const k = Math.min(box.clientWidth / this.canvas.width, box.clientHeight / this.canvas.height);
+    if (!(k > 0)) return;
+    this.canvas.style.width = `${Math.floor(this.canvas.width * k)}px`;
+    this.canvas.style.height = `${Math.floor(this.canvas.height * k)}px`;
+    this.dirty = true;
+  }
+
+  drawOverlays(ctx, meta, W, H) {
+    // Sizes in frame pixels, scaled so the overlay looks the same on screen at any frame size.
+    const lw = Math.max(0.8, (1.3 * this.canvas.width) / Math.max(1, this.canvas.clientWidth));
+    const cx = W / 2, cy = H / 2;
+    ctx.lineWidth = lw;
+    // Image-centre crosshair.
+    ctx.strokeStyle = 'rgba(255,255,255,0.75)';
+    ctx.beginPath();
+    ctx.moveTo(cx - 14 * lw, cy); ctx.lineTo(cx - 4 * lw, cy);
+    ctx.moveTo(cx + 4 * lw, cy); ctx.lineTo(cx + 14 * lw, cy);
+    ctx.moveTo(cx, cy - 14 * lw); ctx.lineTo(cx, cy - 4 * lw);
+    ctx.moveTo(cx, cy + 4 * lw); ctx.lineTo(cx, cy + 14 * lw);
+    ctx.stroke();
+
+    const state = meta.track_state || 'none';
+    const font = `${Math.round(11 * lw)}px system-ui, sans-serif`;
+    ctx.font = font;
+    if (meta.box) {
+      const [x, y, w, h] = meta.box;
+      const colour = STATE_COLOURS[state] || STATE_COLOURS.none;
+      ctx.strokeStyle = colour;
+      ctx.lineWidth = 2 * lw;
+      if (state === 'coast') ctx.setLineDash([6 * lw, 4 * lw]);
+      ctx.strokeRect(x, y, w, h);
+      ctx.setLineDash([]);
+      // Pixel-error vector: image centre -> box centre (the error the guidance turns into a bearing).
+      const bx = x + w / 2, by = y + h / 2;
+      ctx.strokeStyle = colour;
+      ctx.lineWidth = lw;
+      ctx.beginPath(); ctx.moveTo(cx, cy); ctx.lineTo(bx, by); ctx.stroke();
+      ctx.beginPath(); ctx.arc(bx, by, 3 * lw, 0, 2 * Math.PI); ctx.fillStyle = colour; ctx.fill();
+      const label = `${state}${typeof meta.score === 'number' ? ` ${meta.score.toFixed(2)}` : ''}`;
+      this.tag(ctx, label, x, Math.max(0, y - 16 * lw), colour, lw);
+    }
+    const lines = [];
+    if (typeof meta.range_m === 'number') lines.push(`range ${meta.range_m.toFixed(1)} m`);
+    if (meta.pixel_error_px) lines.push(`err ${meta.pixel_error_px[0].toFixed(0)}, ${meta.pixel_error_px[1].toFixed(0)} px`);
+    if (!meta.box) lines.push(state === 'none' ? 'no target' : `${state}`);
+    lines.forEach((t, i) => this.tag(ctx, t, 6 * lw, 6 * lw + i * 17 * lw, '#ffffff', lw));
+
+    const drawBox = this.drag ? dragToBoxLoose(this.drag.a, this.drag.b)
+      : (this.picked && performance.now() < this.picked.until_ms ? this.picked.box : null);
+    if (drawBox) {
+      ctx.strokeStyle = DRAG_COLOUR;
+      ctx.lineWidth = 2 * lw;
+      ctx.strokeRect(drawBox.x0 * W, drawBox.y0 * H, (drawBox.x1 - drawBox.x0) * W, (drawBox.y1 - drawBox.y0) * H);
+    }
+  }
+
+  tag(ctx, text, x, y, colour, lw) {
+    const pad = 3 * lw;
+    const w = ctx.measureText(text).width + 2 * pad;
+    ctx.fillStyle = 'rgba(0,0,0,0.55)';
+    ctx.fillRect(x, y, w, 15 * lw);
+    ctx.fillStyle = colour;
+    ctx.textBaseline = 'top';
+    ctx.fillText(text, x + pad, y + 1.5 * lw);
+  }
+
+  normalized(ev) {
+    const r = this.canvas.getBoundingClientRect();
+    return { x: (ev.clientX - r.left) / r.width, y: (ev.clientY - r.top) / r.height };
+  }
+
+  bindPointer() {
+    const c = this.canvas;
+    c.addEventListener('pointerdown', (ev) => {
+      if (ev.button !== 0 || !this.canPick()) return;
+      c.setPointerCapture(ev.pointerId);
+      const p = this.normalized(ev);
+      this.drag = { a: p, b: p };
+      this.dirty = true;
+    });
+    c.addEventListener('pointermove', (ev) => {
+      if (!this.drag) return;
+      this.drag.b = this.normalized(ev);
+      this.dirty = true;
+    });
+    const end = (ev) => {
+      if (!this.drag) return;
+      this.drag.b = this.normalized(ev);
+      const box = dragToBox(this.drag.a, this.drag.b);
+      this.drag = null;
+      this.dirty = true;
+      if (box === null) { this.onTooSmall(); return; }
+      this.picked = { box, until_ms: performance.now() + 1000 };
+      this.onPick(box);
+    };
+    c.addEventListener('pointerup', end);
+    c.addEventListener('pointercancel', () => { this.drag = null; this.dirty = true; });
+  }
+}
+
+function dragToBoxLoose(a, b) {
+  return { x0: Math.min(a.x, b.x), y0: Math.min(a.y, b.y), x1: Math.max(a.x, b.x), y1: Math.max(a.y, b.y) };
+}

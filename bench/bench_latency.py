@@ -57,7 +57,8 @@ def start_server(port: int, args: argparse.Namespace, log_path: Path) -> subproc
         "USVDASH_SIM__CAMERA__FPS": str(args.fps),
     })
     cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port), "--no-viser"]
-    return subprocess.Popen(cmd, env=env, stdout=log_path.open("wb"), stderr=subprocess.STDOUT)
+    with log_path.open("wb") as log:  # the child keeps its own copy of the descriptor
+        return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
 
 
 def wait_up(client: httpx.Client, proc: subprocess.Popen[bytes], log_path: Path, timeout_s: float = 60) -> None:

@@ -184,6 +184,8 @@ class GuidanceSettings(_Section):
 
 
 class PipelineSettings(_Section):
+    source: str = Field("sim", description="frame source: sim, video, images, camera")
+    source_params: dict[str, Any] = Field(default_factory=dict)
     tracker: str = "nanotrack"
     tracker_params: dict[str, Any] = Field(default_factory=dict)
     guidance: GuidanceSettings = GuidanceSettings()
@@ -212,7 +214,7 @@ class ApiSettings(_Section):
     max_message_bytes: int = Field(4096, gt=0)
     max_messages_per_s: float = Field(100.0, gt=0)
     jpeg_quality: int = Field(80, ge=10, le=100)
-    viser_port: int = Field(8080, ge=0, le=65535)
+    viser_port: int = Field(0, ge=0, le=65535, description="127.0.0.1 only; 0 = any free port")
     enable_viser: bool = True
 
 

@@ -124,6 +124,7 @@ function startDashboard(r) {
     sockets.push(control);
     new Teleop(control, stats, {
       enabled: operator,
+      onPad: (text) => showMessage(text, 'info'),
       onDrive: (cmd) => {
         const el = $('teleop-state');
         el.classList.toggle('driving', Boolean(cmd));
@@ -139,7 +140,9 @@ function startDashboard(r) {
   fillSelections().then(() => syncSelections(status)).catch((e) => showMessage(`trackers/controllers: ${e.message}`));
   fillEnvironment().catch((e) => showMessage(`sim environment: ${e.message}`));
   api('GET', '/api/viz').then((v) => {
-    if (v && v.enabled && v.path) { $('viz-frame').src = v.path; $('viz-panel').hidden = false; }
+    if (v && v.enabled && v.path) {
+      $('viz-frame').src = v.path; $('viz-open').href = v.path; $('viz-panel').hidden = false;
+    }
   }).catch(() => { /* no 3D scene */ });
   refreshStatus();
   statusTimer = setInterval(refreshStatus, 1000);

@@ -1,8 +1,9 @@
 """Browser test set-up: a real ``usvdash serve`` in a subprocess, Debian's chromium via Playwright.
 
 The server gets fixed tokens through the environment and a port picked by binding to port 0 and
-closing (``serve --port 0`` would not tell us the port). The sim runs ``USVDASH_BROWSER_SIM_SPEED``
-times faster than the wall clock (default 2) so the 60 s closed-loop check stays short.
+closing (``serve --port 0`` would not tell us the port). Tests that need the target boat where the
+scenario starts it (15 m ahead) get a fresh server each (~4 s to start); the closed-loop one runs the
+sim ``USVDASH_BROWSER_SIM_SPEED`` times faster than the wall clock (default 2).
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ class Server:
     viewer: httpx.Client
     sim_speed: float
     log_path: Path
+    log_file: Any
 
     def status(self) -> dict[str, Any]:
         r = self.operator.get("/api/status")
@@ -68,12 +70,13 @@ class Server:
         self.operator.delete("/api/target")
 
 
-def start_server(tmp_dir: Path, sim_speed: float, extra_args: list[str] | None = None) -> Server:
-    port = free_port()
+def start_server(tmp_dir: Path, sim_speed: float, extra_args: list[str] | None = None,
+                 port: int | None = None) -> Server:
+    port = port or free_port()
     env = dict(os.environ)
     env["USVDASH_API__OPERATOR_TOKENS"] = f'["{OPERATOR_TOKEN}"]'
     env["USVDASH_API__VIEWER_TOKENS"] = f'["{VIEWER_TOKEN}"]'
-    log_path = tmp_dir / "serve.log"
+    log_path = tmp_dir / f"serve-{port}-{time.monotonic_ns()}.log"
     cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port),
            "--sim-speed", str(sim_speed), "--no-viser", *(extra_args or [])]
     log_file = log_path.open("wb")
@@ -81,10 +84,11 @@ def start_server(tmp_dir: Path, sim_speed: float, extra_args: list[str] | None =
     base = f"http://127.0.0.1:{port}"
     operator = httpx.Client(base_url=base, headers={"Authorization": f"Bearer {OPERATOR_TOKEN}"}, timeout=5)
     viewer = httpx.Client(base_url=base, headers={"Authorization": f"Bearer {VIEWER_TOKEN}"}, timeout=5)
-    server = Server(base, proc, operator, viewer, sim_speed, log_path)
+    server = Server(base, proc, operator, viewer, sim_speed, log_path, log_file)
     deadline = time.monotonic() + START_TIMEOUT_S
     while True:
         if proc.poll() is not None:
+            log_file.close()
             raise RuntimeError(f"usvdash serve exited with {proc.returncode}:\n{server.log_tail()}")
         try:
             if operator.get("/api/status").status_code == 200:
@@ -106,11 +110,62 @@ def stop_server(server: Server) -> None:
     except subprocess.TimeoutExpired:
         server.proc.kill()
         server.proc.wait(timeout=5)
+    server.log_file.close()
 
 
 @pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    srv = start_server(tmp_path_factory.mktemp("serve"), SIM_SPEED)
+    """One server for the tests that do not care where the boats are (sim at wall-clock speed)."""
+    srv = start_server(tmp_path_factory.mktemp("serve"), 1.0)
+    yield srv
+    stop_server(srv)
+
+
+NEAR_M = 20.0
+"""Farther than this the boat is under ~0.2 % of the frame, and a 1 % pick box is mostly sea."""
+
+
+class ScenePool:
+    """One server reused while its boat is still near and in view; restarted (a new world, the boat
+    15 m ahead) only when it has wandered off. Saves a ~4 s start per test."""
+
+    def __init__(self, tmp_dir: Path) -> None:
+        self.tmp_dir, self.current, self.starts = tmp_dir, None, 0
+
+    def get(self) -> Server:
+        if self.current is not None:
+            self.current.settle()
+            truth = self.current.truth()
+            box = truth["box"]
+            if box and truth["range_m"] <= NEAR_M and 0.15 * 640 < box[0] + box[2] / 2 < 0.85 * 640:
+                return self.current
+            stop_server(self.current)
+        self.current = start_server(self.tmp_dir, 1.0)
+        self.starts += 1
+        return self.current
+
+    def close(self) -> None:
+        if self.current is not None:
+            stop_server(self.current)
+
+
+@pytest.fixture(scope="session")
+def scene_pool(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ScenePool]:
+    pool = ScenePool(tmp_path_factory.mktemp("scene"))
+    yield pool
+    pool.close()
+
+
+@pytest.fixture()
+def fresh_server(scene_pool: ScenePool) -> Server:
+    """A settled server whose target boat is near (<= NEAR_M) and in the middle of the view."""
+    return scene_pool.get()
+
+
+@pytest.fixture()
+def fast_server(tmp_path: Path) -> Iterator[Server]:
+    """A new world whose sim clock runs SIM_SPEED times faster, for the 60 s closed-loop check."""
+    srv = start_server(tmp_path, SIM_SPEED)
     yield srv
     stop_server(srv)
 

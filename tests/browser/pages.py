@@ -70,12 +70,21 @@ def drag_on_video(page: Any, box_px: tuple[float, float, float, float], width_px
     page.mouse.up()
 
 
-def iou(a: list[float], b: list[float]) -> float:
-    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = a[2] * a[3] + b[2] * b[3] - inter
-    return inter / union if union > 0 else 0.0
+def on_target(track_box: list[float] | None, truth_box: list[float] | None) -> bool:
+    """The tracker's box holds the boat: >= 60 % of the true box inside it, centres within 30 % of its size.
+
+    Not IoU: the pick box must cover >= 1 % of the frame, which at 15-30 m is 3-10x the boat's area,
+    and the trackers keep that size, so a correct lock has a low IoU.
+    """
+    if not track_box or not truth_box:
+        return False
+    tx, ty, tw, th = track_box
+    gx, gy, gw, gh = truth_box
+    ix = max(0.0, min(tx + tw, gx + gw) - max(tx, gx))
+    iy = max(0.0, min(ty + th, gy + gh) - max(ty, gy))
+    inside = ix * iy / max(gw * gh, 1e-9)
+    dx, dy = (tx + tw / 2) - (gx + gw / 2), (ty + th / 2) - (gy + gh / 2)
+    return inside >= 0.6 and (dx * dx + dy * dy) ** 0.5 <= 0.3 * max(tw, th)
 
 
 def lock_on_target(page: Any, server: Server) -> dict[str, Any]:
@@ -87,14 +96,23 @@ def lock_on_target(page: Any, server: Server) -> dict[str, Any]:
         drag_on_video(page, pick_box(truth["box"], w_px, h_px), w_px, h_px)
     assert resp.value.status == 200, resp.value.text()
 
-    def locked() -> dict[str, Any] | None:
-        m = stats(page)["lastMeta"]
-        t = server.truth()
-        if m["track_state"] == "tracking" and m["box"] and t["box"] and iou(m["box"], t["box"]) > 0.3:
-            return m
-        return None
+    last: list[Any] = []
 
-    return wait_for("the tracker to lock on the boat", locked, 10)
+    def locked() -> dict[str, Any] | None:
+        m, t = stats(page)["lastMeta"], server.truth()
+        last[:] = [m["track_state"], m["box"], t["box"]]
+        # Held for three looks in a row, not one lucky frame.
+        ok = m["track_state"] == "tracking" and m["seq"] > first_seq and on_target(m["box"], t["box"])
+        hits.append(ok)
+        return m if hits[-3:] == [True] * 3 else None
+
+    hits: list[bool] = []
+    first_seq = meta["seq"]
+    try:
+        return wait_for("the tracker to lock on the boat", locked, 10, every_s=0.1)
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}; state, tracker box, true box: {last}") from None
+
 
 
 def take_control_and_arm(page: Any, server: Server) -> dict[str, Any]:

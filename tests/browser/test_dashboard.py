@@ -1,7 +1,8 @@
 """The issue's Must show, in Debian's chromium against a real ``usvdash serve`` (tests/browser/conftest.py).
 
 Each test opens its own browser context (its own session cookie), so each is a separate operator
-or viewer; ``settled`` puts the server back to disarmed / no e-stop / no target first.
+or viewer. Tests that pick the boat get a fresh server (the boat starts 15 m ahead); the others share
+one, put back to disarmed / no e-stop / no target by ``settled``.
 """
 
 from __future__ import annotations
@@ -11,10 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from tests.browser.conftest import OPERATOR_TOKEN, VIEWER_TOKEN, Server
+from tests.browser.conftest import OPERATOR_TOKEN, VIEWER_TOKEN, Server, start_server, stop_server
 from tests.browser.pages import (
-    iou,
     lock_on_target,
+    on_target,
     open_dashboard,
     stats,
     take_control_and_arm,
@@ -58,11 +59,22 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
         page.mouse.up()
         page.wait_for_function("document.getElementById('message').textContent.includes('1%')", timeout=3000)
         assert requests == []
+        # The sim environment panel is filled from the server and changes it live.
+        env0 = settled.operator.get("/api/sim/environment").json()
+        assert page.locator("#sea-state").input_value() == env0["sea_state"]
+        try:
+            page.select_option("#sea-state", "rough")
+            page.locator("#wind-x").fill("3.5")
+            wait_for("the new sea state and wind", lambda: (e := settled.operator.get("/api/sim/environment").json())
+                     ["sea_state"] == "rough" and e["wind_vector_m_s"][0] == 3.5 and e, 3)
+        finally:
+            settled.operator.put("/api/sim/environment", json={"sea_state": env0["sea_state"], "wind_m_s": [0, 0]})
     finally:
         page.context.close()
 
 
-def test_drag_lock_arm_closes_to_standoff(browser, settled: Server) -> None:
+def test_drag_lock_arm_closes_to_standoff(browser, fast_server: Server) -> None:
+    settled = fast_server
     standoff_m = load_settings().pipeline.guidance.standoff_m
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
@@ -91,7 +103,8 @@ def test_drag_lock_arm_closes_to_standoff(browser, settled: Server) -> None:
         page.context.close()
 
 
-def test_estop_zeroes_thrust_within_one_control_period(browser, settled: Server) -> None:
+def test_estop_zeroes_thrust_within_one_control_period(browser, fresh_server: Server) -> None:
+    settled = fresh_server
     period_s = 1.0 / load_settings().control.rate_hz  # in sim time
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
@@ -143,7 +156,8 @@ def test_viewer_sees_video_but_cannot_arm(browser, settled: Server) -> None:
         page.context.close()
 
 
-def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, settled: Server) -> None:
+def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, fresh_server: Server) -> None:
+    settled = fresh_server
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     context = page.context
     try:
@@ -159,7 +173,8 @@ def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, se
         context.close()
 
 
-def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, settled: Server) -> None:
+def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, fresh_server: Server) -> None:
+    settled = fresh_server
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
         lock_on_target(page, settled)
@@ -181,7 +196,7 @@ def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, se
         assert s["armed"] and s["mode"] == "auto", f"switching dropped autonomy: {s}"
         meta, truth = stats(page)["lastMeta"], settled.truth()
         assert meta["track_state"] == "tracking"
-        assert meta["box"] and truth["box"] and iou(meta["box"], truth["box"]) > 0.3, (meta, truth)
+        assert on_target(meta["box"], truth["box"]), (meta, truth)
         assert page.locator("#tracker-select").input_value() == preferred[0]
     finally:
         page.context.close()
@@ -242,3 +257,27 @@ def test_page_modules_decode_pick_and_gamepad_rules(browser, server: Server) -> 
     assert out["rest"] is None  # inside the dead zone: no manual command, heartbeat only
     assert out["ahead"] == pytest.approx({"surge": 0.9, "yaw": 0.0})
     assert out["left"] == pytest.approx({"surge": 0.0, "yaw": 0.5})  # stick left = positive yaw
+
+
+def test_page_survives_a_server_restart(browser, tmp_path: Path) -> None:
+    """Links go down and retry; sessions live in server memory, so the page asks to log in again."""
+    first = start_server(tmp_path, 1.0)
+    port = int(first.base_url.rsplit(":", 1)[1])
+    page = open_dashboard(browser, first, OPERATOR_TOKEN)
+    second = None
+    try:
+        stop_server(first)
+        page.wait_for_function("['video', 'telemetry', 'control'].every("
+                               "n => document.getElementById('link-' + n).dataset.state !== 'up')", timeout=5000)
+        assert page.locator("#dashboard").is_visible()  # no crash, no blank page while the server is away
+        second = start_server(tmp_path, 1.0, port=port)
+        page.wait_for_selector("#login", state="visible", timeout=15_000)
+        assert "log in again" in page.locator("#message").inner_text()
+        page.fill("#token-input", OPERATOR_TOKEN)
+        page.click("#login-btn")
+        page.wait_for_function("window.__usvdash.framesShown >= 5", timeout=15_000)
+        page.wait_for_function("document.getElementById('link-control').dataset.state === 'up'", timeout=5000)
+    finally:
+        page.context.close()
+        if second is not None:
+            stop_server(second)

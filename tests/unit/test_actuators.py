@@ -75,8 +75,8 @@ def make_can(channel: str, **kw):
 
 
 def test_registry_lists_and_rejects_unknown() -> None:
-    assert actuator_names() == ["can", "sim"]
-    with pytest.raises(UnknownNameError, match="actuator 'vesc' unknown; choose one of: can, sim"):
+    assert actuator_names() == ["can", "mavlink", "sim"]
+    with pytest.raises(UnknownNameError, match="'vesc' unknown; choose one of: can, mavlink, sim"):
         make_actuator("vesc")
     with pytest.raises(ConfigError, match="'sim' has no parameter 'wrld'; choose from: world"):
         make_actuator("sim", wrld=None)
@@ -184,3 +184,74 @@ def test_can_rejects_bad_parameters(channel: str, kw: dict, match: str) -> None:
 def test_can_unopenable_interface_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="cannot open interface 'socketcan' channel 'nocan9'"):
         make_actuator("can", channel="nocan9", interface="socketcan")
+
+
+def test_mavlink_rc_override_over_real_udp() -> None:
+    """A GCS-style link to a stand-in autopilot: a pymavlink socket on 127.0.0.1."""
+    mavutil = pytest.importorskip("pymavlink.mavutil")
+    autopilot = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="ardupilotmega")
+    port = autopilot.port.getsockname()[1]
+    act = make_actuator(
+        "mavlink", connection=f"udpout:127.0.0.1:{port}", max_thrust_n=50.0, expiry_s=0.3
+    )
+
+    def sticks_become(expected: tuple[int, int], timeout_s: float = 1.0):
+        """Read overrides until (CH1, CH3) == expected (older ones wait in the UDP buffer)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            msg = autopilot.recv_match(type="RC_CHANNELS_OVERRIDE", blocking=True, timeout=0.2)
+            if msg is not None and (msg.chan1_raw, msg.chan3_raw) == expected:
+                return msg
+        pytest.fail(f"no RC override with (CH1, CH3) = {expected} within {timeout_s} s")
+
+    try:
+        heartbeat = autopilot.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0)
+        assert heartbeat is not None and heartbeat.get_srcSystem() == 255
+        assert heartbeat.type == mavutil.mavlink.MAV_TYPE_GCS
+        sticks_become((1500, 1500))  # neutral before any command
+        act.send(Thrust(50.0, 0.0))  # left only: half throttle, turn right (steering > 0)
+        msg = sticks_become((1700, 1700))
+        assert msg.chan2_raw == 65535 and msg.target_system == 1  # other sticks untouched
+        act.send(Thrust(-1e6, -1e6))  # clipped to full reverse, no steering
+        sticks_become((1500, 1100))
+        act.send(Thrust(0.0, 25.0))  # right only: turn left (steering < 0)
+        sticks_become((1400, 1600))
+        time.sleep(0.4)  # past expiry_s without send(): neutral sticks
+        assert act.pwm_us == (1500, 1500)
+        act.send(Thrust(20.0, 40.0))
+        act.stop()
+        assert act.pwm_us == (1500, 1500)
+    finally:
+        act.close()
+        act.close()
+        autopilot.close()
+    with pytest.raises(ConfigError, match="mavlink.steer_channel must be 1..8, got 9"):
+        make_actuator("mavlink", connection=f"udpout:127.0.0.1:{port}", steer_channel=9)
+
+
+def test_resender_survives_write_errors_and_expires() -> None:
+    from usvdash.control.actuators.resend import CommandResender
+
+    written: list[int] = []
+
+    def flaky_write(command: int) -> None:
+        if len(written) % 3 == 1:
+            written.append(-1)
+            raise OSError("link down")
+        written.append(command)
+
+    resender = CommandResender(flaky_write, 0, rate_hz=100.0, expiry_s=0.1, name="test-resend")
+    try:
+        resender.set(7)
+        time.sleep(0.08)
+        assert resender.current() == 7
+        time.sleep(0.12)  # past expiry
+        assert resender.current() == 0
+    finally:
+        resender.close()
+    assert resender.write_errors >= 2  # errors were counted, and the thread kept going:
+    assert 7 in written and written[-1] == 0  # it sent the command, then zero after expiry
+    n = len(written)
+    resender.stop_now()
+    resender.close()
+    assert len(written) == n  # nothing is written after close

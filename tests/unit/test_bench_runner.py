@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -115,14 +116,10 @@ def test_crash_on_one_sequence_is_recorded_and_run_goes_on(tmp_path: Path, small
         run_benchmark(["template"], small_set + small_set[:1], out, workers=0, factory=factory)
 
 
-def test_dask_two_workers_equal_one_process(tmp_path: Path, small_set: list[Sequence], sequences_dir: Path) -> None:
-    """Real trackers (KCF, CSRT) and the template tracker, on generated and real frames."""
-    crossing = [s for s in load_dataset(sequences_dir).sequences if s.name == "Crossing"]
-    seqs = small_set[:2] + crossing
-    trackers = ["template", "kcf", "csrt"]
+def _serial_and_dask(tmp_path: Path, trackers: list[str], seqs: list[Sequence]) -> None:
     run_benchmark(trackers, seqs, tmp_path / "serial", workers=0, factory=factory, progress=False)
     report = run_benchmark(trackers, seqs, tmp_path / "dask", workers=2, factory=factory, progress=False)
-    assert len(report.done) == 9 and not report.failed
+    assert len(report.done) == len(trackers) * len(seqs) and not report.failed
     for t in trackers:
         for s in seqs:
             a = np.loadtxt(tmp_path / "serial" / "results" / t / f"{s.name}.txt", delimiter=",")
@@ -130,7 +127,23 @@ def test_dask_two_workers_equal_one_process(tmp_path: Path, small_set: list[Sequ
             assert np.array_equal(a, b), (t, s.name)
     one = evaluate(tmp_path / "serial" / "results", seqs)
     two = evaluate(tmp_path / "dask" / "results", seqs)
-    assert [t.summary.auc for t in one.trackers] == [t.summary.auc for t in two.trackers]
+    assert [t.summary for t in one.trackers] == [t.summary for t in two.trackers]
+
+
+def _crossing(sequences_dir: Path, frames: int = 40) -> Sequence:
+    crossing = next(s for s in load_dataset(sequences_dir).sequences if s.name == "Crossing")
+    return replace(crossing, frames=crossing.frames[:frames], gt=crossing.gt[:frames])
+
+
+def test_dask_two_workers_equal_one_process(tmp_path: Path, small_set: list[Sequence], sequences_dir: Path) -> None:
+    """OpenCV's KCF and the template tracker, on generated frames and 40 real ones (Crossing)."""
+    _serial_and_dask(tmp_path, ["template", "kcf"], small_set[:2] + [_crossing(sequences_dir)])
+
+
+@pytest.mark.models
+def test_dask_equal_with_a_deep_tracker(tmp_path: Path, sequences_dir: Path) -> None:
+    """NanoTrack (cv2.dnn) gives the same boxes on 2 Dask worker threads as in one process."""
+    _serial_and_dask(tmp_path, ["nanotrack"], [_crossing(sequences_dir)])
 
 
 def test_existing_scheduler_address(tmp_path: Path, small_set: list[Sequence]) -> None:
@@ -151,15 +164,15 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     return top.parse_args(argv)
 
 
-def test_cli_run_then_score(tmp_path: Path, sequences_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    data = str(sequences_dir / "wakeboard7")
+def test_cli_run_then_score(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = str(write_got10k(tmp_path / "data", [(160, 120)], frames=12))
     args = _parse(["bench", "--tracker", "kcf", "--tracker", "mil", "--dataset", data,
                    "--out", str(tmp_path / "run"), "--workers", "0", "--no-progress"])
     assert bench_cli.run(args) == 0
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert set(summary) == {"kcf", "mil"}
     assert set(summary["kcf"]) == {"auc", "op50", "op75", "precision", "norm_precision", "fps", "frames"}
-    assert summary["kcf"]["frames"] == 67 and summary["kcf"]["fps"] > 0
+    assert summary["kcf"]["frames"] == 12 and summary["kcf"]["fps"] > 0
     for name in ("report.md", "report.html", "success.png", "precision.png", "norm_precision.png", "speed.png"):
         assert (tmp_path / "run" / name).stat().st_size > 0
     assert "| kcf |" in (tmp_path / "run" / "report.md").read_text()

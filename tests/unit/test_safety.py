@@ -6,6 +6,8 @@ A fake clock drives time, so the 0.5 s / 5 s rules are tested exactly and withou
 from __future__ import annotations
 
 import math
+import threading
+import time
 
 import pytest
 from hypothesis import given, settings
@@ -131,6 +133,7 @@ def test_manual_scale_is_settable_and_validated(safety: Safety) -> None:
     assert safety.gate(None) == Thrust(-5.0, -5.0)
     with pytest.raises(ValueError, match="manual_thrust_scale_n must be in"):
         safety.manual_thrust_scale_n = 500.0
+    assert Safety(max_thrust_n=10.0).manual_thrust_scale_n == 10.0  # default fits the limits
 
 
 @pytest.mark.parametrize(
@@ -308,3 +311,47 @@ def test_gate_never_nan_and_never_exceeds_limits(
             assert out == Thrust.zero()
         if not safety.armed and safety.mode != "manual":
             assert out == Thrust.zero()
+
+
+def test_concurrent_callers_leave_a_consistent_latched_state() -> None:
+    """The API thread and the control loop call at once; the lock keeps the rules intact."""
+    safety = Safety()
+    safety.acquire_lease("op1")
+    errors: list[BaseException] = []
+    outputs: list[Thrust] = []
+    stop = threading.Event()
+
+    def operator() -> None:
+        try:
+            while not stop.is_set():
+                safety.heartbeat("op1")
+                try:
+                    safety.manual("op1", 0.5, -0.2)
+                    safety.arm("op1", target_selected=True, tracker_healthy=True)
+                except SafetyError:
+                    pass
+        except BaseException as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    def loop() -> None:
+        try:
+            while not stop.is_set():
+                safety.tick()
+                outputs.append(safety.gate(AUTO))
+        except BaseException as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=operator), threading.Thread(target=loop)]
+    for t in threads:
+        t.start()
+    time.sleep(0.1)
+    safety.estop("op2")
+    after = len(outputs)
+    time.sleep(0.1)
+    stop.set()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert any(o != Thrust.zero() for o in outputs[:after])  # it was driving before
+    assert all(o == Thrust.zero() for o in outputs[after + 1 :])  # and never after the e-stop
+    assert safety.estopped and not safety.armed

@@ -151,6 +151,8 @@ def test_camera_bad_devices() -> None:
         make_source("camera", device=-1)
     with pytest.raises(ConfigError, match="cannot be opened"):
         make_source("camera", device=57)
+    with pytest.raises(ConfigError, match="'rtsp://127.0.0.1:1/none' cannot be opened"):
+        make_source("camera", device="rtsp://127.0.0.1:1/none")  # a real refused TCP connect
 
 
 class _StandInWorld:
@@ -199,7 +201,64 @@ def test_sim_source_renders_once_per_camera_period() -> None:
             stamps.append(frame.t_s)
     assert len(stamps) == 7  # t = 0, 0.05, ..., 0.30
     assert np.diff(stamps) == pytest.approx([0.05] * 6, abs=0.011)
+    if hasattr(world, "reset"):
+        world.reset()  # sim time goes back to 0: the camera starts again instead of stalling
+    else:
+        world.t_s = 0.0
+    assert source.read() is not None
     source.close()
     assert source.read() is None
     with pytest.raises(ConfigError, match="needs world="):
         make_source("sim", world=object())
+
+
+class _FlakyCapture:
+    """The hardware edge only: a V4L2 camera that delivers frames, drops out, and comes back."""
+
+    opened = 0
+
+    def __init__(self, device, *args) -> None:
+        _FlakyCapture.opened += 1
+        self.session = _FlakyCapture.opened
+        self.frames_left = 5
+        self.available = self.session != 2  # the first reopen attempt fails
+
+    def isOpened(self) -> bool:  # noqa: N802 - OpenCV's name
+        return self.available
+
+    def set(self, prop: int, value: float) -> bool:
+        return True
+
+    def get(self, prop: int) -> float:
+        return 0.0
+
+    def read(self):
+        time.sleep(0.005)
+        if self.frames_left == 0:
+            return False, None
+        self.frames_left -= 1
+        return True, pattern(10 * self.session + self.frames_left, (64, 48))
+
+    def release(self) -> None:
+        self.available = False
+
+
+def test_camera_reconnects_after_the_stream_drops(monkeypatch: pytest.MonkeyPatch) -> None:
+    import usvdash.pipeline.sources.camera as camera_module
+
+    _FlakyCapture.opened = 0
+    monkeypatch.setattr(camera_module.cv2, "VideoCapture", _FlakyCapture)
+    source = make_source("camera", device=0, reconnect_s=0.05)
+    sessions: set[int] = set()
+    try:
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline and 3 not in sessions:
+            frame = source.wait(0.1)
+            if frame is not None:
+                sessions.add(index_of(frame) // 10)
+        assert not source.ended  # a live camera does not end when its stream drops
+    finally:
+        source.close()
+    assert sessions >= {1, 3}  # frames before the drop, and after the second reopen
+    assert source.reconnects >= 1 and _FlakyCapture.opened >= 3
+    assert source.ended

@@ -95,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"usvdash: dashboard at {scheme}://{api.host}:{api.port}/ (log in with a token above); "
           f"API docs at /docs", flush=True)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("websockets").setLevel(logging.WARNING)
     app = create_app(settings, auth, sim_speed=args.sim_speed)
     uvicorn.run(app, host=api.host, port=api.port, log_level="warning", ws_per_message_deflate=False,
                 ws_max_size=max(api.max_message_bytes * 4, 65536),

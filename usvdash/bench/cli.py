@@ -71,7 +71,7 @@ def _report(results_root: Path, seqs: list[Sequence], trackers: list[str] | None
     from usvdash.bench.scoring import evaluate
 
     evaluation = evaluate(results_root, seqs, trackers, absent=args.absent, with_got10k=args.got10k)
-    names = [t.name for t in evaluation.trackers]
+    names = [t.name for t in evaluation.trackers] + list(evaluation.dropped_trackers)
     paths = write_report(evaluation, Path(args.out), _failures(results_root, names, seqs))
     print(markdown_table(evaluation))
     print(f"report: {paths['markdown']} ({paths['html'].name}, summary.json, plots)")

@@ -34,8 +34,9 @@ GOT10K_META_KEYS = frozenset(
      "root_class", "motion_adverb", "resolution"}
 )
 # Keys that describe a sequence but are not conditions to break results down by.
-NON_CONDITION_KEYS = frozenset({"url", "begin_time", "end_time", "anno_fps", "resolution", "seed",
-                                "frames", "frame_count", "fps", "generator", "version"})
+NON_CONDITION_KEYS = frozenset({"url", "begin_time", "end_time", "begin", "end", "anno_fps", "resolution",
+                                "seed", "frames", "frame_count", "fps", "generator", "version",
+                                "visibility_m"})
 # OTB sequences whose ground truth starts after the first image (OTB's own notes).
 _OTB_START_FRAME = {"david": 300}
 

@@ -204,11 +204,16 @@ def summarize(curves: Curves) -> Summary:
 
 
 def by_condition(curves: Curves, tags: Mapping[str, Mapping[str, str]]) -> dict[str, dict[str, Summary]]:
-    """``{tag key: {tag value: Summary over the sequences with that tag}}`` (e.g. visibility: fog)."""
+    """``{tag key: {tag value: Summary over the sequences with that tag}}`` (e.g. visibility: fog).
+
+    A comma-separated value (``conditions: fog,glare``) puts the sequence in each group.
+    """
     groups: dict[str, dict[str, list[str]]] = {}
     for name in curves.names:
         for key, value in tags.get(name, {}).items():
-            groups.setdefault(key, {}).setdefault(value, []).append(name)
+            for part in (v.strip() for v in value.split(",")):
+                if part:
+                    groups.setdefault(key, {}).setdefault(part, []).append(name)
     return {key: {value: summarize(curves.subset(members)) for value, members in sorted(values.items())}
             for key, values in sorted(groups.items())}
 

@@ -56,11 +56,16 @@ def markdown_table(evaluation: Evaluation) -> str:
 
 
 def condition_tables(evaluation: Evaluation) -> str:
-    """AUC per condition tag value (e.g. visibility: clear / fog), one table per tag key."""
+    """AUC per condition tag value (e.g. visibility: clear / fog), one table per tag key.
+
+    Keys with a single value over the whole set (``object_class: boat``) say nothing and are skipped.
+    """
     keys = sorted({k for t in evaluation.trackers for k in t.conditions})
     parts = []
     for key in keys:
         values = sorted({v for t in evaluation.trackers for v in t.conditions.get(key, {})})
+        if len(values) < 2:
+            continue
         head = ["Tracker", *values]
         lines = [f"**{key}** (AUC, %)", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for t in _ranked(evaluation):

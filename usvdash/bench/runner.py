@@ -76,6 +76,9 @@ def track_sequence(tracker_name: str, seq: Seq, factory: TrackerFactory = regist
     import cv2
 
     try:
+        # OpenCV's RNG (MIL samples with it) is per thread and carries over between tasks; reseed
+        # so a sequence's result does not depend on which worker ran it, or what ran before.
+        cv2.setRNGSeed(0)
         boxes = np.zeros((len(seq), 4))
         times = np.zeros(len(seq))
         x, y, w, h = (float(v) for v in seq.gt[0])

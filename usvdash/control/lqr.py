@@ -38,7 +38,7 @@ from usvdash.types import Setpoint, VehicleState, Wrench, wrap_angle
 class LqrGains:
     """Bryson maxima (the error each state may reach, the thrust each channel may use)."""
 
-    u_max_m_s: float = 0.5
+    u_max_m_s: float = 1.0
     psi_max_rad: float = 1.0
     r_max_rad_s: float = 2.0
     z_u_max_m: float = 1.5
@@ -115,26 +115,26 @@ class LqrController(BaseController):
             state.r_rad_s,
         ])
 
-    def _law(self, e_u: float, e_psi: float, r: float, ff1: float) -> Wrench:
+    def _law(self, e_u: float, e_psi: float, r: float, ff1: float) -> tuple[float, float]:
         (k10, k11, k12, k13, k14), (k20, k21, k22, k23, k24) = self._k
         t1 = ff1 - (k10 * e_u + k11 * e_psi + k12 * r + k13 * self._z_u + k14 * self._z_psi)
         t2 = -(k20 * e_u + k21 * e_psi + k22 * r + k23 * self._z_u + k24 * self._z_psi)
-        return Wrench(t1, t2)
+        return t1, t2
 
     def _step(self, state: VehicleState, setpoint: Setpoint, dt_s: float) -> Wrench:
         e_u = state.u_m_s - setpoint.u_m_s
         e_psi = wrap_angle(state.psi_rad - setpoint.psi_rad)
         ff1 = self.plant.surge_drag_n(setpoint.u_m_s)
-        demand = self._law(e_u, e_psi, state.r_rad_s, ff1)
-        got = self.mixer.achievable(demand)
+        d1, d2 = self._law(e_u, e_psi, state.r_rad_s, ff1)
+        got1, got2 = self.mixer.achievable(d1, d2)
         # Integrating a positive error lowers the output; freeze when the output is clipped low.
         g = self.gains
         if abs(e_u) <= g.z_zone_u_m_s and not (
-            demand.t1_n != got.t1_n and e_u * (demand.t1_n - got.t1_n) < 0
+            d1 != got1 and e_u * (d1 - got1) < 0
         ):
             self._z_u += e_u * dt_s
         if abs(e_psi) <= g.z_zone_psi_rad and not (
-            demand.t2_n != got.t2_n and e_psi * (demand.t2_n - got.t2_n) < 0
+            d2 != got2 and e_psi * (d2 - got2) < 0
         ):
             self._z_psi += e_psi * dt_s
-        return self._law(e_u, e_psi, state.r_rad_s, ff1)
+        return Wrench(*self._law(e_u, e_psi, state.r_rad_s, ff1))

@@ -51,21 +51,31 @@ class Mixer:
 
     def mix(self, wrench: Wrench) -> Thrust:
         """``Thrust(left_n, right_n)`` within limits; a non-finite wrench gives zero thrust."""
-        return self.mix_info(wrench).thrust
+        left, right, _ = self.sides(wrench.t1_n, wrench.t2_n)
+        return Thrust(left, right)
 
     def mix_info(self, wrench: Wrench) -> MixResult:
-        t1, t2 = wrench.t1_n, wrench.t2_n
-        if not (math.isfinite(t1) and math.isfinite(t2)):
-            return MixResult(Thrust.zero(), Wrench(0.0, 0.0), True)
-        t2c = min(max(t2, -self.t2_max_n), self.t2_max_n)
-        lo = 2.0 * self.min_n + abs(t2c)
-        hi = 2.0 * self.max_n - abs(t2c)
-        t1c = min(max(t1, lo), hi)
-        left = min(max(0.5 * (t1c - t2c), self.min_n), self.max_n)
-        right = min(max(0.5 * (t1c + t2c), self.min_n), self.max_n)
-        saturated = t1c != t1 or t2c != t2
+        left, right, saturated = self.sides(wrench.t1_n, wrench.t2_n)
         return MixResult(Thrust(left, right), Wrench(left + right, right - left), saturated)
 
-    def achievable(self, wrench: Wrench) -> Wrench:
-        """The wrench the thrusters can really give for this demand (used for anti-windup)."""
-        return self.mix_info(wrench).achieved
+    def sides(self, t1: float, t2: float) -> tuple[float, float, bool]:
+        """``(left_n, right_n, saturated)`` for a demand, in plain floats (the fast path)."""
+        if not (math.isfinite(t1) and math.isfinite(t2)):
+            return 0.0, 0.0, True
+        t2m = self.t2_max_n
+        t2c = -t2m if t2 < -t2m else (t2m if t2 > t2m else t2)
+        a = t2c if t2c >= 0 else -t2c
+        lo = 2.0 * self.min_n + a
+        hi = 2.0 * self.max_n - a
+        t1c = lo if t1 < lo else (hi if t1 > hi else t1)
+        lo_n, hi_n = self.min_n, self.max_n
+        left = 0.5 * (t1c - t2c)
+        right = 0.5 * (t1c + t2c)
+        left = lo_n if left < lo_n else (hi_n if left > hi_n else left)
+        right = lo_n if right < lo_n else (hi_n if right > hi_n else right)
+        return left, right, (t1c != t1 or t2c != t2)
+
+    def achievable(self, t1: float, t2: float) -> tuple[float, float]:
+        """The ``(T1, T2)`` the thrusters can really give for this demand (for anti-windup)."""
+        left, right, _ = self.sides(t1, t2)
+        return left + right, right - left

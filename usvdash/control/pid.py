@@ -82,15 +82,15 @@ class PidController(BaseController):
             self._r_f += dt_s / (g.tau_d_s + dt_s) * (state.r_rad_s - self._r_f)
         p2 = g.kp_psi_n_rad * e_psi - g.kd_psi_n_s_rad * self._r_f
         p1 = g.feedforward * self.plant.surge_drag_n(setpoint.u_m_s) + g.kp_u_n_s_m * e_u
-        demand = Wrench(p1 + self._i_u, p2 + self._i_psi)
-        got = self.mixer.achievable(demand)
+        d1, d2 = p1 + self._i_u, p2 + self._i_psi
+        got1, got2 = self.mixer.achievable(d1, d2)
         # Conditional integration: freeze a channel whose demand is clipped in the error's direction.
         if abs(e_psi) <= g.i_zone_psi_rad and not (
-            demand.t2_n != got.t2_n and e_psi * (demand.t2_n - got.t2_n) > 0
+            d2 != got2 and e_psi * (d2 - got2) > 0
         ):
             self._i_psi = _clip(self._i_psi + g.ki_psi_n_rad_s * e_psi * dt_s, g.i_psi_max_n)
         if abs(e_u) <= g.i_zone_u_m_s and not (
-            demand.t1_n != got.t1_n and e_u * (demand.t1_n - got.t1_n) > 0
+            d1 != got1 and e_u * (d1 - got1) > 0
         ):
             self._i_u = _clip(self._i_u + g.ki_u_n_m * e_u * dt_s, g.i_u_max_n)
         return Wrench(p1 + self._i_u, p2 + self._i_psi)

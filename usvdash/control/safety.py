@@ -55,7 +55,8 @@ class Safety:
         disarm_timeout_s: link age after which the boat disarms and the lease is released.
         manual_timeout_s: life of one manual command (deadman).
         clock: monotonic time source in seconds (inject a fake in tests).
-        manual_thrust_scale_n: thrust per side for a full manual surge (surge = 1).
+        manual_thrust_scale_n: thrust per side for a full manual surge (surge = 1);
+            default ``min(25, max_thrust_n)`` N, a gentle half of the simulated thrusters.
         min_thrust_n, max_thrust_n: per-side limits every gated command is clipped to.
         max_events: how many (t, text) events are kept for the UI log.
     """
@@ -67,7 +68,7 @@ class Safety:
         manual_timeout_s: float = 0.5,
         clock: Callable[[], float] = time.monotonic,
         *,
-        manual_thrust_scale_n: float = 25.0,
+        manual_thrust_scale_n: float | None = None,
         min_thrust_n: float = -25.0,
         max_thrust_n: float = 50.0,
         max_events: int = 200,
@@ -97,7 +98,9 @@ class Safety:
         self._clock = clock
         self._lock = threading.RLock()
         self._scale_n = 0.0
-        self.manual_thrust_scale_n = manual_thrust_scale_n
+        self.manual_thrust_scale_n = (
+            min(25.0, self.max_thrust_n) if manual_thrust_scale_n is None else manual_thrust_scale_n
+        )
         self._holder: str | None = None
         self._last_heartbeat_s: float | None = None
         self._manual: tuple[float, float, float] | None = None  # (t_s, surge, yaw)
@@ -120,7 +123,6 @@ class Safety:
             disarm_timeout_s=settings.api.disarm_timeout_s,
             manual_timeout_s=settings.api.heartbeat_timeout_s,
             clock=clock,
-            manual_thrust_scale_n=min(25.0, limits.max_n),
             min_thrust_n=limits.min_n,
             max_thrust_n=limits.max_n,
         )

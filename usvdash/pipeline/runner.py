@@ -29,6 +29,7 @@ from usvdash.control.safety import Safety
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.pipeline.encode import encode_video_message
 from usvdash.pipeline.guidance import Guidance, GuidanceOutput
+from usvdash.pipeline.sources import make_source
 from usvdash.pipeline.telemetry import TelemetryBus
 from usvdash.pipeline.trackers import available as trackers_available
 from usvdash.pipeline.trackers.switching import SwitchableTracker
@@ -83,15 +84,12 @@ class LiveLoop:
         self.bus = bus or TelemetryBus()
         self.world = World(settings.sim)
         self._world_lock = threading.Lock()
-        api = settings.api
-        self.safety = Safety(
-            heartbeat_timeout_s=api.heartbeat_timeout_s,
-            disarm_timeout_s=api.disarm_timeout_s,
-            manual_timeout_s=api.heartbeat_timeout_s,
-        )
+        self.safety = Safety.from_settings(settings)
         self.actuator = make_actuator(
             settings.control.actuator, **self._actuator_params(settings.control.actuator)
         )
+        source = settings.pipeline.source
+        self.source = make_source(source, **self._source_params(source))
         self.mixer = Mixer(min_n=settings.sim.thrusters.min_n, max_n=settings.sim.thrusters.max_n)
         self._controller_name = settings.control.controller
         self._controller = self._make_controller(self._controller_name)
@@ -116,6 +114,12 @@ class LiveLoop:
         self._threads: list[threading.Thread] = []
 
     # ------------------------------------------------------------------ construction helpers
+    def _source_params(self, name: str) -> dict[str, Any]:
+        params = dict(self.settings.pipeline.source_params)
+        if name == "sim":
+            params.update(world=self.world, fps=self.settings.sim.camera.fps, lock=self._world_lock)
+        return params
+
     def _actuator_params(self, name: str) -> dict[str, Any]:
         params = dict(self.settings.control.actuator_params)
         if name == "sim":
@@ -140,6 +144,10 @@ class LiveLoop:
         for t in self._threads:
             t.join(timeout=2.0)
         self.actuator.stop()
+        close = getattr(self.actuator, "close", None)
+        if callable(close):
+            close()
+        self.source.close()
 
     # ------------------------------------------------------------------ operator actions
     @property
@@ -201,19 +209,16 @@ class LiveLoop:
         )
 
     # ------------------------------------------------------------------ perception thread
-    def _camera_period_s(self) -> float:
-        return 1.0 / self.settings.sim.camera.fps
-
     def _perception_loop(self) -> None:
-        next_frame_t = 0.0
         while not self._stop.is_set():
-            with self._world_lock:
-                due = self.world.t_s >= next_frame_t
-                frame = self.world.render() if due else None
+            frame = self.source.read()
             if frame is None:
+                if self.source.ended:
+                    self.stats.fault = "camera: the frame source ended"
+                    self._guidance_out = None
+                    return
                 time.sleep(0.002)
                 continue
-            next_frame_t = frame.t_s + self._camera_period_s()
             try:
                 self._process_frame(frame)
             except Exception as exc:  # never let perception die silently

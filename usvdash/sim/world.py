@@ -139,14 +139,17 @@ class World:
         box, vis, _ = cam.box_and_visibility(uv, depth, self.intrinsics.width_px, self.intrinsics.height_px)
         return box, vis
 
-    def render(self) -> CameraFrame:
-        """The camera image with ground truth (box, visibility, attitude)."""
+    def render(self, *, include_boats: bool = True) -> CameraFrame:
+        """The camera image with ground truth (box, visibility, attitude).
+
+        ``include_boats=False`` renders the empty sea (tests measure the boats against it).
+        """
         if self._renderer is None:
             from usvdash.sim.render import Renderer  # heavy tables: built on first use
 
             self._renderer = Renderer(self.settings, self.intrinsics, self._rngs["render"])
             self._renderer.set_visibility(*resolve(self._visibility, self._visibility_m))
-        return self._renderer.render(self)
+        return self._renderer.render(self, include_boats=include_boats)
 
     def render_with_cover(self) -> tuple[CameraFrame, float]:
         """``render()`` plus the visible fraction of the target (0..1, for GOT-10k cover labels)."""
@@ -218,7 +221,9 @@ class World:
                 raise ConfigError(f"wind_m_s must be a speed in [0, 40] m/s or an (x, y) vector, got {wind_m_s!r}")
             mx, my = self.wind.mean_x, self.wind.mean_y
             norm = math.hypot(mx, my)
-            ux, uy = (mx / norm, my / norm) if norm > 1e-9 else (0.287, -0.958)  # paper's direction
+            if norm <= 1e-9:  # no wind yet: the paper's direction, [1.5, -5.0]
+                mx, my, norm = 1.5, -5.0, math.hypot(1.5, -5.0)
+            ux, uy = mx / norm, my / norm
             return speed * ux, speed * uy
         vec = [float(c) for c in wind_m_s]
         if len(vec) not in (2, 3) or not all(math.isfinite(c) for c in vec) or math.hypot(vec[0], vec[1]) > 40:

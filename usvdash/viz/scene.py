@@ -6,6 +6,8 @@ A daemon thread samples the telemetry bus at ``rate_hz``, so the scene never slo
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import threading
 from collections import deque
@@ -29,7 +31,8 @@ class Scene3D:
     def __init__(self, bus: TelemetryBus, *, port: int = 0, hfov_deg: float = 60.0,
                  aspect: float = 4 / 3, rate_hz: float = 10.0) -> None:
         self._bus = bus
-        self._server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):  # its banner would point users past our auth
+            self._server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
         scene = self._server.scene
         scene.set_up_direction("+z")
         scene.add_grid("/sea", width=200.0, height=200.0, cell_size=5.0, section_size=25.0,

@@ -96,19 +96,28 @@ export function applyRole(role, status) {
 // ------------------------------------------------------------------ simulated environment
 const SLIDERS = [
   ['wind-x', (v) => `${v.toFixed(1)} m/s`], ['wind-y', (v) => `${v.toFixed(1)} m/s`],
-  ['gust-sigma', (v) => `${v.toFixed(1)} m/s`], ['visibility-m', (v) => `${v.toFixed(0)} m`],
+  ['gust-sigma', (v) => `${v.toFixed(1)} m/s`], ['visibility-m', (v) => fmtMetres(10 ** v)],
   ['severity', (v) => v.toFixed(1)],
 ];
+
+// The visibility slider is log10(metres): 5 m of dust and 20 km of clear air on one control.
+function fmtMetres(m) { return m >= 1000 ? `${(m / 1000).toFixed(1)} km` : `${m.toFixed(0)} m`; }
 
 function showSlider(id) { $(`${id}-out`).textContent = SLIDERS.find((s) => s[0] === id)[1](Number($(id).value)); }
 
 export async function fillEnvironment() {
-  const env = await api('GET', '/api/sim/environment');
+  applyEnvironment(await api('GET', '/api/sim/environment'));
+}
+
+/** Show the environment the server reports (after a change too: a visibility kind sets its range). */
+function applyEnvironment(env) {
+  if (!env || typeof env !== 'object') return;
   if (env.sea_state) $('sea-state').value = env.sea_state;
-  if (Array.isArray(env.wind_m_s)) { $('wind-x').value = env.wind_m_s[0]; $('wind-y').value = env.wind_m_s[1]; }
+  const wind = Array.isArray(env.wind_m_s) ? env.wind_m_s : env.wind_vector_m_s;
+  if (Array.isArray(wind)) { $('wind-x').value = wind[0]; $('wind-y').value = wind[1]; }
   if (typeof env.gust_sigma_m_s === 'number') $('gust-sigma').value = env.gust_sigma_m_s;
   if (env.visibility) $('visibility').value = env.visibility;
-  if (typeof env.visibility_m === 'number') $('visibility-m').value = env.visibility_m;
+  if (typeof env.visibility_m === 'number' && env.visibility_m > 0) $('visibility-m').value = Math.log10(env.visibility_m);
   if (typeof env.severity === 'number') $('severity').value = env.severity;
   SLIDERS.forEach(([id]) => showSlider(id));
   if (typeof env.visibility_m !== 'number') $('visibility-m-out').textContent = 'default';
@@ -125,6 +134,7 @@ export function bindEnvironment() {
       for (const k of Object.keys(pending)) delete pending[k];
       const r = await tryApi('PUT', '/api/sim/environment', body);
       if (r === undefined) fillEnvironment().catch(() => {});
+      else applyEnvironment(r);
     }, 150);
   };
   $('sea-state').addEventListener('change', (ev) => put({ sea_state: ev.target.value }));
@@ -134,6 +144,8 @@ export function bindEnvironment() {
   $('wind-x').addEventListener('change', wind);
   $('wind-y').addEventListener('change', wind);
   $('gust-sigma').addEventListener('change', (ev) => put({ gust_sigma_m_s: Number(ev.target.value) }));
-  $('visibility-m').addEventListener('change', (ev) => put({ visibility_m: Number(ev.target.value) }));
+  $('visibility-m').addEventListener('change', (ev) => {
+    put({ visibility_m: Math.round(10 ** Number(ev.target.value)) });
+  });
   $('severity').addEventListener('change', (ev) => put({ severity: Number(ev.target.value) }));
 }

@@ -29,7 +29,7 @@ export function gamepadCommand(pads) {
 }
 
 export class Teleop {
-  constructor(control, stats, { enabled, onDrive }) {
+  constructor(control, stats, { enabled, onDrive, onPad = () => {} }) {
     this.control = control;
     this.stats = stats;
     this.enabled = enabled;
@@ -43,6 +43,8 @@ export class Teleop {
     window.addEventListener('keyup', (ev) => { this.held.delete(ev.code); });
     window.addEventListener('blur', () => this.held.clear());
     document.addEventListener('visibilitychange', () => { if (document.hidden) this.held.clear(); });
+    window.addEventListener('gamepadconnected', (ev) => onPad(`gamepad connected: ${ev.gamepad.id} (left stick drives)`));
+    window.addEventListener('gamepaddisconnected', () => onPad('gamepad disconnected'));
     this.timer = setInterval(() => this.tick(), PERIOD_MS);
   }
 

@@ -16,12 +16,12 @@ from __future__ import annotations
 import logging
 import math
 import struct
-import threading
 import time
 from typing import Any
 
 import can
 
+from usvdash.control.actuators.resend import CommandResender
 from usvdash.errors import ConfigError
 from usvdash.types import Thrust
 
@@ -94,7 +94,6 @@ class VescCanActuator:
         self.left_id, self.right_id = left_id, right_id
         self.max_current_a, self.n_per_a = float(max_current_a), float(n_per_a)
         self.expiry_s = float(expiry_s)
-        self._period_s = 1.0 / float(resend_hz)
         self._signs = (-1.0 if invert_left else 1.0, -1.0 if invert_right else 1.0)
         self._own_bus = bus is None
         if bus is None:
@@ -109,47 +108,31 @@ class VescCanActuator:
                     " (for socketcan: sudo ip link set can0 up type can bitrate 500000)"
                 ) from exc
         self._bus = bus
-        self._lock = threading.Lock()  # guards the command
-        self._bus_lock = threading.Lock()  # python-can buses are not thread-safe
-        self._currents_a = (0.0, 0.0)
-        self._sent_at_s = -math.inf
-        self._expired_logged = False
         self._last_error_log_s = -math.inf
         self.frames_sent = 0
         self.send_errors = 0
-        self._stop = threading.Event()
+        self._resender: CommandResender[tuple[float, float]] = CommandResender(
+            self._write, (0.0, 0.0), float(resend_hz), self.expiry_s, "vesc-can"
+        )
         self._closed = False
-        self._thread = threading.Thread(target=self._resend_loop, name="vesc-can", daemon=True)
-        self._thread.start()
 
     # ------------------------------------------------------------------ Actuator
     def send(self, thrust: Thrust) -> None:
         """Set the command resent at ``resend_hz``; non-finite thrust gives zero on both sides."""
-        currents = self.currents_for(thrust)
-        with self._lock:
-            self._currents_a = currents
-            self._sent_at_s = time.monotonic()
-            self._expired_logged = False
+        self._resender.set(self.currents_for(thrust))
 
     def stop(self) -> None:
         """Zero current now (both sides), and keep resending zero until the next ``send``."""
-        with self._lock:
-            self._currents_a = (0.0, 0.0)
-            self._sent_at_s = -math.inf
-            self._expired_logged = True  # an explicit stop is not an expiry
-        self._write((0.0, 0.0))
+        self._resender.stop_now()
 
     def close(self) -> None:
-        """Stop the resend thread, send a last zero, shut the bus (if we opened it)."""
+        """Stop the resend thread after a last zero; shut the bus (if we opened it)."""
         if self._closed:
             return
-        self._stop.set()
-        self._thread.join(1.0)
-        self.stop()
         self._closed = True
+        self._resender.close()
         if self._own_bus:
-            with self._bus_lock:
-                self._bus.shutdown()
+            self._bus.shutdown()
 
     # ------------------------------------------------------------------ helpers
     def currents_for(self, thrust: Thrust) -> tuple[float, float]:
@@ -166,44 +149,20 @@ class VescCanActuator:
     @property
     def currents_a(self) -> tuple[float, float]:
         """The currents the resend thread is sending now (zero once expired)."""
-        with self._lock:
-            return self._live_currents(time.monotonic())
-
-    def _live_currents(self, now_s: float) -> tuple[float, float]:
-        if now_s - self._sent_at_s > self.expiry_s:
-            return (0.0, 0.0)
-        return self._currents_a
-
-    def _resend_loop(self) -> None:
-        next_s = time.monotonic()
-        while not self._stop.wait(max(0.0, next_s - time.monotonic())):
-            now = time.monotonic()
-            with self._lock:
-                currents = self._live_currents(now)
-                if currents == (0.0, 0.0) and self._currents_a != (0.0, 0.0):
-                    if not self._expired_logged:
-                        self._expired_logged = True
-                        log.warning("no thrust command for %.2f s: sending zero", self.expiry_s)
-            self._write(currents)
-            next_s += self._period_s
-            if next_s < now:  # fell behind (suspended): do not burst to catch up
-                next_s = now + self._period_s
+        return self._resender.current()
 
     def _write(self, currents: tuple[float, float]) -> None:
         frames = (
             encode_current(self.left_id, currents[0]),
             encode_current(self.right_id, currents[1]),
         )
-        with self._bus_lock:
-            if self._closed:
-                return
-            for frame in frames:
-                try:
-                    self._bus.send(frame, timeout=0.01)
-                    self.frames_sent += 1
-                except can.CanError as exc:
-                    self.send_errors += 1
-                    now = time.monotonic()
-                    if now - self._last_error_log_s > 1.0:
-                        self._last_error_log_s = now
-                        log.warning("CAN send failed (%d so far): %s", self.send_errors, exc)
+        for frame in frames:  # called by the resender, one write at a time
+            try:
+                self._bus.send(frame, timeout=0.01)
+                self.frames_sent += 1
+            except can.CanError as exc:
+                self.send_errors += 1
+                now = time.monotonic()
+                if now - self._last_error_log_s > 1.0:
+                    self._last_error_log_s = now
+                    log.warning("CAN send failed (%d so far): %s", self.send_errors, exc)

@@ -42,6 +42,11 @@ ACTUATORS: dict[str, ActuatorSpec] = {
         "VescCanActuator",
         "two VESC motor controllers on a CAN bus (python-can), current control",
     ),
+    "mavlink": ActuatorSpec(
+        "usvdash.control.actuators.mavlink",
+        "MavlinkActuator",
+        "an ArduPilot skid-steer boat via RC overrides over MAVLink (needs pymavlink)",
+    ),
 }
 
 
@@ -53,7 +58,7 @@ def make_actuator(name: str, **params: Any) -> Actuator:
     """Create the actuator registered as ``name`` with its keyword parameters.
 
     Args:
-        name: one of ``actuator_names()`` ("sim", "can").
+        name: one of ``actuator_names()`` ("sim", "can", "mavlink").
         **params: the family's constructor arguments (e.g. ``world=`` for "sim";
             ``channel=``, ``interface=``, ``left_id=`` ... for "can").
 

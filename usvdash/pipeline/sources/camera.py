@@ -123,7 +123,7 @@ class CameraSource(SourceBase):
         return CameraFrame(image=image, t_s=t_s, intrinsics=self.intrinsics)
 
     def _open(self) -> cv2.VideoCapture:
-        if isinstance(self.device, str) and not self.is_file:
+        if isinstance(self.device, str) and self.device.lower().startswith(URL_SCHEMES):
             cap = cv2.VideoCapture(self.device, cv2.CAP_FFMPEG)
         else:
             cap = cv2.VideoCapture(self.device)

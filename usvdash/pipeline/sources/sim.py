@@ -54,6 +54,8 @@ class SimSource(SourceBase):
             return None
         with self._guard, self._lock:
             t_s = float(self.world.t_s)
+            if t_s < self._last_t_s:  # the world was reset: start the camera clock again
+                self._last_t_s = -math.inf
             due = t_s > self._last_t_s if self.period_s is None else (
                 t_s >= self._last_t_s + self.period_s - 1e-9
             )

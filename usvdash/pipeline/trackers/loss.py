@@ -65,7 +65,7 @@ def outside_fraction(box: Box, frame_shape: tuple[int, ...]) -> float:
     height_px, width_px = frame_shape[:2]
     ix = max(0.0, min(box.x + box.w, width_px) - max(box.x, 0.0))
     iy = max(0.0, min(box.y + box.h, height_px) - max(box.y, 0.0))
-    return 1.0 - ix * iy / box.area
+    return min(max(1.0 - ix * iy / box.area, 0.0), 1.0)
 
 
 def implausible_jump(box: Box, ref: Box, params: LossParams) -> bool:

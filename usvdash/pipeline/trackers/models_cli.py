@@ -10,12 +10,19 @@ from usvdash.pipeline.trackers import models
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("action", choices=["list", "fetch", "verify"],
-                        help="list the files and their state, download missing ones, or check hashes")
-    parser.add_argument("names", nargs="*", metavar="NAME",
-                        help="model file or tracker names (default: all); see 'usvdash models list'")
-    parser.add_argument("--force", action="store_true", help="fetch: download even if a good copy exists")
-    parser.add_argument("--dir", help="model cache folder (default: $USVDASH_MODEL_DIR or ~/.cache/usvdash/models)")
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    for action, help_text in (
+        ("list", "list the model files, their state, size, licence and origin"),
+        ("fetch", "download missing (or, with --force, all named) files and check their sha256"),
+        ("verify", "check the cached files' sha256; exit 1 if any is missing or corrupt"),
+    ):
+        sub = actions.add_parser(action, help=help_text, description=help_text)
+        sub.add_argument("names", nargs="*", metavar="NAME",
+                         help="model file or tracker names (default: all)")
+        sub.add_argument("--dir", help="model cache folder "
+                         "(default: $USVDASH_MODEL_DIR or ~/.cache/usvdash/models)")
+        if action == "fetch":
+            sub.add_argument("--force", action="store_true", help="download even if a good copy exists")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -28,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
         return _list(names)
     if args.action == "verify":
         return _verify(names)
-    return _fetch(names, force=args.force)
+    return _fetch(names, force=getattr(args, "force", False))
 
 
 def _expand(names: list[str]) -> list[str]:

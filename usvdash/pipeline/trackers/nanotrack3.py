@@ -15,9 +15,15 @@ cv2.TrackerNano cannot load v3 (its head emits 15 x 15 maps), so the pre/post-pr
 - Smoothing: at the best cell, ``lr = penalty * score * lr_base`` and the size moves
   ``size <- (1 - lr) size + lr size'``; the centre moves to the cell's box centre.
 
+Confidence: the published score saturates near 1 even on open water, so the reported score is
+the best cell's logit margin ``m = cls[1] - cls[0]`` relative to the target's usual margin,
+``score = min(m / m_ref, 1)``, with ``m_ref`` an average (rate ``margin_lr``) over frames the loss
+detector accepts, started on the init frame. Measured on boat1: ``m`` ~10-15 on the boat,
+~4-6 when it is hidden.
+
 Re-acquisition: while the shared loss detector says lost, the search is repeated on a
 ``reacquire_grid x reacquire_grid`` set of crops around the predicted position (at the template's
-scale, so the features match) without the cosine window; the best cell above
+scale, so the features match) without the cosine window; the best cell whose score reaches
 ``reacquire_min_score`` re-centres the track.
 """
 
@@ -58,15 +64,16 @@ class NanoTrack3Params:
     threads: int = 2
     reacquire: bool = True
     reacquire_grid: int = 3
-    reacquire_min_score: float = 0.7
-    loss: LossParams = LossParams(min_score=0.5)
+    reacquire_min_score: float = 0.75
+    margin_lr: float = 0.1
+    loss: LossParams = LossParams(min_score=0.6)
 
     def __post_init__(self) -> None:
         if self.engine not in ("onnxruntime", "opencv"):
             raise ValueError(f"engine must be 'onnxruntime' or 'opencv', got {self.engine!r}")
         if isinstance(self.loss, dict):
             object.__setattr__(self, "loss", LossParams(**self.loss))
-        for name in ("context_amount", "window_influence", "lr"):
+        for name in ("context_amount", "window_influence", "lr", "margin_lr", "reacquire_min_score"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if self.reacquire_grid < 1 or self.threads < 1:
@@ -129,6 +136,18 @@ class _Nets:
         return cls[0], loc[0]
 
 
+@dataclass(frozen=True)
+class _Search:
+    """One search crop's outcome: maps flattened over the S x S grid, boxes in crop pixels."""
+
+    center: np.ndarray
+    score: np.ndarray
+    margin: np.ndarray
+    pred: np.ndarray
+    penalty: np.ndarray
+    best: int
+
+
 class NanoTrack3:
     """NanoTrack v3 tracker (see the module docstring for the algorithm)."""
 
@@ -143,6 +162,7 @@ class NanoTrack3:
         self._center = np.zeros(2)
         self._size = np.ones(2)
         self._mean_bgr = np.zeros(3)
+        self._margin_ref = 1.0
         self._shape: tuple[int, ...] | None = None
         self.loss = LossDetector(p.loss)
 
@@ -156,6 +176,10 @@ class NanoTrack3:
         self._shape = frame.shape
         z_crop = crop(frame, self._center, round(self._context_side()), p.exemplar_size, self._mean_bgr)
         self._nets.set_template(z_crop)
+        s_z = self._context_side()
+        first = self._search(frame, self._center, s_z * p.instance_size / p.exemplar_size,
+                             p.exemplar_size / s_z, windowed=True)
+        self._margin_ref = max(float(first.margin[first.best]), 1e-3)
         self.loss.reset(box, frame)
 
     def update(self, frame: np.ndarray) -> TrackResult:
@@ -169,11 +193,17 @@ class NanoTrack3:
         scale_z = p.exemplar_size / s_z
         s_x = s_z * p.instance_size / p.exemplar_size
         if self.loss.lost and p.reacquire:
-            result = self._reacquire(frame, s_x, scale_z)
+            found = self._reacquire(frame, s_x, scale_z)
         else:
-            score, best, pred, penalty = self._search(frame, self._center, s_x, scale_z, windowed=True)
-            result = self._commit(frame, best, score, pred, penalty, scale_z, self._center)
+            found = self._search(frame, self._center, s_x, scale_z, windowed=True)
+        if found is None:
+            result = TrackResult(None, 0.0, False)
+        else:
+            result = self._commit(frame, found, scale_z)
         self.loss.update(result, frame)
+        if found is not None and not self.loss.lost and self.loss.last_good_box is result.box:
+            m = float(found.margin[found.best])
+            self._margin_ref += p.margin_lr * (m - self._margin_ref)
         return result
 
     def _context_side(self) -> float:
@@ -183,11 +213,12 @@ class NanoTrack3:
 
     def _search(
         self, frame: np.ndarray, center: np.ndarray, s_x: float, scale_z: float, *, windowed: bool
-    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
+    ) -> _Search:
         p = self.params
         cls, loc = self._nets.search(crop(frame, center, round(s_x), p.instance_size, self._mean_bgr))
         logits = cls.reshape(2, -1)
-        score = 1.0 / (1.0 + np.exp(logits[0] - logits[1]))  # softmax(cls)[1]
+        margin = logits[1] - logits[0]
+        score = 1.0 / (1.0 + np.exp(-margin))  # softmax(cls)[1]
         loc = loc.reshape(4, -1)
         x1, y1 = self._points[0] - loc[0], self._points[1] - loc[1]
         x2, y2 = self._points[0] + loc[2], self._points[1] + loc[3]
@@ -207,16 +238,16 @@ class NanoTrack3:
         pscore = penalty * score
         if windowed:
             pscore = pscore * (1.0 - p.window_influence) + self._window * p.window_influence
-        return score, int(np.argmax(pscore)), pred, penalty
+        return _Search(center, score, margin, pred, penalty, int(np.argmax(pscore)))
 
-    def _commit(
-        self, frame: np.ndarray, best: int, score: np.ndarray, pred: np.ndarray,
-        penalty: np.ndarray, scale_z: float, center: np.ndarray,
-    ) -> TrackResult:
-        p = self.params
-        bbox = pred[:, best] / scale_z
-        lr = float(penalty[best] * score[best] * p.lr)
-        cx, cy = bbox[0] + center[0], bbox[1] + center[1]
+    def _confidence(self, found: _Search) -> float:
+        return float(min(max(found.margin[found.best], 0.0) / self._margin_ref, 1.0))
+
+    def _commit(self, frame: np.ndarray, found: _Search, scale_z: float) -> TrackResult:
+        p, best = self.params, found.best
+        bbox = found.pred[:, best] / scale_z
+        lr = float(found.penalty[best] * found.score[best] * p.lr)
+        cx, cy = bbox[0] + found.center[0], bbox[1] + found.center[1]
         w = self._size[0] * (1 - lr) + bbox[2] * lr
         h = self._size[1] * (1 - lr) + bbox[3] * lr
         height_px, width_px = frame.shape[:2]
@@ -225,38 +256,20 @@ class NanoTrack3:
         h = min(max(h, p.min_size_px), height_px)
         self._center, self._size = np.array([cx, cy]), np.array([w, h])
         box = Box(float(cx - w / 2), float(cy - h / 2), float(w), float(h))
-        return TrackResult(box, float(score[best]), True)
+        return TrackResult(box, self._confidence(found), True)
 
-    def _reacquire(self, frame: np.ndarray, s_x: float, scale_z: float) -> TrackResult:
-        """Search a grid of crops around the predicted position for the target.
-
-        Each crop's best cell (raw score, no cosine window) is a candidate; candidates must reach
-        ``reacquire_min_score`` and look like the target (the loss detector's appearance test);
-        the best ``score * similarity`` wins.
-        """
+    def _reacquire(self, frame: np.ndarray, s_x: float, scale_z: float) -> _Search | None:
+        """Search a grid of crops around the predicted position; the most confident cell wins."""
         p = self.params
         predicted = self.loss.predicted_box()
         base = np.array(predicted.center) if predicted is not None else self._center
-        n = p.reacquire_grid
-        steps = (np.arange(n) - (n - 1) / 2.0) * 0.5 * s_x  # half-overlapping crops
-        appearance, min_sim = self.loss.appearance, p.loss.min_similarity
-        best_value, best_args, best_score = -1.0, None, 0.0
-        for dy in steps:
-            for dx in steps:
-                center = base + np.array([dx, dy])
-                score, best, pred, penalty = self._search(frame, center, s_x, scale_z, windowed=False)
-                best_score = max(best_score, float(score[best]))
-                if score[best] < p.reacquire_min_score:
-                    continue
-                cx, cy = pred[:2, best] / scale_z + center
-                candidate = Box(cx - self._size[0] / 2, cy - self._size[1] / 2, *self._size)
-                sim = appearance.similarity(frame, candidate) if appearance is not None else 1.0
-                if sim >= min_sim and score[best] * sim > best_value:
-                    best_value, best_args = float(score[best] * sim), (best, score, pred, penalty, center)
-        if best_args is None:
-            return TrackResult(None, best_score, False)
-        best, score, pred, penalty, center = best_args
-        return self._commit(frame, best, score, pred, penalty, scale_z, center)
+        steps = (np.arange(p.reacquire_grid) - (p.reacquire_grid - 1) / 2.0) * 0.5 * s_x
+        candidates = [
+            self._search(frame, base + np.array([dx, dy]), s_x, scale_z, windowed=False)
+            for dy in steps for dx in steps
+        ]
+        best = max(candidates, key=self._confidence)
+        return best if self._confidence(best) >= p.reacquire_min_score else None
 
 
 def make_nanotrack3(**params: Any) -> NanoTrack3:

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from usvdash.errors import UnknownNameError
+from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.pipeline.trackers import models
 from usvdash.pipeline.trackers.base import Tracker
 
@@ -88,13 +88,20 @@ def make_tracker(name: str, **params: Any) -> Tracker:
     Returns:
         An uninitialised Tracker: call ``init(frame, box)`` first.
     Raises:
-        UnknownNameError listing the names; ConfigError naming unknown params;
+        UnknownNameError listing the names; ConfigError naming unknown params (or a plug-in
+        that cannot be imported);
         ModelFileMissing / ModelFileCorrupt saying how to fetch the model files.
     """
     spec = get_spec(name)
     for file_name in spec.model_files:
         models.model_path(file_name)  # raises with the fix before any import of the family
-    return spec.factory_callable()(**params)
+    try:
+        factory = spec.factory_callable()
+    except ImportError as exc:
+        if spec.origin == "built-in":
+            raise
+        raise ConfigError(f"tracker '{name}' ({spec.origin}) cannot be loaded: {exc}") from exc
+    return factory(**params)
 
 
 def available() -> dict[str, str | None]:

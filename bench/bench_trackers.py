@@ -1,0 +1,96 @@
+"""Tracker speed: JSON ms/frame (update only) per tracker at 640x480 and 1280x720, machine noted.
+
+    python3 bench/bench_trackers.py [--frames 100] [--trackers nanotrack,vittrack] [--threads 2]
+
+Frames are boat1 (../shared/data/sequences, or --sequence) resized to each size; the tracker is
+initialised on frame 0 from the ground truth, then update() is timed on each following frame
+(``time.perf_counter``). Reported: median and mean ms/frame, FPS from the median, and the p90.
+The oracle is left out (it does no image work).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from usvdash.pipeline.trackers import available, make_tracker
+from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames
+from usvdash.types import Box
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_SEQUENCE = ROOT.parent / "shared" / "data" / "sequences" / "boat1"
+SIZES = [(640, 480), (1280, 720)]
+
+
+def machine() -> dict[str, object]:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu": cpu, "cores": os.cpu_count(), "load_avg_1m": os.getloadavg()[0],
+        "python": platform.python_version(), "opencv": cv2.__version__,
+        "cv2_threads": cv2.getNumThreads(), "platform": platform.platform(),
+        "note": "shared 2-core machine; other jobs may run at the same time",
+    }
+
+
+def bench_one(name: str, frames: list[np.ndarray], box: Box) -> dict[str, float]:
+    tracker = make_tracker(name)
+    tracker.init(frames[0], box)
+    times_ms = []
+    for frame in frames[1:]:
+        t0 = time.perf_counter()
+        tracker.update(frame)
+        times_ms.append((time.perf_counter() - t0) * 1000.0)
+    times_ms = times_ms[2:]  # first updates warm caches up
+    median = statistics.median(times_ms)
+    return {
+        "median_ms": round(median, 3), "mean_ms": round(statistics.fmean(times_ms), 3),
+        "p90_ms": round(float(np.percentile(times_ms, 90)), 3), "fps": round(1000.0 / median, 1),
+        "frames": len(times_ms),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=100, help="frames per run (default 100)")
+    parser.add_argument("--trackers", help="comma-separated names (default: every ready one but oracle)")
+    parser.add_argument("--sequence", type=Path, default=DEFAULT_SEQUENCE, help="OTB-layout sequence folder")
+    parser.add_argument("--threads", type=int, default=0, help="cv2.setNumThreads (0: OpenCV's default)")
+    args = parser.parse_args(argv)
+    if args.threads:
+        cv2.setNumThreads(args.threads)
+    ready = {n for n, reason in available().items() if reason is None and n != "oracle"}
+    names = args.trackers.split(",") if args.trackers else sorted(ready)
+    paths, gt = load_otb(args.sequence)
+    paths, gt = paths[: args.frames + 1], gt[: args.frames + 1]
+    native_h, native_w = cv2.imread(str(paths[0])).shape[:2]
+    results: dict[str, dict[str, dict[str, float]]] = {}
+    for width, height in SIZES:
+        frames = list(read_frames(paths, size=(width, height)))
+        sx, sy = width / native_w, height / native_h
+        box = Box(gt[0, 0] * sx, gt[0, 1] * sy, gt[0, 2] * sx, gt[0, 3] * sy)
+        for name in tqdm(names, desc=f"{width}x{height}", file=sys.stderr):
+            results.setdefault(name, {})[f"{width}x{height}"] = bench_one(name, frames, box)
+    print(json.dumps({"benchmark": "tracker update ms/frame", "sequence": args.sequence.name,
+                      "machine": machine(), "results": results}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,79 @@
+"""Plug-ins: the worked example in examples/plugin_tracker is discovered through the
+``usvdash.trackers`` entry-point group (a dist-info made from its pyproject.toml) and runs on boat1."""
+
+from __future__ import annotations
+
+import sys
+import tomllib
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from usvdash.errors import ConfigError
+from usvdash.pipeline.trackers import available, make_tracker
+from usvdash.pipeline.trackers.plugins import GROUP
+from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames
+from usvdash.pipeline.trackers.registry import describe
+from usvdash.types import Box
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "plugin_tracker"
+
+
+def _install_dist_info(site: Path, pyproject: Path) -> str:
+    """What ``pip install`` writes for the entry points: METADATA + entry_points.txt."""
+    project = tomllib.loads(pyproject.read_text())["project"]
+    eps = project["entry-points"][GROUP]
+    dist = site / f"{project['name'].replace('-', '_')}-{project['version']}.dist-info"
+    dist.mkdir(parents=True)
+    (dist / "METADATA").write_text(
+        f"Metadata-Version: 2.1\nName: {project['name']}\nVersion: {project['version']}\n"
+        f"Summary: {project['description']}\n"
+    )
+    (dist / "entry_points.txt").write_text(f"[{GROUP}]\n" + "".join(f"{k} = {v}\n" for k, v in eps.items()))
+    return next(iter(eps))
+
+
+@pytest.fixture()
+def plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[str]:
+    name = _install_dist_info(tmp_path / "site", EXAMPLE / "pyproject.toml")
+    monkeypatch.syspath_prepend(str(tmp_path / "site"))
+    monkeypatch.syspath_prepend(str(EXAMPLE))
+    yield name
+    sys.modules.pop("usvdash_plugin_example", None)
+
+
+def test_example_is_discovered_without_import(plugin: str) -> None:
+    assert plugin == "pytracking_example"
+    assert available()[plugin] is None
+    row = next(r for r in describe() if r["name"] == plugin)
+    assert "pytracking" in row["description"] and row["origin"].startswith("plug-in usvdash-plugin-example")
+    assert "usvdash_plugin_example" not in sys.modules  # listing imported nothing
+
+
+def test_example_runs_on_boat1(plugin: str, sequences_dir: Path) -> None:
+    paths, gt = load_otb(sequences_dir / "boat1")
+    frames = list(read_frames(paths[:30], size=(640, 360)))
+    gt = gt[:30] * 0.5
+    tracker = make_tracker(plugin)
+    assert type(tracker.impl).__name__ == "StandInTracker"  # no pytracking here  # type: ignore[attr-defined]
+    tracker.init(frames[0], Box(*gt[0]))
+    ious = [tracker.update(f).box.iou(Box(*g)) for f, g in zip(frames[1:], gt[1:], strict=True)]  # type: ignore[union-attr]
+    assert np.mean(ious) > 0.5
+    with pytest.raises(ConfigError, match="outside the 640 x 360 frame"):
+        tracker.init(frames[0], Box(600, 10, 100, 50))
+    with pytest.raises(ConfigError, match="no parameter"):
+        make_tracker(plugin, tracker_nam="dimp")
+
+
+def test_missing_plugin_module_is_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    site = tmp_path / "site"
+    dist = site / "ghost-1.0.dist-info"
+    dist.mkdir(parents=True)
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: ghost\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text(f"[{GROUP}]\nghost = ghost_tracker_pkg:make\n")
+    monkeypatch.syspath_prepend(str(site))
+    assert "ghost_tracker_pkg not importable" in (available()["ghost"] or "")
+    with pytest.raises(ConfigError, match=r"tracker 'ghost' \(plug-in ghost\) cannot be loaded"):
+        make_tracker("ghost")

@@ -6,7 +6,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from tests.browser.conftest import Server
+from tests.browser.server import Server
 
 FRAME_TIMEOUT_S = 20.0
 MIN_PICK_AREA_FRAC = 0.012  # a little over QGroundControl's 1 %: smaller drags are ignored

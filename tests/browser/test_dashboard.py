@@ -1,18 +1,21 @@
 """The issue's Must show, in Debian's chromium against a real ``usvdash serve`` (tests/browser/conftest.py).
 
 Each test opens its own browser context (its own session cookie), so each is a separate operator
-or viewer. Tests that pick the boat get a fresh server (the boat starts 15 m ahead); the others share
-one, put back to disarmed / no e-stop / no target by ``settled``.
+or viewer. Every test gets a settled server (disarmed, no e-stop, no target) from the ScenePool;
+``boat_server`` also has the target boat near and in view (a new world when it has wandered off).
 """
 
 from __future__ import annotations
 
+import statistics
+import threading
 import time
 from pathlib import Path
 
+import httpx
 import pytest
 
-from tests.browser.conftest import OPERATOR_TOKEN, VIEWER_TOKEN, Server, start_server, stop_server
+from tests.browser.server import OPERATOR_TOKEN, VIEWER_TOKEN, ScenePool, Server, start_server, stop_server
 from tests.browser.pages import (
     lock_on_target,
     on_target,
@@ -27,6 +30,108 @@ from usvdash.config import load_settings
 pytestmark = pytest.mark.browser
 
 SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "img" / "dashboard.png"
+
+
+def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Server) -> None:
+    srv = boat_server
+    period_s = 1.0 / load_settings().control.rate_hz  # in sim time
+    page = open_dashboard(browser, srv, OPERATOR_TOKEN)
+    try:
+        lock_on_target(page, srv)
+        take_control_and_arm(page, srv)
+        wait_for("thrust while armed", lambda: thrust_n(srv.status()) > 0.5, 5)
+        # Sample the status as fast as HTTP allows from before the click to 1 s after it.
+        samples: list[dict] = []
+        stop = threading.Event()
+
+        def poll() -> None:
+            with httpx.Client(base_url=srv.base_url, headers=dict(srv.operator.headers), timeout=5) as c:
+                while not stop.is_set():
+                    samples.append(c.get("/api/status").json())
+
+        poller = threading.Thread(target=poll, daemon=True)
+        poller.start()
+        try:
+            time.sleep(0.2)
+            with page.expect_response("**/api/estop") as resp:
+                page.click("#estop-btn")
+            assert resp.value.status == 200
+            time.sleep(1.0)
+        finally:
+            stop.set()
+            poller.join(timeout=5)
+        # The latch is set no later than the first sample that shows it (the page sends the e-stop on
+        # its WebSocket before the REST call); every sample more than one control period after that
+        # first sighting must show zero thrust.
+        assert any(thrust_n(s) > 0 for s in samples if not s["estop"]), "no thrust before the E-STOP"
+        latched_t_s = min(s["t_s"] for s in samples if s["estop"])
+        assert latched_t_s <= resp.value.json()["t_s"]
+        late = [s for s in samples if s["t_s"] > latched_t_s + period_s + 1e-6]
+        assert late, "no status sample after one control period"
+        bad = [s for s in late if thrust_n(s) != 0.0]
+        assert not bad, f"thrust still on {bad[0]['t_s'] - latched_t_s:.3f} s after E-STOP: {bad[0]['thrust']}"
+        zero = next(s for s in samples if s["estop"] and thrust_n(s) == 0.0)
+        print(f"E-STOP: first zero-thrust sample {zero['t_s'] - latched_t_s:+.3f} s (sim) after the latch was "
+              f"first seen; period {period_s:.3f} s; {len(samples)} samples, median gap "
+              f"{statistics.median(b['t_s'] - a['t_s'] for a, b in zip(samples, samples[1:])) * 1000:.0f} ms")
+        assert all(s["estop"] and s["mode"] == "estop" for s in late)
+        page.wait_for_function("document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
+        # Latched: arming again is refused with the reason shown in the message line.
+        page.click("#arm-btn")
+        page.wait_for_function("document.getElementById('message').textContent.includes('409')", timeout=3000)
+        assert srv.status()["estop"]
+        page.click("#reset-btn")  # confirm() is accepted by the dialog handler
+        wait_for("the latch cleared", lambda: not srv.status()["estop"], 3)
+        assert not srv.status()["armed"], "reset must leave the boat disarmed"
+    finally:
+        page.context.close()
+
+
+def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, boat_server: Server) -> None:
+    srv = boat_server
+    page = open_dashboard(browser, srv, OPERATOR_TOKEN)
+    context = page.context
+    try:
+        lock_on_target(page, srv)
+        take_control_and_arm(page, srv)
+        wait_for("thrust while armed", lambda: thrust_n(srv.status()) > 0.5, 5)
+        t_close = time.monotonic()
+        page.close()
+        wait_for("zero thrust after the tab closed", lambda: thrust_n(srv.status()) == 0.0, 2.0, every_s=0.01)
+        elapsed_s = time.monotonic() - t_close
+        assert elapsed_s <= 0.5, f"thrust still on {elapsed_s:.2f} s after the tab closed"
+        print(f"tab closed -> zero thrust seen after {elapsed_s * 1000:.0f} ms (wall)")
+    finally:
+        context.close()
+
+
+def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, boat_server: Server) -> None:
+    srv = boat_server
+    page = open_dashboard(browser, srv, OPERATOR_TOKEN)
+    try:
+        lock_on_target(page, srv)
+        take_control_and_arm(page, srv)
+        status = srv.status()
+        trackers = srv.operator.get("/api/trackers").json()
+        ready = [t["name"] for t in trackers if t["ready"] and t["name"] != status["tracker"]]
+        preferred = [n for n in ("vittrack", "csrt", "kcf", "mil") if n in ready] or ready
+        assert preferred, f"no second ready tracker to switch to: {trackers}"
+        controllers = [c["name"] for c in srv.operator.get("/api/controllers").json()]
+        other_ctrl = next(c for c in controllers if c != status["controller"])
+
+        page.select_option("#tracker-select", preferred[0])
+        wait_for("the tracker switch", lambda: srv.status()["tracker"] == preferred[0], 5)
+        page.select_option("#controller-select", other_ctrl)
+        wait_for("the controller switch", lambda: srv.status()["controller"] == other_ctrl, 5)
+        page.wait_for_timeout(2000)
+        s = srv.status()
+        assert s["armed"] and s["mode"] == "auto", f"switching dropped autonomy: {s}"
+        meta, truth = stats(page)["lastMeta"], srv.truth()
+        assert meta["track_state"] == "tracking"
+        assert on_target(meta["box"], truth["box"]), (meta, truth)
+        assert page.locator("#tracker-select").input_value() == preferred[0]
+    finally:
+        page.context.close()
 
 
 def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> None:
@@ -47,8 +152,14 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
         status = settled.status()
         assert page.locator("#tracker-select").input_value() == status["tracker"]
         assert page.locator("#controller-select").input_value() == status["controller"]
-        names = page.locator("#tracker-select option").all_inner_texts()
-        assert status["tracker"] in names and len(names) >= 2
+        options = page.eval_on_selector_all(
+            "#tracker-select option", "os => os.map(o => ({name: o.value, disabled: o.disabled, title: o.title}))")
+        listed = settled.operator.get("/api/trackers").json()
+        assert [o["name"] for o in options] == [t["name"] for t in listed] and len(listed) >= 2
+        for opt, t in zip(options, listed):  # not-ready trackers: disabled, the reason as tooltip
+            assert opt["disabled"] == (not t["ready"]), (opt, t)
+            if not t["ready"]:
+                assert opt["title"] == t["reason"]
         # A click-sized drag (under 1 % of the frame) is ignored: no request, a message instead.
         requests: list[str] = []
         page.on("request", lambda r: requests.append(r.url) if "/api/target" in r.url else None)
@@ -73,70 +184,6 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
         page.context.close()
 
 
-def test_drag_lock_arm_closes_to_standoff(browser, fast_server: Server) -> None:
-    settled = fast_server
-    standoff_m = load_settings().pipeline.guidance.standoff_m
-    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
-    try:
-        lock_on_target(page, settled)
-        start = take_control_and_arm(page, settled)
-        start_range_m = settled.truth()["range_m"]
-        t0_s = start["t_s"]
-        assert start_range_m > standoff_m + 2.0, f"starts at {start_range_m:.1f} m: nothing to close"
-
-        def at_standoff() -> dict | None:
-            s, t = settled.status(), settled.truth()
-            assert s["t_s"] - t0_s <= 60.0, (
-                f"not at {standoff_m} m after 60 s of sim time: range {t['range_m']:.1f} m, status {s}")
-            assert s["armed"], f"disarmed on the way: {s}"
-            return t if abs(t["range_m"] - standoff_m) <= 1.5 else None
-
-        truth = wait_for("the stand-off distance", at_standoff, 60.0 / settled.sim_speed + 30, every_s=0.2)
-        assert stats(page)["lastMeta"]["track_state"] == "tracking"
-        page.wait_for_timeout(1500)  # let the plots fill a little for the README picture
-        SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SCREENSHOT))
-        assert SCREENSHOT.stat().st_size > 50_000
-        assert page.locator("#status-mode").inner_text() in ("auto", "lost")
-        assert truth["range_m"] < start_range_m - 2.0
-    finally:
-        page.context.close()
-
-
-def test_estop_zeroes_thrust_within_one_control_period(browser, fresh_server: Server) -> None:
-    settled = fresh_server
-    period_s = 1.0 / load_settings().control.rate_hz  # in sim time
-    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
-    try:
-        lock_on_target(page, settled)
-        take_control_and_arm(page, settled)
-        wait_for("thrust while armed", lambda: thrust_n(settled.status()) > 0.5, 5)
-        with page.expect_response("**/api/estop") as resp:
-            page.click("#estop-btn")
-        assert resp.value.status == 200
-        latched_t_s = resp.value.json()["t_s"]  # the sim time when the latch was set
-        # From then on every sample more than one control period later must show zero thrust.
-        samples = []
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:
-            samples.append(settled.status())
-        late = [s for s in samples if s["t_s"] > latched_t_s + period_s + 1e-6]
-        assert late, "no status sample after one control period"
-        bad = [s for s in late if thrust_n(s) != 0.0]
-        assert not bad, f"thrust still on {bad[0]['t_s'] - latched_t_s:.3f} s after E-STOP: {bad[0]['thrust']}"
-        assert all(s["estop"] and s["mode"] == "estop" for s in samples)
-        page.wait_for_function("document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
-        # Latched: arming again is refused with the reason shown in the message line.
-        page.click("#arm-btn")
-        page.wait_for_function("document.getElementById('message').textContent.includes('409')", timeout=3000)
-        assert settled.status()["estop"]
-        page.click("#reset-btn")  # confirm() is accepted by the dialog handler
-        wait_for("the latch cleared", lambda: not settled.status()["estop"], 3)
-        assert not settled.status()["armed"], "reset must leave the boat disarmed"
-    finally:
-        page.context.close()
-
-
 def test_viewer_sees_video_but_cannot_arm(browser, settled: Server) -> None:
     page = open_dashboard(browser, settled, VIEWER_TOKEN)
     try:
@@ -152,52 +199,6 @@ def test_viewer_sees_video_but_cannot_arm(browser, settled: Server) -> None:
         assert code == 403
         assert settled.viewer.post("/api/arm").status_code == 403
         assert not settled.status()["armed"]
-    finally:
-        page.context.close()
-
-
-def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, fresh_server: Server) -> None:
-    settled = fresh_server
-    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
-    context = page.context
-    try:
-        lock_on_target(page, settled)
-        take_control_and_arm(page, settled)
-        wait_for("thrust while armed", lambda: thrust_n(settled.status()) > 0.5, 5)
-        t_close = time.monotonic()
-        page.close()
-        wait_for("zero thrust after the tab closed", lambda: thrust_n(settled.status()) == 0.0, 2.0, every_s=0.01)
-        elapsed_s = time.monotonic() - t_close
-        assert elapsed_s <= 0.5, f"thrust still on {elapsed_s:.2f} s after the tab closed"
-    finally:
-        context.close()
-
-
-def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, fresh_server: Server) -> None:
-    settled = fresh_server
-    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
-    try:
-        lock_on_target(page, settled)
-        take_control_and_arm(page, settled)
-        status = settled.status()
-        trackers = settled.operator.get("/api/trackers").json()
-        ready = [t["name"] for t in trackers if t["ready"] and t["name"] != status["tracker"]]
-        preferred = [n for n in ("vittrack", "csrt", "kcf", "mil") if n in ready] or ready
-        assert preferred, f"no second ready tracker to switch to: {trackers}"
-        controllers = [c["name"] for c in settled.operator.get("/api/controllers").json()]
-        other_ctrl = next(c for c in controllers if c != status["controller"])
-
-        page.select_option("#tracker-select", preferred[0])
-        wait_for("the tracker switch", lambda: settled.status()["tracker"] == preferred[0], 5)
-        page.select_option("#controller-select", other_ctrl)
-        wait_for("the controller switch", lambda: settled.status()["controller"] == other_ctrl, 5)
-        page.wait_for_timeout(2000)
-        s = settled.status()
-        assert s["armed"] and s["mode"] == "auto", f"switching dropped autonomy: {s}"
-        meta, truth = stats(page)["lastMeta"], settled.truth()
-        assert meta["track_state"] == "tracking"
-        assert on_target(meta["box"], truth["box"]), (meta, truth)
-        assert page.locator("#tracker-select").input_value() == preferred[0]
     finally:
         page.context.close()
 
@@ -224,7 +225,8 @@ def test_keyboard_teleop_is_a_deadman(browser, settled: Server) -> None:
         page.context.close()
 
 
-def test_page_modules_decode_pick_and_gamepad_rules(browser, server: Server) -> None:
+def test_page_modules_decode_pick_and_gamepad_rules(browser, settled: Server) -> None:
+    server = settled
     """The pure rules inside the page's modules, run in chromium on the files the server serves."""
     page = browser.new_page()
     try:
@@ -259,9 +261,10 @@ def test_page_modules_decode_pick_and_gamepad_rules(browser, server: Server) -> 
     assert out["left"] == pytest.approx({"surge": 0.0, "yaw": 0.5})  # stick left = positive yaw
 
 
-def test_page_survives_a_server_restart(browser, tmp_path: Path) -> None:
+def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: ScenePool, tmp_path: Path) -> None:
     """Links go down and retry; sessions live in server memory, so the page asks to log in again."""
-    first = start_server(tmp_path, 1.0)
+    first = settled
+    scene_pool.current = None  # this test stops it; the pool adopts the second one
     port = int(first.base_url.rsplit(":", 1)[1])
     page = open_dashboard(browser, first, OPERATOR_TOKEN)
     second = None
@@ -280,4 +283,42 @@ def test_page_survives_a_server_restart(browser, tmp_path: Path) -> None:
     finally:
         page.context.close()
         if second is not None:
-            stop_server(second)
+            scene_pool.adopt(second)
+
+
+def test_drag_lock_arm_closes_to_standoff(browser, fast_server: Server) -> None:
+    srv = fast_server
+    standoff_m = load_settings().pipeline.guidance.standoff_m
+    page = open_dashboard(browser, srv, OPERATOR_TOKEN)
+    try:
+        lock_on_target(page, srv)
+        start = take_control_and_arm(page, srv)
+        start_range_m = srv.truth()["range_m"]
+        t0_s = start["t_s"]
+        assert start_range_m > standoff_m + 2.0, f"starts at {start_range_m:.1f} m: nothing to close"
+
+        def at_standoff() -> dict | None:
+            s, t = srv.status(), srv.truth()
+            assert s["t_s"] - t0_s <= 60.0, (
+                f"not at {standoff_m} m after 60 s of sim time: range {t['range_m']:.1f} m, status {s}")
+            assert s["armed"], f"disarmed on the way: {s}"
+            return t if abs(t["range_m"] - standoff_m) <= 1.5 else None
+
+        truth = wait_for("the stand-off distance", at_standoff, 60.0 / srv.sim_speed + 30, every_s=0.2)
+        print(f"closed from {start_range_m:.1f} m to {truth['range_m']:.1f} m in "
+              f"{srv.status()['t_s'] - t0_s:.1f} s of sim time")
+        assert stats(page)["lastMeta"]["track_state"] == "tracking"
+        # It holds there (no ramming, no falling back) for a few seconds of sim time.
+        held = []
+        t_hold = time.monotonic() + 6.0 / srv.sim_speed
+        while time.monotonic() < t_hold:
+            held.append(srv.truth()["range_m"])
+            time.sleep(0.1)
+        assert standoff_m - 2.5 <= min(held) and max(held) <= standoff_m + 3.0, (min(held), max(held))
+        SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SCREENSHOT))
+        assert SCREENSHOT.stat().st_size > 50_000
+        assert page.locator("#status-mode").inner_text() in ("auto", "lost")
+        assert truth["range_m"] < start_range_m - 2.0
+    finally:
+        page.context.close()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ NAMES = ["pid", "smc", "lqr"]
 
 
 def closed_loop(
-    name: str, setpoint: Setpoint, *, duration_s: float = 15.0, moment_n_m: float = 0.0,
+    name: str, setpoint: Setpoint | Callable[[float], Setpoint], *, duration_s: float = 15.0, moment_n_m: float = 0.0,
     force_n: float = 0.0, psi0: float = 0.0,
 ) -> list[VehicleState]:
     """Control at 50 Hz on the nonlinear plant (semi-implicit Euler at 5 ms), through the mixer."""
@@ -31,7 +32,8 @@ def closed_loop(
     dt_c, dt = 0.02, 0.005
     for k in range(int(duration_s / dt_c)):
         state = VehicleState(psi_rad=psi, u_m_s=u, r_rad_s=r, t_s=k * dt_c)
-        thrust = mixer.mix(ctrl.step(state, setpoint, dt_c))
+        sp = setpoint(k * dt_c) if callable(setpoint) else setpoint
+        thrust = mixer.mix(ctrl.step(state, sp, dt_c))
         assert ctrl.fault is None
         t1, t2 = thrust.left_n + thrust.right_n, thrust.right_n - thrust.left_n
         for _ in range(int(dt_c / dt)):
@@ -72,6 +74,15 @@ def test_smc_bias_stays_inside_boundary_layer_bound() -> None:
     bound_rad = g.phi_psi_rad_s * 3.0 / (p.i_kg_m2 * g.k_psi_rad_s2) / g.lambda_1_s
     bias = abs(np.mean([wrapped(s.psi_rad - 0.5) for s in run[-100:]]))
     assert 0.0 < bias <= bound_rad * 1.05
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_heading_ramp_is_tracked_without_lag(name: str) -> None:
+    """A pursuit on a curve: psi_d = w t. SMC needs its r_d estimate; PID/LQR their integrators."""
+    w = 0.1
+    run = closed_loop(name, lambda t: Setpoint(w * t, 1.0), duration_s=40.0)
+    lag = [wrapped(s.psi_rad - w * s.t_s) for s in run[-250:]]
+    assert abs(float(np.mean(lag))) < 0.02, f"{name} lags a {w} rad/s turn by {np.mean(lag):.3f} rad"
 
 
 @pytest.mark.parametrize("name", NAMES)

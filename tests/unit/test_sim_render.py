@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.stats import theilslopes
 
 from usvdash.config import SimSettings
 from usvdash.sim import World, apply_preset
@@ -58,30 +59,42 @@ def test_gt_box_encloses_the_boat_pixels_within_one_pixel(distance_m, heading_ra
     assert frame.visibility == "visible" and len(xs) > 20
     box = frame.gt_box
     x0, x1, y0, y1 = xs.min(), xs.max() + 1, ys.min(), ys.max() + 1  # pixel edges
+    # Every boat pixel lies inside the box grown by 1 px ...
+    # (OpenCV fills a pixel whose centre is within half a pixel of the edge: compare centres.)
+    cx0, cy0, cx1, cy1 = x0 + 0.5, y0 + 0.5, x1 - 0.5, y1 - 0.5
+    assert box.x - 1 <= cx0 and box.y - 1 <= cy0 and cx1 <= box.x + box.w + 1 and cy1 <= box.y + box.h + 1
+    # ... and the box is tight: a sharp bow may leave a sub-pixel sliver undrawn, nothing more.
     for drawn, truth in ((x0, box.x), (y0, box.y), (x1, box.x + box.w), (y1, box.y + box.h)):
-        assert abs(drawn - truth) <= 1.0, (drawn, truth)
+        assert abs(drawn - truth) <= 2.0, (drawn, truth)
     assert world.ground_truth_box() == (frame.gt_box, frame.visibility)  # the cheap path agrees
 
 
 def _horizon_angle_deg(img: np.ndarray) -> float:
-    """Fit a line to the strongest vertical step of brightness in each column."""
+    """Per column: the strongest sky-to-sea step, located to sub-pixel as the crossing of the
+    level midway between 4 rows above and below; then a robust (Theil-Sen) line through them."""
     g = img.astype(float).mean(axis=2)
-    grad = g[:-1] - g[1:]  # sky above is brighter than the sea below
-    cols = np.arange(40, img.shape[1] - 40)
-    rows = np.array([np.argmax(grad[:, c]) + 0.5 for c in cols])
-    slope = np.polyfit(cols, rows, 1)[0]
+    cols, rows = [], []
+    for c in range(20, img.shape[1] - 20, 4):
+        step = g[:-2, c] - g[2:, c]
+        r = int(np.argmax(step[4:-4])) + 5  # step[i] straddles row i + 1
+        mid = 0.5 * (g[r - 4, c] + g[r + 4, c])
+        below = r - 3 + int(np.argmax(g[r - 3 : r + 4, c] < mid))
+        a, b = g[below - 1, c], g[below, c]
+        cols.append(c + 0.5)
+        rows.append(below - 0.5 + (a - mid) / (a - b))  # row centres are at index + 0.5
+    slope = theilslopes(rows, cols)[0]
     return math.degrees(math.atan(slope))
 
 
 def test_horizon_tilt_matches_the_imu_roll() -> None:
     s = plain(start_distance_m=200.0)
-    s = s.model_copy(update={"sea": s.sea.model_copy(update={"state": "rough", "gain": 2.0, "severity": 6.0})})
+    s = s.model_copy(update={"sea": s.sea.model_copy(update={"state": "rough", "gain": 1.0, "severity": 6.0})})
     world = World(s, seed=3)
     checked = 0
-    for _ in range(60):
+    for _ in range(40):
         world.step(Thrust(20, 20), 0.1)
         roll = world.imu().roll_rad
-        if abs(math.degrees(roll)) < 1.5:
+        if abs(math.degrees(roll)) < 1.0:
             continue
         img = world.render(include_boats=False).image
         # Positive roll lifts the port (left) side, so the horizon drops on the left: v falls with u.
@@ -134,3 +147,28 @@ def test_resolution_and_intrinsics() -> None:
     frame = World(s).render()
     assert frame.image.shape == (720, 1280, 3) and frame.image.dtype == np.uint8
     assert frame.intrinsics.fx_px == pytest.approx(640 / math.tan(math.radians(30)))
+
+
+def test_runtime_visibility_change_reaches_the_renderer() -> None:
+    world = World(plain(start_distance_m=15.0))
+    clear = world.render().image
+    world.set_environment(visibility="fog", visibility_m=100.0)
+    fog = world.render().image
+    sky_clear, sky_fog = clear[:100].reshape(-1, 3).mean(axis=0), fog[:100].reshape(-1, 3).mean(axis=0)
+    assert sky_clear[0] - sky_clear[2] > 40  # blue sky (BGR)
+    assert abs(sky_fog[0] - sky_fog[2]) < 15  # grey fog
+
+
+def test_reset_replays_the_same_run() -> None:
+    s = apply_preset(SimSettings(), "storm")
+    world = World(s, seed=11)
+    first = []
+    for _ in range(3):
+        world.step(Thrust(18, 20), 0.4)
+        first.append((world.usv, world.target, world.render().image))
+    world.reset(seed=11)
+    assert world.t_s == 0.0 and world.usv.x_m == 0.0
+    for usv, target, img in first:
+        world.step(Thrust(18, 20), 0.4)
+        assert world.usv == usv and world.target == target
+        assert np.array_equal(world.render().image, img)

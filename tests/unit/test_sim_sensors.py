@@ -62,13 +62,22 @@ def test_world_sensors_see_the_target_and_are_seeded() -> None:
     c.step(c.applied_thrust, 1.0)
     for _ in range(5):
         c.lidar()
-    assert c.imu() == World_imu_after(9)
+    assert c.imu() == _imu_after(9)
 
 
-def World_imu_after(seed: int):
+def _imu_after(seed: int):
     w = World(SimSettings(), seed=seed)
     w.step(w.applied_thrust, 1.0)
     return w.imu()
+
+
+def test_world_lidar_scans_at_its_rate() -> None:
+    world = World(SimSettings.model_validate({"lidar": {"rate_hz": 10.0, "noise_m": 0.05}}), seed=1)
+    first = world.lidar()
+    world.step(world.applied_thrust, 0.05)
+    assert world.lidar() is first  # half a scan period later: the same scan
+    world.step(world.applied_thrust, 0.05)
+    assert world.lidar().t_s == pytest.approx(0.1)
 
 
 def test_imu_bias_and_noise() -> None:

@@ -64,7 +64,9 @@ def _point_at(monkeypatch: pytest.MonkeyPatch, url: str) -> None:
 
 
 @pytest.mark.models
-def test_fetch_downloads_and_verifies(server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_fetch_downloads_and_verifies(
+    server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     url, www = server
     shutil.copy(SHARED / NAME, www / NAME)
     _point_at(monkeypatch, url)
@@ -79,7 +81,9 @@ def test_fetch_downloads_and_verifies(server: tuple[str, Path], tmp_path: Path, 
 
 
 @pytest.mark.models
-def test_corrupt_download_leaves_nothing(server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_corrupt_download_leaves_nothing(
+    server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     url, www = server
     (www / NAME).write_bytes(b"not an onnx file")
     _point_at(monkeypatch, url)

@@ -59,7 +59,8 @@ def test_example_runs_on_boat1(plugin: str, sequences_dir: Path) -> None:
     tracker = make_tracker(plugin)
     assert type(tracker.impl).__name__ == "StandInTracker"  # no pytracking here  # type: ignore[attr-defined]
     tracker.init(frames[0], Box(*gt[0]))
-    ious = [tracker.update(f).box.iou(Box(*g)) for f, g in zip(frames[1:], gt[1:], strict=True)]  # type: ignore[union-attr]
+    results = [tracker.update(f) for f in frames[1:]]
+    ious = [r.box.iou(Box(*g)) if r.box else 0.0 for r, g in zip(results, gt[1:], strict=True)]
     assert np.mean(ious) > 0.5
     with pytest.raises(ConfigError, match="outside the 640 x 360 frame"):
         tracker.init(frames[0], Box(600, 10, 100, 50))

@@ -59,13 +59,18 @@ def test_runs_50_frames_of_boat1(name: str, boat1: tuple[list[np.ndarray], np.nd
 
 
 @pytest.mark.models
-@pytest.mark.parametrize("name", ["nanotrack", "vittrack", "nanotrack3"])
-def test_deep_trackers_reach_auc_80_on_boat1(name: str, boat1: tuple[list[np.ndarray], np.ndarray]) -> None:
+@pytest.mark.parametrize(
+    ("name", "params"),
+    [("nanotrack", {}), ("nanotrack", {"engine": "onnxruntime"}), ("vittrack", {}), ("nanotrack3", {})],
+)
+def test_deep_trackers_reach_auc_80_on_boat1(
+    name: str, params: dict[str, str], boat1: tuple[list[np.ndarray], np.ndarray]
+) -> None:
     frames, gt = boat1
     assert len(frames) == 301
-    pred = run_sequence(make_tracker(name), frames, Box(*gt[0]))
+    pred = run_sequence(make_tracker(name, **params), frames, Box(*gt[0]))
     auc = success_auc(pred, gt)
-    assert auc >= 80.0, f"{name} AUC {auc:.1f} < 80 on boat1"
+    assert auc >= 80.0, f"{name} {params} AUC {auc:.1f} < 80 on boat1"
 
 
 def test_success_auc_follows_pytracking_rules() -> None:
@@ -129,3 +134,20 @@ def test_bad_frame_is_refused(name: str, frame: np.ndarray) -> None:
 def test_update_before_init_is_an_error() -> None:
     with pytest.raises(RuntimeError, match="call init"):
         make_tracker("kcf").update(np.zeros((64, 64, 3), np.uint8))
+
+
+@pytest.mark.models
+def test_nanotrack3_engines_agree(boat1: tuple[list[np.ndarray], np.ndarray]) -> None:
+    """onnxruntime and cv2.dnn run the same networks: on the same crops the maps must match."""
+    from usvdash.pipeline.trackers.nanotrack3 import BACKBONE, HEAD, NanoTrack3Params, _Nets, crop
+
+    frames, gt = boat1
+    x, y, w, h = gt[0]
+    center, mean = np.array([x + w / 2, y + h / 2]), frames[0].reshape(-1, 3).mean(axis=0)
+    outs = []
+    for engine in ("onnxruntime", "opencv"):
+        nets = _Nets(NanoTrack3Params(engine=engine), (BACKBONE, HEAD))
+        nets.set_template(crop(frames[0], center, 470, 127, mean))
+        outs.append(nets.search(crop(frames[10], center, 940, 255, mean)))
+    for a, b in zip(outs[0], outs[1], strict=True):
+        assert a.shape == b.shape and np.allclose(a, b, rtol=1e-3, atol=1e-3)

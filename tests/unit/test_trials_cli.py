@@ -52,13 +52,30 @@ def test_bad_input_exits_2_with_the_choices(
     assert not (tmp_path / "metrics.json").exists()
 
 
-def test_unknown_gain_in_settings_is_reported(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_unknown_gain_in_settings_is_refused_before_any_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     cfg = tmp_path / "c.yaml"
     cfg.write_text("control:\n  gains:\n    pid: {kp: 3.0}\n")
     out = tmp_path / "o"
     rc = main(["--config", str(cfg), "trial", "--scenario", "line", "--sea", "calm", "--controller", "pid",
                "--seeds", "1", "--duration-s", "1", "--workers", "1", "--out", str(out)])
-    assert rc == 1  # the run fails, is recorded, and the trial says so
-    doc = json.loads((out / "metrics.json").read_text())
-    (msg,) = doc["failed"].values()
-    assert "pid gain 'kp' unknown; valid gains: kp_psi_n_rad" in msg
+    assert rc == 2
+    assert "pid gain 'kp' unknown; valid gains: kp_psi_n_rad" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_failing_run_is_recorded_and_the_others_go_on(tmp_path: Path) -> None:
+    """A run that raises is written to runs/<key>.error.txt, counted, and the trial returns 1."""
+    from usvdash.config import load_settings
+    from usvdash.trials import TrialSpec, run_all
+
+    settings = load_settings()
+    good = TrialSpec("line", "calm", "pid", "oracle", 0, 1.0)
+    bad = TrialSpec("line", "calm", "pid", "oracle", 1, 1.0)
+    bad_settings = settings.model_copy(deep=True)
+    bad_settings.control.gains = {"pid": {"kp": 1.0}}
+    failures = run_all([bad], bad_settings, tmp_path) | run_all([good], settings, tmp_path)
+    assert list(failures) == [bad.key]
+    assert "valid gains" in (tmp_path / "runs" / f"{bad.key}.error.txt").read_text()
+    assert (tmp_path / "runs" / f"{good.key}.npz").is_file()

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from usvdash.bench.metrics import CENTER_THRESHOLDS_PX, IOU_THRESHOLDS, NORM_THRESHOLDS
 from usvdash.bench.scoring import TrackerScore
@@ -59,10 +60,12 @@ def speed_plot(scores: Sequence[TrackerScore], path: Path) -> Path:
     for score, f in zip(scores, fps):
         ax.scatter([f], [score.summary.auc], s=60)
         ax.annotate(score.name, (f, score.summary.auc), textcoords="offset points", xytext=(6, 4))
-    finite = [f for f in fps if np.isfinite(f)]
-    if finite:
-        ax.set_xscale("log")
-        ax.set_xlim(min(finite) / 1.6, max(finite) * 1.6)
+    finite = [f for f in fps if np.isfinite(f)] + [30.0]
+    ax.set_xscale("log")
+    ax.set_xlim(min(finite) / 1.6, max(finite) * 1.6)
+    ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.axvline(30.0, color="grey", linestyle="--", linewidth=1, label="30 FPS (camera rate)")
     ax.set(title="Accuracy vs speed", xlabel="Speed [FPS, log scale]", ylabel="AUC [%]", ylim=(0, 100))
     ax.grid(True, which="both", alpha=0.3)

@@ -76,8 +76,9 @@ def track_sequence(tracker_name: str, seq: Seq, factory: TrackerFactory = regist
     import cv2
 
     try:
-        # OpenCV's RNG (MIL samples with it) is per thread and carries over between tasks; reseed
-        # so a sequence's result does not depend on which worker ran it, or what ran before.
+        # OpenCV's cv::theRNG() is per thread and carries over between tasks; reseed it so a tracker
+        # drawing from it does not depend on which worker ran what before. (OpenCV's MIL is
+        # non-deterministic even so: two runs in one thread differ.)
         cv2.setRNGSeed(0)
         boxes = np.zeros((len(seq), 4))
         times = np.zeros(len(seq))
@@ -118,7 +119,11 @@ class RunReport:
 
 @contextmanager
 def dask_client(workers: int, scheduler: str | None, processes: bool) -> Iterator[Any]:
-    """A client on ``scheduler``, or on a LocalCluster of ``workers`` that is closed on exit."""
+    """A client on ``scheduler``, or on a LocalCluster of ``workers`` that is closed on exit.
+
+    The scheduler's HTTP server starts even with the dashboard off, on 0.0.0.0:8787 by default;
+    ``127.0.0.1:0`` keeps it on loopback and on a free port, so two runs do not collide.
+    """
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -126,7 +131,7 @@ def dask_client(workers: int, scheduler: str | None, processes: bool) -> Iterato
             yield client
         return
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                      dashboard_address=None, silence_logs=40) as cluster, Client(cluster) as client:
+                      dashboard_address="127.0.0.1:0", silence_logs=40) as cluster, Client(cluster) as client:
         yield client
 
 

@@ -1,13 +1,18 @@
 """Sliding mode control of heading and surge, with a boundary layer against chattering.
 
-Heading: error ``e = wrap(psi - psi_d)``, sliding surface ``s = r + lambda e`` (``r_d = 0``: the
-camera gives no heading-rate reference). With the plant ``I r' = -D_r(r) + l T2 + delta``,
+Heading: error ``e = wrap(psi - psi_d)``, sliding surface ``s = (r - r_d) + lambda e``. The setpoint
+has no rate, so ``r_d`` is the setpoint heading's rate, differentiated and low-passed:
 
-    s' = r' + lambda r = (-D_r(r) + l T2 + delta) / I + lambda r
+    r_d += dt / (tau_rd + dt) (wrap(psi_d[k] - psi_d[k-1]) / dt - r_d),   |r_d| <= rd_max
+
+(without it a pursuit on a curve, ``psi_d' = w``, keeps a lag ``e ~ -(w / lambda)(1 + phi lambda / k)``).
+With the plant ``I r' = -D_r(r) + l T2 + delta`` and ``r_d' ~ 0``,
+
+    s' = (-D_r(r) + l T2 + delta) / I + lambda (r - r_d)
 
 and the law (equivalent control + switching term, ``sat`` instead of ``sgn``)
 
-    T2 = ( D_r(r) - I lambda r - I k_psi sat(s / phi_psi) ) / l
+    T2 = ( D_r(r) - I lambda (r - r_d) - I k_psi sat(s / phi_psi) ) / l
 
 gives ``s s' <= -(k_psi - |delta| / I) |s|`` outside the layer ``|s| <= phi_psi``: the surface is
 reached when ``k_psi > |delta|_max / I``. Wind and waves on this boat give ``|delta| <~ 5 N m``
@@ -36,26 +41,44 @@ class SmcGains:
     phi_psi_rad_s: float = 0.25
     k_u_m_s2: float = 1.0
     phi_u_m_s: float = 0.3
+    tau_rd_s: float = 0.5
+    rd_max_rad_s: float = 0.5
 
     POSITIVE: ClassVar[tuple[str, ...]] = (
-        "lambda_1_s", "k_psi_rad_s2", "phi_psi_rad_s", "k_u_m_s2", "phi_u_m_s",
+        "lambda_1_s", "k_psi_rad_s2", "phi_psi_rad_s", "k_u_m_s2", "phi_u_m_s", "tau_rd_s",
     )
+    NON_NEGATIVE: ClassVar[tuple[str, ...]] = ("rd_max_rad_s",)
 
 
 class SmcController(BaseController):
-    """Sliding mode on heading (s = r + lambda e) and surge, boundary layer ``sat(s/phi)``."""
+    """Sliding mode on heading (s = r - r_d + lambda e) and surge, boundary layer ``sat(s/phi)``."""
 
     name = "smc"
     gains_cls = SmcGains
 
+    def reset(self) -> None:
+        super().reset()
+        self._psi_d_prev: float | None = None
+        self._r_d = 0.0
+
+    def bumpless(self, state: VehicleState, setpoint: Setpoint, wrench: Wrench) -> None:
+        """The law is memoryless apart from ``r_d``: start it from the current yaw rate."""
+        self._psi_d_prev = setpoint.psi_rad
+        self._r_d = max(-self.gains.rd_max_rad_s, min(self.gains.rd_max_rad_s, state.r_rad_s))
+
     def _step(self, state: VehicleState, setpoint: Setpoint, dt_s: float) -> Wrench:
         g, p = self.gains, self.plant
         r = state.r_rad_s
+        if self._psi_d_prev is not None:
+            rate = wrap_angle(setpoint.psi_rad - self._psi_d_prev) / dt_s
+            self._r_d += dt_s / (g.tau_rd_s + dt_s) * (rate - self._r_d)
+            self._r_d = max(-g.rd_max_rad_s, min(g.rd_max_rad_s, self._r_d))
+        self._psi_d_prev = setpoint.psi_rad
         e_psi = wrap_angle(state.psi_rad - setpoint.psi_rad)
-        s = r + g.lambda_1_s * e_psi
+        s = (r - self._r_d) + g.lambda_1_s * e_psi
         t2 = (
             p.yaw_drag_n_m(r)
-            - p.i_kg_m2 * g.lambda_1_s * r
+            - p.i_kg_m2 * g.lambda_1_s * (r - self._r_d)
             - p.i_kg_m2 * g.k_psi_rad_s2 * sat(s / g.phi_psi_rad_s)
         ) / p.arm_m
         s_u = state.u_m_s - setpoint.u_m_s

@@ -38,6 +38,7 @@ from usvdash.types import (
     Box,
     CameraFrame,
     CameraIntrinsics,
+    Setpoint,
     Thrust,
     TrackResult,
     VehicleState,
@@ -299,12 +300,10 @@ class LiveLoop:
 
     def _control_step(self, period_s: float) -> None:
         self.stats.loop_hz.tick(time.monotonic())
-        if self._pending_controller is not None:
-            (name, ctrl), self._pending_controller = self._pending_controller, None
-            ctrl.reset()
-            self._controller_name, self._controller = name, ctrl
         self.safety.tick()
         auto = self._auto_thrust(period_s)
+        if self._pending_controller is not None:  # no setpoint now: nothing to be bumpless about
+            self._swap_controller(None, None)
         holder = self.safety.lease_holder
         if holder is None or holder not in self._control_sockets:
             auto = None  # the operator's link is closed: no autonomous thrust
@@ -315,6 +314,15 @@ class LiveLoop:
             self.world.step(self._actuator_command(), period_s)
             usv, target = self.world.usv, self.world.target
         self._publish_telemetry(usv, target)
+
+    def _swap_controller(self, state: VehicleState | None, setpoint: Setpoint | None) -> None:
+        """Between two control periods: the new controller starts from reset and, when the
+        boat is under way, is preloaded so its first output matches the last wrench."""
+        (name, ctrl), self._pending_controller = self._pending_controller, None
+        ctrl.reset()
+        if state is not None and setpoint is not None:
+            ctrl.bumpless(state, setpoint, self._wrench)
+        self._controller_name, self._controller = name, ctrl
 
     def _actuator_command(self) -> Thrust:
         command = getattr(self.actuator, "command", None)
@@ -332,6 +340,8 @@ class LiveLoop:
             psi_rad=imu.yaw_rad, u_m_s=dvl.u_m_s, r_rad_s=imu.yaw_rate_rad_s,
             roll_rad=imu.roll_rad, pitch_rad=imu.pitch_rad, t_s=imu.t_s,
         )
+        if self._pending_controller is not None:
+            self._swap_controller(state, out.setpoint)
         wrench = self._controller.step(state, out.setpoint, period_s)
         if self._controller.fault:
             self.stats.fault = f"controller {self._controller_name}: {self._controller.fault}"

@@ -2,8 +2,9 @@
 
 Hull and cabin are convex solids, so back-face culling alone gives a correct picture (no
 depth sort inside a boat); boats are drawn far to near. Colours are hazed at the boat's range
-(``J t + A (1 - t)``). Faces are filled with 1/16-pixel precision and anti-aliased edges, and
-the drawn pixels stay within one pixel of the box of the projected vertices (tested).
+(``J t + A (1 - t)``). Faces are filled at 1/16-pixel precision without anti-aliasing (its
+fringe reaches ~1.1 px past the edge), so every drawn pixel's centre lies inside the projected
+boat and the pixels stay within the ground-truth box (tested to 1 px).
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ def _fixed(poly: np.ndarray) -> np.ndarray:
 
 
 def _fill(img: np.ndarray, mask: np.ndarray | None, poly: np.ndarray, col: np.ndarray, rx0: int, ry0: int) -> None:
-    cv2.fillConvexPoly(img, _fixed(poly), tuple(float(v) for v in col), cv2.LINE_AA, 4)
+    cv2.fillConvexPoly(img, _fixed(poly), tuple(float(v) for v in col), cv2.LINE_8, 4)
     if mask is not None:
         cv2.fillConvexPoly(mask, _fixed(poly - (rx0, ry0)), 255, cv2.LINE_8, 4)
 
@@ -132,6 +133,8 @@ def _hide_by_waves(img: np.ndarray, before: np.ndarray, world: World, boat: Boat
         eta = waves.elevation_slope(px - 1.5 * lx, py - 1.5 * ly, world.t_s)[0]
         crest = weight * max(0.0, 1.6 * (eta - z_boat) + 0.3 * waves.amplitude_m)
         pts.append((px, py, z_boat + crest))
+    if max(p[2] - z_boat for p in pts) * k.fy_px / rng_m < 1.0:
+        return 0  # crests under a pixel high: nothing hidden
     uv, depth = cam.project(np.array(pts), pose, k)
     if np.any(depth < cam.MIN_DEPTH_M):
         return 0

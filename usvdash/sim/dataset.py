@@ -4,34 +4,41 @@
     DIR/<seq>/00000001.jpg ...        frames (JPEG, fixed quality: same seed, same bytes)
     DIR/<seq>/groundtruth.txt         x,y,w,h per frame (0,0,0,0 when the target is out of view)
     DIR/<seq>/absence.label           1 when the target is out of view
-    DIR/<seq>/cover.label             visible fraction in eighths, 0 (hidden) .. 8 (fully visible)
+    DIR/<seq>/cover.label             GOT-10k visible-ratio bins, 0 (hidden) .. 8 (fully visible)
     DIR/<seq>/cut_by_image.label      1 when the box crosses the image border
     DIR/<seq>/meta_info.ini           [METAINFO] with the condition tags (got10k-toolkit reads it)
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import cv2
+import numpy as np
 
 from usvdash.config import SimSettings
-from usvdash.sim.presets import _merge, apply_preset
+from usvdash.sim.presets import merge_patch, apply_preset
 from usvdash.sim.pursuit import pursuit
 from usvdash.sim.visibility import resolve
 from usvdash.sim.world import World
 from usvdash.types import Thrust
 
 JPEG_QUALITY = 90
+TARGET_LOOKS: list[tuple[tuple[int, int, int], tuple[int, int, int]]] = [
+    ((235, 235, 235), (60, 60, 180)), ((40, 40, 40), (220, 220, 220)), ((30, 140, 230), (240, 240, 240)),
+    ((150, 70, 30), (230, 230, 230)), ((235, 235, 235), (50, 140, 50)), ((60, 200, 230), (70, 70, 70)),
+]
+"""(hull, cabin) colours (BGR); each sequence draws one from its seed, so trackers see variety."""
 
 
 def _cond(preset: str, patch: dict[str, Any] | None = None, chase: bool = True
           ) -> Callable[[SimSettings], tuple[SimSettings, bool]]:
     def make(base: SimSettings) -> tuple[SimSettings, bool]:
         s = apply_preset(base, preset)
-        return (SimSettings.model_validate(_merge(s.model_dump(), patch)) if patch else s), chase
+        return (SimSettings.model_validate(merge_patch(s.model_dump(), patch)) if patch else s), chase
     return make
 
 
@@ -49,6 +56,18 @@ CONDITIONS: dict[str, Callable[[SimSettings], tuple[SimSettings, bool]]] = {
                           chase=False),
 }
 """Condition name -> settings maker (and whether the USV chases); the order spreads sequences."""
+
+
+def cover_level(visible_fraction: float) -> int:
+    """GOT-10k's cover bins: 0 = fully hidden, 1..6 = up to 15, 30, 45, 60, 75, 90 % visible,
+    7 = over 90 %, 8 = fully visible."""
+    if visible_fraction <= 0.0:
+        return 0
+    if visible_fraction >= 0.999:
+        return 8
+    if visible_fraction > 0.9:
+        return 7
+    return max(1, math.ceil(visible_fraction / 0.15 - 1e-9))
 
 
 def _clock(t_s: float) -> str:
@@ -71,8 +90,7 @@ def write_sequence(seq_dir: Path, settings: SimSettings, seed: int, frames: int,
         b = frame.gt_box
         gt.append("0,0,0,0" if b is None else f"{b.x:.4f},{b.y:.4f},{b.w:.4f},{b.h:.4f}")
         absence.append("1" if frame.visibility == "out_of_view" else "0")
-        c = 0 if b is None else max(1, round(8 * fraction)) if fraction > 0 else 0
-        cover.append(str(c))
+        cover.append(str(0 if b is None else cover_level(fraction)))
         cut.append("1" if frame.visibility == "partly_out_of_view" else "0")
         thrust = pursuit(world.usv, world.target, world.hull) if chase else Thrust.zero()
         world.step(thrust, dt)
@@ -97,6 +115,7 @@ def write_sequence(seq_dir: Path, settings: SimSettings, seed: int, frames: int,
         "visibility_m": f"{vis_m:g}",
         "scenario": settings.target.scenario,
         "distractors": str(settings.target.distractors),
+        "target_hull_bgr": ",".join(str(c) for c in settings.target.hull_bgr),
         "seed": str(seed),
     }
     (seq_dir / "meta_info.ini").write_text("[METAINFO]\n" + "".join(f"{k}: {v}\n" for k, v in meta.items()))
@@ -111,8 +130,12 @@ def synth(out: Path, base: SimSettings, sequences: int, frames: int, seed: int,
     for i in range(sequences):
         cond = conds[i % len(conds)]
         settings, chase = CONDITIONS[cond](base)
+        seq_seed = seed * 10007 + i
+        hull, cabin = TARGET_LOOKS[int(np.random.default_rng(seq_seed).integers(len(TARGET_LOOKS)))]
+        settings = settings.model_copy(update={"target": settings.target.model_copy(
+            update={"hull_bgr": hull, "cabin_bgr": cabin})})
         name = f"usvsim_{i + 1:04d}_{cond}"
-        write_sequence(out / name, settings, seed * 10007 + i, frames, chase, [cond])
+        write_sequence(out / name, settings, seq_seed, frames, chase, [cond])
         names.append(name)
         if progress:
             progress(i)

@@ -13,9 +13,9 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from usvdash.config import CameraSettings, SimSettings, format_validation_error
+from usvdash.config import SimSettings, format_validation_error
 from usvdash.errors import ConfigError, check_choice
-from usvdash.sim.presets import PRESETS, _merge, apply_preset
+from usvdash.sim.presets import PRESETS, merge_patch, apply_preset
 from usvdash.sim.target import SCENARIOS
 from usvdash.sim.visibility import VISIBILITIES
 from usvdash.sim.waves import SEA_STATES
@@ -79,6 +79,6 @@ def world_settings(base: SimSettings, args: argparse.Namespace) -> SimSettings:
     if getattr(args, "seed", None) is not None:
         patch["seed"] = args.seed
     try:
-        return SimSettings.model_validate(_merge(settings.model_dump(), patch))
+        return SimSettings.model_validate(merge_patch(settings.model_dump(), patch))
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc)) from None

@@ -57,17 +57,23 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def _merge(base: dict[str, Any], patch: dict[str, Any]) -> dict[str, Any]:
+def merge_patch(base: dict[str, Any], patch: dict[str, Any]) -> dict[str, Any]:
+    """Recursive dict merge: ``patch`` wins, nested sections merge key by key."""
     out = dict(base)
     for key, value in patch.items():
-        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+        out[key] = merge_patch(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
     return out
 
 
 def apply_preset(settings: SimSettings, name: str) -> SimSettings:
-    """A copy of ``settings`` with preset ``name`` merged in; UnknownNameError lists the presets."""
+    """A copy of ``settings`` with preset ``name`` merged in; UnknownNameError lists the presets.
+
+    Given the whole ``Settings`` instead, returns a copy with its ``sim`` section replaced.
+    """
     check_choice("preset", name, PRESETS)
+    if not isinstance(settings, SimSettings) and isinstance(getattr(settings, "sim", None), SimSettings):
+        return settings.model_copy(update={"sim": apply_preset(settings.sim, name)})  # type: ignore[return-value]
     try:
-        return SimSettings.model_validate(_merge(settings.model_dump(), PRESETS[name]))
+        return SimSettings.model_validate(merge_patch(settings.model_dump(), PRESETS[name]))
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc)) from None

@@ -56,7 +56,7 @@ class Renderer:
         hc = settings.camera.mount_height_m
         # The level image is shaded at 1/scale resolution; sample (i, j) sits at full-res
         # coordinates ((j + 0.5) scale, (i + 0.5) scale). Rows below the principal point are sea.
-        self.scale = 2 if w >= 320 else 1
+        self.scale = 1 if w < 320 else 2 if w < 1000 else 3
         lh, lw = -(-h // self.scale), -(-w // self.scale)
         rows_v = (np.arange(lh) + 0.5) * self.scale
         self.v0 = int(np.count_nonzero(rows_v <= k.cy_px))  # first sea row (level-image index)

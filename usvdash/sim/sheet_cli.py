@@ -20,7 +20,7 @@ from usvdash.sim.options import check_duration
 from usvdash.sim.pursuit import pursuit
 from usvdash.sim.world import World
 
-TILE_PX = (480, 360)
+TILE_PX = (400, 300)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--out must name a .png file, got '{out}'")
     sheet = contact_sheet(load_settings(args.config).sim, args.seed, args.at_s, args.columns)
     out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), sheet):
+    if not cv2.imwrite(str(out), sheet, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
         raise ConfigError(f"could not write '{out}'")
     print(f"wrote {out} ({sheet.shape[1]}x{sheet.shape[0]})")
     return 0

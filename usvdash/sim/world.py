@@ -62,6 +62,7 @@ class World:
         self.target_boat: Boat = make_target(s.target, rngs["target"])
         self.distractors: list[Boat] = make_distractors(s.target, rngs["distractors"])
         self._lidar = Lidar(s.lidar, rngs["lidar"])
+        self._lidar_last: LidarReading | None = None
         self._imu = Imu(s.imu, rngs["imu"])
         self._dvl = Dvl(s.dvl, rngs["dvl"])
         self.intrinsics = CameraIntrinsics.from_hfov(s.camera.width_px, s.camera.height_px, s.camera.hfov_deg)
@@ -158,8 +159,13 @@ class World:
 
     # ------------------------------------------------------------------ sensors
     def lidar(self) -> LidarReading:
+        """The latest scan: a new one only every ``1 / sim.lidar.rate_hz`` of sim time."""
+        last = self._lidar_last
+        if last is not None and self._t_s - last.t_s < 1.0 / self.settings.lidar.rate_hz - 1e-9:
+            return last
         t = self.target_boat
-        return self._lidar.read(self.usv, (t.x_m, t.y_m), [(b.x_m, b.y_m) for b in self.distractors])
+        self._lidar_last = self._lidar.read(self.usv, (t.x_m, t.y_m), [(b.x_m, b.y_m) for b in self.distractors])
+        return self._lidar_last
 
     def imu(self) -> ImuReading:
         return self._imu.read(self.usv)

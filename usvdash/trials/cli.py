@@ -60,6 +60,11 @@ def run(args: argparse.Namespace) -> int:
         scenarios=_names(args.scenario), seas=_names(args.sea), controllers=_names(args.controller),
         trackers=_names(args.tracker), seeds=args.seeds, duration_s=args.duration_s,
     )
+    from usvdash.control import make_controller
+
+    for name in dict.fromkeys(sp.controller for sp in specs):  # bad gains: fail before any run
+        make_controller(name, vehicle=settings.sim.vehicle, thrusters=settings.sim.thrusters,
+                        **settings.control.gains.get(name, {}))
     out = Path(args.out)
     t0 = time.perf_counter()
     with tqdm(total=len(specs), desc="trial", unit="run") as bar:

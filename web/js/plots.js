@@ -12,10 +12,10 @@ const CHARTS = [
     series: [{ key: 'heading_error_rad', label: 'e_psi deg', stroke: '#4aa3ff', scale: 180 / Math.PI }] },
   { el: 'plot-range', title: 'Range and range error', unit: 'm',
     series: [{ key: 'range_m', label: 'range m', stroke: '#3ecf5b' },
-             { key: 'range_error_m', label: 'range err m', stroke: '#f0a020' }] },
+             { key: 'range_error_m', label: 'range err m', stroke: '#f0a020', dash: [5, 3] }] },
   { el: 'plot-thrust', title: 'Thrust', unit: 'N',
     series: [{ key: 'thrust_left_n', label: 'T_L N', stroke: '#ff6b6b' },
-             { key: 'thrust_right_n', label: 'T_R N', stroke: '#b18cff' }] },
+             { key: 'thrust_right_n', label: 'T_R N', stroke: '#b18cff', dash: [5, 3] }] },
 ];
 
 function num(v) { return typeof v === 'number' && Number.isFinite(v) ? v : null; }
@@ -43,7 +43,7 @@ export class Plots {
       axes: [{ ...AXIS, values: (u, v) => v.map((x) => `${x.toFixed(0)}s`) },
              { ...AXIS, size: 46, label: spec.unit, labelSize: 14 }],
       series: [{ label: "t s" },
-               ...spec.series.map((s) => ({ label: s.label, stroke: s.stroke, width: 1.5,
+               ...spec.series.map((s) => ({ label: s.label, stroke: s.stroke, width: 1.5, dash: s.dash,
                  value: (u, v) => (v == null ? '-' : v.toFixed(2)) }))],
       legend: { live: false },
       cursor: { drag: { x: false, y: false } },

@@ -7,7 +7,7 @@ so the shared loss detector also watches jumps and the frame border.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import cv2
 
@@ -23,15 +23,27 @@ HEAD = "nanotrack_v2_head.onnx"
 class NanoTrackParams:
     """cv2.TrackerNano settings; the model files come from the model cache."""
 
+    engine: Literal["opencv", "onnxruntime"] = "opencv"
+    """opencv: cv2.TrackerNano. onnxruntime: the same v2 pair through usvdash's own Siamese
+    pipeline (nanotrack3.py, score_size 16): faster here, with its re-acquisition and a score that
+    drops on loss."""
     backend: int = 0
-    """cv2.dnn backend id (0: default)."""
+    """cv2.dnn backend id (0: default); engine opencv only."""
     target: int = 0
-    """cv2.dnn target id (0: CPU)."""
+    """cv2.dnn target id (0: CPU); engine opencv only."""
+
+    def __post_init__(self) -> None:
+        if self.engine not in ("opencv", "onnxruntime"):
+            raise ValueError(f"engine must be 'opencv' or 'onnxruntime', got {self.engine!r}")
 
 
-def make_nanotrack(**params: Any) -> OpenCvTracker:
-    """NanoTrack v2 (cv2.TrackerNano); params: NanoTrackParams."""
+def make_nanotrack(**params: Any) -> Any:
+    """NanoTrack v2 (cv2.TrackerNano, or onnxruntime with engine='onnxruntime'); params: NanoTrackParams."""
     p = build_params(NanoTrackParams, params, "nanotrack")
+    if p.engine == "onnxruntime":
+        from usvdash.pipeline.trackers.nanotrack3 import NanoTrack3, NanoTrack3Params
+
+        return NanoTrack3(NanoTrack3Params(score_size=16), files=(BACKBONE, HEAD))
     cv_params = cv2.TrackerNano_Params()
     cv_params.backbone = str(model_path(BACKBONE))
     cv_params.neckhead = str(model_path(HEAD))

@@ -7,7 +7,7 @@ cv2.TrackerNano cannot load v3 (its head emits 15 x 15 maps), so the pre/post-pr
   ``s_z = sqrt((w + p)(h + p))``, the search side ``s_x = s_z * instance / exemplar``, and the
   image-to-crop scale ``k = exemplar / s_z``. Crops are BGR float32 0..255, centred on the target,
   padded with the image's mean colour, resized to 127 (template, once) or 255 (search).
-- Maps: score ``= softmax(cls)[1]`` on the 15 x 15 grid; grid point ``(px, py) = stride * (i - 7)``
+- Maps: score ``= softmax(cls)[1]`` on the S x S grid (S = 15); point ``(px, py) = stride (i - S // 2)``
   (crop pixels from the centre) regresses distances ``(l, t, r, b)`` to the box edges.
 - Penalties: with ``change(r) = max(r, 1/r)`` and ``sz(w, h) = sqrt((w + a)(h + a)), a = (w + h)/2``,
   ``s_c = change(sz(w', h') / sz(k w, k h))``, ``r_c = change((w / h) / (w' / h'))``,
@@ -99,8 +99,8 @@ def crop(image: np.ndarray, center: np.ndarray, side_px: float, out_px: int, fil
 class _Nets:
     """The two ONNX networks: template features once, then search features + head per frame."""
 
-    def __init__(self, p: NanoTrack3Params) -> None:
-        backbone, head = str(model_path(BACKBONE)), str(model_path(HEAD))
+    def __init__(self, p: NanoTrack3Params, files: tuple[str, str]) -> None:
+        backbone, head = (str(model_path(f)) for f in files)
         self._cv_backbone = cv2.dnn.readNet(backbone)
         self._engine = p.engine
         if p.engine == "onnxruntime":
@@ -149,11 +149,15 @@ class _Search:
 
 
 class NanoTrack3:
-    """NanoTrack v3 tracker (see the module docstring for the algorithm)."""
+    """NanoTrack v3 tracker (see the module docstring for the algorithm).
 
-    def __init__(self, params: NanoTrack3Params) -> None:
+    ``files`` (backbone, head) may name another NanoTrack pair with the same interface: the v2
+    pair runs here with ``score_size=16`` (``make_tracker("nanotrack", engine="onnxruntime")``).
+    """
+
+    def __init__(self, params: NanoTrack3Params, files: tuple[str, str] = (BACKBONE, HEAD)) -> None:
         self.params = p = params
-        self._nets = _Nets(p)
+        self._nets = _Nets(p, files)
         hanning = np.hanning(p.score_size)
         self._window = np.outer(hanning, hanning).ravel()
         offsets = p.stride * (np.arange(p.score_size) - p.score_size // 2)

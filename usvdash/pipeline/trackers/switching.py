@@ -24,6 +24,8 @@ MIN_INIT_SIDE_PX = 4.0
 class SwitchableTracker:
     """A Tracker whose implementation can be replaced by name at runtime.
 
+    ``loss_params`` tunes the shared loss detector; ``params`` go to the tracker.
+
     Attributes:
         name: the registry name of the tracker now in use.
         last_good_box: the last box the shared loss detector accepted (None before init).
@@ -31,12 +33,12 @@ class SwitchableTracker:
         last_update_ms: wall time of the last ``update()`` in milliseconds.
     """
 
-    def __init__(self, name: str, *, loss: LossParams | None = None, **params: Any) -> None:
+    def __init__(self, name: str, *, loss_params: LossParams | None = None, **params: Any) -> None:
         self._lock = threading.Lock()
         self._tracker: Tracker = make_tracker(name, **params)
         self.name = name
         self._pending: tuple[str, Tracker] | None = None
-        self._loss = LossDetector(loss)
+        self._loss = LossDetector(loss_params)
         self._last_box: Box | None = None
         self._initialised = False
         self.last_update_ms = 0.0

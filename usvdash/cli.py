@@ -35,10 +35,8 @@ def build_parser() -> argparse.ArgumentParser:
         cmd = sub.add_parser(name, help=help_text, description=help_text)
         try:
             module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if not (exc.name or "").startswith("usvdash"):
-                raise
-            cmd.set_defaults(_unbuilt=name)
+        except ImportError as exc:  # one broken command must not take the others down
+            cmd.set_defaults(_unbuilt=f"{name}: unavailable ({exc})")
             continue
         module.add_arguments(cmd)
         cmd.set_defaults(_run=module.run)
@@ -52,7 +50,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     if getattr(args, "_unbuilt", None):
-        print(f"usvdash {args._unbuilt}: not built yet", file=sys.stderr)
+        print(f"usvdash {args._unbuilt}", file=sys.stderr)
         return 2
     try:
         return int(args._run(args) or 0)

@@ -14,7 +14,7 @@ const $ = (id) => document.getElementById(id);
 // What the browser tests and bench/bench_latency.py read.
 const stats = (window.__usvdash = {
   framesShown: 0, lastSeq: -1, latencies_ms: [], lastMeta: null, status: null, role: null,
-  telemetryCount: 0, plotUpdates: 0, heartbeatsSent: 0, manualSent: 0,
+  telemetryCount: 0, plotUpdates: 0, heartbeatsSent: 0, manualSent: 0, stopsSent: 0,
 });
 
 let role = null;
@@ -25,10 +25,10 @@ let started = false;
 
 function setLink(name, state) { $(`link-${name}`).dataset.state = state; }
 
-function onStatus(s, fromRest) {
-  // Lease ownership and role are per client: take them from REST, the rest from whichever is newer.
-  const keep = fromRest ? {} : { you_hold_lease: status.you_hold_lease, role: status.role };
-  status = { ...status, ...s, ...keep };
+function onStatus(s) {
+  // Both sources (telemetry at 20 Hz, REST at 1 Hz and after each command) are per client:
+  // the server fills role and you_hold_lease for the caller.
+  status = { ...status, ...s };
   stats.status = status;
   renderStatus(status);
   syncSelections(status);
@@ -37,7 +37,7 @@ function onStatus(s, fromRest) {
 
 async function refreshStatus() {
   try {
-    onStatus(await api('GET', '/api/status'), true);
+    onStatus(await api('GET', '/api/status'));
   } catch (err) {
     if (err instanceof ApiError && err.status === 401) logout(false, 'session expired: log in again');
   }
@@ -107,7 +107,7 @@ function startDashboard(r) {
       if (msg.type !== 'telemetry') return;
       stats.telemetryCount += 1;
       plots.push(msg);
-      if (msg.status) onStatus(msg.status, false);
+      if (msg.status) onStatus(msg.status);
     },
     onState: (s) => setLink('telemetry', s), onAuthLost: authLost,
   }));

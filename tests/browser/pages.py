@@ -9,7 +9,7 @@ from typing import Any
 from tests.browser.server import Server
 
 FRAME_TIMEOUT_S = 20.0
-MIN_PICK_AREA_FRAC = 0.012  # a little over QGroundControl's 1 %: smaller drags are ignored
+MIN_PICK_AREA_FRAC = 0.0012  # a little over the page's 0.1 %: smaller drags are ignored
 
 
 def wait_for(what: str, check: Callable[[], Any], timeout_s: float, every_s: float = 0.05) -> Any:
@@ -42,7 +42,7 @@ def stats(page: Any) -> dict[str, Any]:
     return page.evaluate("""() => { const s = window.__usvdash;
         return {framesShown: s.framesShown, lastSeq: s.lastSeq, lastMeta: s.lastMeta, status: s.status,
                 plotUpdates: s.plotUpdates, telemetryCount: s.telemetryCount, role: s.role,
-                heartbeatsSent: s.heartbeatsSent, manualSent: s.manualSent,
+                heartbeatsSent: s.heartbeatsSent, manualSent: s.manualSent, stopsSent: s.stopsSent,
                 latencies_ms: s.latencies_ms.slice(-200)}; }""")
 
 
@@ -73,8 +73,8 @@ def drag_on_video(page: Any, box_px: tuple[float, float, float, float], width_px
 def on_target(track_box: list[float] | None, truth_box: list[float] | None) -> bool:
     """The tracker's box holds the boat: >= 60 % of the true box inside it, centres within 30 % of its size.
 
-    Not IoU: the pick box must cover >= 1 % of the frame, which at 15-30 m is 3-10x the boat's area,
-    and the trackers keep that size, so a correct lock has a low IoU.
+    Not IoU: a pick box is grown to >= 0.1 % of the frame, larger than the boat at 30 m, and the
+    trackers keep that size, so a correct lock can have a low IoU.
     """
     if not track_box or not truth_box:
         return False

@@ -62,9 +62,9 @@ def _select_truth_target(client) -> None:
     pad = 4
     body = {"x0": max(x - pad, 0) / W, "y0": max(y - pad, 0) / H,
             "x1": min(x + w + pad, W) / W, "y1": min(y + h + pad, H) / H}
-    if (body["x1"] - body["x0"]) * (body["y1"] - body["y0"]) < 0.011:
+    if (body["x1"] - body["x0"]) * (body["y1"] - body["y0"]) < 0.0011:
         cx, cy = (body["x0"] + body["x1"]) / 2, (body["y0"] + body["y1"]) / 2
-        body = {"x0": cx - 0.06, "y0": cy - 0.06, "x1": cx + 0.06, "y1": cy + 0.06}
+        body = {"x0": cx - 0.02, "y0": cy - 0.02, "x1": cx + 0.02, "y1": cy + 0.02}
     r = client.post("/api/target", json=body)
     assert r.status_code == 200, r.text
 
@@ -117,8 +117,8 @@ def test_websocket_refuses_foreign_origin_and_missing_auth(live_server):
 def test_bad_requests_name_the_field_and_do_not_stop_the_loop(live_server):
     with live_server.client(OPERATOR) as op:
         t0 = op.get("/api/status").json()["t_s"]
-        r = op.post("/api/target", json={"x0": 0.5, "y0": 0.5, "x1": 0.52, "y1": 0.52})
-        assert r.status_code == 422 and "1%" in r.text
+        r = op.post("/api/target", json={"x0": 0.5, "y0": 0.5, "x1": 0.51, "y1": 0.52})
+        assert r.status_code == 422 and "0.1%" in r.text
         r = op.post("/api/target", json={"x0": -1, "y0": 0.5, "x1": 0.9, "y1": 0.9})
         assert r.status_code == 422 and "x0" in r.text
         r = op.put("/api/selection", json={"tracker": "csrt2"})

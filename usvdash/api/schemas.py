@@ -25,8 +25,9 @@ class SelectionRequest(_In):
     controller: str | None = Field(None, max_length=64)
 
 
-MIN_TARGET_AREA_FRACTION = 0.01
-"""QGroundControl ignores selection boxes under 1% of the frame."""
+MIN_TARGET_AREA_FRACTION = 0.001
+"""Drags under 0.1% of the frame are ignored (a click, not a pick). QGroundControl uses 1%, but a
+2 m boat at 15-30 m covers only 0.1-0.4% of a 60-degree frame: a 1% box would be mostly sea."""
 
 
 class TargetRequest(_In):
@@ -42,8 +43,8 @@ class TargetRequest(_In):
         area = abs(self.x1 - self.x0) * abs(self.y1 - self.y0)
         if area < MIN_TARGET_AREA_FRACTION:
             raise ValueError(
-                f"target box covers {area * 100:.2f}% of the frame; it must cover at least "
-                f"{MIN_TARGET_AREA_FRACTION * 100:.0f}%"
+                f"target box covers {area * 100:.3f}% of the frame; it must cover at least "
+                f"{MIN_TARGET_AREA_FRACTION * 100:g}%"
             )
         return self
 

@@ -11,7 +11,8 @@ import contextlib
 
 import httpx
 import websockets
-from fastapi import APIRouter, HTTPException, Request, Response, WebSocket
+from fastapi import APIRouter, HTTPException, Request, Response, WebSocket, WebSocketDisconnect
+from websockets.exceptions import ConnectionClosed
 
 from usvdash.api.auth import origin_allowed
 from usvdash.api.deps import Viewer
@@ -66,7 +67,11 @@ async def viz_ws(ws: WebSocket) -> None:
                 data = message.get("bytes")
                 await upstream.send(data if data is not None else message.get("text", ""))
 
-        tasks = [asyncio.create_task(down()), asyncio.create_task(up())]
+        async def quietly(pump) -> None:  # either side closing ends the proxy; not an error
+            with contextlib.suppress(WebSocketDisconnect, ConnectionClosed, RuntimeError):
+                await pump()
+
+        tasks = [asyncio.create_task(quietly(down)), asyncio.create_task(quietly(up))]
         _, pending = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
         for task in pending:
             task.cancel()

@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -51,19 +52,23 @@ SETPOINT_MAX_AGE_S = 1.0
 """A guidance output older than this (wall time) is ignored: a stalled perception thread stops the boat."""
 
 
-@dataclass
 class _RateMeter:
-    """Exponential moving average of an event rate, in Hz."""
+    """Events per second over a sliding window (robust to jitter, unlike a mean of 1/dt)."""
 
-    alpha: float = 0.1
-    hz: float = 0.0
-    _last: float | None = None
+    def __init__(self, window_s: float = 2.0) -> None:
+        self._window_s = window_s
+        self._ticks: deque[float] = deque()
 
     def tick(self, now: float) -> None:
-        if self._last is not None and now > self._last:
-            inst = 1.0 / (now - self._last)
-            self.hz = inst if self.hz == 0.0 else (1 - self.alpha) * self.hz + self.alpha * inst
-        self._last = now
+        self._ticks.append(now)
+        while self._ticks and now - self._ticks[0] > self._window_s:
+            self._ticks.popleft()
+
+    @property
+    def hz(self) -> float:
+        if len(self._ticks) < 2 or self._ticks[-1] <= self._ticks[0]:
+            return 0.0
+        return (len(self._ticks) - 1) / (self._ticks[-1] - self._ticks[0])
 
 
 @dataclass
@@ -213,6 +218,7 @@ class LiveLoop:
     def _perception_loop(self) -> None:
         while not self._stop.is_set():
             frame = self.source.read()
+            rendered_wall_s = time.time()  # glass-to-glass latency starts here
             if frame is None:
                 if self.source.ended:
                     self.stats.fault = "camera: the frame source ended"
@@ -221,12 +227,12 @@ class LiveLoop:
                 time.sleep(0.002)
                 continue
             try:
-                self._process_frame(frame)
+                self._process_frame(frame, rendered_wall_s)
             except Exception as exc:  # never let perception die silently
                 log.exception("perception step failed")
                 self.stats.fault = f"perception: {exc}"
 
-    def _process_frame(self, frame: CameraFrame) -> None:
+    def _process_frame(self, frame: CameraFrame, rendered_wall_s: float) -> None:
         now = time.monotonic()
         self.stats.camera_hz.tick(now)
         track = self._run_tracker(frame)
@@ -238,7 +244,7 @@ class LiveLoop:
         self._seq += 1
         meta = {
             "seq": self._seq,
-            "t_wall_s": time.time(),
+            "t_wall_s": rendered_wall_s,
             "t_s": frame.t_s,
             "width": frame.image.shape[1],
             "height": frame.image.shape[0],

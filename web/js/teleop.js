@@ -1,6 +1,7 @@
 // Manual driving with deadman semantics (ROS teleop / QGC style): while a key or a gamepad stick is
 // held, send {"type":"manual","surge","yaw"} at 20 Hz on /ws/control; otherwise a heartbeat at 20 Hz.
-// Letting go stops the manual messages at once; the server's 0.5 s expiry does the rest.
+// Letting go sends one zero command (stop now) and then only heartbeats; the server's 0.5 s expiry
+// of manual commands is the backstop when the page cannot send at all.
 // Positive yaw turns left (docs/api.md), so A / left arrow / stick left give yaw = +1.
 
 const PERIOD_MS = 50;
@@ -35,6 +36,7 @@ export class Teleop {
     this.enabled = enabled;
     this.onDrive = onDrive;
     this.held = new Set();
+    this.driving = false;
     window.addEventListener('keydown', (ev) => {
       if (!(ev.code in KEYS) || typingInto(ev.target) || !this.enabled()) return;
       ev.preventDefault();
@@ -65,10 +67,16 @@ export class Teleop {
     if (cmd) {
       sent = this.control.send({ type: 'manual', surge: cmd.surge, yaw: cmd.yaw });
       if (sent) this.stats.manualSent += 1;
+    } else if (this.driving) {
+      // Released: one zero command stops the thrusters now instead of after the server's 0.5 s
+      // expiry of the last manual command; from the next tick on, heartbeats only.
+      sent = this.control.send({ type: 'manual', surge: 0, yaw: 0 });
+      if (sent) this.stats.stopsSent += 1;
     } else {
       sent = this.control.send({ type: 'heartbeat' });
       if (sent) this.stats.heartbeatsSent += 1;
     }
+    this.driving = Boolean(cmd);
     this.onDrive(cmd);
   }
 }

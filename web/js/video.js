@@ -1,7 +1,8 @@
 // Live video: decode `uint32 LE n` + n bytes of JSON metadata + JPEG (docs/api.md, /ws/video), keep only
 // the newest decoded frame, draw it on requestAnimationFrame with overlays made from that frame's own
 // metadata (so box and image always match), and let an operator drag a box to pick the target
-// (QGroundControl semantics: normalized 0..1 corners, green while dragging, boxes under 1 % ignored).
+// (QGroundControl semantics: normalized 0..1 corners, green while dragging; boxes under 0.1 % ignored,
+// not QGC's 1 %, because a boat at 15-30 m covers only 0.1-0.4 % of the frame).
 
 const STATE_COLOURS = {
   tracking: '#ff3b30',  // the tracker's box: red (QGC)
@@ -11,7 +12,7 @@ const STATE_COLOURS = {
   none: '#9aa0a8',
 };
 const DRAG_COLOUR = '#3ecf5b';
-const MIN_AREA_FRAC = 0.01;
+const MIN_AREA_FRAC = 0.001;  // as the server (api/schemas.py): small boats at range are < 1 %
 const LATENCY_CAP = 2000;
 
 export function decodeFrame(buf) {
@@ -22,7 +23,7 @@ export function decodeFrame(buf) {
   return { meta, jpeg };
 }
 
-/** Normalized corners of a drag, or null when the box is under 1 % of the frame (a click, not a pick). */
+/** Normalized corners of a drag, or null when the box is under 0.1 % of the frame (a click, not a pick). */
 export function dragToBox(a, b) {
   const clamp = (v) => Math.min(1, Math.max(0, v));
   const x0 = clamp(Math.min(a.x, b.x)), x1 = clamp(Math.max(a.x, b.x));

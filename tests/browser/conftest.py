@@ -15,7 +15,7 @@ import pytest
 from tests.browser.server import CHROMIUM, CHROMIUM_ARGS, SIM_SPEED, ScenePool, Server
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def scene_pool(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ScenePool]:
     pool = ScenePool(tmp_path_factory.mktemp("scene"))
     yield pool
@@ -40,7 +40,7 @@ def fast_server(scene_pool: ScenePool) -> Server:
     return scene_pool.get(need_boat=True, sim_speed=SIM_SPEED)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")  # closes its event loop before other folders run
 def browser() -> Iterator[Any]:
     if not CHROMIUM.exists():
         pytest.skip(f"Debian's chromium not found at {CHROMIUM} (apt-get install chromium)")

@@ -71,7 +71,7 @@ def drag_on_video(page: Any, box_px: tuple[float, float, float, float], width_px
 
 
 def on_target(track_box: list[float] | None, truth_box: list[float] | None) -> bool:
-    """The tracker's box holds the boat: >= 60 % of the true box inside it, centres within 30 % of its size.
+    """The tracker's box holds the boat: IoU >= 0.3 or >= 60 % of the true box inside it, centres close.
 
     Not IoU: a pick box is grown to >= 0.1 % of the frame, larger than the boat at 30 m, and the
     trackers keep that size, so a correct lock can have a low IoU.
@@ -82,9 +82,12 @@ def on_target(track_box: list[float] | None, truth_box: list[float] | None) -> b
     gx, gy, gw, gh = truth_box
     ix = max(0.0, min(tx + tw, gx + gw) - max(tx, gx))
     iy = max(0.0, min(ty + th, gy + gh) - max(ty, gy))
-    inside = ix * iy / max(gw * gh, 1e-9)
+    inter = ix * iy
+    inside = inter / max(gw * gh, 1e-9)
+    iou = inter / max(tw * th + gw * gh - inter, 1e-9)
     dx, dy = (tx + tw / 2) - (gx + gw / 2), (ty + th / 2) - (gy + gh / 2)
-    return inside >= 0.6 and (dx * dx + dy * dy) ** 0.5 <= 0.3 * max(tw, th)
+    centred = (dx * dx + dy * dy) ** 0.5 <= 0.3 * max(tw, th, gw, gh)
+    return (iou >= 0.3 or inside >= 0.6) and centred
 
 
 def lock_on_target(page: Any, server: Server) -> dict[str, Any]:

@@ -6,12 +6,9 @@ python-can or a simulator.
 
 from __future__ import annotations
 
-import importlib
-import inspect
-from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
-from usvdash.errors import ConfigError, UnknownNameError
+from usvdash.registry import PluginSpec, build
 from usvdash.types import Thrust
 
 
@@ -24,25 +21,16 @@ class Actuator(Protocol):
     def stop(self) -> None: ...
 
 
-@dataclass(frozen=True)
-class ActuatorSpec:
-    """Where a family lives: ``module:factory`` and a one-line description for the UI."""
-
-    module: str
-    factory: str
-    description: str
-
-
-ACTUATORS: dict[str, ActuatorSpec] = {
-    "sim": ActuatorSpec(
+ACTUATORS: dict[str, PluginSpec] = {
+    "sim": PluginSpec(
         "usvdash.control.actuators.sim", "SimActuator", "the embedded simulator's thrusters"
     ),
-    "can": ActuatorSpec(
+    "can": PluginSpec(
         "usvdash.control.actuators.can",
         "VescCanActuator",
         "two VESC motor controllers on a CAN bus (python-can), current control",
     ),
-    "mavlink": ActuatorSpec(
+    "mavlink": PluginSpec(
         "usvdash.control.actuators.mavlink",
         "MavlinkActuator",
         "an ArduPilot skid-steer boat via RC overrides over MAVLink (needs pymavlink)",
@@ -66,20 +54,4 @@ def make_actuator(name: str, **params: Any) -> Actuator:
         UnknownNameError: ``name`` is not registered (the message lists the choices).
         ConfigError: a parameter is unknown or invalid.
     """
-    spec = ACTUATORS.get(name)
-    if spec is None:
-        raise UnknownNameError("actuator", name, ACTUATORS)
-    factory = getattr(importlib.import_module(spec.module), spec.factory)
-    signature = inspect.signature(factory)
-    accepted = [p.name for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD]
-    unknown = sorted(set(params) - set(accepted))
-    if unknown:
-        raise ConfigError(
-            f"actuator '{name}' has no parameter {', '.join(map(repr, unknown))};"
-            f" choose from: {', '.join(accepted)}"
-        )
-    try:
-        signature.bind(**params)
-    except TypeError as exc:  # a missing required keyword
-        raise ConfigError(f"actuator '{name}': {exc}") from exc
-    return factory(**params)
+    return build("actuator", name, ACTUATORS, params)

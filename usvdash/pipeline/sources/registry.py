@@ -2,31 +2,20 @@
 
 from __future__ import annotations
 
-import importlib
-import inspect
-from dataclasses import dataclass
 from typing import Any
 
-from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.pipeline.sources.base import FrameSource
+from usvdash.registry import PluginSpec, build
 
-
-@dataclass(frozen=True)
-class SourceSpec:
-    module: str
-    factory: str
-    description: str
-
-
-SOURCES: dict[str, SourceSpec] = {
-    "sim": SourceSpec("usvdash.pipeline.sources.sim", "SimSource", "the simulator's camera"),
-    "video": SourceSpec(
+SOURCES: dict[str, PluginSpec] = {
+    "sim": PluginSpec("usvdash.pipeline.sources.sim", "SimSource", "the simulator's camera"),
+    "video": PluginSpec(
         "usvdash.pipeline.sources.video", "VideoFileSource", "a video file, every frame"
     ),
-    "images": SourceSpec(
+    "images": PluginSpec(
         "usvdash.pipeline.sources.images", "ImageFolderSource", "a folder of images at a set fps"
     ),
-    "camera": SourceSpec(
+    "camera": PluginSpec(
         "usvdash.pipeline.sources.camera",
         "CameraSource",
         "a live camera: device index, RTSP/HTTP URL, or a file played in real time",
@@ -51,20 +40,4 @@ def make_source(name: str, **params: Any) -> FrameSource:
         UnknownNameError: ``name`` is not registered (lists the choices).
         ConfigError: a parameter is unknown or invalid, or the source cannot be opened.
     """
-    spec = SOURCES.get(name)
-    if spec is None:
-        raise UnknownNameError("source", name, SOURCES)
-    factory = getattr(importlib.import_module(spec.module), spec.factory)
-    signature = inspect.signature(factory)
-    accepted = [p.name for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD]
-    unknown = sorted(set(params) - set(accepted))
-    if unknown:
-        raise ConfigError(
-            f"source '{name}' has no parameter {', '.join(map(repr, unknown))};"
-            f" choose from: {', '.join(accepted)}"
-        )
-    try:
-        signature.bind(**params)
-    except TypeError as exc:  # a missing required keyword
-        raise ConfigError(f"source '{name}': {exc}") from exc
-    return factory(**params)
+    return build("source", name, SOURCES, params)

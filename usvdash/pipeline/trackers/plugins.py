@@ -28,7 +28,7 @@ def discover() -> dict[str, TrackerSpec]:
             continue
         dist = getattr(ep, "dist", None)
         origin = f"plug-in {dist.name if dist else '?'}"
-        summary = (dist.metadata["Summary"] if dist else None) or ep.value
+        summary = (dist.metadata.get("Summary") if dist else None) or ep.value  # Summary is optional
         found[ep.name] = TrackerSpec(
             name=ep.name, module=ep.module, factory=ep.attr or "", origin=origin,
             description=f"{summary} ({origin})", load=_loader(ep),

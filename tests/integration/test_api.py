@@ -84,6 +84,14 @@ def test_login_roles_and_status(live_server):
         assert anon.get("/api/status").status_code == 401
 
 
+def test_login_is_throttled_after_repeated_wrong_tokens(live_server):
+    with live_server.client() as anon:
+        codes = [anon.post("/api/login", json={"token": f"guess-{i}"}).status_code for i in range(12)]
+        assert codes[:9] == [401] * 9 and codes[-1] == 429
+        assert anon.post("/api/login", json={"token": OPERATOR}).status_code == 429  # even a right one
+    live_server.app.state.login_throttle._failures.clear()
+
+
 def test_page_and_openapi_are_served(live_server):
     with live_server.client() as anon:
         assert "usvdash" in anon.get("/").text.lower()
@@ -142,6 +150,9 @@ def test_control_socket_caps_size_and_validates_messages(live_server):
         ws.send(json.dumps({"type": "manual", "surge": 3, "yaw": 0}))
         reply = json.loads(ws.recv(timeout=5))
         assert reply["type"] == "error" and "surge" in reply["detail"]
+        ws.send(json.dumps({"type": "warp"}))
+        reply = json.loads(ws.recv(timeout=5))
+        assert reply["type"] == "error" and "heartbeat" in reply["detail"]  # lists the valid types
         ws.send("x" * 10000)
         with pytest.raises(ConnectionClosed) as info:
             ws.recv(timeout=5)

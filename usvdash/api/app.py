@@ -18,7 +18,7 @@ from fastapi.staticfiles import StaticFiles
 
 from usvdash import __version__
 from usvdash.api import routes, sockets, vizproxy
-from usvdash.api.auth import Authenticator
+from usvdash.api.auth import Authenticator, LoginThrottle
 from usvdash.config import Settings
 from usvdash.errors import ConfigError
 from usvdash.pipeline.runner import LiveLoop
@@ -57,6 +57,7 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
                   description="Operator API of usvdash (docs/api.md).")
     app.state.settings = settings
     app.state.auth = auth
+    app.state.login_throttle = LoginThrottle()
     app.include_router(routes.router)
     app.include_router(sockets.router)
     app.include_router(vizproxy.router)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import secrets
+import time
 from dataclasses import dataclass
 from typing import Literal
 from urllib.parse import urlsplit
@@ -80,6 +81,23 @@ class Authenticator:
             return Principal(role, f"token:{digest}")
         session_id = conn.cookies.get(SESSION_COOKIE)
         return self._sessions.get(session_id) if session_id else None
+
+
+class LoginThrottle:
+    """At most ``max_failures`` wrong tokens per client address per ``window_s`` (then 429)."""
+
+    def __init__(self, max_failures: int = 10, window_s: float = 60.0) -> None:
+        self.max_failures, self.window_s = max_failures, window_s
+        self._failures: dict[str, list[float]] = {}
+
+    def blocked(self, address: str) -> bool:
+        now = time.monotonic()
+        recent = [t for t in self._failures.get(address, []) if now - t < self.window_s]
+        self._failures[address] = recent
+        return len(recent) >= self.max_failures
+
+    def failed(self, address: str) -> None:
+        self._failures.setdefault(address, []).append(time.monotonic())
 
 
 def origin_allowed(conn: HTTPConnection, extra_origins: list[str]) -> bool:

@@ -40,8 +40,12 @@ def _conflict(exc: Exception) -> HTTPException:
 
 @router.post("/login", response_model=LoginResponse)
 def login(body: LoginRequest, auth: AuthDep, request: Request, response: Response) -> LoginResponse:
+    throttle, address = request.app.state.login_throttle, request.client.host if request.client else "?"
+    if throttle.blocked(address):
+        raise HTTPException(429, "token: too many wrong tokens from this address; wait a minute")
     result = auth.login(body.token)
     if result is None:
+        throttle.failed(address)
         raise HTTPException(401, "token: unknown token")
     session_id, principal = result
     response.set_cookie(

@@ -9,9 +9,10 @@ from __future__ import annotations
 import asyncio
 import json
 import time
+from typing import Annotated
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
-from pydantic import TypeAdapter, ValidationError
+from pydantic import Field, TypeAdapter, ValidationError
 
 from usvdash.api.auth import Principal, origin_allowed
 from usvdash.api.schemas import EstopMessage, HeartbeatMessage, ManualMessage
@@ -20,7 +21,10 @@ from usvdash.control.safety import SafetyError
 router = APIRouter()
 
 TELEMETRY_INTERVAL_S = 0.05  # 20 Hz to the plots
-_control_message = TypeAdapter(HeartbeatMessage | ManualMessage | EstopMessage)
+# Discriminated by "type", so an error names the field of the message that was meant.
+_control_message = TypeAdapter(
+    Annotated[HeartbeatMessage | ManualMessage | EstopMessage, Field(discriminator="type")]
+)
 
 
 async def _admit(ws: WebSocket, *, operator: bool = False) -> Principal | None:

@@ -212,6 +212,18 @@ def test_sim_source_renders_once_per_camera_period() -> None:
         make_source("sim", world=object())
 
 
+def test_sim_source_keeps_30_hz_when_sim_time_moves_in_20_ms_control_steps() -> None:
+    world, step = _world_and_stepper()
+    source = make_source("sim", world=world, fps=30.0)
+    frames = 0
+    for _ in range(150):  # 3 s of sim time at the live loop's 50 Hz control rate
+        if source.read() is not None:
+            frames += 1
+        step(0.02)
+    assert 89 <= frames <= 91  # 30 Hz on average, not 25 Hz (one frame per 40 ms)
+    source.close()
+
+
 class _FlakyCapture:
     """The hardware edge only: a V4L2 camera that delivers frames, drops out, and comes back."""
 

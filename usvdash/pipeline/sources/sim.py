@@ -61,5 +61,10 @@ class SimSource(SourceBase):
             )
             if not due:
                 return None
-            self._last_t_s = t_s
+            if self.period_s is None or t_s - self._last_t_s >= 2 * self.period_s:
+                self._last_t_s = t_s  # first frame, or fell behind: restart the schedule here
+            else:
+                # Keep the camera's own schedule: sim time moves in control steps (20 ms), and
+                # "a period since the last render" would round 33 ms up to 40 ms (25 Hz, not 30).
+                self._last_t_s += self.period_s
             return self.world.render()

@@ -215,12 +215,15 @@ def test_sim_source_renders_once_per_camera_period() -> None:
 def test_sim_source_keeps_30_hz_when_sim_time_moves_in_20_ms_control_steps() -> None:
     world, step = _world_and_stepper()
     source = make_source("sim", world=world, fps=30.0)
-    frames = 0
+    stamps = []
     for _ in range(150):  # 3 s of sim time at the live loop's 50 Hz control rate
-        if source.read() is not None:
-            frames += 1
+        for _poll in range(3):  # the perception thread polls several times per control step
+            frame = source.read()
+            if frame is not None:
+                stamps.append(frame.t_s)
         step(0.02)
-    assert 89 <= frames <= 91  # 30 Hz on average, not 25 Hz (one frame per 40 ms)
+    assert 89 <= len(stamps) <= 91  # 30 Hz on average, not 25 Hz (one frame per 40 ms)
+    assert len(set(stamps)) == len(stamps)  # and never the same instant twice
     source.close()
 
 

@@ -45,7 +45,8 @@ class SimSource(SourceBase):
         self.world = world
         self.period_s = None if fps is None else 1.0 / float(fps)
         self._lock: Any = lock if lock is not None else contextlib.nullcontext()
-        self._last_t_s = -math.inf
+        self._rendered_t_s = -math.inf  # sim time of the last frame rendered
+        self._due_t_s = -math.inf  # sim time the next frame is due
         self._guard = threading.Lock()
 
     def read(self) -> CameraFrame | None:
@@ -54,17 +55,18 @@ class SimSource(SourceBase):
             return None
         with self._guard, self._lock:
             t_s = float(self.world.t_s)
-            if t_s < self._last_t_s:  # the world was reset: start the camera clock again
-                self._last_t_s = -math.inf
-            due = t_s > self._last_t_s if self.period_s is None else (
-                t_s >= self._last_t_s + self.period_s - 1e-9
-            )
-            if not due:
-                return None
-            if self.period_s is None or t_s - self._last_t_s >= 2 * self.period_s:
-                self._last_t_s = t_s  # first frame, or fell behind: restart the schedule here
+            if t_s < self._rendered_t_s:  # the world was reset: start the camera clock again
+                self._due_t_s = -math.inf
+            if self.period_s is None:
+                if t_s <= self._rendered_t_s:
+                    return None
             else:
+                if t_s < self._due_t_s - 1e-9:
+                    return None
                 # Keep the camera's own schedule: sim time moves in control steps (20 ms), and
                 # "a period since the last render" would round 33 ms up to 40 ms (25 Hz, not 30).
-                self._last_t_s += self.period_s
+                # After a gap of a whole period (or at the first frame) the schedule restarts here.
+                behind_s = t_s - self._due_t_s
+                self._due_t_s = (t_s if behind_s >= self.period_s else self._due_t_s) + self.period_s
+            self._rendered_t_s = t_s
             return self.world.render()

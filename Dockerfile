@@ -8,7 +8,7 @@ COPY pyproject.toml README.md ./
 COPY usvdash ./usvdash
 COPY web ./web
 RUN pip install --no-cache-dir .
-ENV USVDASH_MODEL_DIR=/models
+ENV USVDASH_MODEL_DIR=/models USVDASH_WEB_DIR=/app/web
 RUN usvdash models fetch
 EXPOSE 8000
 # Binding beyond loopback: set USVDASH_API__OPERATOR_TOKENS and put TLS in front (the server warns).

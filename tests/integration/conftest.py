@@ -71,6 +71,12 @@ def live_server() -> Iterator[LiveServer]:
 
 
 @pytest.fixture(scope="module")
+def viz_server() -> Iterator[LiveServer]:
+    """With the viser 3D scene on (127.0.0.1, any free port), proxied under /viz/."""
+    yield from _serve(sim_speed=1.0, **{"api.enable_viser": True})
+
+
+@pytest.fixture(scope="module")
 def fast_server() -> Iterator[LiveServer]:
     """Sim time at 3x wall time, for closed-loop checks."""
     yield from _serve(sim_speed=3.0)

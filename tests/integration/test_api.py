@@ -204,3 +204,38 @@ def test_lease_arm_estop_and_link_loss(fast_server):
             link.close()
             op.post("/api/disarm")
             op.delete("/api/lease")
+
+
+def test_control_socket_rate_limit_closes_a_flooding_client(live_server):
+    headers = {"Authorization": f"Bearer {OPERATOR}"}
+    with connect(live_server.ws_url("/ws/control"), additional_headers=headers) as ws:
+        with pytest.raises(ConnectionClosed) as info:
+            for _ in range(500):  # far over api.max_messages_per_s = 100 in one burst
+                ws.send(json.dumps({"type": "heartbeat"}))
+            ws.recv(timeout=5)
+        assert info.value.rcvd.code == 1008
+    with live_server.client(OPERATOR) as op:
+        assert op.get("/api/status").status_code == 200  # the server carries on
+
+
+def test_3d_scene_is_proxied_behind_auth(viz_server):
+    import viser
+
+    with viz_server.client() as anon:
+        assert anon.get("/viz/").status_code == 401
+    with viz_server.client(VIEWER) as viewer:
+        assert viewer.get("/api/viz").json() == {"enabled": True, "path": "/viz/"}
+        page = viewer.get("/viz/")
+        assert page.status_code == 200 and "<html" in page.text.lower()
+    import psutil
+
+    port = viz_server.app.state.scene.port
+    listening = {c.laddr.ip for c in psutil.net_connections("tcp")
+                 if c.laddr.port == port and c.status == psutil.CONN_LISTEN}
+    assert listening == {"127.0.0.1"}  # viser (no auth of its own) listens on loopback only ...
+    with pytest.raises(InvalidStatus):  # ... and its proxied socket needs a log-in
+        connect(viz_server.ws_url("/viz"), subprotocols=[f"viser-v{viser.__version__}"])
+    with connect(viz_server.ws_url("/viz"), subprotocols=[f"viser-v{viser.__version__}"],
+                 additional_headers={"Authorization": f"Bearer {VIEWER}"}, max_size=None) as ws:
+        assert ws.subprotocol == f"viser-v{viser.__version__}"
+        assert isinstance(ws.recv(timeout=10), bytes)  # the scene's first messages arrive

@@ -1,6 +1,7 @@
 // A WebSocket that comes back: exponential back-off (0.5 s doubling to 8 s, with jitter) after a drop,
 // and a state callback for the link indicators. Close codes 4401/4403 mean the session or role is gone,
-// which a retry cannot fix, so they go to onAuthLost instead.
+// which a retry cannot fix, so they go to onAuthLost instead. (Our server refuses such a handshake
+// before accept(), which browsers report as 1006; the page's 1 Hz status poll catches that case.)
 
 export class ReconnectingSocket {
   constructor(path, { binary = false, onMessage, onState, onAuthLost, onOpen } = {}) {

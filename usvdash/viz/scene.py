@@ -35,12 +35,15 @@ class Scene3D:
             self._server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
         scene = self._server.scene
         scene.set_up_direction("+z")
+        # Start from high behind the USV's start, looking at where the target begins.
+        self._server.initial_camera.position = (-12.0, -18.0, 16.0)
+        self._server.initial_camera.look_at = (10.0, 0.0, 0.0)
         scene.add_grid("/sea", width=200.0, height=200.0, cell_size=5.0, section_size=25.0,
                        cell_color=(40, 90, 140), section_color=(30, 60, 110))
         self._usv = scene.add_box("/usv", color=(240, 160, 20), dimensions=(1.5, 0.8, 0.4))
         self._target = scene.add_box("/target", color=(230, 230, 230), dimensions=(2.0, 0.9, 0.6))
         self._frustum = scene.add_camera_frustum(
-            "/usv/camera", fov=math.radians(hfov_deg), aspect=aspect, scale=1.5,
+            "/usv/camera", fov=math.radians(hfov_deg), aspect=aspect, scale=0.8, thickness=0.03,
             color=(255, 200, 0),
             # camera looks along +x of the boat: rotate the frustum's +z onto +x
             wxyz=(0.5, -0.5, 0.5, -0.5), position=(0.4, 0.0, 0.6),

@@ -171,6 +171,9 @@ class GuidanceSettings(_Section):
     standoff_m: float = Field(8.0, gt=0, description="d_desired: distance to hold behind the target")
     range_max_m: float = Field(30.0, gt=0, description="R_max: beyond it, full speed")
     u_max_m_s: float = Field(2.0, gt=0)
+    u_min_m_s: float = Field(
+        -0.5, ge=-1.0, le=0.0, description="standoff law: most reverse speed asked for (backs off)"
+    )
     k_range_1_s: float = Field(0.3, ge=0, description="standoff law gain on range error")
     coast_s: float = Field(2.0, ge=0, description="keep the predicted target this long after loss")
     search_s: float = Field(10.0, ge=0, description="then turn toward the last bearing this long")

@@ -129,7 +129,11 @@ S = GuidanceSettings(standoff_m=8.0, u_max_m_s=2.0, k_range_1_s=0.3)
 def test_standoff_law_holds_the_distance() -> None:
     # At the stand-off, the target moving away at 0.8 m/s and we at 0.8 m/s: u = 0.8, no more.
     assert standoff_speed(S, SpeedInput(8.0, 0.0, 0.8, 0.0)) == pytest.approx(0.8)
-    assert standoff_speed(S, SpeedInput(3.0, -0.2, 0.5, 0.0)) == 0.0  # too close: stop
+    # too close: back off, but no faster than u_min (default -0.5 m/s); u_min = 0 stops instead
+    assert standoff_speed(S, SpeedInput(3.0, -0.2, 0.5, 0.0)) == pytest.approx(-0.5)
+    no_reverse = S.model_copy(update={"u_min_m_s": 0.0})
+    assert standoff_speed(no_reverse, SpeedInput(3.0, -0.2, 0.5, 0.0)) == 0.0
+    assert standoff_speed(S, SpeedInput(7.5, -0.2, 0.5, 0.0)) == pytest.approx(0.3 * -0.5 + 0.3)
     assert standoff_speed(S, SpeedInput(12.0, 0.0, 0.0, 0.0)) == pytest.approx(1.2)
     assert standoff_speed(S, SpeedInput(12.0, 0.0, 0.0, math.pi / 2)) == pytest.approx(0.0, abs=1e-12)
     assert standoff_speed(S, SpeedInput(40.0, 0.0, 1.0, 0.0)) == 2.0  # beyond R_max

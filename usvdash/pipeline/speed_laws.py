@@ -7,11 +7,13 @@
 It never gives zero speed at ``d = d*`` (at ``d = d*`` it asks for ``u_max``), so it cannot hold a
 stand-off; it is kept for comparison. ``standoff`` (default, REFERENCE.md 4):
 
-    u = clip(k (d - d*) + u_t, 0, u_max) cos+(e_psi),   u_t = max(0, d' + u_own cos(bearing))
+    u = clip(k (d - d*) + u_t, u_min, u_max) cos+(e_psi),   u_t = max(0, d' + u_own cos(bearing))
 
 ``u_t`` is the target's speed along the line of sight (range rate plus our own closing speed),
 so in steady pursuit ``d -> d*`` with ``u -> u_t``; ``cos+(e) = max(cos e, 0)`` slows the boat
 while it turns toward a target off the bow. Beyond ``R_max`` (or with no range yet): ``u_max``.
+``u_min`` (-0.5 m/s by default) lets the boat back off when the target turns back toward it: in the
+triangle in a storm this keeps the closest approach at 6.8 m instead of 5.0 m (stand-off 8 m).
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ def standoff_speed(s: GuidanceSettings, x: SpeedInput) -> float:
     else:
         closing = x.u_own_m_s * math.cos(x.bearing_rad)
         u_target = max(0.0, (x.range_rate_m_s or 0.0) + closing)
-        u = min(max(s.k_range_1_s * (x.range_m - s.standoff_m) + u_target, 0.0), s.u_max_m_s)
+        u = min(max(s.k_range_1_s * (x.range_m - s.standoff_m) + u_target, s.u_min_m_s), s.u_max_m_s)
     return u * max(math.cos(x.bearing_rad), 0.0)
 
 

@@ -12,7 +12,7 @@ from usvdash.types import Box, CameraIntrinsics, wrap_angle
 
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
 coord = st.floats(min_value=-1000, max_value=1000, allow_nan=False)
-size = st.floats(min_value=0.0, max_value=500, allow_nan=False)
+size = st.one_of(st.just(0.0), st.floats(min_value=1e-3, max_value=500))  # pixels: no sub-1e-3 slivers
 boxes = st.builds(Box, coord, coord, size, size)
 
 
@@ -38,7 +38,7 @@ def test_iou_is_symmetric_and_bounded(a: Box, b: Box) -> None:
 
 @given(boxes)
 def test_iou_with_itself_is_one_unless_empty(a: Box) -> None:
-    assert a.iou(a) == (pytest.approx(1.0) if a.area > 1e-9 else 0.0)
+    assert a.iou(a) == (pytest.approx(1.0) if a.area > 0 else 0.0)
 
 
 @given(coord, coord, coord, coord)

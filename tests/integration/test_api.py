@@ -168,6 +168,23 @@ def test_environment_changes_live(live_server):
         op.put("/api/sim/environment", json={"visibility": "clear", "wind_m_s": [0.0, 0.0]})
 
 
+def test_sim_reset_restarts_the_scenario_disarmed(live_server):
+    with live_server.client(OPERATOR) as op, live_server.client(VIEWER) as viewer:
+        assert viewer.post("/api/sim/reset").status_code == 403
+        time.sleep(0.3)
+        before = op.get("/api/status").json()["t_s"]
+        assert before > 0.2
+        r = op.post("/api/sim/reset", json={"seed": 7})
+        assert r.status_code == 200 and r.json()["t_s"] < before and r.json()["mode"] == "idle"
+        assert r.json()["target_selected"] is False
+        assert op.post("/api/sim/reset", json={"seed": -1}).status_code == 422
+        # frames keep coming after the world's clock went back
+        with connect(live_server.ws_url("/ws/video"),
+                     additional_headers={"Authorization": f"Bearer {VIEWER}"}) as ws:
+            meta, _ = decode_video_message(ws.recv(timeout=10))
+        assert meta["t_s"] < before + 5
+
+
 def test_lease_arm_estop_and_link_loss(fast_server):
     server = fast_server
     with server.client(OPERATOR) as op, server.client(OPERATOR2) as op2:

@@ -15,6 +15,7 @@ from usvdash.api.schemas import (
     LoginResponse,
     ResetRequest,
     SelectionRequest,
+    SimResetRequest,
     TargetRequest,
 )
 from usvdash.control import available_controllers
@@ -174,6 +175,12 @@ def put_environment(body: EnvironmentRequest, loop: LoopDep, who: Operator) -> d
         return loop.set_environment(**changes)
     except ConfigError as exc:
         raise HTTPException(422, str(exc)) from None
+
+
+@router.post("/sim/reset")
+def reset_sim(loop: LoopDep, who: Operator, body: SimResetRequest | None = None) -> dict[str, Any]:
+    loop.reset_world(body.seed if body else None)
+    return _status(loop, who)
 
 
 @router.get("/sim/truth")

@@ -73,6 +73,10 @@ class EnvironmentRequest(_In):
         return v
 
 
+class SimResetRequest(_In):
+    seed: int | None = Field(None, ge=0, le=2**31 - 1)
+
+
 class ManualMessage(_In):
     type: Literal["manual"]
     surge: float = Field(ge=-1, le=1)

@@ -410,6 +410,13 @@ class LiveLoop:
             "target": {"x_m": target.x_m, "y_m": target.y_m, "psi_rad": target.psi_rad},
         }
 
+    def reset_world(self, seed: int | None = None) -> None:
+        """Start the scenario again (optionally with another seed): disarmed, no target."""
+        self.clear_target()
+        with self._world_lock:
+            self.world.reset(seed)
+        self.guidance.reset()
+
     def environment(self) -> dict[str, Any]:
         with self._world_lock:
             return self.world.environment()

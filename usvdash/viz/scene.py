@@ -18,6 +18,7 @@ import viser
 from usvdash.pipeline.telemetry import TelemetryBus
 
 TRAIL_POINTS = 600
+TRAIL_JUMP_M = 5.0
 
 
 def _yaw_wxyz(psi_rad: float) -> tuple[float, float, float, float]:
@@ -75,6 +76,8 @@ class Scene3D:
             handle.position = (pose["x_m"], pose["y_m"], 0.2)
             handle.wxyz = _yaw_wxyz(pose["psi_rad"])
             trail = self._trails[key]
+            if trail and math.dist(trail[-1][:2], (pose["x_m"], pose["y_m"])) > TRAIL_JUMP_M:
+                trail.clear()  # the world was reset: do not draw a line across the jump
             trail.append((pose["x_m"], pose["y_m"], 0.05))
             if len(trail) >= 2:
                 pts = np.asarray(trail, dtype=np.float32)

@@ -192,13 +192,32 @@ def test_viewer_sees_video_but_cannot_arm(browser, settled: Server) -> None:
         page.wait_for_timeout(1000)
         assert stats(page)["framesShown"] > a, "the viewer's video stopped"
         for sel in ("#arm-btn", "#disarm-btn", "#estop-btn", "#reset-btn", "#lease-btn",
-                    "#tracker-select", "#controller-select", "#sea-state"):
+                    "#tracker-select", "#controller-select", "#sea-state", "#sim-reset-btn"):
             assert page.locator(sel).is_disabled(), f"{sel} is enabled for a viewer"
         # The server, not just the page, refuses: Arm from the viewer's own session is a 403.
         code = page.evaluate("fetch('/api/arm', {method: 'POST'}).then(r => r.status)")
         assert code == 403
         assert settled.viewer.post("/api/arm").status_code == 403
         assert not settled.status()["armed"]
+    finally:
+        page.context.close()
+
+
+def test_restart_scenario_button_sends_the_world_back_to_its_start(browser, settled: Server) -> None:
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
+    try:
+        wait_for("some sim time", lambda: settled.status()["t_s"] > 1.0, 10)
+        before = settled.status()["t_s"]
+        with page.expect_response("**/api/sim/reset") as resp:
+            page.click("#sim-reset-btn")  # confirm() is accepted by the dialog handler
+        assert resp.value.status == 200
+        after = settled.status()
+        assert after["t_s"] < before and after["mode"] == "idle" and not after["target_selected"]
+        page.wait_for_function("document.getElementById('message').textContent.includes('restarted')",
+                               timeout=3000)
+        shown = stats(page)["framesShown"]
+        page.wait_for_timeout(800)
+        assert stats(page)["framesShown"] > shown, "video stopped after the restart"
     finally:
         page.context.close()
 

@@ -85,7 +85,9 @@ export function applyRole(role, status) {
   for (const id of ['arm-btn', 'disarm-btn', 'reset-btn', 'clear-target-btn', 'lease-btn',
     'tracker-select', 'controller-select']) $(id).disabled = !op;
   $('estop-btn').disabled = !op;
-  for (const el of document.querySelectorAll('#sim-panel select, #sim-panel input')) el.disabled = !op;
+  for (const el of document.querySelectorAll('#sim-panel select, #sim-panel input, #sim-panel button')) {
+    el.disabled = !op;
+  }
   const lease = $('lease-btn');
   lease.textContent = status && status.you_hold_lease ? 'Release control' : 'Take control';
   lease.classList.toggle('active', Boolean(status && status.you_hold_lease));
@@ -148,4 +150,8 @@ export function bindEnvironment() {
     put({ visibility_m: Math.round(10 ** Number(ev.target.value)) });
   });
   $('severity').addEventListener('change', (ev) => put({ severity: Number(ev.target.value) }));
+  $('sim-reset-btn').addEventListener('click', async () => {
+    if (!window.confirm('Restart the scenario? The boat is disarmed and the target forgotten.')) return;
+    if ((await tryApi('POST', '/api/sim/reset', {})) !== undefined) showMessage('scenario restarted', 'info');
+  });
 }

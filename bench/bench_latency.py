@@ -28,6 +28,7 @@ import socket
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -153,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=480)
     ap.add_argument("--fps", type=float, default=30.0)
-    ap.add_argument("--log", type=Path, default=Path("/tmp/usvdash-bench-serve.log"))
+    ap.add_argument("--log", type=Path, default=Path(tempfile.gettempdir()) / "usvdash-bench-serve.log")
     args = ap.parse_args(argv)
     if args.viewers < 1 or args.duration_s <= 0:
         raise SystemExit("--viewers must be >= 1 and --duration-s > 0")

@@ -1,33 +1,25 @@
-"""Controller registry: name -> (module, class, one-line description); modules imported lazily."""
+"""Controller registry: name -> PluginSpec (module, class, one-line description), imported lazily."""
 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
 from typing import Any
 
 from usvdash.config import ThrusterSettings, VehicleSettings
 from usvdash.control.base import Controller
 from usvdash.errors import UnknownNameError
+from usvdash.registry import PluginSpec
 
-
-@dataclass(frozen=True)
-class ControllerSpec:
-    module: str
-    class_name: str
-    description: str
-
-
-CONTROLLERS: dict[str, ControllerSpec] = {
-    "pid": ControllerSpec(
+CONTROLLERS: dict[str, PluginSpec] = {
+    "pid": PluginSpec(
         "usvdash.control.pid", "PidController",
         "PID heading (gyro derivative, filtered, anti-windup) + PI surge with drag feed-forward",
     ),
-    "smc": ControllerSpec(
+    "smc": PluginSpec(
         "usvdash.control.smc", "SmcController",
         "sliding mode heading and surge with a boundary layer (sat) against chattering",
     ),
-    "lqr": ControllerSpec(
+    "lqr": PluginSpec(
         "usvdash.control.lqr", "LqrController",
         "LQR on the error state with integral action, Bryson weights, Riccati gains",
     ),
@@ -44,7 +36,7 @@ def controller_class(name: str) -> type:
     if name not in CONTROLLERS:
         raise UnknownNameError("controller", name, CONTROLLERS)
     spec = CONTROLLERS[name]
-    return getattr(importlib.import_module(spec.module), spec.class_name)
+    return getattr(importlib.import_module(spec.module), spec.factory)
 
 
 def make_controller(

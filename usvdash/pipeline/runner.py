@@ -218,7 +218,6 @@ class LiveLoop:
     def _perception_loop(self) -> None:
         while not self._stop.is_set():
             frame = self.source.read()
-            rendered_wall_s = time.time()  # glass-to-glass latency starts here
             if frame is None:
                 if self.source.ended:
                     self.stats.fault = "camera: the frame source ended"
@@ -226,6 +225,7 @@ class LiveLoop:
                     return
                 time.sleep(0.002)
                 continue
+            rendered_wall_s = time.time()  # glass-to-glass latency starts here
             try:
                 self._process_frame(frame, rendered_wall_s)
             except Exception as exc:  # never let perception die silently
@@ -427,8 +427,7 @@ class LiveLoop:
             return self.world.environment()
 
     def frame_size(self) -> tuple[int, int]:
-        cam = self.settings.sim.camera
-        return cam.width_px, cam.height_px
+        return self.intrinsics.width_px, self.intrinsics.height_px
 
 
 def _finite_or_none(value: float) -> float | None:

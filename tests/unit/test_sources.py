@@ -116,9 +116,12 @@ def test_camera_grabber_keeps_only_the_newest_frame(tmp_path: Path) -> None:
         first = source.read()
         assert first is not None
         assert index_of(first) >= 5  # ~20 frames were grabbed meanwhile; the stale ones dropped
-        assert source.read() is None  # nothing new since: None, at once
+        # Nothing new since: None. (A frame arrives every 10 ms, so on a busy machine one may have
+        # come in between the two reads; it must then be a newer one, never the same frame again.)
+        again = source.read()
+        assert again is None or index_of(again) > index_of(first)
         assert source.frames_dropped >= 4
-        rest = list(source)  # blocks for new frames until the "camera" ends
+        rest = ([again] if again is not None else []) + list(source)  # until the "camera" ends
     finally:
         source.close()
     indices = [index_of(first)] + [index_of(f) for f in rest]

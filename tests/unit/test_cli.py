@@ -31,3 +31,32 @@ def test_bad_setting_exits_2_naming_it(capsys) -> None:
     assert "controller 'mpc' unknown" in err and "lqr" in err
     assert main(["serve", "--port", "99999"]) == 2
     assert "api.port" in capsys.readouterr().err
+
+
+def test_serve_takes_the_sea_presets_of_sim_and_trial() -> None:
+    import argparse
+
+    from usvdash.api import cli as serve_cli
+    from usvdash.config import load_settings
+    from usvdash.sim.presets import PRESETS
+
+    parser = argparse.ArgumentParser()
+    serve_cli.add_arguments(parser)
+    for name in PRESETS:
+        settings = serve_cli._apply_cli(load_settings(None), parser.parse_args(["--sea", name]))
+        assert settings.sim.sea.state == PRESETS[name]["sea"]["state"]
+    storm = serve_cli._apply_cli(load_settings(None), parser.parse_args(["--sea", "storm"]))
+    assert storm.sim.visibility.kind == "dust" and storm.sim.sea.gain == 0.5
+
+
+def test_serve_refuses_a_taken_port_before_printing_tokens(capsys) -> None:
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = taken.getsockname()[1]
+        assert main(["serve", "--port", str(port), "--no-viser", "--tracker", "csrt"]) == 2
+    out, err = capsys.readouterr()
+    assert f"api.port: cannot listen on 127.0.0.1:{port}" in err and "--port" in err
+    assert "token" not in out and "dashboard at" not in out

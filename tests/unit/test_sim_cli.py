@@ -44,7 +44,8 @@ def test_sim_writes_video_ground_truth_and_telemetry(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("argv", "message"), [
     (["sim", "--scenario", "zigzag"], "scenario 'zigzag' unknown; choose one of: circle, evasive, line, triangle, waypoints"),
-    (["sim", "--sea", "choppy"], "sea state 'choppy' unknown; choose one of: calm, moderate, rough"),
+    (["sim", "--sea", "choppy"], "sea 'choppy' unknown; choose one of: calm, fog, glare, moderate, rough, storm"),
+    (["sim", "--sea", "storm", "--preset", "calm"], "--sea storm and --preset calm disagree"),
     (["sim", "--visibility", "smog"], "visibility 'smog' unknown; choose one of: clear, dust, fog, haze"),
     (["sim", "--preset", "hurricane"], "preset 'hurricane' unknown; choose one of: calm, fog, glare, moderate"),
     (["sim", "--duration-s", "-3"], "--duration-s must be a number of seconds > 0, got -3.0"),

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from usvdash.errors import ConfigError, ModelFileCorrupt, UnknownNameError
+from usvdash.errors import ModelFileCorrupt, UnknownNameError
 from usvdash.pipeline.trackers import models, models_cli
 
 SHARED = Path(os.environ["USVDASH_MODEL_DIR"])
@@ -26,6 +26,34 @@ def test_cache_folder(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.delenv("USVDASH_MODEL_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     assert models.model_dir() == tmp_path / "cache" / "usvdash" / "models"
+
+
+def test_lookup_order_env_then_cache_then_package(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    from usvdash.models import PACKAGED_DIR
+
+    monkeypatch.setenv("USVDASH_MODEL_DIR", str(tmp_path / "m"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    assert models.search_dirs() == [tmp_path / "m", tmp_path / "cache" / "usvdash" / "models", PACKAGED_DIR]
+    # Neither folder exists: the packaged copies of NanoTrack v2 and VitTrack are found and verified.
+    for name in ("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx", "vittrack.onnx"):
+        assert models.model_path(name) == PACKAGED_DIR / name
+    assert "missing (looked in" in (models.status(NAME) or "")
+    # A good copy in the first folder wins over the packaged one.
+    (tmp_path / "m").mkdir()
+    shutil.copy(PACKAGED_DIR / "vittrack.onnx", tmp_path / "m" / "vittrack.onnx")
+    assert models.model_path("vittrack.onnx") == tmp_path / "m" / "vittrack.onnx"
+
+
+def test_packaged_manifest_matches_the_files() -> None:
+    from usvdash.models import PACKAGED_DIR
+
+    lines = (PACKAGED_DIR / "SHA256SUMS").read_text().split("\n")
+    listed = dict(reversed(line.split()) for line in lines if line.strip())
+    assert sorted(listed) == sorted(p.name for p in PACKAGED_DIR.glob("*.onnx"))
+    for name, digest in listed.items():
+        assert models.sha256_of(PACKAGED_DIR / name) == digest and digest in models.MODEL_FILES[name].sha256
+    assert (PACKAGED_DIR / "LICENSE-NanoTrack-Apache-2.0.txt").is_file()
+    assert (PACKAGED_DIR / "LICENSE-VitTrack-Apache-2.0.txt").is_file()
 
 
 @pytest.mark.models
@@ -109,8 +137,10 @@ def test_cli_list_verify_fetch(server: tuple[str, Path], tmp_path: Path, monkeyp
     assert _cli("list") == 0
     assert capsys.readouterr().out.count(" ok ") == len(models.MODEL_FILES)
     empty = tmp_path / "empty"
-    assert _cli("verify", "--dir", str(empty), "vittrack") == 1
-    assert "vittrack.onnx missing" in capsys.readouterr().out
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert _cli("verify", "--dir", str(empty), "nanotrack3") == 1
+    assert "nanotrack_v3_head.onnx missing" in capsys.readouterr().out
+    assert _cli("verify", "--dir", str(empty), "vittrack") == 0  # the packaged copy
     url, www = server
     shutil.copy(SHARED / NAME, www / NAME)
     _point_at(monkeypatch, url)
@@ -119,5 +149,26 @@ def test_cli_list_verify_fetch(server: tuple[str, Path], tmp_path: Path, monkeyp
     with pytest.raises(UnknownNameError, match="model file or tracker 'foo' unknown"):
         _cli("verify", "foo")
     (www / NAME).write_bytes(b"garbage")
-    with pytest.raises(ConfigError, match="sha256"):
-        _cli("fetch", "--force", "--dir", str(empty), NAME)
+    capsys.readouterr()
+    assert _cli("fetch", "--force", "--dir", str(empty), NAME) == 1
+    out = capsys.readouterr().out
+    assert f"{NAME}: FAILED" in out and "sha256" in out
+
+
+@pytest.mark.models
+def test_cli_fetch_tries_every_file(server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """One unreachable file does not stop the others: each is tried and reported."""
+    url, www = server
+    shutil.copy(SHARED / NAME, www / NAME)
+    _point_at(monkeypatch, url)
+    backbone = "nanotrack_v3_backbone.onnx"  # not served: 404
+    monkeypatch.setitem(models.MODEL_FILES, backbone,
+                        dataclasses.replace(models.MODEL_FILES[backbone], url=f"{url}/{backbone}"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    rc = _cli("fetch", "--dir", str(tmp_path / "dl"), backbone, NAME)
+    out = capsys.readouterr()
+    assert rc == 1
+    assert f"{backbone}: FAILED: cannot download" in out.out
+    assert f"{NAME}: saved to" in out.out and (tmp_path / "dl" / NAME).is_file()
+    assert "1 of 2 model files not fetched" in out.err

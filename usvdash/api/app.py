@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import sys
 from collections.abc import AsyncIterator
 from pathlib import Path
 
@@ -27,8 +28,15 @@ log = logging.getLogger(__name__)
 
 
 def web_dir() -> Path:
-    """The static page: ``$USVDASH_WEB_DIR`` or the repository's ``web/``."""
-    return Path(os.environ.get("USVDASH_WEB_DIR") or Path(__file__).resolve().parents[2] / "web")
+    """The static page: ``$USVDASH_WEB_DIR``, the source checkout's ``web/``, or the installed copy
+    (``<prefix>/share/usvdash/web``, from pyproject's data-files) of a non-editable install."""
+    env = os.environ.get("USVDASH_WEB_DIR")
+    if env:
+        return Path(env)
+    checkout = Path(__file__).resolve().parents[2] / "web"
+    if checkout.is_dir():
+        return checkout
+    return Path(sys.prefix) / "share" / "usvdash" / "web"
 
 
 def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.0) -> FastAPI:

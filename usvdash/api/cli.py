@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import logging
+import socket
 import sys
 
 import uvicorn
@@ -22,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", help="bind address (default: api.host = 127.0.0.1)")
     parser.add_argument("--port", type=int, help="port (default: api.port = 8000)")
     parser.add_argument("--scenario", help="target scenario: line, triangle, circle, waypoints, evasive")
-    parser.add_argument("--sea", help="sea state: calm, moderate, rough")
+    parser.add_argument("--sea", help=f"sea preset (as for sim and trial): {', '.join(sea_presets())}")
     parser.add_argument("--tracker", help="initial tracker (default: pipeline.tracker = nanotrack)")
     parser.add_argument("--controller", help="initial controller (default: control.controller = lqr)")
     parser.add_argument("--sim-speed", type=float, default=1.0,
@@ -32,11 +33,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ssl-keyfile", help="TLS private key")
 
 
+def sea_presets() -> list[str]:
+    from usvdash.sim.presets import PRESETS
+
+    return list(PRESETS)
+
+
 def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
+    if args.sea is not None:
+        from usvdash.sim.presets import apply_preset
+
+        settings = apply_preset(settings, args.sea)  # type: ignore[arg-type]
     for dotted, value in (
         ("api.host", args.host), ("api.port", args.port), ("sim.target.scenario", args.scenario),
-        ("sim.sea.state", args.sea), ("pipeline.tracker", args.tracker),
-        ("control.controller", args.controller),
+        ("pipeline.tracker", args.tracker), ("control.controller", args.controller),
     ):
         if value is not None:
             settings = with_override(settings, dotted, value)
@@ -52,6 +62,22 @@ def _is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
+
+
+def bind(host: str, port: int) -> socket.socket:
+    """The listening socket, bound before any token is printed; ConfigError naming the field if not."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        raise ConfigError(f"api.port: cannot listen on {host}:{port} ({exc.strerror or exc}); "
+                          "stop the other server or pick another with --port") from None
+    sock.listen(128)
+    sock.set_inheritable(True)
+    return sock
 
 
 def _authenticator(settings: Settings) -> Authenticator:
@@ -90,14 +116,18 @@ def run(args: argparse.Namespace) -> int:
         print("!" * 78 + f"\nWARNING: binding {api.host} without TLS: tokens and video cross the network "
               "in clear text.\nUse --ssl-certfile/--ssl-keyfile or a TLS proxy in front.\n" + "!" * 78,
               file=sys.stderr)
+    sock = bind(api.host, api.port)
+    port = sock.getsockname()[1]
     auth = _authenticator(settings)
     scheme = "https" if tls else "http"
-    print(f"usvdash: dashboard at {scheme}://{api.host}:{api.port}/ (log in with a token above); "
+    print(f"usvdash: dashboard at {scheme}://{api.host}:{port}/ (log in with a token above); "
           f"API docs at /docs", flush=True)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)
     app = create_app(settings, auth, sim_speed=args.sim_speed)
-    uvicorn.run(app, host=api.host, port=api.port, log_level="warning", ws_per_message_deflate=False,
-                ws_max_size=max(api.max_message_bytes * 4, 65536),
-                ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
+    config = uvicorn.Config(app, host=api.host, port=port, log_level="warning", ws_per_message_deflate=False,
+                            ws_max_size=max(api.max_message_bytes * 4, 65536),
+                            ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
+    with sock:
+        uvicorn.Server(config).run(sockets=[sock])
     return 0

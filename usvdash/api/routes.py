@@ -39,6 +39,13 @@ def _conflict(exc: Exception) -> HTTPException:
     return HTTPException(409, str(exc))
 
 
+@router.get("/health")
+def health(request: Request) -> dict[str, Any]:
+    """Liveness without a token: the server answers and its live loop runs."""
+    loop = getattr(request.app.state, "loop", None)
+    return {"ok": loop is not None, "version": request.app.version}
+
+
 @router.post("/login", response_model=LoginResponse)
 def login(body: LoginRequest, auth: AuthDep, request: Request, response: Response) -> LoginResponse:
     throttle, address = request.app.state.login_throttle, request.client.host if request.client else "?"

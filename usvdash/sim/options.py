@@ -1,8 +1,10 @@
 """Command-line choices for the simulator (scenario, sea, visibility, preset, resolution) and
 their validation into ``SimSettings``, shared by ``sim``, ``dataset synth`` and ``sheet``.
 
+``--sea`` takes the same preset names in every command (``serve``, ``sim``, ``trial``): calm, moderate,
+rough (the three sea states, with their wind and visibility), storm, fog, glare.
 Errors name the option, the bad value and what is allowed, e.g.
-"sea state 'choppy' unknown; choose one of: calm, moderate, rough".
+"sea 'choppy' unknown; choose one of: calm, fog, glare, moderate, rough, storm".
 """
 
 from __future__ import annotations
@@ -18,7 +20,6 @@ from usvdash.errors import ConfigError, check_choice
 from usvdash.sim.presets import PRESETS, merge_patch, apply_preset
 from usvdash.sim.target import SCENARIOS
 from usvdash.sim.visibility import VISIBILITIES
-from usvdash.sim.waves import SEA_STATES
 
 WIDTH_RANGE = (64, 1920)
 HEIGHT_RANGE = (48, 1080)
@@ -26,9 +27,10 @@ HEIGHT_RANGE = (48, 1080)
 
 def add_world_arguments(parser: argparse.ArgumentParser) -> None:
     """The options every simulator command shares."""
-    parser.add_argument("--preset", help=f"environment preset: {', '.join(PRESETS)}")
+    parser.add_argument("--sea", help=f"sea preset (waves, wind, visibility, lens; as for serve and trial): "
+                        f"{', '.join(PRESETS)}")
+    parser.add_argument("--preset", help="the same as --sea (kept for old scripts)")
     parser.add_argument("--scenario", help=f"target path: {', '.join(SCENARIOS)}")
-    parser.add_argument("--sea", help=f"sea state: {', '.join(SEA_STATES)}")
     parser.add_argument("--visibility", help=f"visibility: {', '.join(VISIBILITIES)}")
     parser.add_argument("--visibility-m", type=float, help="visibility in metres (default: the kind's)")
     parser.add_argument("--seed", type=int, help="world seed (default: sim.seed)")
@@ -52,13 +54,16 @@ def world_settings(base: SimSettings, args: argparse.Namespace) -> SimSettings:
     """``base`` with the preset, then the explicit options, applied and validated."""
     check_resolution(getattr(args, "width", None), getattr(args, "height", None))
     settings = base
-    if getattr(args, "preset", None):
-        settings = apply_preset(settings, args.preset)
+    sea, preset = getattr(args, "sea", None), getattr(args, "preset", None)
+    if sea is not None and preset is not None and sea != preset:
+        raise ConfigError(f"--sea {sea} and --preset {preset} disagree; --preset is the same as --sea: give one")
+    if sea is not None:
+        settings = apply_preset(settings, check_choice("sea", sea, PRESETS))
+    elif preset:
+        settings = apply_preset(settings, preset)
     patch: dict[str, Any] = {}
     if getattr(args, "scenario", None) is not None:
         patch["target"] = {"scenario": check_choice("scenario", args.scenario, SCENARIOS)}
-    if getattr(args, "sea", None) is not None:
-        patch["sea"] = {"state": check_choice("sea state", args.sea, SEA_STATES), "gain": None, "period_s": None}
     if getattr(args, "visibility", None) is not None or getattr(args, "visibility_m", None) is not None:
         vis: dict[str, Any] = {}
         if getattr(args, "visibility", None) is not None:

@@ -1,9 +1,11 @@
 """Model files of the deep trackers: where they come from, their sha256, their licence, the cache.
 
-The cache folder is ``$USVDASH_MODEL_DIR`` when set (tests and CI point it at ../shared/models),
-else ``$XDG_CACHE_HOME/usvdash/models`` (``~/.cache/usvdash/models``). Files are fetched only by
-``usvdash models fetch`` (urllib, written to a ``.part`` file, renamed after the sha256 matches);
-nothing here downloads on its own.
+A file is looked for, in this order, in ``$USVDASH_MODEL_DIR`` (when set), the user cache
+``$XDG_CACHE_HOME/usvdash/models`` (``~/.cache/usvdash/models``), and the files shipped inside the
+package (``usvdash/models``: NanoTrack v2 and VitTrack); the first copy whose sha256 matches wins.
+``usvdash serve``, ``make serve`` and the tests all use this order. Files are fetched only by
+``usvdash models fetch`` into the first writable folder of the two (urllib, written to a ``.part``
+file, renamed after the sha256 matches); nothing here downloads on its own.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from usvdash.errors import ModelFileCorrupt, ModelFileMissing, check_choice
+from usvdash.models import PACKAGED_DIR
 
 FETCH_HINT = "run: usvdash models fetch"
 _SIAMTRACKERS = "https://raw.githubusercontent.com/HonglinChu/SiamTrackers/master/NanoTrack/models"
@@ -75,12 +78,21 @@ _verified: dict[tuple[str, int, int], bool] = {}  # (path, size, mtime_ns) -> sh
 
 
 def model_dir() -> Path:
-    """The model cache folder (not created here)."""
+    """The folder ``usvdash models fetch`` writes to (not created here)."""
     env = os.environ.get("USVDASH_MODEL_DIR")
     if env:
         return Path(env).expanduser()
     cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(cache) / "usvdash" / "models"
+
+
+def search_dirs() -> list[Path]:
+    """Where model files are looked for, first match wins: $USVDASH_MODEL_DIR, user cache, package."""
+    dirs = [model_dir()]
+    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    dirs.append(Path(cache) / "usvdash" / "models")
+    dirs.append(PACKAGED_DIR)
+    return list(dict.fromkeys(dirs))
 
 
 def sha256_of(path: Path) -> str:
@@ -91,19 +103,34 @@ def sha256_of(path: Path) -> str:
     return digest.hexdigest()
 
 
-def status(name: str) -> str | None:
-    """None when the file is cached and its sha256 matches, else the reason with the fix."""
-    spec = MODEL_FILES[check_choice("model file", name, MODEL_FILES)]
-    path = model_dir() / name
-    if not path.is_file():
-        return f"model file {name} missing in {path.parent}; {FETCH_HINT}"
+def _verified_ok(path: Path, spec: ModelFile) -> bool:
     st = path.stat()
     key = (str(path), st.st_size, st.st_mtime_ns)
     if key not in _verified:
         _verified[key] = sha256_of(path) in spec.sha256
-    if not _verified[key]:
-        return f"model file {path} is corrupt (sha256 mismatch); run: usvdash models fetch --force {name}"
-    return None
+    return _verified[key]
+
+
+def locate(name: str) -> tuple[Path | None, str | None]:
+    """(the first verified copy of ``name`` in ``search_dirs()``, None) or (None, the reason with the fix)."""
+    spec = MODEL_FILES[check_choice("model file", name, MODEL_FILES)]
+    corrupt: list[Path] = []
+    for folder in search_dirs():
+        path = folder / name
+        if path.is_file():
+            if _verified_ok(path, spec):
+                return path, None
+            corrupt.append(path)
+    if corrupt:
+        return None, (f"model file {corrupt[0]} is corrupt (sha256 mismatch); "
+                      f"run: usvdash models fetch --force {name}")
+    where = ", ".join(str(d) for d in search_dirs())
+    return None, f"model file {name} missing (looked in {where}); {FETCH_HINT}"
+
+
+def status(name: str) -> str | None:
+    """None when a copy whose sha256 matches is found, else the reason with the fix."""
+    return locate(name)[1]
 
 
 def missing_reason(names: Iterable[str]) -> str | None:
@@ -117,9 +144,10 @@ def missing_reason(names: Iterable[str]) -> str | None:
 
 def model_path(name: str) -> Path:
     """Path of a verified model file; raises ModelFileMissing / ModelFileCorrupt with the fix."""
-    reason = status(name)
-    if reason is None:
-        return model_dir() / name
+    path, reason = locate(name)
+    if path is not None:
+        return path
+    assert reason is not None
     if "corrupt" in reason:
         raise ModelFileCorrupt(reason)
     raise ModelFileMissing(reason)
@@ -134,12 +162,13 @@ def fetch(
     Args:
         progress: called with (bytes so far, total bytes) while downloading.
     Returns:
-        The path of the verified file. Raises ModelFileCorrupt when the download's hash is wrong.
+        The path of the verified file (a copy found in ``search_dirs()`` unless ``force``). Raises ModelFileCorrupt when the download's hash is wrong.
     """
     spec = MODEL_FILES[check_choice("model file", name, MODEL_FILES)]
+    found, _ = locate(name)
+    if not force and found is not None:
+        return found
     path = model_dir() / name
-    if not force and status(name) is None:
-        return path
     path.parent.mkdir(parents=True, exist_ok=True)
     part = path.with_name(path.name + ".part")
     digest = hashlib.sha256()

@@ -1,11 +1,16 @@
-"""``usvdash models list | fetch | verify``: the tracker model files in the cache folder."""
+"""``usvdash models list | fetch | verify``: the tracker model files.
+
+Files are looked for in ``$USVDASH_MODEL_DIR`` (or ``--dir``), the user cache, then the package's own
+copies (NanoTrack v2, VitTrack). ``fetch`` tries every named file and reports each; it exits 1 when
+any could not be fetched.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from usvdash.errors import ConfigError, ModelFileCorrupt, check_choice
+from usvdash.errors import ModelFileCorrupt, check_choice
 from usvdash.pipeline.trackers import models
 
 
@@ -13,7 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     for action, help_text in (
         ("list", "list the model files, their state, size, licence and origin"),
-        ("fetch", "download missing (or, with --force, all named) files and check their sha256"),
+        ("fetch", "download missing (or, with --force, all named) files and check their sha256; "
+                  "tries every file and reports each"),
         ("verify", "check the cached files' sha256; exit 1 if any is missing or corrupt"),
     ):
         sub = actions.add_parser(action, help=help_text, description=help_text)
@@ -54,30 +60,34 @@ def _expand(names: list[str]) -> list[str]:
 
 
 def _list(names: list[str]) -> int:
-    print(f"model folder: {models.model_dir()}")
+    print(f"model folders, first match wins: {', '.join(str(d) for d in models.search_dirs())}")
     for name in names:
         spec = models.MODEL_FILES[name]
-        state = models.status(name) or "ok"
-        state = "ok" if state == "ok" else ("corrupt" if "corrupt" in state else "missing")
-        print(f"{name:28s} {state:8s} {spec.size_bytes / 1e6:6.2f} MB  {spec.licence:11s} {spec.url}")
+        path, reason = models.locate(name)
+        state = "ok" if path else ("corrupt" if reason and "corrupt" in reason else "missing")
+        where = str(path.parent) if path else spec.url
+        print(f"{name:28s} {state:8s} {spec.size_bytes / 1e6:6.2f} MB  {spec.licence:11s} {where}")
     return 0
 
 
 def _verify(names: list[str]) -> int:
     bad = 0
     for name in names:
-        reason = models.status(name)
-        print(f"{name}: {reason or 'ok (sha256 matches)'}")
+        path, reason = models.locate(name)
+        print(f"{name}: {reason}" if path is None else f"{name}: ok (sha256 matches) in {path.parent}")
         bad += reason is not None
     return 1 if bad else 0
 
 
 def _fetch(names: list[str], *, force: bool) -> int:
+    """Every file is tried; each gets one line (saved, present, or why not); 1 when any failed."""
     from tqdm import tqdm
 
+    failed: list[str] = []
     for name in names:
-        if not force and models.status(name) is None:
-            print(f"{name}: already present and verified")
+        found, _ = models.locate(name)
+        if not force and found is not None:
+            print(f"{name}: already present and verified in {found.parent}")
             continue
         spec = models.MODEL_FILES[name]
         with tqdm(total=spec.size_bytes, unit="B", unit_scale=True, desc=name, file=sys.stderr) as bar:
@@ -89,8 +99,16 @@ def _fetch(names: list[str], *, force: bool) -> int:
             try:
                 path = models.fetch(name, force=force, progress=progress)
             except ModelFileCorrupt as exc:
-                raise ConfigError(str(exc)) from None
+                failed.append(name)
+                print(f"{name}: FAILED: {exc}")
+                continue
             except OSError as exc:
-                raise ConfigError(f"cannot download {name} from {spec.url}: {exc}") from None
+                failed.append(name)
+                print(f"{name}: FAILED: cannot download from {spec.url}: {exc}")
+                continue
         print(f"{name}: saved to {path}")
+    if failed:
+        print(f"{len(failed)} of {len(names)} model files not fetched: {', '.join(failed)}; "
+              "trackers that need them stay off (usvdash models list)", file=sys.stderr)
+        return 1
     return 0

@@ -84,9 +84,11 @@ def main(usvdash: str) -> int:
                 failures.append(f"did not stop within {STOP_TIMEOUT_S:.0f} s of SIGINT")
         log.seek(0)
         output = log.read().decode(errors="replace")
-    if proc.returncode not in (0, -signal.SIGINT) and not failures:
-        failures.append(f"exit code {proc.returncode} after SIGINT")
+    if proc.returncode != 0 and not failures:
+        failures.append(f"exit code {proc.returncode} after SIGINT, not 0")
     with socket.socket() as s:
+        # As a restarted server would bind: SO_REUSEADDR lets the old connections' TIME_WAIT be.
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("127.0.0.1", port))
         except OSError as exc:

@@ -75,13 +75,55 @@ def test_login_roles_and_status(live_server):
         r = anon.post("/api/login", json={"token": "wrong"})
         assert r.status_code == 401 and "token" in r.json()["detail"]
         r = anon.post("/api/login", json={"token": VIEWER})
-        assert r.status_code == 200 and r.json() == {"role": "viewer"}
+        assert r.status_code == 200 and r.json() == {"role": "viewer", "name": None}
         status = anon.get("/api/status").json()  # the session cookie now authenticates
         assert status["role"] == "viewer"
         assert status["mode"] == "idle" and status["thrust"] == {"left_n": 0.0, "right_n": 0.0}
         assert anon.post("/api/arm").status_code == 403
         anon.post("/api/logout")
         assert anon.get("/api/status").status_code == 401
+
+
+def test_health_needs_no_token(live_server):
+    with live_server.client() as anon:
+        r = anon.get("/api/health")
+        assert r.status_code == 200 and r.json()["ok"] is True
+
+
+def test_login_name_is_the_lease_holders_display_name(live_server):
+    with live_server.client() as alice, live_server.client() as bob:
+        r = alice.post("/api/login", json={"token": OPERATOR, "name": "  Alice  "})
+        assert r.status_code == 200 and r.json() == {"role": "operator", "name": "Alice"}
+        assert bob.post("/api/login", json={"token": OPERATOR, "name": "Bob"}).status_code == 200
+        try:
+            status = alice.post("/api/lease").json()
+            assert status["you_hold_lease"] and status["lease_holder_name"] == "Alice"
+            seen_by_bob = bob.get("/api/status").json()
+            assert seen_by_bob["lease_holder_name"] == "Alice" and not seen_by_bob["you_hold_lease"]
+            r = bob.post("/api/lease")
+            assert r.status_code == 409 and "'Alice'" in r.json()["detail"]
+        finally:
+            alice.delete("/api/lease")
+        r = bob.post("/api/login", json={"token": OPERATOR, "name": "x" * 41})
+        assert r.status_code == 422 and "name" in r.text
+
+
+def test_selection_answers_with_the_state_it_will_be_in(live_server):
+    with live_server.client(OPERATOR) as op:
+        before = op.get("/api/status").json()
+        other = "kcf" if before["tracker"] != "kcf" else "csrt"
+        try:
+            r = op.put("/api/selection", json={"tracker": other, "controller": "pid"})
+            assert r.status_code == 200, r.text
+            body = r.json()
+            assert body["tracker"] == other and body["controller"] == "pid"
+            assert set(body["pending"]) <= {"tracker", "controller"}
+            for field in body["pending"]:  # not applied yet: what runs now is told apart
+                assert body["running"][field] != body[field]
+            # The controller swaps at the next control period even without a target.
+            assert _wait_for(lambda: op.get("/api/status").json()["controller"] == "pid", 5)
+        finally:
+            op.put("/api/selection", json={"tracker": before["tracker"], "controller": before["controller"]})
 
 
 def test_login_is_throttled_after_repeated_wrong_tokens(live_server):
@@ -110,6 +152,7 @@ def test_video_frames_arrive_as_jpeg_with_metadata(live_server):
     assert image.shape == (480, 640, 3)
     assert meta["width"] == 640 and meta["height"] == 480 and meta["t_wall_s"] > 0
     assert seqs == sorted(seqs) and len(set(seqs)) == 5
+    assert meta["track_quality"] == "none" and meta["track_quality_reason"] is None  # no target picked
 
 
 def test_websocket_refuses_foreign_origin_and_missing_auth(live_server):

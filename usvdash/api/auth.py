@@ -26,6 +26,8 @@ class Principal:
 
     role: Role
     client_id: str
+    name: str | None = None
+    """The display name given at log-in (None for programs with a Bearer token)."""
 
     @property
     def is_operator(self) -> bool:
@@ -54,15 +56,25 @@ class Authenticator:
                 return role
         return None
 
-    def login(self, token: str) -> tuple[str, Principal] | None:
+    def login(self, token: str, name: str | None = None) -> tuple[str, Principal] | None:
         """A new session id and its principal, or None for an unknown token."""
         role = self.role_of_token(token)
         if role is None:
             return None
         session_id = secrets.token_urlsafe(24)
-        principal = Principal(role, f"session:{session_id[:12]}")
+        principal = Principal(role, f"session:{session_id[:12]}", name)
         self._sessions[session_id] = principal
         return session_id, principal
+
+    def display_name(self, client_id: str | None) -> str | None:
+        """A person-readable name for ``client_id``: the log-in name, else the role and a short id."""
+        if client_id is None:
+            return None
+        for principal in self._sessions.values():
+            if principal.client_id == client_id:
+                return principal.name or f"unnamed {principal.role} ({client_id.split(':', 1)[-1][:4]})"
+        kind, _, short = client_id.partition(":")
+        return f"{'program' if kind == 'token' else 'operator'} ({short[:4]})"
 
     def logout(self, session_id: str) -> None:
         self._sessions.pop(session_id, None)

@@ -129,5 +129,9 @@ def run(args: argparse.Namespace) -> int:
                             ws_max_size=max(api.max_message_bytes * 4, 65536),
                             ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
     with sock:
-        uvicorn.Server(config).run(sockets=[sock])
+        try:
+            uvicorn.Server(config).run(sockets=[sock])
+        except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C it shut down on: a requested stop
+            pass
+    print("usvdash: stopped", flush=True)
     return 0

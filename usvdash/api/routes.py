@@ -6,7 +6,7 @@ from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request, Response
 
-from usvdash.api.auth import SESSION_COOKIE
+from usvdash.api.auth import SESSION_COOKIE, Authenticator
 from usvdash.api.deps import AuthDep, LoopDep, Operator, Viewer
 from usvdash.api.schemas import (
     EnvironmentRequest,
@@ -28,10 +28,12 @@ from usvdash.types import Box
 router = APIRouter(prefix="/api")
 
 
-def _status(loop: LoopDep, who: Viewer) -> dict[str, Any]:
+def _status(loop: LoopDep, who: Viewer, auth: Authenticator | None = None) -> dict[str, Any]:
     status = loop.status()
     status["role"] = who.role
     status["you_hold_lease"] = status["lease_holder"] == who.client_id
+    if auth is not None:
+        status["lease_holder_name"] = auth.display_name(status["lease_holder"])
     return status
 
 
@@ -51,7 +53,7 @@ def login(body: LoginRequest, auth: AuthDep, request: Request, response: Respons
     throttle, address = request.app.state.login_throttle, request.client.host if request.client else "?"
     if throttle.blocked(address):
         raise HTTPException(429, "token: too many wrong tokens from this address; wait a minute")
-    result = auth.login(body.token)
+    result = auth.login(body.token, body.name)
     if result is None:
         throttle.failed(address)
         raise HTTPException(401, "token: unknown token")
@@ -60,7 +62,7 @@ def login(body: LoginRequest, auth: AuthDep, request: Request, response: Respons
         SESSION_COOKIE, session_id, httponly=True, samesite="strict",
         secure=request.url.scheme == "https",
     )
-    return LoginResponse(role=principal.role)
+    return LoginResponse(role=principal.role, name=principal.name)
 
 
 @router.post("/logout")
@@ -73,8 +75,8 @@ def logout(auth: AuthDep, request: Request, response: Response) -> dict[str, boo
 
 
 @router.get("/status")
-def status(loop: LoopDep, who: Viewer) -> dict[str, Any]:
-    return _status(loop, who)
+def status(loop: LoopDep, who: Viewer, auth: AuthDep) -> dict[str, Any]:
+    return _status(loop, who, auth)
 
 
 @router.get("/trackers")
@@ -99,6 +101,8 @@ def controllers(who: Viewer) -> list[dict[str, str]]:
 
 @router.put("/selection")
 def selection(body: SelectionRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
+    """Switch; the answer shows the state the loop will be in. A switch takes effect between two
+    frames (tracker) or control periods (controller): until then its field is listed in ``pending``."""
     switches = (("tracker", body.tracker, loop.switch_tracker),
                 ("controller", body.controller, loop.switch_controller))
     for field, name, switch in switches:
@@ -108,7 +112,17 @@ def selection(body: SelectionRequest, loop: LoopDep, who: Operator) -> dict[str,
             switch(name)
         except ConfigError as exc:
             raise HTTPException(422, f"{field}: {exc}") from None
-    return _status(loop, who)
+    status = _status(loop, who)
+    running = {"tracker": status["tracker"], "controller": status["controller"]}
+    pending = []
+    for field, name, _ in switches:
+        if name is not None:
+            status[field] = name
+            if running[field] != name:
+                pending.append(field)
+    status["running"] = running
+    status["pending"] = pending
+    return status
 
 
 @router.post("/target")
@@ -126,18 +140,21 @@ def clear_target(loop: LoopDep, who: Operator) -> dict[str, Any]:
 
 
 @router.post("/lease")
-def take_lease(loop: LoopDep, who: Operator, body: LeaseRequest | None = None) -> dict[str, Any]:
+def take_lease(loop: LoopDep, who: Operator, auth: AuthDep,
+               body: LeaseRequest | None = None) -> dict[str, Any]:
     try:
         loop.safety.acquire_lease(who.client_id, take_over=bool(body and body.take_over))
     except SafetyError as exc:
-        raise _conflict(exc) from None
-    return _status(loop, who)
+        holder = loop.safety.lease_holder
+        detail = str(exc).replace(f"'{holder}'", f"'{auth.display_name(holder)}'") if holder else str(exc)
+        raise HTTPException(409, detail) from None
+    return _status(loop, who, auth)
 
 
 @router.delete("/lease")
-def release_lease(loop: LoopDep, who: Operator) -> dict[str, Any]:
+def release_lease(loop: LoopDep, who: Operator, auth: AuthDep) -> dict[str, Any]:
     loop.safety.release_lease(who.client_id)
-    return _status(loop, who)
+    return _status(loop, who, auth)
 
 
 @router.post("/arm")

@@ -14,10 +14,21 @@ class _In(BaseModel):
 
 class LoginRequest(_In):
     token: str = Field(min_length=1, max_length=256)
+    name: str | None = Field(None, max_length=40, description="shown to everyone as the control holder")
+
+    @field_validator("name")
+    @classmethod
+    def _printable_name(cls, v: str | None) -> str | None:
+        if v is None or not v.strip():
+            return None
+        if not v.isprintable():
+            raise ValueError("name must be printable text")
+        return v.strip()
 
 
 class LoginResponse(BaseModel):
     role: Literal["viewer", "operator"]
+    name: str | None = None
 
 
 class SelectionRequest(_In):

@@ -32,6 +32,7 @@ from usvdash.pipeline.encode import encode_video_message
 from usvdash.pipeline.guidance import Guidance, GuidanceOutput
 from usvdash.pipeline.sources import make_source
 from usvdash.pipeline.telemetry import TelemetryBus
+from usvdash.pipeline.track_quality import TrackQualityMonitor
 from usvdash.pipeline.trackers import available as trackers_available
 from usvdash.pipeline.trackers.switching import SwitchableTracker
 from usvdash.sim import World
@@ -105,6 +106,7 @@ class LiveLoop:
         self.intrinsics = CameraIntrinsics.from_hfov(cam.width_px, cam.height_px, cam.hfov_deg)
         self.guidance = Guidance(settings.pipeline.guidance, self.intrinsics)
         self.stats = LoopStats()
+        self.track_quality = TrackQualityMonitor()
         self._guidance_out: GuidanceOutput | None = None
         self._guidance_wall_s = 0.0
         self._pending_target: Box | None = None
@@ -254,6 +256,9 @@ class LiveLoop:
             "range_m": out.range_m,
             "pixel_error_px": list(out.pixel_error_px) if out.pixel_error_px else None,
         }
+        quality = self.track_quality.update(track if self._target_selected else None, frame.image.shape,
+                                            lost=self.tracker.lost, lost_reason=self.tracker.lost_reason)
+        meta["track_quality"], meta["track_quality_reason"] = quality.state, quality.reason
         self.bus.publish("video", encode_video_message(frame.image, meta, self.settings.api.jpeg_quality))
         self.bus.publish("frame_meta", meta)
 

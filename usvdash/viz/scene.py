@@ -34,6 +34,7 @@ class Scene3D:
         self._bus = bus
         with contextlib.redirect_stdout(io.StringIO()):  # its banner would point users past our auth
             self._server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+        self._hide_own_panel()
         scene = self._server.scene
         scene.set_up_direction("+z")
         # Start from high behind the USV's start, looking at where the target begins.
@@ -54,6 +55,15 @@ class Scene3D:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="usvdash-viz", daemon=True)
         self._thread.start()
+
+    def _hide_own_panel(self) -> None:
+        """viser's control panel would cover the scene inside the dashboard: no logo, no share
+        button, and the panel minimized to its bar (where this viser version can)."""
+        gui = self._server.gui
+        gui.configure_theme(dark_mode=True, show_logo=False, show_share_button=False)
+        panel = getattr(gui, "main_panel", None)
+        if panel is not None and hasattr(panel, "minimize"):
+            panel.minimize()
 
     @property
     def port(self) -> int:

@@ -1,12 +1,15 @@
 // usvdash operator page: log-in, then the dashboard (video, plots, status, commands, teleop, sim
 // environment, 3D scene). Plain ES modules and vendored uPlot; no build step (docs/dashboard.md).
+// The safety bar (mode, track quality, alarm, E-STOP) is fixed on screen; Esc presses E-STOP.
 
 import { api, ApiError, showMessage } from './js/api.js';
 import { ReconnectingSocket } from './js/socket.js';
 import { VideoView } from './js/video.js';
 import { Plots } from './js/plots.js';
 import { Teleop } from './js/teleop.js';
-import { renderStatus } from './js/status.js';
+import { renderQuality, renderStatus } from './js/status.js';
+import { Alarm } from './js/alarm.js';
+import { VizPanel } from './js/viz.js';
 import { applyRole, bindControls, bindEnvironment, fillEnvironment, fillSelections, syncSelections } from './js/controls.js';
 
 const $ = (id) => document.getElementById(id);
@@ -15,6 +18,7 @@ const $ = (id) => document.getElementById(id);
 const stats = (window.__usvdash = {
   framesShown: 0, lastSeq: -1, latencies_ms: [], lastMeta: null, status: null, role: null,
   telemetryCount: 0, plotUpdates: 0, heartbeatsSent: 0, manualSent: 0, stopsSent: 0,
+  alarm: null, alarmBeeps: 0, vizLoaded: false,
 });
 
 let role = null;
@@ -22,8 +26,15 @@ let status = {};
 let sockets = [];
 let statusTimer = null;
 let started = false;
+let alarm = null;
+let quality = { quality: 'none', reason: '' };
 
-function setLink(name, state) { $(`link-${name}`).dataset.state = state; }
+function setLink(name, state) {
+  const el = $(`link-${name}`);
+  el.dataset.state = state;
+  el.querySelector('.link-state').textContent = state;  // the word, not only the dot's colour
+  el.title = `${name} link: ${state}`;
+}
 
 function onStatus(s) {
   // Both sources (telemetry at 20 Hz, REST at 1 Hz and after each command) are per client:
@@ -33,6 +44,7 @@ function onStatus(s) {
   renderStatus(status);
   syncSelections(status);
   applyRole(role, status);
+  if (alarm) alarm.update(status, quality);
 }
 
 async function refreshStatus() {
@@ -48,6 +60,7 @@ function showLogin(text) {
   $('login').hidden = false;
   $('role').hidden = true;
   $('logout-btn').hidden = true;
+  $('safety-bar').hidden = true;
   $('token-input').focus();
   if (text) showMessage(text);
 }
@@ -71,6 +84,7 @@ function startDashboard(r) {
   roleEl.className = `role ${r}`;
   roleEl.hidden = false;
   $('logout-btn').hidden = false;
+  $('safety-bar').hidden = false;
   applyRole(role, status);
   if (started) return;
   started = true;
@@ -92,8 +106,13 @@ function startDashboard(r) {
       }
       refreshStatus();
     },
-    onTooSmall: () => showMessage('box under 1% of the frame ignored: drag a larger box', 'info'),
+    onTooSmall: () => showMessage('box under 0.1% of the frame ignored: drag a larger box', 'info'),
+    onMeta: (m) => {
+      quality = renderQuality(m);
+      alarm.update(status, quality);
+    },
   });
+  alarm = new Alarm($('alarm'), stats);
   const plots = new Plots(stats);
 
   sockets.push(new ReconnectingSocket('/ws/video', {
@@ -140,10 +159,15 @@ function startDashboard(r) {
   fillSelections().then(() => syncSelections(status)).catch((e) => showMessage(`trackers/controllers: ${e.message}`));
   fillEnvironment().catch((e) => showMessage(`sim environment: ${e.message}`));
   api('GET', '/api/viz').then((v) => {
-    if (v && v.enabled && v.path) {
-      $('viz-frame').src = v.path; $('viz-open').href = v.path; $('viz-panel').hidden = false;
-    }
+    if (v && v.enabled && v.path) new VizPanel($('viz-panel'), $('viz-slot'), $('viz-open'), v.path, stats);
   }).catch(() => { /* no 3D scene */ });
+  // Esc presses E-STOP from anywhere on the page (also inside inputs): the safe direction.
+  window.addEventListener('keydown', (ev) => {
+    if (ev.key === 'Escape' && operator() && !$('estop-btn').disabled) {
+      ev.preventDefault();
+      $('estop-btn').click();
+    }
+  });
   refreshStatus();
   statusTimer = setInterval(refreshStatus, 1000);
 }
@@ -152,7 +176,8 @@ async function boot() {
   $('login-form').addEventListener('submit', async (ev) => {
     ev.preventDefault();
     try {
-      const r = await api('POST', '/api/login', { token: $('token-input').value });
+      const name = $('name-input').value.trim();
+      const r = await api('POST', '/api/login', { token: $('token-input').value, ...(name ? { name } : {}) });
       $('token-input').value = '';
       showMessage(`logged in as ${r.role}`, 'info');
       startDashboard(r.role);

@@ -79,20 +79,77 @@ export function bindControls(ctx) {
   });
 }
 
-/** Enable what the role and state allow. E-STOP stays enabled for every operator, always. */
+/**
+ * Why each command is not allowed now (null: allowed), from the role and the server's status.
+ * The server checks the same rules again (409 with its reason); this only keeps the page honest.
+ */
+export function commandReasons(role, s) {
+  const st = s || {};
+  if (role !== 'operator') {
+    const viewer = 'viewer: watching only (log in with an operator token to act)';
+    return { 'arm-btn': viewer, 'disarm-btn': viewer, 'reset-btn': viewer, 'clear-target-btn': viewer,
+      'lease-btn': viewer, 'estop-btn': viewer, select: viewer, sim: viewer };
+  }
+  const track = st.track_state || 'none';
+  let arm = null;
+  if (st.estop) arm = 'E-STOP is latched: reset it first';
+  else if (st.armed) arm = 'already armed';
+  else if (!st.you_hold_lease) arm = 'take control first';
+  else if (!st.target_selected) arm = 'pick a target on the video first';
+  else if (track !== 'tracking') arm = `the tracker has no lock (track: ${track})`;
+  return {
+    'arm-btn': arm,
+    'disarm-btn': st.armed ? null : 'not armed',
+    'reset-btn': st.estop ? null : 'E-STOP is not latched',
+    'clear-target-btn': st.target_selected ? null : 'no target picked',
+    'lease-btn': null,
+    'estop-btn': null,
+    select: null,
+    sim: null,
+  };
+}
+
+const TITLES = {
+  'arm-btn': 'arm autonomy: the boat follows the target',
+  'disarm-btn': 'disarm: autonomy off, thrust zero',
+  'reset-btn': 'reset the E-STOP latch (the boat stays disarmed)',
+  'clear-target-btn': 'forget the target (disarms)',
+  'estop-btn': 'latch zero thrust now (key: Esc)',
+};
+
+function enable(el, reason, okTitle) {
+  const disabled = reason !== null;
+  if (el.disabled !== disabled) el.disabled = disabled;
+  const title = disabled ? reason : (okTitle || '');
+  if (el.title !== title) el.title = title;
+}
+
+/** Enable each control only when its action is allowed; its title says why not (or what it does). */
 export function applyRole(role, status) {
-  const op = role === 'operator';
-  for (const id of ['arm-btn', 'disarm-btn', 'reset-btn', 'clear-target-btn', 'lease-btn',
-    'tracker-select', 'controller-select']) $(id).disabled = !op;
-  $('estop-btn').disabled = !op;
+  const why = commandReasons(role, status);
+  for (const id of ['arm-btn', 'disarm-btn', 'reset-btn', 'clear-target-btn', 'estop-btn']) {
+    enable($(id), why[id], TITLES[id]);
+  }
+  const holds = Boolean(status && status.you_hold_lease);
+  const holder = (status && (status.lease_holder_name || status.lease_holder)) || null;
+  enable($('lease-btn'), why['lease-btn'],
+    holds ? 'give control back (disarms)' : holder ? `take control over from ${holder}` : 'take control of the boat');
+  for (const id of ['tracker-select', 'controller-select']) enable($(id), why.select, '');
   for (const el of document.querySelectorAll('#sim-panel select, #sim-panel input, #sim-panel button')) {
-    el.disabled = !op;
+    if (el.dataset.title === undefined) el.dataset.title = el.title;  // the markup's own tooltip
+    enable(el, why.sim, el.dataset.title);
   }
   const lease = $('lease-btn');
-  lease.textContent = status && status.you_hold_lease ? 'Release control' : 'Take control';
-  lease.classList.toggle('active', Boolean(status && status.you_hold_lease));
+  const label = holds ? 'Release control' : 'Take control';
+  if (lease.textContent !== label) lease.textContent = label;
+  lease.classList.toggle('active', holds);
+  const op = role === 'operator';
   $('video').classList.toggle('no-pick', !op);
-  $('video-hint').textContent = op ? 'drag a box around the target' : 'viewer: watching only';
+  const hint = !op ? 'viewer: watching only'
+    : status && status.armed ? 'armed: the boat follows the picked target'
+      : 'drag a box around the target, or focus the video and press Enter';
+  const hintEl = $('video-hint');
+  if (hintEl.textContent !== hint) hintEl.textContent = hint;
 }
 
 // ------------------------------------------------------------------ simulated environment

@@ -6,17 +6,23 @@ const REDRAW_MS = 66;
 const AXIS = { stroke: '#9aa0a8', grid: { stroke: '#2e3238', width: 1 }, ticks: { stroke: '#2e3238', width: 1 } };
 
 const CHARTS = [
-  { el: 'plot-pixel', title: 'Pixel error', unit: 'px',
-    series: [{ key: 'pixel_error_x_px', label: 'e_x px', stroke: '#f2c230' }] },
-  { el: 'plot-heading', title: 'Heading error', unit: 'deg',
-    series: [{ key: 'heading_error_rad', label: 'e_psi deg', stroke: '#4aa3ff', scale: 180 / Math.PI }] },
-  { el: 'plot-range', title: 'Range and range error', unit: 'm',
-    series: [{ key: 'range_m', label: 'range m', stroke: '#3ecf5b' },
-             { key: 'range_error_m', label: 'range err m', stroke: '#f0a020', dash: [5, 3] }] },
-  { el: 'plot-thrust', title: 'Thrust', unit: 'N',
-    series: [{ key: 'thrust_left_n', label: 'T_L N', stroke: '#ff6b6b' },
-             { key: 'thrust_right_n', label: 'T_R N', stroke: '#b18cff', dash: [5, 3] }] },
+  { el: 'plot-pixel', title: 'Pixel error', unit: 'px', empty: [-50, 50],
+    series: [{ key: 'pixel_error_x_px', label: 'pixel error (px)', stroke: '#f2c230' }] },
+  { el: 'plot-heading', title: 'Heading error', unit: 'deg', empty: [-10, 10],
+    series: [{ key: 'heading_error_rad', label: 'heading error (deg)', stroke: '#4aa3ff', scale: 180 / Math.PI }] },
+  { el: 'plot-range', title: 'Range and range error', unit: 'm', empty: [0, 30],
+    series: [{ key: 'range_m', label: 'range (m)', stroke: '#3ecf5b' },
+             { key: 'range_error_m', label: 'range error (m)', stroke: '#f0a020', dash: [5, 3] }] },
+  { el: 'plot-thrust', title: 'Thrust', unit: 'N', empty: [-25, 50],
+    series: [{ key: 'thrust_left_n', label: 'left thrust (N)', stroke: '#ff6b6b' },
+             { key: 'thrust_right_n', label: 'right thrust (N)', stroke: '#b18cff', dash: [5, 3] }] },
 ];
+
+// Without data uPlot has no range to draw axes on: give it the window and a typical span.
+function rangeOr(fallback) {
+  return (u, min, max) => (min == null || max == null || !Number.isFinite(min) || !Number.isFinite(max)
+    ? fallback : min === max ? [min - 1, max + 1] : [min, max]);
+}
 
 function num(v) { return typeof v === 'number' && Number.isFinite(v) ? v : null; }
 
@@ -39,16 +45,17 @@ export class Plots {
       title: spec.title,
       width: Math.max(200, el.clientWidth - 8),
       height: 150,
-      scales: { x: { time: false } },
-      axes: [{ ...AXIS, values: (u, v) => v.map((x) => `${x.toFixed(0)}s`) },
+      scales: { x: { time: false, range: rangeOr([0, WINDOW_S]) }, y: { range: rangeOr(spec.empty) } },
+      axes: [{ ...AXIS, values: (u, v) => v.map((x) => `${x.toFixed(0)} s`) },
              { ...AXIS, size: 46, label: spec.unit, labelSize: 14 }],
-      series: [{ label: "t s" },
+      series: [{ label: 'time (s)' },
                ...spec.series.map((s) => ({ label: s.label, stroke: s.stroke, width: 1.5, dash: s.dash,
                  value: (u, v) => (v == null ? '-' : v.toFixed(2)) }))],
       legend: { live: false },
       cursor: { drag: { x: false, y: false } },
     };
-    return { spec, el, plot: new uPlot(opts, [[], ...spec.series.map(() => [])], el) };
+    return { spec, el, emptyEl: el.querySelector('.plot-empty'),
+      plot: new uPlot(opts, [[], ...spec.series.map(() => [])], el) };
   }
 
   /** One /ws/telemetry message. */
@@ -80,8 +87,11 @@ export class Plots {
   redraw() {
     if (!this.dirty) return;
     this.dirty = false;
-    for (const { spec, plot } of this.charts) {
+    for (const { spec, plot, emptyEl } of this.charts) {
       plot.setData([this.t, ...spec.series.map((s) => this.cols[s.key])]);
+      // "no target yet" until some series has a number in the window.
+      const empty = !spec.series.some((s) => this.cols[s.key].some((v) => v !== null));
+      if (emptyEl && emptyEl.hidden !== !empty) emptyEl.hidden = !empty;
     }
     this.stats.plotUpdates += 1;
   }

@@ -1,6 +1,9 @@
-// The status panel and the mode badge, from the status object (docs/api.md).
+// The status panel, the mode badge and the track-quality badge, from the status object and the newest
+// video frame's metadata (docs/api.md). Any mode string the server sends is shown; modes this page
+// has no style for get a neutral "other" style instead of being hidden.
 
-const MODES = ['idle', 'manual', 'auto', 'lost', 'estop'];
+const STYLED_MODES = ['idle', 'manual', 'auto', 'lost', 'estop', 'coast', 'hold', 'stale'];
+const QUALITY_TEXT = { none: 'no target', tracking: 'tracking', doubtful: 'DOUBTFUL', lost: 'LOST' };
 
 function fmt(v, digits, unit) {
   return typeof v === 'number' && Number.isFinite(v) ? `${v.toFixed(digits)} ${unit}` : '-';
@@ -9,22 +12,27 @@ function fmt(v, digits, unit) {
 function setText(id, text, cls) {
   const el = document.getElementById(id);
   if (el.textContent !== text) el.textContent = text;
-  el.className = cls || '';
+  const c = cls || '';
+  if (el.className !== c) el.className = c;
+}
+
+/** The mode as the page shows it: the server's word (e-stop spelt out), and its CSS class. */
+export function modeView(mode) {
+  const m = typeof mode === 'string' && mode ? mode : 'idle';
+  return { text: m === 'estop' ? 'e-stop' : m, cls: `mode-${STYLED_MODES.includes(m) ? m : 'other'}` };
 }
 
 export function renderStatus(s) {
-  const mode = MODES.includes(s.mode) ? s.mode : 'idle';
-  const modeEl = document.getElementById('status-mode');
-  modeEl.textContent = mode === 'estop' ? 'e-stop' : mode;
-  modeEl.className = `mode-text mode-${mode}`;
-  const badge = document.getElementById('mode-badge');
-  badge.textContent = (mode === 'estop' ? 'E-STOP' : mode.toUpperCase()) + (s.armed && mode !== 'estop' ? ' (armed)' : '');
-  badge.className = `mode-badge mode-${mode}`;
+  const { text, cls } = modeView(s.mode);
+  setText('status-mode', text, `mode-text ${cls}`);
+  setText('mode-badge', (s.mode === 'estop' ? 'E-STOP' : text.toUpperCase()) + (s.armed && s.mode !== 'estop' ? ' (armed)' : ''),
+    `mode-badge ${cls}`);
 
   const track = s.track_state || 'none';
   setText('status-track', `${track}${s.target_selected ? '' : ' (no target)'}`,
     track === 'tracking' ? '' : track === 'none' ? '' : 'stale');
-  const holder = s.lease_holder ? `${s.lease_holder}${s.you_hold_lease ? ' (you)' : ''}` : 'nobody';
+  const holderName = s.lease_holder_name || s.lease_holder;
+  const holder = s.lease_holder ? `${holderName}${s.you_hold_lease ? ' (you)' : ''}` : 'nobody';
   setText('status-lease', holder);
   const age = s.link_age_s;
   setText('status-link', fmt(age, 2, 's'), typeof age === 'number' && age > 0.5 ? 'stale' : '');
@@ -34,4 +42,20 @@ export function renderStatus(s) {
   const th = s.thrust || {};
   setText('status-thrust', `L ${fmt(th.left_n, 1, 'N')}  R ${fmt(th.right_n, 1, 'N')}`);
   setText('status-fault', s.fault ? String(s.fault) : 'none', s.fault ? 'bad' : '');
+}
+
+/** The track quality of the newest frame: the badge in the safety bar and the status row. */
+export function renderQuality(meta) {
+  const q = (meta && meta.track_quality) || 'none';
+  const reason = (meta && meta.track_quality_reason) || '';
+  const badge = document.getElementById('quality-badge');
+  const text = `track: ${QUALITY_TEXT[q] || q}`;
+  if (badge.textContent !== text) badge.textContent = text;
+  const cls = `quality-badge quality-${q in QUALITY_TEXT ? q : 'doubtful'}`;
+  if (badge.className !== cls) badge.className = cls;
+  const title = reason ? `track quality ${q}: ${reason}` : `track quality: ${q}`;
+  if (badge.title !== title) badge.title = title;
+  setText('status-quality', reason ? `${q}: ${reason}` : q,
+    q === 'lost' ? 'bad' : q === 'doubtful' ? 'stale' : '');
+  return { quality: q, reason };
 }

@@ -2,15 +2,21 @@
 // the newest decoded frame, draw it on requestAnimationFrame with overlays made from that frame's own
 // metadata (so box and image always match), and let an operator drag a box to pick the target
 // (QGroundControl semantics: normalized 0..1 corners, green while dragging; boxes under 0.1 % ignored,
-// not QGC's 1 %, because a boat at 15-30 m covers only 0.1-0.4 % of the frame).
+// not QGC's 1 %, because a boat at 15-30 m covers only 0.1-0.4 % of the frame), or pick it by keyboard
+// (focus the video, Enter: a box at the centre; arrows move it, Shift faster; + and - size it; Enter
+// picks; Backspace or Delete cancels).
+// The box's colour is the frame's track quality (usvdash.pipeline.track_quality): cyan when the track
+// is good, amber when doubtful (low confidence, implausible box), red and dashed when lost.
 
-const STATE_COLOURS = {
-  tracking: '#ff3b30',  // the tracker's box: red (QGC)
-  coast: '#f0a020',     // predicted, not measured: amber
-  search: '#9aa0a8',
-  hold: '#9aa0a8',
+const QUALITY_COLOURS = {
+  tracking: '#35d6ff',
+  doubtful: '#f0a020',
+  lost: '#ff3b30',
   none: '#9aa0a8',
 };
+const KEY_STEP_FRAC = 0.01;       // arrow: 1 % of the frame per press (Shift: 5 %)
+const KEY_SIZE_STEP = 1.15;       // + / -: 15 % larger or smaller
+const KEY_DEFAULT_SIZE = { w: 0.12, h: 0.08 };
 const DRAG_COLOUR = '#3ecf5b';
 const MIN_AREA_FRAC = 0.001;  // as the server (api/schemas.py): small boats at range are < 1 %
 const LATENCY_CAP = 2000;
@@ -33,13 +39,14 @@ export function dragToBox(a, b) {
 }
 
 export class VideoView {
-  constructor(canvas, stats, { canPick, onPick, onTooSmall }) {
+  constructor(canvas, stats, { canPick, onPick, onTooSmall, onMeta = () => {} }) {
     this.canvas = canvas;
     this.ctx = canvas.getContext('2d');
     this.stats = stats;
     this.canPick = canPick;
     this.onPick = onPick;
     this.onTooSmall = onTooSmall;
+    this.onMeta = onMeta;     // called with each shown frame's metadata
     this.shown = null;        // {bitmap, meta} on screen
     this.pending = null;      // newest decoded, not yet drawn
     this.nextRaw = null;      // newest undecoded message while a decode runs
@@ -47,8 +54,10 @@ export class VideoView {
     this.newestSeq = -1;
     this.drag = null;         // {a, b} normalized while dragging
     this.picked = null;       // {box, until_ms}: the green box until the tracker answers
+    this.keyBox = null;       // {cx, cy, w, h} normalized while picking by keyboard
     this.dirty = true;
     this.bindPointer();
+    this.bindKeys();
     new ResizeObserver(() => this.fit()).observe(canvas.parentElement);
     const loop = () => { this.draw(); requestAnimationFrame(loop); };
     requestAnimationFrame(loop);
@@ -92,6 +101,7 @@ export class VideoView {
       s.framesShown += 1;
       s.lastSeq = m.seq;
       s.lastMeta = m;
+      this.onMeta(m);
       s.latencies_ms.push((Date.now() / 1000 - m.t_wall_s) * 1000);
       if (s.latencies_ms.length > LATENCY_CAP) s.latencies_ms.splice(0, s.latencies_ms.length - LATENCY_CAP);
       this.dirty = true;
@@ -133,14 +143,15 @@ export class VideoView {
     ctx.stroke();
 
     const state = meta.track_state || 'none';
+    const quality = meta.track_quality || (state === 'tracking' ? 'tracking' : 'none');
     const font = `${Math.round(11 * lw)}px system-ui, sans-serif`;
     ctx.font = font;
     if (meta.box) {
       const [x, y, w, h] = meta.box;
-      const colour = STATE_COLOURS[state] || STATE_COLOURS.none;
+      const colour = QUALITY_COLOURS[quality] || QUALITY_COLOURS.doubtful;
       ctx.strokeStyle = colour;
       ctx.lineWidth = 2 * lw;
-      if (state === 'coast') ctx.setLineDash([6 * lw, 4 * lw]);
+      if (quality === 'lost' || state === 'coast') ctx.setLineDash([6 * lw, 4 * lw]);
       ctx.strokeRect(x, y, w, h);
       ctx.setLineDash([]);
       // Pixel-error vector: image centre -> box centre (the error the guidance turns into a bearing).
@@ -149,7 +160,11 @@ export class VideoView {
       ctx.lineWidth = lw;
       ctx.beginPath(); ctx.moveTo(cx, cy); ctx.lineTo(bx, by); ctx.stroke();
       ctx.beginPath(); ctx.arc(bx, by, 3 * lw, 0, 2 * Math.PI); ctx.fillStyle = colour; ctx.fill();
-      const label = `${state}${typeof meta.score === 'number' ? ` ${meta.score.toFixed(2)}` : ''}`;
+      // Trackers without a confidence (MIL, KCF, CSRT) report -1: say so instead of "-1.00".
+      const score = typeof meta.score === 'number' && meta.score >= 0 ? meta.score.toFixed(2) : 'no score';
+      const word = quality === 'tracking' || quality === 'none' ? state : `${quality.toUpperCase()}`;
+      const why = quality !== 'tracking' && meta.track_quality_reason ? `: ${meta.track_quality_reason}` : '';
+      const label = `${word} ${score}${why}`;
       this.tag(ctx, label, x, Math.max(0, y - 16 * lw), colour, lw);
     }
     const lines = [];
@@ -159,7 +174,8 @@ export class VideoView {
     lines.forEach((t, i) => this.tag(ctx, t, 6 * lw, 6 * lw + i * 17 * lw, '#ffffff', lw));
 
     const drawBox = this.drag ? dragToBoxLoose(this.drag.a, this.drag.b)
-      : (this.picked && performance.now() < this.picked.until_ms ? this.picked.box : null);
+      : this.keyBox ? keyToBox(this.keyBox)
+        : (this.picked && performance.now() < this.picked.until_ms ? this.picked.box : null);
     if (drawBox) {
       ctx.strokeStyle = DRAG_COLOUR;
       ctx.lineWidth = 2 * lw;
@@ -209,6 +225,55 @@ export class VideoView {
     c.addEventListener('pointerup', end);
     c.addEventListener('pointercancel', () => { this.drag = null; this.dirty = true; });
   }
+
+  /** Keyboard picking on the focused canvas; while a box is up, its keys do not drive the boat. */
+  bindKeys() {
+    const c = this.canvas;
+    c.addEventListener('keydown', (ev) => {
+      if (!this.canPick()) return;
+      const k = this.keyBox;
+      if (ev.key === 'Enter') {
+        ev.preventDefault();
+        if (!k) { this.keyBox = { cx: 0.5, cy: 0.5, ...KEY_DEFAULT_SIZE }; this.dirty = true; return; }
+        const box = keyToBox(k);
+        this.keyBox = null;
+        this.dirty = true;
+        const clamped = dragToBox({ x: box.x0, y: box.y0 }, { x: box.x1, y: box.y1 });
+        if (clamped === null) { this.onTooSmall(); return; }
+        this.picked = { box: clamped, until_ms: performance.now() + 1000 };
+        this.onPick(clamped);
+        return;
+      }
+      if (!k) return;
+      const step = ev.shiftKey ? 5 * KEY_STEP_FRAC : KEY_STEP_FRAC;
+      const moves = { ArrowLeft: [-step, 0], ArrowRight: [step, 0], ArrowUp: [0, -step], ArrowDown: [0, step] };
+      if (ev.key in moves) {
+        k.cx = Math.min(1, Math.max(0, k.cx + moves[ev.key][0]));
+        k.cy = Math.min(1, Math.max(0, k.cy + moves[ev.key][1]));
+      } else if (ev.key === '+' || ev.key === '=') {
+        k.w = Math.min(1, k.w * KEY_SIZE_STEP); k.h = Math.min(1, k.h * KEY_SIZE_STEP);
+      } else if (ev.key === '-' || ev.key === '_') {
+        k.w = Math.max(0.01, k.w / KEY_SIZE_STEP); k.h = Math.max(0.01, k.h / KEY_SIZE_STEP);
+      } else if (ev.key === 'Backspace' || ev.key === 'Delete') {
+        this.keyBox = null;
+      } else {
+        return;
+      }
+      ev.preventDefault();
+      ev.stopPropagation();  // not a teleop key while the pick box is up
+      this.dirty = true;
+    });
+    c.addEventListener('blur', () => { if (this.keyBox) { this.keyBox = null; this.dirty = true; } });
+  }
+
+  /** Whether a keyboard pick box is on screen (teleop ignores the arrow keys meanwhile). */
+  get pickingByKeyboard() { return this.keyBox !== null; }
+}
+
+/** Normalized corners of a keyboard pick box {cx, cy, w, h}, clipped to the frame. */
+export function keyToBox(k) {
+  const clamp = (v) => Math.min(1, Math.max(0, v));
+  return { x0: clamp(k.cx - k.w / 2), y0: clamp(k.cy - k.h / 2), x1: clamp(k.cx + k.w / 2), y1: clamp(k.cy + k.h / 2) };
 }
 
 function dragToBoxLoose(a, b) {

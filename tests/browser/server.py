@@ -68,14 +68,17 @@ class Server:
 
 
 def start_server(tmp_dir: Path, sim_speed: float, extra_args: list[str] | None = None,
-                 port: int | None = None) -> Server:
+                 port: int | None = None, *, viser: bool = False) -> Server:
+    """``viser=True`` also starts the 3D scene (on a free port of its own)."""
     port = port or free_port()
     env = dict(os.environ)
+    if viser:
+        env["USVDASH_API__VISER_PORT"] = str(free_port())
     env["USVDASH_API__OPERATOR_TOKENS"] = f'["{OPERATOR_TOKEN}"]'
     env["USVDASH_API__VIEWER_TOKENS"] = f'["{VIEWER_TOKEN}"]'
     log_path = tmp_dir / f"serve-{port}-{time.monotonic_ns()}.log"
     cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port),
-           "--sim-speed", str(sim_speed), "--no-viser", *(extra_args or [])]
+           "--sim-speed", str(sim_speed), *([] if viser else ["--no-viser"]), *(extra_args or [])]
     log_file = log_path.open("wb")
     proc = subprocess.Popen(cmd, env=env, stdout=log_file, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"

@@ -16,6 +16,7 @@ import httpx
 import pytest
 
 from tests.browser.server import OPERATOR_TOKEN, VIEWER_TOKEN, ScenePool, Server, start_server, stop_server
+from tests.browser.shots import readme_shot, shot
 from tests.browser.pages import (
     lock_on_target,
     on_target,
@@ -29,7 +30,6 @@ from usvdash.config import load_settings
 
 pytestmark = pytest.mark.browser
 
-SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "img" / "dashboard.png"
 
 
 def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Server) -> None:
@@ -40,6 +40,13 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
         lock_on_target(page, srv)
         take_control_and_arm(page, srv)
         wait_for("thrust while armed", lambda: thrust_n(srv.status()) > 0.5, 5)
+        # While armed: Arm is off and says why; Disarm and E-STOP are on.
+        arm = page.locator("#arm-btn")
+        page.wait_for_function("document.getElementById('arm-btn').disabled", timeout=3000)
+        assert arm.get_attribute("title") == "already armed"
+        assert page.locator("#disarm-btn").is_enabled() and page.locator("#estop-btn").is_enabled()
+        assert page.locator("#reset-btn").is_disabled()
+        shot(page, "arm_disabled_while_armed")
         # Sample the status as fast as HTTP allows from before the click to 1 s after it.
         samples: list[dict] = []
         stop = threading.Event()
@@ -76,9 +83,14 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
               f"{statistics.median(b['t_s'] - a['t_s'] for a, b in zip(samples, samples[1:])) * 1000:.0f} ms")
         assert all(s["estop"] and s["mode"] == "estop" for s in late)
         page.wait_for_function("document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
-        # Latched: arming again is refused with the reason shown in the message line.
-        page.click("#arm-btn")
-        page.wait_for_function("document.getElementById('message').textContent.includes('409')", timeout=3000)
+        # Latched: Arm is off with the reason as its title, Reset E-STOP is on; the server refuses too.
+        page.wait_for_function("document.getElementById('arm-btn').title.startsWith('E-STOP is latched')",
+                               timeout=3000)
+        assert arm.is_disabled() and page.locator("#reset-btn").is_enabled()
+        assert page.locator("#disarm-btn").is_disabled()  # the e-stop disarmed the boat
+        shot(page, "arm_disabled_while_estopped")
+        r = srv.operator.post("/api/arm")
+        assert r.status_code == 409 and "stop" in r.json()["detail"].lower(), r.text
         assert srv.status()["estop"]
         page.click("#reset-btn")  # confirm() is accepted by the dialog handler
         wait_for("the latch cleared", lambda: not srv.status()["estop"], 3)
@@ -138,15 +150,14 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
         assert page.locator("#role").inner_text().lower() == "operator"
+        # Video, plots and telemetry keep coming: counts grow, newer frames replace older ones
+        # (how fast depends on the machine, so no rate is asserted here; bench/ measures rates).
         first = stats(page)
-        time.sleep(2.0)
-        later = stats(page)
-        fps = (later["framesShown"] - first["framesShown"]) / 2.0
-        assert fps >= 5, f"only {fps:.1f} frames/s shown"
-        assert later["lastSeq"] > first["lastSeq"]
-        plot_hz = (later["plotUpdates"] - first["plotUpdates"]) / 2.0
-        assert plot_hz >= 10, f"plots redrawn at {plot_hz:.1f} Hz, goal >= 10"
-        assert later["telemetryCount"] > first["telemetryCount"]
+        page.wait_for_function(
+            """(f) => { const s = window.__usvdash;
+                 return s.framesShown >= f.framesShown + 10 && s.lastSeq > f.lastSeq
+                   && s.plotUpdates >= f.plotUpdates + 5 && s.telemetryCount >= f.telemetryCount + 5; }""",
+            arg=first, timeout=20_000)
         assert page.locator("#status-mode").inner_text() == "idle"
         # Both selects are filled from the API and show what the server runs.
         status = settled.status()
@@ -160,7 +171,7 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
             assert opt["disabled"] == (not t["ready"]), (opt, t)
             if not t["ready"]:
                 assert opt["title"] == t["reason"]
-        # A click-sized drag (under 1 % of the frame) is ignored: no request, a message instead.
+        # A click-sized drag (under 0.1 % of the frame) is ignored: no request, a message instead.
         requests: list[str] = []
         page.on("request", lambda r: requests.append(r.url) if "/api/target" in r.url else None)
         bb = page.locator("#video").bounding_box()
@@ -168,7 +179,7 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
         page.mouse.down()
         page.mouse.move(bb["x"] + 110, bb["y"] + 105)
         page.mouse.up()
-        page.wait_for_function("document.getElementById('message').textContent.includes('1%')", timeout=3000)
+        page.wait_for_function("document.getElementById('message').textContent.includes('0.1%')", timeout=3000)
         assert requests == []
         # The sim environment panel is filled from the server and changes it live.
         env0 = settled.operator.get("/api/sim/environment").json()
@@ -339,9 +350,8 @@ def test_drag_lock_arm_closes_to_standoff(browser, fast_server: Server) -> None:
             held.append(srv.truth()["range_m"])
             time.sleep(0.1)
         assert standoff_m - 2.5 <= min(held) and max(held) <= standoff_m + 3.0, (min(held), max(held))
-        SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SCREENSHOT))
-        assert SCREENSHOT.stat().st_size > 50_000
+        assert shot(page, "closed_loop_at_standoff").stat().st_size > 50_000
+        readme_shot(page)
         assert page.locator("#status-mode").inner_text() in ("auto", "lost")
         assert truth["range_m"] < start_range_m - 2.0
     finally:

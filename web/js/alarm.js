@@ -18,7 +18,7 @@ export class Alarm {
     const armed = Boolean(status && status.armed);
     const level = armed && (q.quality === 'lost' || q.quality === 'doubtful') ? q.quality : null;
     const text = level ? `ALARM: armed on a ${level} track${q.reason ? ` (${q.reason})` : ''}` : '';
-    if (this.el.textContent !== text) this.el.textContent = text;
+    if (this.el.textContent !== text) { this.el.textContent = text; this.el.title = text; }
     if (level === this.level) return;
     this.level = level;
     this.stats.alarm = level;

@@ -46,7 +46,7 @@ export class Plots {
       width: Math.max(200, el.clientWidth - 8),
       height: 150,
       scales: { x: { time: false, range: rangeOr([0, WINDOW_S]) }, y: { range: rangeOr(spec.empty) } },
-      axes: [{ ...AXIS, values: (u, v) => v.map((x) => `${x.toFixed(0)} s`) },
+      axes: [{ ...AXIS, values: (u, v) => v.map((x) => (x == null ? '' : `${Number.isInteger(x) ? x : x.toFixed(1)} s`)) },
              { ...AXIS, size: 46, label: spec.unit, labelSize: 14 }],
       series: [{ label: 'time (s)' },
                ...spec.series.map((s) => ({ label: s.label, stroke: s.stroke, width: 1.5, dash: s.dash,

@@ -1,0 +1,201 @@
+"""The page as an operator meets it (issue "First contact"): safety controls always in view, the
+track-quality colours and the alarm, keyboard picking, the 3D view off until opened, and axe-core.
+
+Each check writes a screenshot to ``out/screenshots/`` (tests/browser/shots.py) for a person to look at.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.browser.pages import lock_on_target, open_dashboard, stats, take_control_and_arm, wait_for
+from tests.browser.server import OPERATOR_TOKEN, VIEWER_TOKEN, ScenePool, Server, start_server, stop_server
+from tests.browser.shots import shot
+
+pytestmark = pytest.mark.browser
+
+AMBER = (0xF0, 0xA0, 0x20)
+
+
+def _in_view(page: Any, selector: str) -> bool:
+    """The element is inside the window and nothing covers its centre."""
+    return bool(page.evaluate("""(sel) => { const el = document.querySelector(sel);
+        const r = el.getBoundingClientRect();
+        if (r.width === 0 || r.top < 0 || r.left < 0 || r.bottom > innerHeight || r.right > innerWidth) return false;
+        const hit = document.elementFromPoint(r.left + r.width / 2, r.top + r.height / 2);
+        return hit === el || el.contains(hit); }""", selector))
+
+
+def _box_edge_colour(page: Any, box: list[float]) -> tuple[int, int, int] | None:
+    """The canvas pixel nearest to AMBER on the middle of the box's top and left edges (frame pixels)."""
+    return page.evaluate("""([x, y, w, h, ref]) => {
+        const c = document.getElementById('video'), g = c.getContext('2d');
+        let best = null, bestD = 1e9;
+        for (const [px, py] of [[x + w / 2, y], [x, y + h / 2]]) {
+          const d = g.getImageData(Math.max(0, Math.round(px) - 2), Math.max(0, Math.round(py) - 2), 5, 5).data;
+          for (let i = 0; i < d.length; i += 4) {
+            const dist = Math.abs(d[i] - ref[0]) + Math.abs(d[i + 1] - ref[1]) + Math.abs(d[i + 2] - ref[2]);
+            if (dist < bestD) { bestD = dist; best = [d[i], d[i + 1], d[i + 2]]; }
+          }
+        }
+        return best; }""", [*box, list(AMBER)])
+
+
+def test_estop_and_mode_stay_in_view_after_restart_scenario_at_1280x720(browser, settled: Server) -> None:
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN, viewport=(1280, 720))
+    try:
+        page.locator("#sim-reset-btn").scroll_into_view_if_needed()
+        with page.expect_response("**/api/sim/reset") as resp:
+            page.click("#sim-reset-btn")  # confirm() is accepted by the dialog handler
+        assert resp.value.status == 200
+        page.wait_for_function("document.getElementById('message').textContent.includes('restarted')",
+                               timeout=3000)
+        for sel in ("#estop-btn", "#mode-badge"):
+            assert _in_view(page, sel), f"{sel} is not in view after Restart scenario"
+        assert page.locator("#estop-btn").is_enabled()
+        assert "Esc" in page.locator("#estop-btn").inner_text()
+        assert page.locator("#mode-badge").inner_text() == "IDLE"
+        shot(page, "estop_in_view_after_restart_1280x720")
+        # The shortcut shown on the button works: Esc latches the e-stop from anywhere on the page.
+        with page.expect_response("**/api/estop") as resp:
+            page.keyboard.press("Escape")
+        assert resp.value.status == 200 and settled.status()["estop"]
+        page.wait_for_function("document.getElementById('mode-badge').textContent === 'E-STOP'", timeout=3000)
+    finally:
+        page.context.close()
+
+
+def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(browser, boat_server: Server) -> None:
+    srv = boat_server
+    page = open_dashboard(browser, srv, OPERATOR_TOKEN, viewport=(1280, 720))
+    env0 = srv.operator.get("/api/sim/environment").json()
+    try:
+        # A keyboard pick, grown to over a quarter of the frame: an implausible box -> doubtful.
+        page.focus("#video")
+        page.keyboard.press("Enter")  # a box at the centre
+        for _ in range(12):
+            page.keyboard.press("+")
+        with page.expect_response("**/api/target") as resp:
+            page.keyboard.press("Enter")
+        assert resp.value.status == 200, resp.value.text()
+        meta = wait_for("a doubtful track", lambda: (m := stats(page)["lastMeta"])["track_quality"] == "doubtful"
+                        and m["box"] and m, 10)
+        assert "of the frame" in meta["track_quality_reason"], meta
+        page.wait_for_function("document.getElementById('quality-badge').className.includes('quality-doubtful')",
+                               timeout=3000)
+        colour = _box_edge_colour(page, stats(page)["lastMeta"]["box"])
+        assert colour is not None and sum(abs(a - b) for a, b in zip(colour, AMBER)) < 90, colour
+        assert page.locator("#alarm").is_hidden()  # not armed: no alarm
+        shot(page, "doubtful_track_amber")
+
+        # A real lock, armed; then thick fog hides the boat: lost while armed -> the alarm.
+        srv.operator.delete("/api/target")
+        lock_on_target(page, srv)
+        take_control_and_arm(page, srv)
+        assert page.locator("#alarm").is_hidden()
+        srv.operator.put("/api/sim/environment", json={"visibility": "fog", "visibility_m": 5})
+        page.wait_for_function("window.__usvdash.alarm === 'lost' || window.__usvdash.alarm === 'doubtful'",
+                               timeout=30_000)
+        page.wait_for_function("window.__usvdash.alarm === 'lost'", timeout=30_000)
+        alarm = page.locator("#alarm")
+        assert alarm.is_visible() and alarm.get_attribute("role") == "alert"
+        assert alarm.inner_text().startswith("ALARM: armed on a lost track")
+        assert page.evaluate("window.__usvdash.alarmBeeps") >= 1  # the audible part: beeps were played
+        assert _in_view(page, "#alarm")
+        shot(page, "armed_on_lost_track_alarm")
+        # Disarming silences it.
+        srv.operator.post("/api/disarm")
+        page.wait_for_function("window.__usvdash.alarm === null", timeout=5000)
+    finally:
+        srv.operator.put("/api/sim/environment", json={"visibility": env0["visibility"],
+                                                        "visibility_m": env0.get("visibility_m") or 20000})
+        page.context.close()
+
+
+def test_3d_view_is_off_by_default_and_loads_only_when_opened(
+    browser, scene_pool: ScenePool, tmp_path: Path
+) -> None:
+    scene_pool.drop()  # one server at a time on a small machine
+    srv = start_server(tmp_path, 1.0, viser=True)
+    try:
+        page = open_dashboard(browser, srv, OPERATOR_TOKEN, viewport=(1280, 720))
+        panel = page.locator("#viz-panel")
+        page.wait_for_function("!document.getElementById('viz-panel').hidden", timeout=5000)
+        assert panel.get_attribute("open") is None and page.locator("iframe").count() == 0
+        assert not page.evaluate("window.__usvdash.vizLoaded")
+        shot(page, "viz_closed_by_default")
+        page.locator("#viz-summary").scroll_into_view_if_needed()
+        page.click("#viz-summary")
+        page.wait_for_selector("#viz-frame", state="attached", timeout=5000)
+        assert page.locator("#viz-frame").get_attribute("src") == "/viz/"
+        page.wait_for_timeout(1500)
+        shot(page, "viz_opened")
+        page.click("#viz-summary")  # hide it again: the scene is unloaded
+        page.wait_for_selector("#viz-frame", state="detached", timeout=5000)
+        assert not page.evaluate("window.__usvdash.vizLoaded")
+        page.context.close()
+    finally:
+        stop_server(srv)
+
+
+def test_keyboard_pick_moves_and_sizes_the_default_box(browser, settled: Server) -> None:
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
+    try:
+        page.focus("#video")
+        assert page.evaluate("document.activeElement.id") == "video"
+        page.keyboard.press("Enter")
+        for key in ("ArrowRight", "ArrowRight", "ArrowUp", "+"):
+            page.keyboard.press(key)
+        with page.expect_request("**/api/target") as req:
+            page.keyboard.press("Enter")
+        body = req.value.post_data_json
+        cx, cy = (body["x0"] + body["x1"]) / 2, (body["y0"] + body["y1"]) / 2
+        assert cx == pytest.approx(0.52) and cy == pytest.approx(0.49)
+        assert body["x1"] - body["x0"] == pytest.approx(0.12 * 1.15)
+        assert stats(page)["manualSent"] == 0  # the arrows moved the box, they did not drive
+        # The focus ring is drawn on the focused video (not removed by the style sheet).
+        outline = page.evaluate("getComputedStyle(document.getElementById('video')).outlineStyle")
+        assert outline != "none"
+    finally:
+        page.context.close()
+
+
+def _serious(page: Any) -> list[dict[str, Any]]:
+    from axe_playwright_python.sync_playwright import Axe
+
+    results = Axe().run(page)
+    violations = results.response["violations"]
+    found = ", ".join(f"{v['id']}={v['impact']}" for v in violations) or "none"
+    engine = results.response.get("testEngine", {}).get("version")
+    print(f"axe-core {engine}: {len(violations)} violations ({found}), "
+          f"{len(results.response['passes'])} rules passed")
+    return [v for v in violations if v.get("impact") in ("serious", "critical")]
+
+
+def _describe(violations: list[dict[str, Any]]) -> str:
+    return "; ".join(f"{v['id']} ({v['impact']}): {[n['target'] for n in v['nodes']][:3]}" for v in violations)
+
+
+def test_axe_core_finds_no_serious_or_critical_violations(browser, settled: Server) -> None:
+    pytest.importorskip("axe_playwright_python", reason="dev extra axe-playwright-python (axe-core)")
+    context = browser.new_context(viewport={"width": 1280, "height": 720})
+    login = context.new_page()
+    try:
+        login.goto(settled.base_url + "/")
+        login.wait_for_selector("#login-form", state="visible")
+        bad = _serious(login)
+        assert not bad, f"log-in page: {_describe(bad)}"
+        shot(login, "axe_login_page")
+    finally:
+        context.close()
+    for token, name in ((OPERATOR_TOKEN, "operator"), (VIEWER_TOKEN, "viewer")):
+        page = open_dashboard(browser, settled, token, viewport=(1280, 720))
+        try:
+            bad = _serious(page)
+            assert not bad, f"dashboard as {name}: {_describe(bad)}"
+            shot(page, f"axe_dashboard_{name}")
+        finally:
+            page.context.close()

@@ -131,7 +131,14 @@ def test_3d_view_is_off_by_default_and_loads_only_when_opened(
         page.click("#viz-summary")
         page.wait_for_selector("#viz-frame", state="attached", timeout=5000)
         assert page.locator("#viz-frame").get_attribute("src") == "/viz/"
-        page.wait_for_timeout(1500)
+        page.locator("#viz-frame").scroll_into_view_if_needed()
+        scene = page.frame_locator("#viz-frame")
+        scene.locator("canvas[data-engine]").wait_for(state="visible", timeout=30_000)
+        # viser's own panel and toasts are hidden inside the dashboard.
+        scene.locator("#usvdash-hide-viser-ui").wait_for(state="attached", timeout=5000)
+        assert scene.locator(".mantine-Paper-root").evaluate_all(
+            "els => els.every(e => getComputedStyle(e).display === 'none')")
+        page.wait_for_timeout(1500)  # let the scene draw for the screenshot
         shot(page, "viz_opened")
         page.click("#viz-summary")  # hide it again: the scene is unloaded
         page.wait_for_selector("#viz-frame", state="detached", timeout=5000)

@@ -18,6 +18,13 @@ const CHARTS = [
              { key: 'thrust_right_n', label: 'right thrust (N)', stroke: '#b18cff', dash: [5, 3] }] },
 ];
 
+// Tick labels with as many decimals as the tick spacing needs (0.1 s right after a restart, 10 s later).
+function timeTicks(u, v) {
+  const step = v.length > 1 ? Math.abs(v[1] - v[0]) : 1;
+  const digits = step > 0 ? Math.min(3, Math.max(0, -Math.floor(Math.log10(step)))) : 0;
+  return v.map((x) => (x == null ? '' : `${x.toFixed(digits)} s`));
+}
+
 // Without data uPlot has no range to draw axes on: give it the window and a typical span.
 function rangeOr(fallback) {
   return (u, min, max) => (min == null || max == null || !Number.isFinite(min) || !Number.isFinite(max)
@@ -46,7 +53,7 @@ export class Plots {
       width: Math.max(200, el.clientWidth - 8),
       height: 150,
       scales: { x: { time: false, range: rangeOr([0, WINDOW_S]) }, y: { range: rangeOr(spec.empty) } },
-      axes: [{ ...AXIS, values: (u, v) => v.map((x) => (x == null ? '' : `${Number.isInteger(x) ? x : x.toFixed(1)} s`)) },
+      axes: [{ ...AXIS, values: timeTicks },
              { ...AXIS, size: 46, label: spec.unit, labelSize: 14 }],
       series: [{ label: 'time (s)' },
                ...spec.series.map((s) => ({ label: s.label, stroke: s.stroke, width: 1.5, dash: s.dash,
@@ -89,9 +96,18 @@ export class Plots {
     this.dirty = false;
     for (const { spec, plot, emptyEl } of this.charts) {
       plot.setData([this.t, ...spec.series.map((s) => this.cols[s.key])]);
-      // "no target yet" until some series has a number in the window.
-      const empty = !spec.series.some((s) => this.cols[s.key].some((v) => v !== null));
-      if (emptyEl && emptyEl.hidden !== !empty) emptyEl.hidden = !empty;
+      // "no target yet" until some series has a number in the window; "no value now" when the
+      // newest sample has none (the track was lost or cleared) instead of a plot that just stops.
+      const cols = spec.series.map((s) => this.cols[s.key]);
+      const ever = cols.some((c) => c.some((v) => v !== null));
+      const now = cols.some((c) => c.length && c[c.length - 1] !== null);
+      const text = !ever ? emptyEl?.dataset.empty : now ? '' : 'no value now: no target or track lost';
+      if (emptyEl) {
+        if (emptyEl.dataset.empty === undefined) emptyEl.dataset.empty = emptyEl.textContent;
+        const t = !ever ? emptyEl.dataset.empty : text;
+        if (emptyEl.textContent !== t && t) emptyEl.textContent = t;
+        if (emptyEl.hidden !== !t) emptyEl.hidden = !t;
+      }
     }
     this.stats.plotUpdates += 1;
   }

@@ -171,7 +171,11 @@ export class VideoView {
     if (typeof meta.range_m === 'number') lines.push(`range ${meta.range_m.toFixed(1)} m`);
     if (meta.pixel_error_px) lines.push(`err ${meta.pixel_error_px[0].toFixed(0)}, ${meta.pixel_error_px[1].toFixed(0)} px`);
     if (!meta.box) lines.push(state === 'none' ? 'no target' : `${state}`);
-    lines.forEach((t, i) => this.tag(ctx, t, 6 * lw, 6 * lw + i * 17 * lw, '#ffffff', lw));
+    // Top right, clear of a box label drawn near the top-left corner.
+    lines.forEach((t, i) => {
+      const x = W - ctx.measureText(t).width - 12 * lw;
+      this.tag(ctx, t, Math.max(6 * lw, x), 6 * lw + i * 17 * lw, '#ffffff', lw);
+    });
 
     const drawBox = this.drag ? dragToBoxLoose(this.drag.a, this.drag.b)
       : this.keyBox ? keyToBox(this.keyBox)

@@ -1,0 +1,123 @@
+#!/usr/bin/env python3
+"""The page's video frame rate with the 3D view closed and opened, and their ratio, in one run.
+
+Starts a real ``usvdash serve`` with the viser 3D scene on (embedded simulator, loopback), logs the
+page in in Debian's chromium (1280x720) and counts the frames the page itself draws
+(``window.__usvdash.framesShown``) over ``--duration-s`` with the 3D panel closed (the default: no
+iframe), then opened (the scene loads in its iframe), then closed again; each phase after a settling
+time. The ratio is ``opened / closed`` (1.0 = the 3D view costs nothing). Prints one JSON object.
+
+    python3 bench/bench_page_fps.py --duration-s 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+OPERATOR_TOKEN, VIEWER_TOKEN = "bench-op-token", "bench-view-token"
+START_TIMEOUT_S = 60.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def start_server(port: int, log_path: Path) -> subprocess.Popen[bytes]:
+    env = dict(os.environ)
+    env.update({
+        "USVDASH_API__OPERATOR_TOKENS": json.dumps([OPERATOR_TOKEN]),
+        "USVDASH_API__VIEWER_TOKENS": json.dumps([VIEWER_TOKEN]),
+        "USVDASH_API__VISER_PORT": str(free_port()),
+    })
+    cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port)]
+    with log_path.open("wb") as log:
+        proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise SystemExit(f"usvdash serve exited with {proc.returncode}: {log_path.read_text()[-2000:]}")
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=2).status_code == 200:
+                return proc
+        except httpx.TransportError:
+            pass
+        time.sleep(0.3)
+    proc.terminate()
+    raise SystemExit(f"usvdash serve not up after {START_TIMEOUT_S:.0f} s")
+
+
+def frames_per_s(page: Any, duration_s: float) -> float:
+    a = page.evaluate("window.__usvdash.framesShown")
+    t0 = time.monotonic()
+    page.wait_for_timeout(duration_s * 1000)
+    b = page.evaluate("window.__usvdash.framesShown")
+    return (b - a) / (time.monotonic() - t0)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--duration-s", type=float, default=10.0, help="counting time per phase")
+    ap.add_argument("--settle-s", type=float, default=3.0, help="wait after each change before counting")
+    args = ap.parse_args()
+    if not (args.duration_s > 0 and args.settle_s >= 0):
+        raise SystemExit("--duration-s must be > 0 and --settle-s >= 0")
+    from playwright.sync_api import sync_playwright
+
+    port = free_port()
+    log_path = Path(tempfile.gettempdir()) / f"usvdash-bench-page-fps-{port}.log"
+    proc = start_server(port, log_path)
+    out: dict[str, Any] = {"machine": platform.machine(), "cpus": os.cpu_count(),
+                           "load_avg_1min": os.getloadavg()[0], "duration_s": args.duration_s}
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": 1280, "height": 720})
+            page.goto(f"http://127.0.0.1:{port}/")
+            page.fill("#token-input", OPERATOR_TOKEN)
+            page.click("#login-btn")
+            page.wait_for_function("window.__usvdash && window.__usvdash.framesShown >= 5", timeout=30_000)
+            page.wait_for_function("!document.getElementById('viz-panel').hidden", timeout=10_000)
+            page.wait_for_timeout(args.settle_s * 1000)
+            out["closed_fps"] = round(frames_per_s(page, args.duration_s), 2)
+            out["iframes_when_closed"] = page.locator("iframe").count()
+            page.click("#viz-summary")
+            page.wait_for_selector("#viz-frame", state="attached")
+            page.frame_locator("#viz-frame").locator("canvas[data-engine]").wait_for(state="visible", timeout=30_000)
+            page.wait_for_timeout(args.settle_s * 1000)
+            out["opened_fps"] = round(frames_per_s(page, args.duration_s), 2)
+            page.click("#viz-summary")
+            page.wait_for_selector("#viz-frame", state="detached")
+            page.wait_for_timeout(args.settle_s * 1000)
+            out["closed_again_fps"] = round(frames_per_s(page, args.duration_s), 2)
+            browser.close()
+        out["ratio_opened_to_closed"] = round(out["opened_fps"] / max(out["closed_fps"], 1e-9), 3)
+        out["load_avg_1min_after"] = os.getloadavg()[0]
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -38,10 +38,12 @@ def test_lookup_order_env_then_cache_then_package(monkeypatch: pytest.MonkeyPatc
     for name in ("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx", "vittrack.onnx"):
         assert models.model_path(name) == PACKAGED_DIR / name
     assert "missing (looked in" in (models.status(NAME) or "")
-    # A good copy in the first folder wins over the packaged one.
+    # The first copy found decides: a good one wins over the packaged one, a corrupt one is refused.
     (tmp_path / "m").mkdir()
     shutil.copy(PACKAGED_DIR / "vittrack.onnx", tmp_path / "m" / "vittrack.onnx")
     assert models.model_path("vittrack.onnx") == tmp_path / "m" / "vittrack.onnx"
+    (tmp_path / "m" / "nanotrack_v2_head.onnx").write_bytes(b"garbage")
+    assert "is corrupt" in (models.status("nanotrack_v2_head.onnx") or "")
 
 
 def test_packaged_manifest_matches_the_files() -> None:
@@ -159,6 +161,7 @@ def test_cli_list_verify_fetch(server: tuple[str, Path], tmp_path: Path, monkeyp
 def test_cli_fetch_tries_every_file(server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                     capsys: pytest.CaptureFixture[str]) -> None:
     """One unreachable file does not stop the others: each is tried and reported."""
+    monkeypatch.setenv("USVDASH_MODEL_DIR", str(SHARED))  # restored after --dir changes it
     url, www = server
     shutil.copy(SHARED / NAME, www / NAME)
     _point_at(monkeypatch, url)

@@ -67,12 +67,13 @@ def test_all_ready_with_shared_models() -> None:
 
 def test_missing_models_give_reason_and_fix(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("USVDASH_MODEL_DIR", str(tmp_path))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     state = available()
     assert state["csrt"] is None and state["oracle"] is None
-    for name in ("nanotrack", "vittrack", "nanotrack3"):
-        assert "missing" in (state[name] or "") and "usvdash models fetch" in (state[name] or "")
-    with pytest.raises(ModelFileMissing, match="vittrack.onnx missing.*run: usvdash models fetch"):
-        make_tracker("vittrack")
+    assert state["nanotrack"] is None and state["vittrack"] is None  # the packaged copies
+    assert "missing" in (state["nanotrack3"] or "") and "usvdash models fetch" in (state["nanotrack3"] or "")
+    with pytest.raises(ModelFileMissing, match="nanotrack_v3_backbone.onnx missing.*run: usvdash models fetch"):
+        make_tracker("nanotrack3")
 
 
 @pytest.mark.models

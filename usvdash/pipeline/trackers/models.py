@@ -2,7 +2,8 @@
 
 A file is looked for, in this order, in ``$USVDASH_MODEL_DIR`` (when set), the user cache
 ``$XDG_CACHE_HOME/usvdash/models`` (``~/.cache/usvdash/models``), and the files shipped inside the
-package (``usvdash/models``: NanoTrack v2 and VitTrack); the first copy whose sha256 matches wins.
+package (``usvdash/models``: NanoTrack v2 and VitTrack); the first copy found decides (it must match
+its sha256, else it is reported as corrupt).
 ``usvdash serve``, ``make serve`` and the tests all use this order. Files are fetched only by
 ``usvdash models fetch`` into the first writable folder of the two (urllib, written to a ``.part``
 file, renamed after the sha256 matches); nothing here downloads on its own.
@@ -112,18 +113,16 @@ def _verified_ok(path: Path, spec: ModelFile) -> bool:
 
 
 def locate(name: str) -> tuple[Path | None, str | None]:
-    """(the first verified copy of ``name`` in ``search_dirs()``, None) or (None, the reason with the fix)."""
+    """(path, None) for the first copy of ``name`` in ``search_dirs()`` when its sha256 matches, else
+    (None, the reason with the fix). The first copy found decides: a corrupt file is reported, not
+    skipped, so a bad download in your own folder does not hide behind the packaged copy."""
     spec = MODEL_FILES[check_choice("model file", name, MODEL_FILES)]
-    corrupt: list[Path] = []
     for folder in search_dirs():
         path = folder / name
         if path.is_file():
             if _verified_ok(path, spec):
                 return path, None
-            corrupt.append(path)
-    if corrupt:
-        return None, (f"model file {corrupt[0]} is corrupt (sha256 mismatch); "
-                      f"run: usvdash models fetch --force {name}")
+            return None, f"model file {path} is corrupt (sha256 mismatch); run: usvdash models fetch --force {name}"
     where = ", ".join(str(d) for d in search_dirs())
     return None, f"model file {name} missing (looked in {where}); {FETCH_HINT}"
 

@@ -15,6 +15,7 @@ import sys
 import tempfile
 import time
 import urllib.request
+from typing import Any
 
 START_TIMEOUT_S = 90.0
 STOP_TIMEOUT_S = 15.0
@@ -35,7 +36,11 @@ def get(url: str, token: str | None = None) -> tuple[int, bytes]:
 def main(usvdash: str) -> int:
     port, viser_port = free_port(), free_port()
     env = dict(os.environ, USVDASH_API__VISER_PORT=str(viser_port))
-    log = tempfile.TemporaryFile()
+    with tempfile.TemporaryFile() as log:
+        return _run(usvdash, port, env, log)
+
+
+def _run(usvdash: str, port: int, env: dict[str, str], log: Any) -> int:
     proc = subprocess.Popen([usvdash, "serve", "--port", str(port)], stdout=log, stderr=subprocess.STDOUT, env=env)
     base = f"http://127.0.0.1:{port}"
     failures: list[str] = []

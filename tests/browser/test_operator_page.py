@@ -11,8 +11,21 @@ from typing import Any
 
 import pytest
 
-from tests.browser.pages import lock_on_target, open_dashboard, stats, take_control_and_arm, wait_for
-from tests.browser.server import OPERATOR_TOKEN, VIEWER_TOKEN, ScenePool, Server, start_server, stop_server
+from tests.browser.pages import (
+    lock_on_target,
+    open_dashboard,
+    stats,
+    take_control_and_arm,
+    wait_for,
+)
+from tests.browser.server import (
+    OPERATOR_TOKEN,
+    VIEWER_TOKEN,
+    ScenePool,
+    Server,
+    start_server,
+    stop_server,
+)
 from tests.browser.shots import shot
 
 pytestmark = pytest.mark.browser

@@ -43,7 +43,7 @@ def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
     if args.sea is not None:
         from usvdash.sim.presets import apply_preset
 
-        settings = apply_preset(settings, args.sea)  # type: ignore[arg-type]
+        settings = settings.model_copy(update={"sim": apply_preset(settings.sim, args.sea)})
     for dotted, value in (
         ("api.host", args.host), ("api.port", args.port), ("sim.target.scenario", args.scenario),
         ("pipeline.tracker", args.tracker), ("control.controller", args.controller),

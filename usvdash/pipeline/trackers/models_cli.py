@@ -18,8 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     for action, help_text in (
         ("list", "list the model files, their state, size, licence and origin"),
-        ("fetch", "download missing (or, with --force, all named) files and check their sha256; "
-                  "tries every file and reports each"),
+        ("fetch", ("download missing (or, with --force, all named) files and check their sha256; "
+                   "tries every file and reports each")),
         ("verify", "check the cached files' sha256; exit 1 if any is missing or corrupt"),
     ):
         sub = actions.add_parser(action, help=help_text, description=help_text)

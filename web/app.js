@@ -7,7 +7,7 @@ import { ReconnectingSocket } from './js/socket.js';
 import { VideoView } from './js/video.js';
 import { Plots } from './js/plots.js';
 import { Teleop } from './js/teleop.js';
-import { renderQuality, renderStatus } from './js/status.js';
+import { noteNames, renderQuality, renderStatus } from './js/status.js';
 import { Alarm } from './js/alarm.js';
 import { VizPanel } from './js/viz.js';
 import { applyRole, bindControls, bindEnvironment, fillEnvironment, fillSelections, syncSelections } from './js/controls.js';
@@ -39,6 +39,7 @@ function setLink(name, state) {
 function onStatus(s) {
   // Both sources (telemetry at 20 Hz, REST at 1 Hz and after each command) are per client:
   // the server fills role and you_hold_lease for the caller.
+  noteNames(s);
   status = { ...status, ...s };
   stats.status = status;
   renderStatus(status);

@@ -24,13 +24,17 @@ def wait_for(what: str, check: Callable[[], Any], timeout_s: float, every_s: flo
     raise AssertionError(f"timed out after {timeout_s:.1f} s waiting for {what} (last: {last!r})")
 
 
-def open_dashboard(browser: Any, server: Server, token: str, *, viewport: tuple[int, int] = (1440, 900)) -> Any:
-    """A fresh browser context (own cookie jar) logged in with ``token``; frames already showing."""
+def open_dashboard(browser: Any, server: Server, token: str, *, viewport: tuple[int, int] = (1440, 900),
+                   name: str | None = None) -> Any:
+    """A fresh browser context (own cookie jar) logged in with ``token`` (and the display ``name``);
+    frames already showing."""
     context = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
     page = context.new_page()
     page.on("dialog", lambda d: d.accept())  # confirm() for take-over and reset
     page.goto(server.base_url + "/")
     page.fill("#token-input", token)
+    if name is not None:
+        page.fill("#name-input", name)
     page.click("#login-btn")
     page.wait_for_selector("#dashboard", state="visible", timeout=10_000)
     page.wait_for_function("window.__usvdash && window.__usvdash.framesShown >= 5",

@@ -162,8 +162,12 @@ def test_3d_view_is_off_by_default_and_loads_only_when_opened(
 
 
 def test_keyboard_pick_moves_and_sizes_the_default_box(browser, settled: Server) -> None:
-    page = open_dashboard(browser, settled, OPERATOR_TOKEN)
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN, name="Alice")
     try:
+        # The name given at log-in is how the control holder is shown.
+        page.click("#lease-btn")
+        page.wait_for_function("document.getElementById('status-lease').textContent === 'Alice (you)'",
+                               timeout=5000)
         page.focus("#video")
         assert page.evaluate("document.activeElement.id") == "video"
         page.keyboard.press("Enter")
@@ -179,7 +183,9 @@ def test_keyboard_pick_moves_and_sizes_the_default_box(browser, settled: Server)
         # The focus ring is drawn on the focused video (not removed by the style sheet).
         outline = page.evaluate("getComputedStyle(document.getElementById('video')).outlineStyle")
         assert outline != "none"
+        shot(page, "keyboard_pick_and_holder_name")
     finally:
+        settled.operator.delete("/api/target")
         page.context.close()
 
 

@@ -2,6 +2,7 @@
 // environment. Every change goes to the REST API; failures show the server's detail in the message line.
 
 import { api, tryApi, showMessage } from './api.js';
+import { displayName } from './status.js';
 
 const $ = (id) => document.getElementById(id);
 
@@ -131,7 +132,7 @@ export function applyRole(role, status) {
     enable($(id), why[id], TITLES[id]);
   }
   const holds = Boolean(status && status.you_hold_lease);
-  const holder = (status && (status.lease_holder_name || status.lease_holder)) || null;
+  const holder = displayName(status && status.lease_holder);
   enable($('lease-btn'), why['lease-btn'],
     holds ? 'give control back (disarms)' : holder ? `take control over from ${holder}` : 'take control of the boat');
   for (const id of ['tracker-select', 'controller-select']) enable($(id), why.select, '');

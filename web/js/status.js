@@ -3,6 +3,9 @@
 // has no style for get a neutral "other" style instead of being hidden.
 
 const STYLED_MODES = ['idle', 'manual', 'auto', 'lost', 'estop', 'coast', 'hold', 'stale'];
+// Display names by client id, from the REST status (the 20 Hz telemetry status carries only the id).
+const NAMES = new Map();
+
 const QUALITY_TEXT = { none: 'no target', tracking: 'tracking', doubtful: 'DOUBTFUL', lost: 'LOST' };
 
 function fmt(v, digits, unit) {
@@ -15,6 +18,14 @@ function setText(id, text, cls) {
   const c = cls || '';
   if (el.className !== c) el.className = c;
 }
+
+/** Remember the names in one status message as the server sent it (id and name from the same answer). */
+export function noteNames(s) {
+  if (s && s.lease_holder && s.lease_holder_name) NAMES.set(s.lease_holder, s.lease_holder_name);
+}
+
+/** The control holder's name as people read it (the log-in name), else its id. */
+export function displayName(clientId) { return clientId ? NAMES.get(clientId) || clientId : null; }
 
 /** The mode as the page shows it: the server's word (e-stop spelt out), and its CSS class. */
 export function modeView(mode) {
@@ -31,7 +42,7 @@ export function renderStatus(s) {
   const track = s.track_state || 'none';
   setText('status-track', `${track}${s.target_selected ? '' : ' (no target)'}`,
     track === 'tracking' ? '' : track === 'none' ? '' : 'stale');
-  const holderName = s.lease_holder_name || s.lease_holder;
+  const holderName = displayName(s.lease_holder);
   const holder = s.lease_holder ? `${holderName}${s.you_hold_lease ? ' (you)' : ''}` : 'nobody';
   setText('status-lease', holder);
   const age = s.link_age_s;

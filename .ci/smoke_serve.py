@@ -34,6 +34,12 @@ def get(url: str, token: str | None = None) -> tuple[int, bytes]:
 
 
 def main(usvdash: str) -> int:
+    helped = subprocess.run([usvdash, "serve", "--help"], check=False, capture_output=True, text=True,
+                            timeout=60)
+    if helped.returncode != 0 or "--host" not in helped.stdout or "--sea" not in helped.stdout:
+        print(f"smoke: FAILED: `usvdash serve --help` lists no options:\n{helped.stdout}{helped.stderr}")
+        return 1
+    print("smoke: usvdash serve --help lists its options")
     port, viser_port = free_port(), free_port()
     env = dict(os.environ, USVDASH_API__VISER_PORT=str(viser_port))
     with tempfile.TemporaryFile() as log:

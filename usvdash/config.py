@@ -23,9 +23,21 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
-# ---------------------------------------------------------------- simulator (the world)
+# ---------------------------------------------------------------- the boat
+class ThrusterSettings(_Section):
+    """Per-side thrust limits (they bound every command that reaches the thrusters) and response."""
+
+    min_n: float = Field(-25.0, le=0, description="most reverse thrust per side")
+    max_n: float = Field(50.0, gt=0, description="most forward thrust per side")
+    lag_s: float = Field(0.15, ge=0, description="first-order lag time constant")
+    deadband_n: float = Field(0.5, ge=0, description="commands smaller than this give no thrust")
+
+
 class VehicleSettings(_Section):
-    """The reference catamaran (paper) plus Fossen/Otter-style added mass, drag and windage."""
+    """The boat: the reference catamaran (paper) plus Fossen/Otter-style added mass, drag and
+    windage, and its thrusters. Controllers derive their model from it; the simulator simulates
+    it unless ``sim.vehicle`` gives the simulated boat other (true) parameters.
+    """
 
     length_m: float = Field(1.5, gt=0)
     beam_m: float = Field(0.8, gt=0)
@@ -47,13 +59,7 @@ class VehicleSettings(_Section):
     wind_cx: float = Field(0.6, ge=0, description="surge wind-force coefficient")
     wind_cy: float = Field(0.55, ge=0, description="sway wind-force coefficient")
     wind_cn: float = Field(0.05, ge=0, description="yaw wind-moment coefficient (per length)")
-
-
-class ThrusterSettings(_Section):
-    min_n: float = Field(-25.0, le=0, description="most reverse thrust per side")
-    max_n: float = Field(50.0, gt=0, description="most forward thrust per side")
-    lag_s: float = Field(0.15, ge=0, description="first-order lag time constant")
-    deadband_n: float = Field(0.5, ge=0, description="commands smaller than this give no thrust")
+    thrusters: ThrusterSettings = ThrusterSettings()
 
 
 SeaStateName = Literal["calm", "moderate", "rough"]
@@ -151,8 +157,9 @@ class TargetSettings(_Section):
 class SimSettings(_Section):
     seed: int = 0
     dt_s: float = Field(0.01, gt=0, le=0.01, description="RK4 step")
-    vehicle: VehicleSettings = VehicleSettings()
-    thrusters: ThrusterSettings = ThrusterSettings()
+    vehicle: VehicleSettings | None = Field(
+        None, description="the simulated boat's true parameters; None: the top-level vehicle"
+    )
     sea: SeaSettings = SeaSettings()
     wind: WindSettings = WindSettings()
     visibility: VisibilitySettings = VisibilitySettings()
@@ -189,6 +196,12 @@ class GuidanceSettings(_Section):
 class PipelineSettings(_Section):
     source: str = Field("sim", description="frame source: sim, video, images, camera")
     source_params: dict[str, Any] = Field(default_factory=dict)
+    calibration: str | None = Field(
+        None, description="camera calibration file (YAML/JSON: camera_matrix, dist_coeffs,"
+        " image_size) for a non-simulated source"
+    )
+    nav: str = Field("sim", description="navigation source: sim, scripted, replay")
+    nav_params: dict[str, Any] = Field(default_factory=dict)
     tracker: str = "nanotrack"
     tracker_params: dict[str, Any] = Field(default_factory=dict)
     guidance: GuidanceSettings = GuidanceSettings()
@@ -203,6 +216,10 @@ class ControlSettings(_Section):
     )
     actuator: str = "sim"
     actuator_params: dict[str, Any] = Field(default_factory=dict)
+    bench_test_links: bool = Field(
+        False, description="allow a hardware actuator with simulated navigation (a bench test of"
+        " the links with the boat out of the water); refused otherwise"
+    )
 
 
 # ---------------------------------------------------------------- operator link
@@ -222,12 +239,13 @@ class ApiSettings(_Section):
 
 
 class Settings(BaseSettings):
-    """All of usvdash's settings. Sections: sim, pipeline, control, api."""
+    """All of usvdash's settings. Sections: vehicle, sim, pipeline, control, api."""
 
     model_config = SettingsConfigDict(
         env_prefix="USVDASH_", env_nested_delimiter="__", extra="forbid", validate_assignment=True
     )
 
+    vehicle: VehicleSettings = VehicleSettings()
     sim: SimSettings = SimSettings()
     pipeline: PipelineSettings = PipelineSettings()
     control: ControlSettings = ControlSettings()
@@ -244,6 +262,11 @@ class Settings(BaseSettings):
     ) -> tuple[PydanticBaseSettingsSource, ...]:
         # Environment wins over the YAML file (passed as init values).
         return (env_settings, init_settings)
+
+    @property
+    def simulated_vehicle(self) -> VehicleSettings:
+        """The boat the simulator simulates: ``sim.vehicle`` when given, else ``vehicle``."""
+        return self.sim.vehicle or self.vehicle
 
 
 def load_settings(path: str | Path | None = None, **overrides: Any) -> Settings:

@@ -81,7 +81,7 @@ class TrackResult:
 
 @dataclass(frozen=True)
 class CameraIntrinsics:
-    """Pinhole intrinsics in pixels."""
+    """Pinhole intrinsics in pixels, and OpenCV's distortion coefficients (none: ideal lens)."""
 
     width_px: int
     height_px: int
@@ -89,6 +89,7 @@ class CameraIntrinsics:
     fy_px: float
     cx_px: float
     cy_px: float
+    dist_coeffs: tuple[float, ...] = ()
 
     @classmethod
     def from_hfov(cls, width_px: int, height_px: int, hfov_deg: float) -> CameraIntrinsics:
@@ -206,3 +207,67 @@ class CameraFrame:
     visibility: Visibility | None = None
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
+
+
+NavField = Literal["attitude", "speed", "position", "range"]
+"""The groups of a ``NavState`` that carry their own age (each comes from its own sensor)."""
+
+
+@dataclass(frozen=True)
+class NavState:
+    """What the boat knows of itself and its surroundings at ``t_s`` (the world backend's clock).
+
+    Attitude (heading ``psi_rad`` CCW from east, yaw rate, roll, pitch) from an IMU or autopilot;
+    ``u_m_s`` surge through the water (DVL, or speed over ground when nothing better exists),
+    ``sog_m_s`` speed over ground when known; ``x_m``/``y_m`` position when known; the range
+    sensor's target return (``range_m`` and its body bearing, > 0 left) and other returns
+    ``obstacles`` as ``(range_m, bearing_rad)``. ``ages_s`` gives each group's age in seconds
+    (missing = never received); ``fault`` is None while the source is healthy.
+    """
+
+    t_s: float
+    psi_rad: float
+    r_rad_s: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    u_m_s: float = 0.0
+    sog_m_s: float | None = None
+    x_m: float | None = None
+    y_m: float | None = None
+    range_m: float | None = None
+    range_bearing_rad: float | None = None
+    obstacles: tuple[tuple[float, float], ...] = ()
+    ages_s: tuple[tuple[NavField, float], ...] = ()
+    fault: str | None = None
+
+    def age_s(self, field: NavField) -> float | None:
+        """Age of one group in seconds, None when it was never received."""
+        return dict(self.ages_s).get(field)
+
+    @property
+    def healthy(self) -> bool:
+        """Attitude and speed are present and finite, and the source reports no fault."""
+        return self.fault is None and all(
+            math.isfinite(v) for v in (self.psi_rad, self.r_rad_s, self.u_m_s)
+        )
+
+    def vehicle_state(self) -> VehicleState:
+        """The controller's view of the boat."""
+        return VehicleState(
+            x_m=self.x_m or 0.0, y_m=self.y_m or 0.0, psi_rad=self.psi_rad, u_m_s=self.u_m_s,
+            r_rad_s=self.r_rad_s, roll_rad=self.roll_rad, pitch_rad=self.pitch_rad, t_s=self.t_s,
+        )
+
+    @classmethod
+    def from_readings(cls, imu: ImuReading, dvl: DvlReading, lidar: LidarReading,
+                      t_s: float | None = None) -> NavState:
+        """A navigation state from the simulator-style sensor readings (all fresh)."""
+        fresh: tuple[tuple[NavField, float], ...] = (("attitude", 0.0), ("speed", 0.0))
+        if lidar.range_m is not None:
+            fresh += (("range", 0.0),)
+        return cls(
+            t_s=imu.t_s if t_s is None else t_s, psi_rad=imu.yaw_rad, r_rad_s=imu.yaw_rate_rad_s,
+            roll_rad=imu.roll_rad, pitch_rad=imu.pitch_rad, u_m_s=dvl.u_m_s,
+            range_m=lidar.range_m, range_bearing_rad=lidar.bearing_rad,
+            obstacles=lidar.obstacles, ages_s=fresh,
+        )

@@ -12,8 +12,8 @@ from usvdash.errors import ConfigError
 
 def test_defaults_are_the_reference_vehicle_and_loopback() -> None:
     s = load_settings()
-    assert s.sim.vehicle.mass_kg == 20.0 and s.sim.vehicle.izz_kg_m2 == 3.2
-    assert s.sim.vehicle.thruster_arm_m == 0.4 and s.api.host == "127.0.0.1"
+    assert s.vehicle.mass_kg == 20.0 and s.vehicle.izz_kg_m2 == 3.2
+    assert s.vehicle.thruster_arm_m == 0.4 and s.api.host == "127.0.0.1"
     assert (s.pipeline.tracker, s.control.controller) == ("nanotrack", "lqr")
 
 

@@ -13,12 +13,18 @@ from usvdash.config import GuidanceSettings
 from usvdash.errors import UnknownNameError
 from usvdash.pipeline.guidance import Guidance, pixel_bearing
 from usvdash.pipeline.speed_laws import SpeedInput, paper_speed, speed_law, standoff_speed
-from usvdash.types import Box, CameraIntrinsics, DvlReading, ImuReading, LidarReading, TrackResult
+from usvdash.types import (
+    Box, CameraIntrinsics, DvlReading, ImuReading, LidarReading, NavState, TrackResult,
+)
 
 K = CameraIntrinsics.from_hfov(640, 480, 60.0)
 IMU = ImuReading(0.0, 0.0, 0.5, 0.0)
 DVL = DvlReading(1.0)
 NO_LIDAR = LidarReading(None, None)
+
+
+def _nav(lidar):
+    return NavState.from_readings(IMU, DVL, lidar)
 
 
 def box_at(cx: float, cy: float = 240.0) -> TrackResult:
@@ -62,7 +68,7 @@ def test_attitude_compensation_recovers_level_bearing(
 
 def test_track_mode_setpoint_is_yaw_plus_bearing() -> None:
     g = Guidance(GuidanceSettings(), K)
-    out = g.update(box_at(480.0), IMU, LidarReading(12.0, -0.25), DVL, 0.0)
+    out = g.update(box_at(480.0), _nav(LidarReading(12.0, -0.25)), 0.0)
     assert out.mode == "track"
     assert out.bearing_rad is not None and out.bearing_rad < 0
     assert out.setpoint is not None
@@ -74,13 +80,13 @@ def test_track_mode_setpoint_is_yaw_plus_bearing() -> None:
 
 def test_lidar_return_outside_the_gate_is_not_the_target() -> None:
     g = Guidance(GuidanceSettings(lidar_gate_rad=0.1), K)
-    out = g.update(box_at(320.0), IMU, LidarReading(5.0, 1.2), DVL, 0.0)  # a distractor to port
+    out = g.update(box_at(320.0), _nav(LidarReading(5.0, 1.2)), 0.0)  # a distractor to port
     assert out.range_m is None
     assert out.setpoint is not None and out.setpoint.u_m_s == pytest.approx(2.0)  # unknown range: u_max
 
 
 def test_hold_before_any_target() -> None:
-    out = Guidance(GuidanceSettings(), K).update(None, IMU, NO_LIDAR, DVL, 0.0)
+    out = Guidance(GuidanceSettings(), K).update(None, _nav(NO_LIDAR), 0.0)
     assert out.mode == "hold" and out.setpoint is None
 
 
@@ -89,13 +95,13 @@ def test_coast_then_search_then_hold() -> None:
     g = Guidance(s, K)
     t = 0.0
     for _ in range(30):  # 1 s of a target drifting right (world bearing decreasing)
-        out = g.update(box_at(330.0 + 60 * t), IMU, LidarReading(10.0 - t, None), DVL, t)
+        out = g.update(box_at(330.0 + 60 * t), _nav(LidarReading(10.0 - t, None)), t)
         t += 1 / 30
     assert out.mode == "track"
     last_psi = out.setpoint.psi_rad
     modes, psis = [], []
     while t < 7.0:
-        out = g.update(TrackResult(None, 0.0, False), IMU, NO_LIDAR, DVL, t)
+        out = g.update(TrackResult(None, 0.0, False), _nav(NO_LIDAR), t)
         modes.append((round(t, 2), out.mode))
         psis.append(None if out.setpoint is None else out.setpoint.psi_rad)
         t += 1 / 30
@@ -111,15 +117,15 @@ def test_coast_then_search_then_hold() -> None:
 
 def test_reset_forgets_the_target() -> None:
     g = Guidance(GuidanceSettings(), K)
-    g.update(box_at(320.0), IMU, NO_LIDAR, DVL, 0.0)
+    g.update(box_at(320.0), _nav(NO_LIDAR), 0.0)
     g.reset()
-    assert g.update(None, IMU, NO_LIDAR, DVL, 0.1).mode == "hold"
+    assert g.update(None, _nav(NO_LIDAR), 0.1).mode == "hold"
 
 
 def test_bad_box_counts_as_missed_frame() -> None:
     g = Guidance(GuidanceSettings(), K)
-    g.update(box_at(320.0), IMU, NO_LIDAR, DVL, 0.0)
-    out = g.update(TrackResult(Box(float("nan"), 0, 10, 10), 0.5, True), IMU, NO_LIDAR, DVL, 0.1)
+    g.update(box_at(320.0), _nav(NO_LIDAR), 0.0)
+    out = g.update(TrackResult(Box(float("nan"), 0, 10, 10), 0.5, True), _nav(NO_LIDAR), 0.1)
     assert out.mode == "coast"
 
 

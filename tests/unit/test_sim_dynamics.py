@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from usvdash.config import SimSettings, ThrusterSettings
+from usvdash.config import SimSettings, ThrusterSettings, VehicleSettings
 from usvdash.sim import World
 from usvdash.sim.dynamics import HullParams, ThrusterModel, derivative, rk4_step
 from usvdash.types import Thrust
@@ -25,7 +25,7 @@ def calm_settings(**sea) -> SimSettings:
 def test_equal_thrust_settles_where_thrust_equals_drag(per_side_n: float) -> None:
     world = World(calm_settings())
     world.step(Thrust(per_side_n, per_side_n), 40.0)
-    hull, v = world.hull, world.settings.vehicle
+    hull, v = world.hull, world.vehicle
     # Total drag: hull (linear + quadratic) plus the air drag of moving through still air.
     k_air = 0.5 * world.settings.wind.air_density_kg_m3 * v.wind_cx * v.windage_front_m2
     expected = brentq(lambda u: hull.surge_drag_n(u) + k_air * u * u - 2 * per_side_n, 0.0, 10.0)
@@ -44,7 +44,7 @@ def test_without_windage_the_speed_is_the_hull_drag_root() -> None:
 
 
 def test_default_cruise_near_the_paper_speed() -> None:
-    hull = HullParams.from_settings(SimSettings().vehicle)
+    hull = HullParams.from_settings(VehicleSettings())
     assert 1.4 < hull.steady_speed_m_s(40.0) < 1.7  # 20 N a side: about the paper's 1.5 m/s
 
 
@@ -78,7 +78,7 @@ def test_applied_thrust_never_leaves_its_limits(cmds, lag, deadband) -> None:
 @given(st.lists(st.tuples(st.floats(-1e6, 1e6), st.floats(-1e6, 1e6)), min_size=1, max_size=6))
 def test_world_applied_thrust_within_limits(cmds) -> None:
     world = World(calm_settings())
-    lim = world.settings.thrusters
+    lim = world.vehicle.thrusters
     for left, right in cmds:
         world.step(Thrust(left, right), 0.05)
         applied = world.applied_thrust
@@ -95,7 +95,7 @@ def test_deadband_and_lag() -> None:
 
 
 def test_rk4_matches_a_tight_reference_solution() -> None:
-    hull = HullParams.from_settings(SimSettings().vehicle)
+    hull = HullParams.from_settings(VehicleSettings())
     s0 = (0.0, 0.0, 0.3, 0.5, 0.1, 0.0)
     ext, cur = (1.0, -2.0, 0.3), (0.1, 0.05)
 

@@ -9,7 +9,7 @@ y down, z forward; in the body frame (x forward, y left, z up) the ray is
     bearing = atan2(v_l[1], v_l[0])                 (> 0 to the left: right of centre is NEGATIVE)
 
 Heading setpoint ``psi_d = wrap(yaw_imu + bearing)``. The world bearing ``yaw + bearing`` and the
-range (LiDAR when its return lies within ``lidar_gate_rad`` of the camera bearing) feed a
+range (the range sensor, when its return lies within ``lidar_gate_rad`` of the camera bearing) feed a
 constant-velocity Kalman filter (``target_filter``). Modes:
 
 - ``track``: the tracker has the target this frame.
@@ -25,18 +25,13 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+import cv2
+import numpy as np
+
 from usvdash.config import GuidanceSettings
 from usvdash.pipeline.speed_laws import SpeedInput, speed_law
 from usvdash.pipeline.target_filter import TargetFilter
-from usvdash.types import (
-    CameraIntrinsics,
-    DvlReading,
-    ImuReading,
-    LidarReading,
-    Setpoint,
-    TrackResult,
-    wrap_angle,
-)
+from usvdash.types import CameraIntrinsics, NavState, Setpoint, TrackResult, wrap_angle
 
 GuidanceMode = Literal["track", "coast", "search", "hold"]
 
@@ -63,10 +58,21 @@ def pixel_bearing(
     x_px: float, y_px: float, intrinsics: CameraIntrinsics, roll_rad: float = 0.0,
     pitch_rad: float = 0.0,
 ) -> float:
-    """Body-frame bearing (rad, > 0 left of the bow) of pixel ``(x, y)``, levelled by roll/pitch."""
+    """Body-frame bearing (rad, > 0 left of the bow) of pixel ``(x, y)``, levelled by roll/pitch.
+
+    With distortion coefficients the pixel is first undistorted (``cv2.undistortPoints``).
+    """
     fwd = 1.0
-    left = -(x_px - intrinsics.cx_px) / intrinsics.fx_px
-    up = -(y_px - intrinsics.cy_px) / intrinsics.fy_px
+    if intrinsics.dist_coeffs:
+        k = np.array([[intrinsics.fx_px, 0, intrinsics.cx_px], [0, intrinsics.fy_px, intrinsics.cy_px],
+                      [0, 0, 1]], dtype=np.float64)
+        pts = cv2.undistortPoints(np.array([[[x_px, y_px]]], np.float64), k,
+                                  np.array(intrinsics.dist_coeffs, np.float64))
+        right, down = float(pts[0, 0, 0]), float(pts[0, 0, 1])
+    else:
+        right = (x_px - intrinsics.cx_px) / intrinsics.fx_px
+        down = (y_px - intrinsics.cy_px) / intrinsics.fy_px
+    left, up = -right, -down
     cr, sr = math.cos(roll_rad), math.sin(roll_rad)
     left, up = cr * left - sr * up, sr * left + cr * up  # Rx(roll)
     cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
@@ -77,7 +83,7 @@ def pixel_bearing(
 class Guidance:
     """Stateful guidance: call ``update`` once per camera frame (or per missed frame with None)."""
 
-    def __init__(self, settings: GuidanceSettings, intrinsics: CameraIntrinsics) -> None:
+    def __init__(self, settings: GuidanceSettings, intrinsics: CameraIntrinsics | None = None) -> None:
         self.settings = settings
         self.intrinsics = intrinsics
         self._speed = speed_law(settings.speed_law)
@@ -98,23 +104,29 @@ class Guidance:
     def update(
         self,
         track: TrackResult | None,
-        imu: ImuReading,
-        lidar: LidarReading,
-        dvl: DvlReading,
+        nav: NavState,
         t_s: float,
+        intrinsics: CameraIntrinsics | None = None,
     ) -> GuidanceOutput:
-        """One step. ``track`` None (or not ok) counts as a missed frame."""
+        """One step. ``track`` None (or not ok) counts as a missed frame.
+
+        ``intrinsics`` are the frame's own (its size and calibration); by default the ones given
+        at construction.
+        """
         s = self.settings
-        yaw = imu.yaw_rad
+        intrinsics = intrinsics or self.intrinsics
+        if intrinsics is None:
+            raise ValueError("guidance needs the frame's intrinsics (none given at construction)")
+        yaw = nav.psi_rad
         box = track.box if (track is not None and track.ok) else None
         if box is not None and not (box.is_finite() and box.w > 0 and box.h > 0):
             box = None
         pixel_error: tuple[float, float] | None = None
         if box is not None:
             cx, cy = box.center
-            pixel_error = (cx - self.intrinsics.cx_px, cy - self.intrinsics.cy_px)
-            bearing = pixel_bearing(cx, cy, self.intrinsics, imu.roll_rad, imu.pitch_rad)
-            self.filter.update(t_s, wrap_angle(yaw + bearing), self._lidar_range(lidar, bearing))
+            pixel_error = (cx - intrinsics.cx_px, cy - intrinsics.cy_px)
+            bearing = pixel_bearing(cx, cy, intrinsics, nav.roll_rad, nav.pitch_rad)
+            self.filter.update(t_s, wrap_angle(yaw + bearing), self._lidar_range(nav, bearing))
             self._last_seen_s = t_s
             self._last_side = 1.0 if bearing >= 0 else -1.0
             mode: GuidanceMode = "track"
@@ -124,7 +136,7 @@ class Guidance:
             predicted = self.filter.estimate(t_s)
             assert predicted is not None
             body = wrap_angle(predicted.bearing_world_rad - yaw)
-            self.filter.update(t_s, None, self._lidar_range(lidar, body))
+            self.filter.update(t_s, None, self._lidar_range(nav, body))
             lost_s = t_s - self._last_seen_s
             if lost_s <= s.coast_s:
                 mode = "coast"
@@ -143,7 +155,7 @@ class Guidance:
         else:
             psi_d = wrap_angle(yaw + bearing_body)
             u_d = self._speed(
-                s, SpeedInput(range_m, est.range_rate_m_s, dvl.u_m_s, bearing_body)
+                s, SpeedInput(range_m, est.range_rate_m_s, nav.u_m_s, bearing_body)
             )
             setpoint = Setpoint(psi_d, u_d)
         return GuidanceOutput(
@@ -156,12 +168,12 @@ class Guidance:
             range_error_m=range_error,
         )
 
-    def _lidar_range(self, lidar: LidarReading, bearing_body_rad: float) -> float | None:
-        """The LiDAR range if its return is the target (within the gate of the camera bearing)."""
-        if lidar.range_m is None or not math.isfinite(lidar.range_m):
+    def _lidar_range(self, nav: NavState, bearing_body_rad: float) -> float | None:
+        """The range return if it is the target (within the gate of the camera bearing)."""
+        if nav.range_m is None or not math.isfinite(nav.range_m):
             return None
-        if lidar.bearing_rad is None:
-            return lidar.range_m
-        if abs(wrap_angle(lidar.bearing_rad - bearing_body_rad)) > self.settings.lidar_gate_rad:
+        if nav.range_bearing_rad is None:
+            return nav.range_m
+        if abs(wrap_angle(nav.range_bearing_rad - bearing_body_rad)) > self.settings.lidar_gate_rad:
             return None
-        return lidar.range_m
+        return nav.range_m

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from usvdash.config import SimSettings
+from usvdash.config import SimSettings, VehicleSettings
 from usvdash.errors import ConfigError, check_choice
 from usvdash.sim import camera as cam
 from usvdash.sim.dynamics import HullParams, State, ThrusterModel, rk4_step
@@ -34,10 +34,15 @@ class World:
     Args:
         settings: the ``sim`` section of the settings.
         seed: overrides ``settings.seed`` when given.
+        vehicle: the simulated boat; default ``settings.vehicle``, else the reference boat
+            (``Settings.simulated_vehicle`` resolves it from the whole settings).
     """
 
-    def __init__(self, settings: SimSettings, seed: int | None = None) -> None:
+    def __init__(
+        self, settings: SimSettings, seed: int | None = None, *, vehicle: VehicleSettings | None = None
+    ) -> None:
         self.settings = settings
+        self.vehicle = vehicle or settings.vehicle or VehicleSettings()
         self._env: dict[str, Any] = {}
         self.reset(seed)
 
@@ -49,8 +54,8 @@ class World:
         rngs = dict(zip(_STREAMS, (np.random.default_rng(c) for c in
                                    np.random.SeedSequence(self.seed).spawn(len(_STREAMS))), strict=True))
         self._rngs = rngs
-        self.hull = HullParams.from_settings(s.vehicle)
-        self.thrusters = ThrusterModel(s.thrusters)
+        self.hull = HullParams.from_settings(self.vehicle)
+        self.thrusters = ThrusterModel(self.vehicle.thrusters)
         self._cmd = Thrust.zero()
         self._state: State = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self._t_s = 0.0
@@ -58,7 +63,7 @@ class World:
         self.current_m_s = (float(s.sea.current_m_s[0]), float(s.sea.current_m_s[1]))
         self.motion = HullMotion(s.sea)
         self.waves = WaveField.from_settings(s.sea, self._phases)
-        self.wind = WindModel(s.wind, s.vehicle, rngs["wind"])
+        self.wind = WindModel(s.wind, self.vehicle, rngs["wind"])
         self.target_boat: Boat = make_target(s.target, rngs["target"])
         self.distractors: list[Boat] = make_distractors(s.target, rngs["distractors"])
         self._lidar = Lidar(s.lidar, rngs["lidar"])

@@ -1,10 +1,12 @@
-"""The closed-loop runner: simulator -> perception -> guidance -> controller -> mixer -> simulator.
+"""The closed-loop runner: the live loop core (``usvdash.live.LiveLoop``) on the simulator's clock.
 
-Perception and guidance run at the camera rate (``sim.camera.fps``), the controller at
-``control.rate_hz``; the world integrates in between (RK4 at ``sim.dt_s``). The controller sees
-the IMU and DVL, never the truth. With the ``oracle`` tracker nothing is rendered (truth boxes
-by projection); any other tracker gets rendered frames and is initialised on the first frame's
-ground-truth box.
+A trial runs exactly what ``usvdash serve`` runs: perception (tracker, loss verdict, guidance),
+the controller, the mixer and the supervisor, with a scripted operator who holds the lease, keeps
+the link alive and arms once the tracker is initialised on the first frame's ground-truth box.
+Only the clock differs: the loop is stepped (control at ``control.rate_hz``, the camera at
+``sim.camera.fps``) as fast as the machine allows. With the ``oracle`` tracker nothing is rendered
+(truth boxes on blank frames); any other tracker gets rendered frames. Errors are measured on the
+truth; the controller sees only the navigation source.
 
 Each run writes one ``runs/<key>.npz`` (the raw time series); existing files are skipped, so an
 interrupted trial resumes. Metrics, plots and the report read only those files.
@@ -22,102 +24,92 @@ from typing import Any
 import numpy as np
 
 from usvdash.config import Settings
-from usvdash.errors import ConfigError, TrackerFault
+from usvdash.errors import ConfigError
 from usvdash.trials.scenarios import TrialSpec, sim_settings_for
-from usvdash.types import Box, Setpoint, Thrust, TrackResult, VehicleState, Wrench, wrap_angle
+from usvdash.types import wrap_angle
 
 MODES = ("track", "coast", "search", "hold")
 """Guidance modes, stored by index in ``cam_mode``."""
 
+VERDICTS = ("none", "tracking", "doubtful", "lost")
+"""Perception verdicts, stored by index in ``cam_verdict``."""
+
+GATE_MODES = ("estop", "idle", "manual", "auto", "coast", "hold", "stale")
+"""Supervisor gate modes, stored by index in ``ctl_gate``."""
+
 VIS_CODES = {"visible": 0, "partly_out_of_view": 1, "too_small": 2, "out_of_view": 3}
+
+OPERATOR = "trial-operator"
 
 
 def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
     """One closed-loop run; returns its time series (control rate ``ctl_*``, camera rate ``cam_*``)."""
-    from usvdash.control import Mixer, make_controller
-    from usvdash.pipeline.guidance import Guidance
-    from usvdash.pipeline.trackers import make_tracker
-    from usvdash.sim.world import World
+    from usvdash.live import LiveLoop, build_backend
+    from usvdash.pipeline.trackers.switching import SwitchableTracker
 
     s = sim_settings_for(settings, spec)
-    world = World(s.sim, seed=spec.seed)
-    gains = s.control.gains.get(spec.controller, {})
-    ctrl = make_controller(spec.controller, vehicle=s.sim.vehicle, thrusters=s.sim.thrusters, **gains)
-    mixer = Mixer.from_settings(s.sim.thrusters)
-    guidance = Guidance(s.pipeline.guidance, world.intrinsics)
     oracle = spec.tracker == "oracle"
-    gt: list[Box | None] = [None]
+    backend: Any = build_backend(s, seed=spec.seed, render=not oracle)
     if oracle:
-        tracker = make_tracker("oracle", ground_truth=lambda: gt[0])
-        blank = np.zeros((world.intrinsics.height_px, world.intrinsics.width_px, 3), np.uint8)
+        tracker = SwitchableTracker("oracle", ground_truth=backend.truth_box)
     else:
         params = s.pipeline.tracker_params if spec.tracker == s.pipeline.tracker else {}
-        tracker = make_tracker(spec.tracker, **params)
-
-    def perceive(first: bool) -> tuple[TrackResult, Box | None, str]:
-        if oracle:
-            box, vis = world.ground_truth_box()
-            gt[0] = box
-            image = blank
-        else:
-            frame = world.render()
-            box, vis, image = frame.gt_box, frame.visibility or "out_of_view", frame.image
-        if first:
-            if box is None:
-                raise ConfigError(f"trial {spec.key}: the target is not in view at t = 0")
-            tracker.init(image, box)
-            return TrackResult(box, 1.0, True), box, vis
-        try:
-            return tracker.update(image), box, vis
-        except TrackerFault:
-            return TrackResult(None, 0.0, False), box, vis
+        tracker = SwitchableTracker(spec.tracker, **params)
+    s = s.model_copy(update={"control": s.control.model_copy(update={"controller": spec.controller})})
+    loop = LiveLoop(s, backend=backend, clock=backend.now_s, tracker=tracker)
+    first_box = backend.truth_box()
+    if first_box is None:
+        raise ConfigError(f"trial {spec.key}: the target is not in view at t = 0")
+    loop.acquire_lease(OPERATOR)
+    loop.control_link_opened(OPERATOR)
+    loop.select_target(OPERATOR, first_box)
 
     dt_c = 1.0 / s.control.rate_hz
-    cam_dt = 1.0 / s.sim.camera.fps
     n_ctl = int(round(spec.duration_s / dt_c))
     ctl = {k: np.empty(n_ctl) for k in (
-        "t", "x", "y", "psi", "u", "tx", "ty", "psi_d", "u_d", "left", "right", "sat", "fault")}
-    cam: dict[str, list[float]] = {k: [] for k in ("t", "px", "vis", "mode", "range", "bearing")}
-    setpoint: Setpoint | None = None
-    next_cam_t = 0.0
+        "t", "x", "y", "psi", "u", "tx", "ty", "psi_d", "u_d", "left", "right", "sat", "fault", "gate")}
+    cam: dict[str, list[float]] = {
+        k: [] for k in ("t", "px", "vis", "mode", "verdict", "range", "bearing")}
+    k_cam = backend.world.intrinsics.cx_px
+    armed_once = False
     for k in range(n_ctl):
-        t = world.t_s
-        if t + 1e-9 >= next_cam_t:
-            track, box, vis = perceive(first=(k == 0))
-            out = guidance.update(track, world.imu(), world.lidar(), world.dvl(), t)
-            setpoint = out.setpoint
-            usv, tgt = world.usv, world.target
+        t = backend.now_s()
+        perceived = loop.perceive_once()
+        if perceived is not None:
+            if not armed_once:
+                loop.arm(OPERATOR)  # refused (SupervisorError) if the first frame is not tracking
+                armed_once = True
+            box, visibility = perceived.truth_box, perceived.truth_visibility
+            poses = backend.poses()
+            usv, tgt = poses["usv"], poses["target"]
             cam["t"].append(t)
-            cam["px"].append(box.center[0] - world.intrinsics.cx_px if box is not None else math.nan)
-            cam["vis"].append(VIS_CODES[vis])
-            cam["mode"].append(MODES.index(out.mode))
-            cam["range"].append(math.hypot(tgt.x_m - usv.x_m, tgt.y_m - usv.y_m))
-            cam["bearing"].append(
-                wrap_angle(math.atan2(tgt.y_m - usv.y_m, tgt.x_m - usv.x_m) - usv.psi_rad))
-            next_cam_t += cam_dt
-        imu, dvl = world.imu(), world.dvl()
-        state = VehicleState(psi_rad=imu.yaw_rad, u_m_s=dvl.u_m_s, r_rad_s=imu.yaw_rate_rad_s,
-                             roll_rad=imu.roll_rad, pitch_rad=imu.pitch_rad, t_s=t)
-        if setpoint is None:
-            ctrl.reset()
-            thrust, saturated, fault = Thrust.zero(), False, False
-        else:
-            wrench: Wrench = ctrl.step(state, setpoint, dt_c)
-            mixed = mixer.mix_info(wrench)
-            thrust, saturated, fault = mixed.thrust, mixed.saturated, ctrl.fault is not None
-        usv, tgt = world.usv, world.target
-        row = (t, usv.x_m, usv.y_m, usv.psi_rad, usv.u_m_s, tgt.x_m, tgt.y_m,
+            cam["px"].append(box.center[0] - k_cam if box is not None else math.nan)
+            cam["vis"].append(VIS_CODES[visibility or "out_of_view"])
+            cam["mode"].append(MODES.index(perceived.guidance.mode))
+            cam["verdict"].append(VERDICTS.index(perceived.verdict))
+            cam["range"].append(math.hypot(tgt["x_m"] - usv["x_m"], tgt["y_m"] - usv["y_m"]))
+            cam["bearing"].append(wrap_angle(
+                math.atan2(tgt["y_m"] - usv["y_m"], tgt["x_m"] - usv["x_m"]) - usv["psi_rad"]))
+        loop.heartbeat(OPERATOR)
+        poses = backend.poses()
+        usv, tgt = poses["usv"], poses["target"]
+        setpoint = loop.setpoint
+        out = loop.control_once(dt_c)
+        row = (t, usv["x_m"], usv["y_m"], usv["psi_rad"], usv["u_m_s"], tgt["x_m"], tgt["y_m"],
                setpoint.psi_rad if setpoint else math.nan, setpoint.u_m_s if setpoint else math.nan,
-               thrust.left_n, thrust.right_n, float(saturated), float(fault))
+               out.thrust.left_n, out.thrust.right_n, float(out.saturated), float(bool(out.faults)),
+               float(GATE_MODES.index(out.decision.mode)))
         for key, value in zip(ctl, row, strict=True):
             ctl[key][k] = value
-        world.step(thrust, dt_c)
+    loop.backend.close()
     series = {f"ctl_{k}": v for k, v in ctl.items()}
     series.update({f"cam_{k}": np.asarray(v, dtype=float) for k, v in cam.items()})
     series["meta_standoff_m"] = np.asarray(s.pipeline.guidance.standoff_m)
-    series["meta_cam_dt_s"] = np.asarray(cam_dt)
+    series["meta_cam_dt_s"] = np.asarray(1.0 / s.sim.camera.fps)
     series["meta_ctl_dt_s"] = np.asarray(dt_c)
-    series["meta_max_n"] = np.asarray(s.sim.thrusters.max_n)
+    series["meta_max_n"] = np.asarray(s.vehicle.thrusters.max_n)
+    series["meta_holds"] = np.asarray(loop.supervisor.holds)
+    series["meta_losses"] = np.asarray(loop.supervisor.losses)
     return series
 
 

@@ -165,6 +165,11 @@ class LossDetector:
         self._prev = box
         return self.lost
 
+    @property
+    def doubtful(self) -> bool:
+        """Not lost, but the last frame was bad (low score or similarity): the loss is pending."""
+        return not self.lost and self._bad > 0
+
     def predicted_box(self) -> Box | None:
         """Where the target should be now: the last good box moved at constant velocity."""
         b = self.last_good_box

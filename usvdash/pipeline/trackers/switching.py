@@ -55,6 +55,11 @@ class SwitchableTracker:
     def lost_reason(self) -> str | None:
         return self._loss.reason
 
+    @property
+    def doubtful(self) -> bool:
+        """The loss detector saw a bad frame and may declare the target lost soon."""
+        return self._loss.doubtful
+
     def init(self, frame: np.ndarray, box: Box) -> None:
         """Start on a new target; a pending switch is applied first."""
         with self._lock:

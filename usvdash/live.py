@@ -1,0 +1,427 @@
+"""The composition root: one world backend + perception + control + supervisor, and two clocks.
+
+``LiveLoop`` is the one loop core. ``usvdash serve`` runs it in two threads on the wall clock
+(perception at the camera's rate, control at ``control.rate_hz``), joined only by a latest-value
+slot, so a slow tracker or viewer never stalls the thrusters' command stream. ``usvdash trial``
+steps the same object on the simulator's clock (``perceive_once``/``control_once``), so a trial
+runs the same supervisor and loss handling as the boat.
+
+Frame -> thrust, and the one file for each job (docs/architecture.md):
+``pipeline/sources`` (a frame) -> ``pipeline/perception`` (tracker, loss verdict, guidance) ->
+``control/loop`` (controller, mixer) -> ``control/supervisor/gate`` (what may reach the thrusters)
+-> ``control/actuators`` (the thrust), with the world behind ``world.WorldBackend``.
+
+The operator's commands come in through the methods below (the API calls nothing else); those
+that steer or change the world need the control lease when someone holds it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from usvdash.config import Settings
+from usvdash.control import Mixer, available_controllers, make_controller
+from usvdash.control.actuators import make_actuator
+from usvdash.control.base import BaseController
+from usvdash.control.loop import ControlLoop, ControlOutput
+from usvdash.control.supervisor import Supervisor, TrackingHealth
+from usvdash.errors import ConfigError, UnknownNameError
+from usvdash.pipeline.calibration import load_calibration
+from usvdash.pipeline.encode import encode_video_message
+from usvdash.pipeline.guidance import Guidance
+from usvdash.pipeline.nav import make_nav
+from usvdash.pipeline.perception import Perceived, Perception
+from usvdash.pipeline.rates import RateMeter
+from usvdash.pipeline.sources import make_source
+from usvdash.pipeline.telemetry import TelemetryBus
+from usvdash.pipeline.trackers import available as trackers_available
+from usvdash.pipeline.trackers.switching import SwitchableTracker
+from usvdash.types import Box, CameraIntrinsics, NavState, Setpoint
+from usvdash.world import DeviceBackend, WorldBackend
+
+log = logging.getLogger(__name__)
+
+SIM = "sim"
+
+
+def build_backend(settings: Settings, *, seed: int | None = None, render: bool = True) -> WorldBackend:
+    """The world the settings describe: the simulator when any part is ``sim``, else devices.
+
+    Raises:
+        ConfigError: a hardware actuator with simulated navigation (unless
+            ``control.bench_test_links``), or a calibration for the simulator's ideal camera.
+    """
+    p, c = settings.pipeline, settings.control
+    if c.actuator != SIM and p.nav == SIM and not c.bench_test_links:
+        raise ConfigError(
+            f"control.actuator '{c.actuator}' with pipeline.nav 'sim' would steer real thrusters on"
+            " simulated sensors; give a real navigation source, or set control.bench_test_links"
+            " for a bench test of the links"
+        )
+    intrinsics: CameraIntrinsics | None = None
+    if p.calibration:
+        if p.source == SIM:
+            raise ConfigError("pipeline.calibration is for a real camera; the simulator's is ideal")
+        intrinsics = load_calibration(Path(p.calibration))
+    frames = None
+    if p.source != SIM:
+        params = dict(p.source_params)
+        if intrinsics is not None:
+            params["intrinsics"] = intrinsics
+        frames = make_source(p.source, **params)
+    nav = make_nav(p.nav, **p.nav_params) if p.nav != SIM else None
+    actuator = make_actuator(c.actuator, **c.actuator_params) if c.actuator != SIM else None
+    if SIM in (p.source, p.nav, c.actuator):
+        from usvdash.sim.backend import SimBackend
+
+        return SimBackend(settings, seed=seed, render=render, frames=frames, nav=nav,
+                          actuator=actuator)
+    assert frames is not None and nav is not None and actuator is not None
+    return DeviceBackend(frames, nav, actuator)
+
+
+class LiveLoop:
+    """The loop core and the operator's facade.
+
+    Args:
+        settings: all settings.
+        sim_speed: the simulator's clock runs this many times faster than the wall clock
+            (tests); ignored by real devices.
+        bus: the telemetry bus (a new one by default).
+        backend: the world (default: ``build_backend(settings)``).
+        clock: the supervisor's clock (operator heartbeats, manual commands): the wall clock
+            for ``serve``, the backend's clock for trials.
+        tracker: the tracker to start with (default: ``pipeline.tracker`` from the settings).
+    """
+
+    def __init__(
+        self,
+        settings: Settings,
+        *,
+        sim_speed: float = 1.0,
+        bus: TelemetryBus | None = None,
+        backend: WorldBackend | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        tracker: SwitchableTracker | None = None,
+    ) -> None:
+        if not sim_speed > 0:
+            raise ConfigError(f"sim_speed must be > 0, got {sim_speed}")
+        self.settings = settings
+        self.sim_speed = sim_speed
+        self.bus = bus or TelemetryBus()
+        self.backend = backend or build_backend(settings)
+        limits = settings.vehicle.thrusters
+        self.supervisor = Supervisor.from_settings(
+            settings.safety, min_n=limits.min_n, max_n=limits.max_n, clock=clock
+        )
+        pipe = settings.pipeline
+        self.tracker = tracker or SwitchableTracker(pipe.tracker, **pipe.tracker_params)
+        self.perception = Perception(self.tracker, Guidance(pipe.guidance))
+        self.control = ControlLoop(
+            self._make_controller, settings.control.controller, Mixer.from_settings(limits),
+            self.supervisor, self.backend.actuator,
+        )
+        self.camera_hz = RateMeter()
+        self.loop_hz = RateMeter()
+        self._latest: Perceived | None = None
+        self._last_control: ControlOutput | None = None
+        self._faults: dict[str, str] = {}
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+
+    def _make_controller(self, name: str) -> BaseController:
+        if name not in available_controllers():
+            raise UnknownNameError("controller", name, available_controllers())
+        gains = self.settings.control.gains.get(name, {})
+        v = self.settings.vehicle
+        return make_controller(name, vehicle=v, thrusters=v.thrusters, **gains)
+
+    # ------------------------------------------------------------------ one step of each
+    def perceive_once(self) -> Perceived | None:
+        """Process the newest frame, if there is one; None when none is new."""
+        frame = self.backend.frames.read()
+        if frame is None:
+            return None
+        stamp_s = self.backend.now_s()  # capture time on the loop's clock (frame age starts here)
+        shown_wall_s = time.time()  # glass-to-glass latency starts here
+        self.camera_hz.tick(time.monotonic())
+        nav = self.backend.nav.read(stamp_s)
+        out = self.perception.step(frame, stamp_s, nav)
+        if out.crashed is not None:
+            self._faults["tracker"] = out.crashed
+            self.supervisor.disarm(f"disarmed: {out.crashed}")
+        elif out.verdict == "none":
+            self._faults.pop("tracker", None)
+        self._latest = out
+        self._publish_frame(frame.image, out, shown_wall_s)
+        return out
+
+    def control_once(self, dt_s: float) -> ControlOutput:
+        """One control period on the backend's clock, then the world advances by ``dt_s``."""
+        self.loop_hz.tick(time.monotonic())
+        now_s = self.backend.now_s()
+        try:
+            nav: NavState | None = self.backend.nav.read(now_s)
+        except Exception as exc:  # a broken driver gives no autonomy, not a dead loop
+            log.exception("navigation read failed")
+            nav = None
+            self._faults["navigation"] = f"navigation: {exc}"
+        else:
+            self._faults.pop("navigation", None)
+        latest = self._latest
+        setpoint = latest.guidance.setpoint if latest is not None else None
+        out = self.control.step(nav, setpoint, self.health(now_s), dt_s)
+        self._last_control = out
+        self.backend.advance(out.thrust, dt_s)
+        self._publish_telemetry(out, nav)
+        return out
+
+    @property
+    def setpoint(self) -> Setpoint | None:
+        """What guidance asks for now (from the newest frame)."""
+        latest = self._latest
+        return latest.guidance.setpoint if latest is not None else None
+
+    def health(self, now_s: float) -> TrackingHealth:
+        """The tracking health the supervisor gates on, aged to ``now_s``."""
+        p = self._latest
+        if p is None:
+            return TrackingHealth("none", None, 0.0, 0, self.camera_hz.hz)
+        age = max(0.0, now_s - p.stamp_s)
+        lost_for = p.lost_for_s + age if p.verdict == "lost" else 0.0
+        return TrackingHealth(p.verdict, age, lost_for, p.confirmed_frames, self.camera_hz.hz)
+
+    # ------------------------------------------------------------------ threads (serve)
+    def start(self) -> None:
+        for name, target in (("perception", self._perception_thread),
+                             ("control", self._control_thread)):
+            t = threading.Thread(target=target, name=f"usvdash-{name}", daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def stop(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=2.0)
+        self.backend.close()
+
+    def _perception_thread(self) -> None:
+        while not self._stop.is_set():
+            try:
+                if self.perceive_once() is not None:
+                    continue
+            except Exception as exc:  # never let perception die silently
+                log.exception("perception step failed")
+                self._faults["perception"] = f"perception: {exc}"
+            if self.backend.frames.ended:
+                self._faults["camera"] = "camera: the frame source ended"
+                return
+            self._stop.wait(0.002)
+
+    def _control_thread(self) -> None:
+        period_s = 1.0 / self.settings.control.rate_hz
+        next_wall = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                self.control_once(period_s)
+            except Exception as exc:  # control_once does not raise; this is the last guard
+                log.exception("control period failed; thrust stopped")
+                self._faults["control"] = f"control: {exc}"
+                self.backend.actuator.stop()
+            next_wall += period_s / self.sim_speed
+            delay = next_wall - time.monotonic()
+            if delay > 0:
+                self._stop.wait(delay)
+            else:
+                next_wall = time.monotonic()  # fell behind: no catch-up burst
+
+    # ------------------------------------------------------------------ the operator's commands
+    def _steer(self, client_id: str, action: str) -> None:
+        """Commands that steer or change the world: refused while another client holds the lease."""
+        holder = self.supervisor.lease_holder
+        if holder is not None and holder != client_id:
+            self.supervisor.require_lease(client_id, action)
+
+    def select_target(self, client_id: str, box: Box) -> None:
+        self._steer(client_id, "pick the target")
+        self.perception.select_target(box)
+
+    def clear_target(self, client_id: str) -> None:
+        self._steer(client_id, "clear the target")
+        self.perception.clear_target()
+        self.supervisor.disarm("disarmed: target cleared")
+
+    def switch_tracker(self, client_id: str, name: str) -> None:
+        self._steer(client_id, "switch the tracker")
+        ready = trackers_available()
+        if name not in ready:
+            raise UnknownNameError("tracker", name, ready)
+        if ready[name] is not None:
+            raise ConfigError(f"tracker '{name}' is not ready: {ready[name]}")
+        self.tracker.switch(name)
+
+    def switch_controller(self, client_id: str, name: str) -> None:
+        self._steer(client_id, "switch the controller")
+        self.control.switch_controller(name)
+
+    def arm(self, client_id: str) -> None:
+        latest = self._latest
+        verdict = latest.verdict if latest is not None else "none"
+        self.supervisor.arm(client_id, target_selected=self.perception.target_selected,
+                            verdict=verdict)
+
+    def disarm(self, client_id: str) -> None:
+        """Open to every operator: stopping is never refused."""
+        self.supervisor.disarm(f"disarmed by '{client_id}'")
+
+    def estop(self, client_id: str | None) -> None:
+        """Open to every operator; zeroes the thrusters now, not at the next period."""
+        self.control.estop(client_id)
+
+    def reset_estop(self, client_id: str, confirm: bool) -> None:
+        self.supervisor.reset_estop(confirm)
+
+    def acquire_lease(self, client_id: str, take_over: bool = False) -> None:
+        self.supervisor.acquire_lease(client_id, take_over)
+
+    def release_lease(self, client_id: str) -> None:
+        self.supervisor.release_lease(client_id)
+
+    def heartbeat(self, client_id: str) -> None:
+        self.supervisor.heartbeat(client_id)
+
+    def manual(self, client_id: str, surge: float, yaw: float) -> None:
+        self.supervisor.manual(client_id, surge, yaw)
+
+    def control_link_opened(self, client_id: str) -> None:
+        self.supervisor.link_opened(client_id)
+
+    def control_link_closed(self, client_id: str) -> None:
+        self.supervisor.link_closed(client_id)
+
+    # ------------------------------------------------------------------ the simulator's controls
+    @property
+    def simulated(self) -> bool:
+        return bool(getattr(self.backend, "is_simulated", False))
+
+    def _sim(self) -> Any:
+        if not self.simulated:
+            raise ConfigError("this world has no simulator (real devices)")
+        return self.backend
+
+    def environment(self) -> dict[str, Any]:
+        return dict(self._sim().environment())
+
+    def set_environment(self, client_id: str, **changes: Any) -> dict[str, Any]:
+        self._steer(client_id, "change the sea")
+        return dict(self._sim().set_environment(**changes))
+
+    def reset_world(self, client_id: str, seed: int | None = None) -> None:
+        """Start the scenario again (optionally with another seed): disarmed, no target."""
+        sim = self._sim()
+        self._steer(client_id, "restart the world")
+        self.perception.clear_target()
+        self.supervisor.disarm("disarmed: scenario restarted")
+        sim.reset(seed)
+        self._latest = None
+
+    def truth(self) -> dict[str, Any]:
+        return dict(self._sim().truth())
+
+    # ------------------------------------------------------------------ what the API shows
+    def frame_size(self) -> tuple[int, int] | None:
+        """The size of the newest frame (picked boxes are in its pixels); None before one."""
+        latest = self._latest
+        return None if latest is None else latest.frame_size
+
+    @property
+    def faults(self) -> tuple[str, ...]:
+        last = self._last_control
+        control = last.faults if last is not None else ()
+        return tuple(self._faults.values()) + control + tuple(
+            f for f in (self.supervisor.fault,) if f)
+
+    def status(self) -> dict[str, Any]:
+        latest, last = self._latest, self._last_control
+        sup = self.supervisor
+        age = sup.link_age_s
+        thrust = last.thrust if last is not None else None
+        faults = self.faults
+        return {
+            "mode": sup.mode,
+            "armed": sup.armed,
+            "estop": sup.estopped,
+            "tracker": self.tracker.name,
+            "controller": self.control.controller_name,
+            "track_state": latest.verdict if latest is not None else "none",
+            "track_reason": latest.reason if latest is not None else None,
+            "target_selected": self.perception.target_selected,
+            "lease_holder": sup.lease_holder,
+            "link_age_s": None if age is None else round(age, 3),
+            "loop_hz": round(self.loop_hz.hz / self.sim_speed, 2),
+            "camera_hz": round(self.camera_hz.hz / self.sim_speed, 2),
+            "tracker_ms": round(latest.tracker_ms, 2) if latest is not None else 0.0,
+            "t_s": round(self.backend.now_s(), 3),
+            "thrust": {"left_n": thrust.left_n if thrust else 0.0,
+                       "right_n": thrust.right_n if thrust else 0.0},
+            "reason": last.decision.reason if last is not None else "",
+            "fault": "; ".join(faults) if faults else None,
+            "holds": sup.holds,
+            "losses": sup.losses,
+            "simulated": self.simulated,
+            "sim_speed": self.sim_speed,
+        }
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_frame(self, image: Any, out: Perceived, shown_wall_s: float) -> None:
+        track, g = out.track, out.guidance
+        width, height = out.frame_size
+        meta = {
+            "seq": out.seq,
+            "t_wall_s": shown_wall_s,
+            "t_s": out.stamp_s,
+            "width": width,
+            "height": height,
+            "box": list(track.box.as_tuple()) if track and track.box else None,
+            "track_state": out.verdict,
+            "track_reason": out.reason,
+            "score": None if track is None else _finite_or_none(track.score),
+            "range_m": g.range_m,
+            "pixel_error_px": list(g.pixel_error_px) if g.pixel_error_px else None,
+        }
+        self.bus.publish("video", encode_video_message(image, meta, self.settings.api.jpeg_quality))
+        self.bus.publish("frame_meta", meta)
+
+    def _publish_telemetry(self, out: ControlOutput, nav: NavState | None) -> None:
+        latest = self._latest
+        g = latest.guidance if latest is not None else None
+        poses = self._sim().poses() if self.simulated else None
+        usv = poses["usv"] if poses else (
+            {"x_m": nav.x_m, "y_m": nav.y_m, "psi_rad": nav.psi_rad, "u_m_s": nav.u_m_s}
+            if nav is not None and nav.x_m is not None else None)
+        self.bus.publish("telemetry", {
+            "type": "telemetry",
+            "t_s": self.backend.now_s(),
+            "mode": out.decision.mode,
+            "pixel_error_x_px": g.pixel_error_px[0] if g and g.pixel_error_px else None,
+            "heading_error_rad": g.heading_error_rad if g else None,
+            "range_m": g.range_m if g else None,
+            "range_error_m": g.range_error_m if g else None,
+            "thrust_left_n": out.thrust.left_n,
+            "thrust_right_n": out.thrust.right_n,
+            "usv": usv,
+            "target": poses["target"] if poses else None,
+        })
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+__all__ = ["LiveLoop", "build_backend"]

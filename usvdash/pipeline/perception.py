@@ -1,0 +1,195 @@
+"""Perception: a frame -> tracker -> loss verdict -> guidance, once per camera frame.
+
+The verdict is what the supervisor gates on (``TrackingHealth``): ``none`` (no target picked),
+``tracking``, ``doubtful`` (the loss detector saw a bad frame), ``lost``. While lost, guidance gets
+no box and coasts on its target filter, so a tracker that jumps confidently onto a patch of sea
+never steers the boat there. A lost track comes back only when the loss detector has seen it
+consistent again AND the box lies where the target filter expects the target (within
+``gate_rad + gate_growth_rad_s * time lost`` of the predicted bearing): a look-alike elsewhere is
+not the target.
+
+Thread safety: ``select_target``/``clear_target`` come from the API's thread, ``step`` from the
+perception thread; a generation number makes sure a pick that was pending when the operator
+cleared the target is dropped, never applied after the clear.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+from usvdash.pipeline.guidance import Guidance, GuidanceOutput, pixel_bearing
+from usvdash.pipeline.trackers.switching import SwitchableTracker
+from usvdash.types import Box, CameraFrame, CameraIntrinsics, NavState, TrackResult, wrap_angle
+
+log = logging.getLogger(__name__)
+
+Verdict = Literal["none", "tracking", "doubtful", "lost"]
+
+
+@dataclass(frozen=True)
+class ReacquireParams:
+    """How close to the predicted bearing a re-acquired box must be to count as the target."""
+
+    gate_rad: float = 0.15
+    gate_growth_rad_s: float = 0.15
+
+    def __post_init__(self) -> None:
+        for name in ("gate_rad", "gate_growth_rad_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"ReacquireParams.{name} must be a finite number >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Perceived:
+    """One frame's result. ``stamp_s`` is the frame's capture time on the loop's clock."""
+
+    seq: int
+    stamp_s: float
+    intrinsics: CameraIntrinsics
+    track: TrackResult | None
+    verdict: Verdict
+    reason: str | None
+    guidance: GuidanceOutput
+    lost_for_s: float
+    confirmed_frames: int
+    tracker_ms: float
+    crashed: str | None = None
+    """The tracker raised on this frame: the message (the live core disarms and reports it)."""
+    truth_box: Box | None = None
+    """The simulator's ground truth for this frame (trials score against it); None elsewhere."""
+    truth_visibility: str | None = None
+
+    @property
+    def frame_size(self) -> tuple[int, int]:
+        return self.intrinsics.width_px, self.intrinsics.height_px
+
+
+class Perception:
+    """The tracker, the loss verdict and guidance for one target."""
+
+    def __init__(
+        self, tracker: SwitchableTracker, guidance: Guidance, params: ReacquireParams | None = None
+    ) -> None:
+        self.tracker = tracker
+        self.guidance = guidance
+        self.params = params or ReacquireParams()
+        self._lock = threading.Lock()
+        self._generation = 0
+        self._pending: tuple[int, Box] | None = None
+        self._selected = False
+        self._crashed: str | None = None
+        self._seq = 0
+        self._reset_track_state()
+
+    def _reset_track_state(self) -> None:
+        self._lost_since_s: float | None = None
+        self._confirmed = 0
+
+    # ------------------------------------------------------------------ operator side
+    def select_target(self, box: Box) -> None:
+        """Initialise the tracker on ``box`` (pixels of the current frame) at the next frame."""
+        with self._lock:
+            self._pending = (self._generation, box)
+
+    def clear_target(self) -> None:
+        """Forget the target now; a pick still pending is dropped with it."""
+        with self._lock:
+            self._generation += 1
+            self._pending = None
+            self._selected = False
+            self._crashed = None
+
+    @property
+    def target_selected(self) -> bool:
+        with self._lock:
+            return self._selected or self._pending is not None
+
+    # ------------------------------------------------------------------ the perception thread
+    def step(self, frame: CameraFrame, stamp_s: float, nav: NavState) -> Perceived:
+        """Track on ``frame`` (captured at ``stamp_s``) and run guidance with ``nav``."""
+        with self._lock:
+            pending, self._pending = self._pending, None
+            generation, selected, crashed = self._generation, self._selected, self._crashed
+        started = time.perf_counter()
+        track: TrackResult | None = None
+        crash: str | None = None
+        if pending is not None and pending[0] == generation:
+            try:
+                self.tracker.init(frame.image, pending[1])
+                track = TrackResult(pending[1], 1.0, True)
+            except Exception as exc:  # a bad pick or a broken tracker: report, never steer
+                log.exception("tracker init failed")
+                crash = f"tracker {self.tracker.name}: {exc}"
+            with self._lock:
+                if self._generation == generation:  # not cleared meanwhile
+                    self._selected, self._crashed = crash is None, crash
+                    selected, crashed = self._selected, crash
+            self.guidance.reset()
+            self._reset_track_state()
+        elif selected and crashed is None:
+            try:
+                track = self.tracker.update(frame.image)
+            except Exception as exc:  # a crashing tracker must never leave thrust on
+                log.exception("tracker failed")
+                crash = f"tracker {self.tracker.name}: {exc}"
+                with self._lock:
+                    if self._generation == generation:
+                        self._crashed = crashed = crash
+        tracker_ms = (time.perf_counter() - started) * 1000.0
+        verdict, reason = self._verdict(selected, crashed, track, frame.intrinsics, nav, stamp_s)
+        steer = track if verdict in ("tracking", "doubtful") else None
+        out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics)
+        self._seq += 1
+        lost_for = 0.0 if self._lost_since_s is None else max(0.0, stamp_s - self._lost_since_s)
+        return Perceived(
+            seq=self._seq, stamp_s=stamp_s, intrinsics=frame.intrinsics, track=track,
+            verdict=verdict, reason=reason, guidance=out, lost_for_s=lost_for,
+            confirmed_frames=self._confirmed, tracker_ms=tracker_ms, crashed=crash,
+            truth_box=frame.gt_box, truth_visibility=frame.visibility,
+        )
+
+    def _verdict(
+        self, selected: bool, crashed: str | None, track: TrackResult | None,
+        intrinsics: CameraIntrinsics, nav: NavState, stamp_s: float,
+    ) -> tuple[Verdict, str | None]:
+        if not selected:
+            self._reset_track_state()
+            return "none", None
+        if crashed is not None:
+            return self._lose(stamp_s, crashed)
+        if self.tracker.lost:
+            return self._lose(stamp_s, self.tracker.lost_reason)
+        if self._lost_since_s is not None:  # the detector is happy again: is it the target?
+            if not self._where_expected(track, intrinsics, nav, stamp_s):
+                return self._lose(stamp_s, "re-acquired box is not where the target should be")
+            self._lost_since_s = None
+        if self.tracker.doubtful:
+            self._confirmed = 0
+            return "doubtful", "low score or low similarity"
+        self._confirmed += 1
+        return "tracking", None
+
+    def _lose(self, stamp_s: float, reason: str | None) -> tuple[Verdict, str | None]:
+        if self._lost_since_s is None:
+            self._lost_since_s = stamp_s
+        self._confirmed = 0
+        return "lost", reason
+
+    def _where_expected(
+        self, track: TrackResult | None, intrinsics: CameraIntrinsics, nav: NavState, stamp_s: float
+    ) -> bool:
+        if track is None or track.box is None:
+            return False
+        predicted = self.guidance.filter.estimate(stamp_s)
+        if predicted is None or self._lost_since_s is None:
+            return True  # nothing to compare with
+        cx, cy = track.box.center
+        bearing = nav.psi_rad + pixel_bearing(cx, cy, intrinsics, nav.roll_rad, nav.pitch_rad)
+        gate = self.params.gate_rad + self.params.gate_growth_rad_s * (stamp_s - self._lost_since_s)
+        return abs(wrap_angle(bearing - predicted.bearing_world_rad)) <= gate

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
 
 from usvdash.errors import ConfigError
@@ -221,8 +221,63 @@ class ApiSettings(_Section):
     enable_viser: bool = True
 
 
+# ---------------------------------------------------------------- safety (the supervisor)
+class SafetySettings(_Section):
+    """Timeouts and track rules of the supervisor (docs/safety.md, "Supervisor rules")."""
+
+    heartbeat_timeout_s: float = Field(
+        0.5, gt=0, allow_inf_nan=False,
+        description="s; no heartbeat from the lease holder this long -> zero thrust",
+    )
+    disarm_timeout_s: float = Field(
+        5.0, gt=0, allow_inf_nan=False,
+        description="s; no heartbeat this long -> disarm and release the lease",
+    )
+    manual_timeout_s: float = Field(
+        0.5, gt=0, allow_inf_nan=False, description="s; life of one manual command (deadman)"
+    )
+    coast_s: float = Field(
+        2.0, ge=0, allow_inf_nan=False,
+        description="s; after a loss, coast on the target filter this long, then hold",
+    )
+    max_frame_age_s: float = Field(
+        0.5, gt=0, allow_inf_nan=False,
+        description="s; a setpoint from an older frame (from capture) gives zero thrust",
+    )
+    stall_disarm_s: float = Field(
+        3.0, gt=0, allow_inf_nan=False,
+        description="s; stale frames this long while armed -> disarm, with a fault",
+    )
+    resume_frames: int = Field(
+        3, ge=1, description="frames; confirmed good frames needed to resume after a hold"
+    )
+    manual_thrust_scale_n: float | None = Field(
+        None, gt=0, allow_inf_nan=False,
+        description="N per side for full manual surge; None: min(25, thruster max_n)",
+    )
+
+    @model_validator(mode="after")
+    def _check_order(self) -> SafetySettings:
+        if self.disarm_timeout_s <= self.heartbeat_timeout_s:
+            raise ValueError(
+                f"safety.disarm_timeout_s ({self.disarm_timeout_s}) must be greater than"
+                f" safety.heartbeat_timeout_s ({self.heartbeat_timeout_s})"
+            )
+        if self.manual_timeout_s > self.disarm_timeout_s:
+            raise ValueError(
+                f"safety.manual_timeout_s ({self.manual_timeout_s}) must be <="
+                f" safety.disarm_timeout_s ({self.disarm_timeout_s})"
+            )
+        if self.stall_disarm_s < self.max_frame_age_s:
+            raise ValueError(
+                f"safety.stall_disarm_s ({self.stall_disarm_s}) must be >="
+                f" safety.max_frame_age_s ({self.max_frame_age_s})"
+            )
+        return self
+
+
 class Settings(BaseSettings):
-    """All of usvdash's settings. Sections: sim, pipeline, control, api."""
+    """All of usvdash's settings. Sections: sim, pipeline, control, api, safety."""
 
     model_config = SettingsConfigDict(
         env_prefix="USVDASH_", env_nested_delimiter="__", extra="forbid", validate_assignment=True
@@ -232,6 +287,7 @@ class Settings(BaseSettings):
     pipeline: PipelineSettings = PipelineSettings()
     control: ControlSettings = ControlSettings()
     api: ApiSettings = ApiSettings()
+    safety: SafetySettings = SafetySettings()
 
     @classmethod
     def settings_customise_sources(

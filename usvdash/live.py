@@ -351,7 +351,7 @@ class LiveLoop:
         latest, last = self._latest, self._last_control
         sup = self.supervisor
         age = sup.link_age_s
-        thrust = last.thrust if last is not None else None
+        thrust = self.control.last  # what was last sent (zeroed at once by an e-stop)
         faults = self.faults
         return {
             "mode": sup.mode,
@@ -368,8 +368,7 @@ class LiveLoop:
             "camera_hz": round(self.camera_hz.hz / self.sim_speed, 2),
             "tracker_ms": round(latest.tracker_ms, 2) if latest is not None else 0.0,
             "t_s": round(self.backend.now_s(), 3),
-            "thrust": {"left_n": thrust.left_n if thrust else 0.0,
-                       "right_n": thrust.right_n if thrust else 0.0},
+            "thrust": {"left_n": thrust.left_n, "right_n": thrust.right_n},
             "reason": last.decision.reason if last is not None else "",
             "fault": "; ".join(faults) if faults else None,
             "holds": sup.holds,
@@ -409,6 +408,7 @@ class LiveLoop:
             "type": "telemetry",
             "t_s": self.backend.now_s(),
             "mode": out.decision.mode,
+            "frame_t_s": latest.stamp_s if latest is not None else None,
             "pixel_error_x_px": g.pixel_error_px[0] if g and g.pixel_error_px else None,
             "heading_error_rad": g.heading_error_rad if g else None,
             "range_m": g.range_m if g else None,

@@ -138,7 +138,7 @@ def test_bad_requests_name_the_field_and_do_not_stop_the_loop(live_server):
         r = op.put("/api/sim/environment", json={"bogus": 1})
         assert r.status_code == 422 and "bogus" in r.text
         r = op.post("/api/arm")
-        assert r.status_code == 409  # no lease / no target: a state conflict with a reason
+        assert r.status_code == 403  # no lease: only the holder arms
         assert r.json()["detail"]
         time.sleep(0.3)
         assert op.get("/api/status").json()["t_s"] > t0  # the loop kept running

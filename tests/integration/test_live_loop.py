@@ -1,20 +1,27 @@
-"""The live loop on its own (no server): a crashing tracker and a stalled perception stop the boat."""
+"""The live loop core on its own threads (no server): a crashing or hung tracker stops the boat.
+
+Times are compared on the simulator's clock (telemetry ``t_s``), never against the wall clock, so a
+busy machine changes how long a test takes, not whether it passes.
+"""
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Iterator
+from typing import Any
 
 import pytest
 
 from usvdash.config import load_settings
-from usvdash.pipeline.runner import LiveLoop
+from usvdash.live import LiveLoop, build_backend
+from usvdash.pipeline.trackers.switching import SwitchableTracker
 from usvdash.types import Box
 
 CLIENT = "test-operator"
 
 
-def _wait_for(predicate, timeout_s: float):
+def _wait_for(predicate, timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():
@@ -23,28 +30,50 @@ def _wait_for(predicate, timeout_s: float):
     return bool(predicate())
 
 
+class Recorder:
+    """Every control period of the loop's own thread: sim time, thrust, the steering frame's stamp."""
+
+    def __init__(self, loop: LiveLoop, limit: int = 20000) -> None:
+        self.samples: list[dict[str, Any]] = []
+        step = loop.control_once
+
+        def recorded(dt_s: float):  # wraps the real step; the thread calls it as before
+            t_s = loop.backend.now_s()
+            out = step(dt_s)
+            latest = loop._latest
+            if len(self.samples) < limit:
+                self.samples.append({
+                    "t_s": t_s, "thrust_left_n": out.thrust.left_n, "thrust_right_n": out.thrust.right_n,
+                    "frame_t_s": latest.stamp_s if latest is not None else None,
+                })
+            return out
+
+        loop.control_once = recorded  # type: ignore[method-assign]
+
+
 @pytest.fixture()
-def armed_loop():
-    settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm",
-                                "pipeline.tracker": "csrt"})
-    loop = LiveLoop(settings, sim_speed=2.0)
+def armed_loop() -> Iterator[LiveLoop]:
+    """The oracle tracker behind the real perception, supervisor and control threads."""
+    settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm"})
+    backend: Any = build_backend(settings)
+    tracker = SwitchableTracker("oracle", ground_truth=backend.truth_box)
+    loop = LiveLoop(settings, backend=backend, tracker=tracker)
     loop.start()
     stop = threading.Event()
 
     def heartbeat() -> None:  # the operator's link, bounded in time
         deadline = time.monotonic() + 60
         while not stop.wait(0.05) and time.monotonic() < deadline:
-            loop.safety.heartbeat(CLIENT)
+            loop.heartbeat(CLIENT)
 
     beat = threading.Thread(target=heartbeat, daemon=True)
     try:
-        loop.safety.acquire_lease(CLIENT)
-        loop.control_socket_opened(CLIENT)
+        loop.acquire_lease(CLIENT)
+        loop.control_link_opened(CLIENT)
         beat.start()
         assert _wait_for(lambda: loop.truth()["box"] is not None, 10)
-        x, y, w, h = loop.truth()["box"]
-        loop.select_target(Box(x - 3, y - 3, w + 6, h + 6))
-        assert _wait_for(lambda: loop.tracker_healthy, 10), loop.status()
+        loop.select_target(CLIENT, Box(*loop.truth()["box"]))
+        assert _wait_for(lambda: loop.status()["track_state"] == "tracking", 10), loop.status()
         loop.arm(CLIENT)
         assert _wait_for(lambda: loop.status()["thrust"]["left_n"] != 0.0, 5), loop.status()
         yield loop
@@ -53,32 +82,59 @@ def armed_loop():
         loop.stop()
 
 
-def test_a_crashing_tracker_disarms_and_zeroes_thrust(armed_loop):
+def test_a_crashing_tracker_disarms_and_zeroes_thrust(armed_loop: LiveLoop) -> None:
     loop = armed_loop
 
     def crash(frame):
         raise RuntimeError("simulated tracker crash")
 
-    loop.tracker.update = crash  # the fault is injected at the tracker edge only
-    assert _wait_for(lambda: not loop.safety.armed, 2)
-    assert _wait_for(lambda: loop.status()["thrust"] == {"left_n": 0.0, "right_n": 0.0}, 1)
+    loop.tracker.update = crash  # type: ignore[method-assign]  # the fault enters at the tracker
+    assert _wait_for(lambda: not loop.supervisor.armed, 5)
+    assert _wait_for(lambda: loop.status()["thrust"] == {"left_n": 0.0, "right_n": 0.0}, 2)
     status = loop.status()
     assert "simulated tracker crash" in status["fault"] and status["mode"] == "idle"
     t0 = status["t_s"]  # and the loop keeps running
-    assert _wait_for(lambda: loop.status()["t_s"] > t0 + 0.2, 2)
+    assert _wait_for(lambda: loop.status()["t_s"] > t0 + 0.2, 5)
 
 
-def test_a_stalled_perception_thread_stops_autonomous_thrust(armed_loop):
+def test_a_hung_tracker_gives_zero_thrust_within_the_frame_age_limit_and_no_bursts(
+    armed_loop: LiveLoop,
+) -> None:
     loop = armed_loop
-    gate = threading.Event()
+    safety = loop.settings.safety
+    period_s = 1.0 / loop.settings.control.rate_hz
+    release = threading.Event()
 
-    def hang(frame):  # the tracker never returns (until the test ends)
-        gate.wait(5)
-        raise RuntimeError("released")
+    def hang(frame):  # 3 s (sim time at 1x) per frame, like a tracker stuck on a huge box
+        release.wait(3.0)
+        return loop.tracker._tracker.update(frame)  # then an answer, from a frame now stale
 
-    loop.tracker.update = hang
-    start = time.monotonic()
-    assert _wait_for(lambda: loop.status()["thrust"] == {"left_n": 0.0, "right_n": 0.0}, 3)
-    # setpoints expire after 1 s of wall time (0.5 s here: sim runs 2x), never later
-    assert time.monotonic() - start < 1.5
-    gate.set()
+    recorder = Recorder(loop)
+    loop.tracker.update = hang  # type: ignore[method-assign]
+    # wait for the stall to be seen, then for one hung frame to finish (the burst chance)
+    assert _wait_for(lambda: loop.status()["fault"] and "stale" in loop.status()["fault"], 10), \
+        loop.status()
+    last_stamp_s = loop._latest.stamp_s if loop._latest else 0.0
+    assert _wait_for(lambda: loop._latest is not None and loop._latest.stamp_s > last_stamp_s, 10)
+    assert _wait_for(lambda: not loop.supervisor.armed, 10), "stall_disarm_s must disarm"
+    release.set()
+    samples = list(recorder.samples)
+    # the hung frame is the first one whose processing never ended before its age ran out
+    hung_from = [s for s in samples if s["thrust_left_n"] == 0.0 and s["thrust_right_n"] == 0.0]
+    assert hung_from, "thrust never reached zero"
+    t_zero = hung_from[0]["t_s"]
+    driving = [s for s in samples if s["t_s"] < t_zero]
+    stamps_before = [s["t_s"] for s in driving]
+    assert stamps_before, "no sample with thrust before the stall"
+    # zero thrust came within max_frame_age_s + one control period of the last frame's capture
+    assert t_zero - loop_capture_before(samples, t_zero) <= safety.max_frame_age_s + period_s + 0.05
+    after = [s for s in samples if s["t_s"] >= t_zero]
+    assert all(s["thrust_left_n"] == 0.0 and s["thrust_right_n"] == 0.0 for s in after), \
+        "a stale frame produced a burst of thrust"
+
+
+def loop_capture_before(samples: list[dict[str, Any]], t_zero: float) -> float:
+    """The capture time of the last frame that steered before ``t_zero`` (from the samples)."""
+    stamps = [s["frame_t_s"] for s in samples if s["t_s"] < t_zero and s.get("frame_t_s") is not None]
+    assert stamps, "telemetry carries no frame capture time"
+    return float(max(stamps))

@@ -21,7 +21,7 @@ from usvdash.api import routes, sockets, vizproxy
 from usvdash.api.auth import Authenticator, LoginThrottle
 from usvdash.config import Settings
 from usvdash.errors import ConfigError
-from usvdash.pipeline.runner import LiveLoop
+from usvdash.live import LiveLoop
 
 log = logging.getLogger(__name__)
 
@@ -42,7 +42,7 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
         if settings.api.enable_viser:
             from usvdash.viz.scene import Scene3D
 
-            cam = settings.sim.camera
+            cam = settings.sim.camera  # the 3D view's frustum
             app.state.scene = Scene3D(loop.bus, port=settings.api.viser_port, hfov_deg=cam.hfov_deg,
                                       aspect=cam.width_px / cam.height_px)
         loop.start()

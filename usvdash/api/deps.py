@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import Depends, HTTPException, Request
 
 from usvdash.api.auth import Authenticator, Principal
-from usvdash.pipeline.runner import LiveLoop
+from usvdash.live import LiveLoop
 
 
 def get_loop(request: Request) -> LiveLoop:

@@ -19,7 +19,7 @@ from usvdash.api.schemas import (
     TargetRequest,
 )
 from usvdash.control import available_controllers
-from usvdash.control.safety import SafetyError
+from usvdash.control.supervisor import SupervisorError
 from usvdash.errors import ConfigError
 from usvdash.pipeline.trackers import available as trackers_available
 from usvdash.pipeline.trackers.registry import describe as describe_trackers
@@ -35,8 +35,9 @@ def _status(loop: LoopDep, who: Viewer) -> dict[str, Any]:
     return status
 
 
-def _conflict(exc: Exception) -> HTTPException:
-    return HTTPException(409, str(exc))
+def _conflict(exc: SupervisorError) -> HTTPException:
+    """403 for a command that needs the control lease someone else holds, 409 for other states."""
+    return HTTPException(403 if exc.reason == "no_lease" else 409, str(exc))
 
 
 @router.post("/login", response_model=LoginResponse)
@@ -98,7 +99,9 @@ def selection(body: SelectionRequest, loop: LoopDep, who: Operator) -> dict[str,
         if name is None:
             continue
         try:
-            switch(name)
+            switch(who.client_id, name)
+        except SupervisorError as exc:
+            raise _conflict(exc) from None
         except ConfigError as exc:
             raise HTTPException(422, f"{field}: {exc}") from None
     return _status(loop, who)
@@ -106,30 +109,38 @@ def selection(body: SelectionRequest, loop: LoopDep, who: Operator) -> dict[str,
 
 @router.post("/target")
 def set_target(body: TargetRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
-    width, height = loop.frame_size()
-    box = Box.from_normalized(body.x0, body.y0, body.x1, body.y1, width, height)
-    loop.select_target(box)
+    size = loop.frame_size()
+    if size is None:
+        raise HTTPException(409, "no camera frame yet: wait for the video before picking a target")
+    box = Box.from_normalized(body.x0, body.y0, body.x1, body.y1, *size)
+    try:
+        loop.select_target(who.client_id, box)
+    except SupervisorError as exc:
+        raise _conflict(exc) from None
     return {"box": list(box.as_tuple())}
 
 
 @router.delete("/target")
 def clear_target(loop: LoopDep, who: Operator) -> dict[str, Any]:
-    loop.clear_target()
+    try:
+        loop.clear_target(who.client_id)
+    except SupervisorError as exc:
+        raise _conflict(exc) from None
     return _status(loop, who)
 
 
 @router.post("/lease")
 def take_lease(loop: LoopDep, who: Operator, body: LeaseRequest | None = None) -> dict[str, Any]:
     try:
-        loop.safety.acquire_lease(who.client_id, take_over=bool(body and body.take_over))
-    except SafetyError as exc:
+        loop.acquire_lease(who.client_id, take_over=bool(body and body.take_over))
+    except SupervisorError as exc:
         raise _conflict(exc) from None
     return _status(loop, who)
 
 
 @router.delete("/lease")
 def release_lease(loop: LoopDep, who: Operator) -> dict[str, Any]:
-    loop.safety.release_lease(who.client_id)
+    loop.release_lease(who.client_id)
     return _status(loop, who)
 
 
@@ -137,14 +148,14 @@ def release_lease(loop: LoopDep, who: Operator) -> dict[str, Any]:
 def arm(loop: LoopDep, who: Operator) -> dict[str, Any]:
     try:
         loop.arm(who.client_id)
-    except SafetyError as exc:
+    except SupervisorError as exc:
         raise _conflict(exc) from None
     return _status(loop, who)
 
 
 @router.post("/disarm")
 def disarm(loop: LoopDep, who: Operator) -> dict[str, Any]:
-    loop.safety.disarm()
+    loop.disarm(who.client_id)
     return _status(loop, who)
 
 
@@ -157,8 +168,8 @@ def estop(loop: LoopDep, who: Operator) -> dict[str, Any]:
 @router.post("/reset")
 def reset(loop: LoopDep, who: Operator, body: ResetRequest | None = None) -> dict[str, Any]:
     try:
-        loop.safety.reset_estop(confirm=bool(body and body.confirm))
-    except SafetyError as exc:
+        loop.reset_estop(who.client_id, confirm=bool(body and body.confirm))
+    except SupervisorError as exc:
         raise _conflict(exc) from None
     return _status(loop, who)
 
@@ -172,14 +183,19 @@ def get_environment(loop: LoopDep, who: Viewer) -> dict[str, Any]:
 def put_environment(body: EnvironmentRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
     changes = body.model_dump(exclude_none=True)
     try:
-        return loop.set_environment(**changes)
+        return loop.set_environment(who.client_id, **changes)
+    except SupervisorError as exc:
+        raise _conflict(exc) from None
     except ConfigError as exc:
         raise HTTPException(422, str(exc)) from None
 
 
 @router.post("/sim/reset")
 def reset_sim(loop: LoopDep, who: Operator, body: SimResetRequest | None = None) -> dict[str, Any]:
-    loop.reset_world(body.seed if body else None)
+    try:
+        loop.reset_world(who.client_id, body.seed if body else None)
+    except SupervisorError as exc:
+        raise _conflict(exc) from None
     return _status(loop, who)
 
 

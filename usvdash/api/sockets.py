@@ -16,7 +16,7 @@ from pydantic import Field, TypeAdapter, ValidationError
 
 from usvdash.api.auth import Principal, origin_allowed
 from usvdash.api.schemas import EstopMessage, HeartbeatMessage, ManualMessage
-from usvdash.control.safety import SafetyError
+from usvdash.control.supervisor import SupervisorError
 
 router = APIRouter()
 
@@ -97,7 +97,7 @@ async def control(ws: WebSocket) -> None:
     loop = ws.app.state.loop
     limiter = _RateLimiter(api.max_messages_per_s)
     client = principal.client_id
-    loop.control_socket_opened(client)
+    loop.control_link_opened(client)
     try:
         while True:
             text = await ws.receive_text()
@@ -113,7 +113,7 @@ async def control(ws: WebSocket) -> None:
     except (WebSocketDisconnect, RuntimeError, ConnectionError, asyncio.CancelledError):
         pass
     finally:
-        loop.control_socket_closed(client)
+        loop.control_link_closed(client)
 
 
 def _handle_control(loop, client: str, text: str) -> dict | None:
@@ -128,9 +128,9 @@ def _handle_control(loop, client: str, text: str) -> dict | None:
         if isinstance(message, EstopMessage):
             loop.estop(client)
         elif isinstance(message, ManualMessage):
-            loop.safety.manual(client, message.surge, message.yaw)
+            loop.manual(client, message.surge, message.yaw)
         else:
-            loop.safety.heartbeat(client)
-    except (SafetyError, ValueError) as exc:
+            loop.heartbeat(client)
+    except (SupervisorError, ValueError) as exc:
         return {"type": "error", "detail": str(exc)}
     return None

@@ -35,8 +35,8 @@ Verdict = Literal["none", "tracking", "doubtful", "lost"]
 class ReacquireParams:
     """How close to the predicted bearing a re-acquired box must be to count as the target."""
 
-    gate_rad: float = 0.15
-    gate_growth_rad_s: float = 0.15
+    gate_rad: float = 0.1
+    gate_growth_rad_s: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("gate_rad", "gate_growth_rad_s"):

@@ -306,9 +306,11 @@ class Supervisor:
     # ------------------------------------------------------------------ state
     @property
     def mode(self) -> Mode:
-        """The last step's mode; "estop" at once when latched."""
+        """The last step's mode; "estop" at once when latched, "idle" at once when reset."""
         with self._lock:
-            return "estop" if self._arming.estopped else self._last.mode
+            if self._arming.estopped:
+                return "estop"
+            return "idle" if self._last.mode == "estop" else self._last.mode
 
     @property
     def last_decision(self) -> GateDecision:

@@ -98,6 +98,7 @@ class LiveLoop:
         clock: the supervisor's clock (operator heartbeats, manual commands): the wall clock
             for ``serve``, the backend's clock for trials.
         tracker: the tracker to start with (default: ``pipeline.tracker`` from the settings).
+        publish: publish video and telemetry on the bus (a trial records its own series).
     """
 
     def __init__(
@@ -109,11 +110,13 @@ class LiveLoop:
         backend: WorldBackend | None = None,
         clock: Callable[[], float] = time.monotonic,
         tracker: SwitchableTracker | None = None,
+        publish: bool = True,
     ) -> None:
         if not sim_speed > 0:
             raise ConfigError(f"sim_speed must be > 0, got {sim_speed}")
         self.settings = settings
         self.sim_speed = sim_speed
+        self.publish = publish
         self.bus = bus or TelemetryBus()
         self.backend = backend or build_backend(settings)
         limits = settings.vehicle.thrusters
@@ -159,7 +162,8 @@ class LiveLoop:
         elif out.verdict == "none":
             self._faults.pop("tracker", None)
         self._latest = out
-        self._publish_frame(frame.image, out, shown_wall_s)
+        if self.publish:
+            self._publish_frame(frame.image, out, shown_wall_s)
         return out
 
     def control_once(self, dt_s: float) -> ControlOutput:
@@ -179,7 +183,8 @@ class LiveLoop:
         out = self.control.step(nav, setpoint, self.health(now_s), dt_s)
         self._last_control = out
         self.backend.advance(out.thrust, dt_s)
-        self._publish_telemetry(out, nav)
+        if self.publish:
+            self._publish_telemetry(out, nav)
         return out
 
     @property

@@ -15,6 +15,8 @@ footing. With ``e(t)`` a signal sampled every ``dt``:
   energy ``sum (|T_L| + |T_R|) dt`` (N s); time saturated: time the mixer clipped a demand (s).
 - in view: % of frames whose visibility is not ``out_of_view``; fully visible: % ``visible``.
 - track losses: track -> not-track transitions of guidance; longest loss (s).
+- supervisor holds and losses: how often the supervisor held the boat (zero thrust on a lost track,
+  after ``safety.coast_s``) and how often the loss verdict said "lost"; hold time (s).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usvdash.trials.runner import VIS_CODES
+from usvdash.trials.runner import GATE_MODES, VIS_CODES
 
 METRIC_UNITS: dict[str, str] = {
     "heading_iae_rad_s": "rad s",
@@ -45,6 +47,9 @@ METRIC_UNITS: dict[str, str] = {
     "max_loss_s": "s",
     "min_distance_m": "m",
     "faults": "steps",
+    "holds": "count",
+    "supervisor_losses": "count",
+    "hold_time_s": "s",
 }
 """Every metric a run reports, with its unit (the CSV and report use this order)."""
 
@@ -135,4 +140,8 @@ def compute_metrics(series: dict[str, np.ndarray], opts: MetricOptions | None = 
         "max_loss_s": float(longest * dt_cam),
         "min_distance_m": float(dist.min()),
         "faults": float(series["ctl_fault"].sum()),
+        "holds": float(series.get("meta_holds", np.asarray(0.0))),
+        "supervisor_losses": float(series.get("meta_losses", np.asarray(0.0))),
+        "hold_time_s": float(np.sum(series["ctl_gate"] == GATE_MODES.index("hold")) * dt_c)
+        if "ctl_gate" in series else 0.0,
     }

@@ -56,7 +56,7 @@ def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
         params = s.pipeline.tracker_params if spec.tracker == s.pipeline.tracker else {}
         tracker = SwitchableTracker(spec.tracker, **params)
     s = s.model_copy(update={"control": s.control.model_copy(update={"controller": spec.controller})})
-    loop = LiveLoop(s, backend=backend, clock=backend.now_s, tracker=tracker)
+    loop = LiveLoop(s, backend=backend, clock=backend.now_s, tracker=tracker, publish=False)
     first_box = backend.truth_box()
     if first_box is None:
         raise ConfigError(f"trial {spec.key}: the target is not in view at t = 0")

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
 
 from usvdash.errors import ConfigError
@@ -245,6 +245,14 @@ class Settings(BaseSettings):
         # Environment wins over the YAML file (passed as init values).
         return (env_settings, init_settings)
 
+    @model_validator(mode="after")
+    def _check_plugins(self) -> Settings:
+        """Plug-in names and parameters against their registries, so a typo fails at load."""
+        from usvdash.plugin_settings import check_plugin_settings
+
+        check_plugin_settings(self)
+        return self
+
 
 def load_settings(path: str | Path | None = None, **overrides: Any) -> Settings:
     """Settings from a YAML file (or ``$USVDASH_CONFIG``), environment, then ``overrides``.
@@ -293,6 +301,10 @@ def format_validation_error(exc: ValidationError) -> str:
     """One line per problem: ``sim.camera.width_px: Input should be less than or equal to 1920``."""
     lines = []
     for err in exc.errors():
+        cause = (err.get("ctx") or {}).get("error")
+        if isinstance(cause, ConfigError):  # a validator's own message already names the field
+            lines.append(str(cause))
+            continue
         loc = ".".join(str(p) for p in err["loc"])
         lines.append(f"{loc}: {err['msg']} (got {err.get('input')!r})")
     return "; ".join(lines)

@@ -168,7 +168,7 @@ def test_unknown_controller_lists_choices() -> None:
 
 @pytest.mark.parametrize(("name", "valid"), [("pid", "kp_psi_n_rad"), ("smc", "lambda_1_s"), ("lqr", "psi_max_rad")])
 def test_unknown_gain_lists_valid_gains(name: str, valid: str) -> None:
-    with pytest.raises(ConfigError, match=f"{name} gain 'kp' unknown; valid gains: .*{valid}"):
+    with pytest.raises(ConfigError, match=f"controller '{name}' has no parameter 'kp'; choose from: .*{valid}"):
         make_controller(name, kp=1.0)
 
 

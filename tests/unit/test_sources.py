@@ -74,7 +74,7 @@ def test_video_source_loop_and_bad_inputs(clip: Path, tmp_path: Path) -> None:
     frames = [source.read() for _ in range(45)]
     source.close()
     assert index_of(frames[40]) == 0 and frames[44].t_s == pytest.approx(44 / 25.0)
-    with pytest.raises(ConfigError, match="source 'video': missing a required argument: 'path'"):
+    with pytest.raises(ConfigError, match="source 'video' needs parameter 'path'"):
         make_source("video")
     with pytest.raises(ConfigError, match="is not a file"):
         make_source("video", path=tmp_path / "missing.mp4")

@@ -40,7 +40,7 @@ def test_every_tracker_has_description_docstring_and_frozen_params(name: str) ->
 @pytest.mark.models
 @pytest.mark.parametrize("name", [n for n in NAMES if n != "oracle"])
 def test_unknown_params_are_named(name: str) -> None:
-    with pytest.raises(ConfigError, match=r"no parameter\(s\) bogus_knob.*allowed:"):
+    with pytest.raises(ConfigError, match=f"tracker '{name}' has no parameter 'bogus_knob'; choose from: "):
         make_tracker(name, bogus_knob=1)
 
 

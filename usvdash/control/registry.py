@@ -1,42 +1,49 @@
-"""Controller registry: name -> PluginSpec (module, class, one-line description), imported lazily."""
+"""Controller registry: name -> PluginSpec (module, class, gains dataclass), imported lazily.
+
+The gains dataclass is the parameter list (``control.gains.<name>`` in the settings); the plant
+(``vehicle``) and the thruster limits (``thrusters``) are injected by whoever builds the loop.
+"""
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
 from usvdash.config import ThrusterSettings, VehicleSettings
-from usvdash.control.base import Controller
-from usvdash.errors import UnknownNameError
-from usvdash.registry import PluginSpec
+from usvdash.control.base import Controller, check_gains
+from usvdash.registry import PluginSpec, Registry
 
-CONTROLLERS: dict[str, PluginSpec] = {
+CONTROLLERS: Registry[Controller] = Registry(
+    "controller", check_params=lambda name, cls, gains: check_gains(name, cls, gains)
+)
+"""The gains' value rules (finite, > 0, ...) are ``check_gains``'s, at load as at build."""
+for _name, _spec in {
     "pid": PluginSpec(
         "usvdash.control.pid", "PidController",
         "PID heading (gyro derivative, filtered, anti-windup) + PI surge with drag feed-forward",
+        params="usvdash.control.pid:PidGains", injected=("vehicle", "thrusters"),
     ),
     "smc": PluginSpec(
         "usvdash.control.smc", "SmcController",
         "sliding mode heading and surge with a boundary layer (sat) against chattering",
+        params="usvdash.control.smc:SmcGains", injected=("vehicle", "thrusters"),
     ),
     "lqr": PluginSpec(
         "usvdash.control.lqr", "LqrController",
         "LQR on the error state with integral action, Bryson weights, Riccati gains",
+        params="usvdash.control.lqr:LqrGains", injected=("vehicle", "thrusters"),
     ),
-}
+}.items():
+    CONTROLLERS.register(_name, _spec)
 
 
 def available_controllers() -> dict[str, str]:
     """``{name: one-line description}`` of every registered controller."""
-    return {name: spec.description for name, spec in CONTROLLERS.items()}
+    return {name: spec.description for name, spec in CONTROLLERS.specs().items()}
 
 
 def controller_class(name: str) -> type:
     """The controller class behind ``name`` (imports its module)."""
-    if name not in CONTROLLERS:
-        raise UnknownNameError("controller", name, CONTROLLERS)
-    spec = CONTROLLERS[name]
-    return getattr(importlib.import_module(spec.module), spec.factory)
+    return CONTROLLERS.factory(name)  # type: ignore[return-value]
 
 
 def make_controller(
@@ -59,5 +66,4 @@ def make_controller(
         An object with ``reset()``, ``step(state, setpoint, dt_s) -> Wrench``, ``fault`` and
         ``bumpless(state, setpoint, wrench)`` (preload for a runtime switch).
     """
-    cls = controller_class(name)
-    return cls(vehicle=vehicle, thrusters=thrusters, **gains)
+    return CONTROLLERS.make(name, vehicle=vehicle, thrusters=thrusters, **gains)

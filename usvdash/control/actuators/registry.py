@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any, Protocol, runtime_checkable
 
-from usvdash.registry import PluginSpec, build
+from usvdash.registry import PluginSpec, Registry
 from usvdash.types import Thrust
 
 
@@ -21,25 +21,27 @@ class Actuator(Protocol):
     def stop(self) -> None: ...
 
 
-ACTUATORS: dict[str, PluginSpec] = {
-    "sim": PluginSpec(
-        "usvdash.control.actuators.sim", "SimActuator", "the embedded simulator's thrusters"
-    ),
-    "can": PluginSpec(
-        "usvdash.control.actuators.can",
-        "VescCanActuator",
-        "two VESC motor controllers on a CAN bus (python-can), current control",
-    ),
-    "mavlink": PluginSpec(
-        "usvdash.control.actuators.mavlink",
-        "MavlinkActuator",
-        "an ArduPilot skid-steer boat via RC overrides over MAVLink (needs pymavlink)",
-    ),
-}
+ACTUATORS: Registry[Actuator] = Registry("actuator")
+"""Each family's constructor keywords are its parameters (``control.actuator_params``)."""
+ACTUATORS.register("sim", PluginSpec(
+    "usvdash.control.actuators.sim", "SimActuator", "the embedded simulator's thrusters",
+    injected=("world",),
+))
+ACTUATORS.register("can", PluginSpec(
+    "usvdash.control.actuators.can", "VescCanActuator",
+    "two VESC motor controllers on a CAN bus (python-can), current control",
+    needs=("can",),
+))
+ACTUATORS.register("mavlink", PluginSpec(
+    "usvdash.control.actuators.mavlink", "MavlinkActuator",
+    "an ArduPilot skid-steer boat via RC overrides over MAVLink (needs pymavlink)",
+    needs=("pymavlink",),
+))
 
 
 def actuator_names() -> list[str]:
-    return sorted(ACTUATORS)
+    """The registered actuator names, sorted."""
+    return sorted(ACTUATORS.names())
 
 
 def make_actuator(name: str, **params: Any) -> Actuator:
@@ -52,6 +54,6 @@ def make_actuator(name: str, **params: Any) -> Actuator:
 
     Raises:
         UnknownNameError: ``name`` is not registered (the message lists the choices).
-        ConfigError: a parameter is unknown or invalid.
+        ConfigError: a parameter is unknown or invalid (``world`` is the loop's to pass).
     """
-    return build("actuator", name, ACTUATORS, params)
+    return ACTUATORS.make(name, **params)

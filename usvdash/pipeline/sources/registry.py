@@ -1,30 +1,37 @@
-"""The frame-source plug point: name -> (module, factory), imported only when made."""
+"""The frame-source plug point: name -> PluginSpec (module, class), imported only when made.
+
+The simulator's camera gets ``world``, ``fps`` and ``lock`` from the loop (injected), so the
+settings give none of them.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
 from usvdash.pipeline.sources.base import FrameSource
-from usvdash.registry import PluginSpec, build
+from usvdash.registry import PluginSpec, Registry
 
-SOURCES: dict[str, PluginSpec] = {
-    "sim": PluginSpec("usvdash.pipeline.sources.sim", "SimSource", "the simulator's camera"),
-    "video": PluginSpec(
-        "usvdash.pipeline.sources.video", "VideoFileSource", "a video file, every frame"
-    ),
-    "images": PluginSpec(
-        "usvdash.pipeline.sources.images", "ImageFolderSource", "a folder of images at a set fps"
-    ),
-    "camera": PluginSpec(
-        "usvdash.pipeline.sources.camera",
-        "CameraSource",
-        "a live camera: device index, RTSP/HTTP URL, or a file played in real time",
-    ),
-}
+SOURCES: Registry[FrameSource] = Registry("source")
+"""Each source's constructor keywords are its parameters (``pipeline.source_params``)."""
+SOURCES.register("sim", PluginSpec(
+    "usvdash.pipeline.sources.sim", "SimSource", "the simulator's camera",
+    injected=("world", "fps", "lock"),
+))
+SOURCES.register("video", PluginSpec(
+    "usvdash.pipeline.sources.video", "VideoFileSource", "a video file, every frame",
+))
+SOURCES.register("images", PluginSpec(
+    "usvdash.pipeline.sources.images", "ImageFolderSource", "a folder of images at a set fps",
+))
+SOURCES.register("camera", PluginSpec(
+    "usvdash.pipeline.sources.camera", "CameraSource",
+    "a live camera: device index, RTSP/HTTP URL, or a file played in real time",
+))
 
 
 def source_names() -> list[str]:
-    return sorted(SOURCES)
+    """The registered source names, sorted."""
+    return sorted(SOURCES.names())
 
 
 def make_source(name: str, **params: Any) -> FrameSource:
@@ -40,4 +47,4 @@ def make_source(name: str, **params: Any) -> FrameSource:
         UnknownNameError: ``name`` is not registered (lists the choices).
         ConfigError: a parameter is unknown or invalid, or the source cannot be opened.
     """
-    return build("source", name, SOURCES, params)
+    return SOURCES.make(name, **params)

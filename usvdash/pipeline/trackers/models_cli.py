@@ -44,10 +44,10 @@ def _expand(names: list[str]) -> list[str]:
 
     out: list[str] = []
     for name in names:
-        if name in BUILTIN and BUILTIN[name].model_files:
-            out.extend(BUILTIN[name].model_files)
+        if name in BUILTIN and BUILTIN[name].needs:
+            out.extend(BUILTIN[name].needs)
         else:
-            choices = [*models.MODEL_FILES, *(n for n, s in BUILTIN.items() if s.model_files)]
+            choices = [*models.MODEL_FILES, *(n for n, s in BUILTIN.items() if s.needs)]
             check_choice("model file or tracker", name, choices)
             out.append(name)
     return list(dict.fromkeys(out))

@@ -1,4 +1,4 @@
-"""The tracker registry: name -> spec (module, factory, model files), imported only when used.
+"""The tracker registry: name -> ``PluginSpec`` (module, factory, params dataclass, model files).
 
 Listing trackers (``available()``, ``describe()``) imports no tracker family and loads no model;
 ``make_tracker()`` imports the one family it needs. Plug-ins from the ``usvdash.trackers``
@@ -7,76 +7,65 @@ entry-point group join the table (built-in names win).
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
-from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.pipeline.trackers import models
 from usvdash.pipeline.trackers.base import Tracker
+from usvdash.registry import PluginSpec, Registry
 
-
-@dataclass(frozen=True)
-class TrackerSpec:
-    """How to build one tracker: ``module:factory(**params)``, and the model files it needs."""
-
-    name: str
-    module: str
-    factory: str
-    description: str
-    model_files: tuple[str, ...] = ()
-    origin: str = "built-in"
-    load: Callable[[], Callable[..., Tracker]] | None = None
-    """Loader of the factory (plug-ins: the entry point's ``load``); None: import ``module``."""
-
-    def factory_callable(self) -> Callable[..., Tracker]:
-        if self.load is not None:
-            return self.load()
-        return getattr(importlib.import_module(self.module), self.factory)  # type: ignore[no-any-return]
-
+GROUP = "usvdash.trackers"
+"""Entry-point group of external trackers (docs/trackers.md)."""
 
 _FAMILY = "usvdash.pipeline.trackers."
-BUILTIN: dict[str, TrackerSpec] = {
-    s.name: s
-    for s in (
-        TrackerSpec("mil", _FAMILY + "opencv_classic", "make_mil",
-                    "OpenCV MIL: online boosting on Haar features; slow, drifts on water (no score)"),
-        TrackerSpec("kcf", _FAMILY + "opencv_classic", "make_kcf",
-                    "OpenCV KCF: kernelised correlation filter; fast, fixed scale, loses targets early"),
-        TrackerSpec("csrt", _FAMILY + "opencv_classic", "make_csrt",
-                    "OpenCV CSRT: discriminative correlation filter with channel/spatial reliability"),
-        TrackerSpec("nanotrack", _FAMILY + "nanotrack", "make_nanotrack",
-                    "NanoTrack v2 (cv2.TrackerNano): light Siamese tracker, the default",
-                    ("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx")),
-        TrackerSpec("vittrack", _FAMILY + "vittrack", "make_vittrack",
-                    "VitTrack (cv2.TrackerVit): vision transformer; its score drops on loss",
-                    ("vittrack.onnx",)),
-        TrackerSpec("nanotrack3", _FAMILY + "nanotrack3", "make_nanotrack3",
-                    "NanoTrack v3: Siamese tracker with usvdash's own pre/post-processing and "
-                    "widened-search re-acquisition",
-                    ("nanotrack_v3_backbone.onnx", "nanotrack_v3_head.onnx")),
-        TrackerSpec("oracle", _FAMILY + "oracle", "make_oracle",
-                    "Ground truth from the simulator (controller trials); ignores the pixels"),
-    )
+BUILTIN: dict[str, PluginSpec] = {
+    "mil": PluginSpec(
+        _FAMILY + "opencv_classic", "make_mil",
+        "OpenCV MIL: online boosting on Haar features; slow, drifts on water (no score)",
+        params=_FAMILY + "opencv_classic:MilParams",
+    ),
+    "kcf": PluginSpec(
+        _FAMILY + "opencv_classic", "make_kcf",
+        "OpenCV KCF: kernelised correlation filter; fast, fixed scale, loses targets early",
+        params=_FAMILY + "opencv_classic:KcfParams",
+    ),
+    "csrt": PluginSpec(
+        _FAMILY + "opencv_classic", "make_csrt",
+        "OpenCV CSRT: discriminative correlation filter with channel/spatial reliability",
+        params=_FAMILY + "opencv_classic:CsrtParams",
+    ),
+    "nanotrack": PluginSpec(
+        _FAMILY + "nanotrack", "make_nanotrack",
+        "NanoTrack v2 (cv2.TrackerNano): light Siamese tracker, the default",
+        params=_FAMILY + "nanotrack:NanoTrackParams",
+        needs=("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx"),
+    ),
+    "vittrack": PluginSpec(
+        _FAMILY + "vittrack", "make_vittrack",
+        "VitTrack (cv2.TrackerVit): vision transformer; its score drops on loss",
+        params=_FAMILY + "vittrack:VitTrackParams",
+        needs=("vittrack.onnx",),
+    ),
+    "nanotrack3": PluginSpec(
+        _FAMILY + "nanotrack3", "make_nanotrack3",
+        "NanoTrack v3: Siamese tracker with usvdash's own pre/post-processing and "
+        "widened-search re-acquisition",
+        params=_FAMILY + "nanotrack3:NanoTrack3Params",
+        needs=("nanotrack_v3_backbone.onnx", "nanotrack_v3_head.onnx"),
+    ),
+    "oracle": PluginSpec(
+        _FAMILY + "oracle", "make_oracle",
+        "Ground truth from the simulator (controller trials); ignores the pixels",
+        params=_FAMILY + "oracle:OracleParams",
+        injected=("ground_truth",),
+    ),
 }
+"""The built-in families; ``needs`` are model files in the model cache."""
 
-
-def specs() -> dict[str, TrackerSpec]:
-    """Built-in specs plus discovered plug-ins (built-in names win)."""
-    from usvdash.pipeline.trackers.plugins import discover
-
-    table = dict(BUILTIN)
-    for name, spec in discover().items():
-        table.setdefault(name, spec)
-    return table
-
-
-def get_spec(name: str) -> TrackerSpec:
-    table = specs()
-    if name not in table:
-        raise UnknownNameError("tracker", name, table)
-    return table[name]
+TRACKERS: Registry[Tracker] = Registry(
+    "tracker", group=GROUP, check_needs=lambda spec: models.missing_reason(spec.needs)
+)
+for _name, _spec in BUILTIN.items():
+    TRACKERS.register(_name, _spec)
 
 
 def make_tracker(name: str, **params: Any) -> Tracker:
@@ -92,42 +81,18 @@ def make_tracker(name: str, **params: Any) -> Tracker:
         that cannot be imported);
         ModelFileMissing / ModelFileCorrupt saying how to fetch the model files.
     """
-    spec = get_spec(name)
-    for file_name in spec.model_files:
-        models.model_path(file_name)  # raises with the fix before any import of the family
-    try:
-        factory = spec.factory_callable()
-    except ImportError as exc:
-        if spec.origin == "built-in":
-            raise
-        raise ConfigError(f"tracker '{name}' ({spec.origin}) cannot be loaded: {exc}") from exc
-    return factory(**params)
+    spec = TRACKERS.spec(name)
+    if spec.origin == "built-in":
+        for file_name in spec.needs:
+            models.model_path(file_name)  # raises with the fix before any import of the family
+    return TRACKERS.make(name, **params)
 
 
 def available() -> dict[str, str | None]:
     """``{name: None}`` for trackers ready to build, ``{name: reason}`` for the others."""
-    out: dict[str, str | None] = {}
-    for name, spec in specs().items():
-        if spec.origin != "built-in":
-            from usvdash.pipeline.trackers.plugins import plugin_reason
-
-            out[name] = plugin_reason(spec)
-        else:
-            out[name] = models.missing_reason(spec.model_files)
-    return out
+    return TRACKERS.available()
 
 
 def describe() -> list[dict[str, Any]]:
     """One entry per tracker for the dashboard's select: name, description, needs_models, ready, reason."""
-    ready = available()
-    return [
-        {
-            "name": s.name,
-            "description": s.description,
-            "needs_models": list(s.model_files),
-            "ready": ready[s.name] is None,
-            "reason": ready[s.name],
-            "origin": s.origin,
-        }
-        for s in specs().values()
-    ]
+    return [row | {"needs_models": row["needs"]} for row in TRACKERS.describe()]

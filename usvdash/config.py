@@ -9,6 +9,7 @@ setting is an error that names it instead of a silent new option.
 from __future__ import annotations
 
 import os
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any, Literal
 
@@ -248,10 +249,15 @@ class Settings(BaseSettings):
     @model_validator(mode="after")
     def _check_plugins(self) -> Settings:
         """Plug-in names and parameters against their registries, so a typo fails at load."""
-        from usvdash.plugin_settings import check_plugin_settings
+        if _CHECK_PLUGINS.get():
+            from usvdash.plugin_settings import check_plugin_settings
 
-        check_plugin_settings(self)
+            check_plugin_settings(self)
         return self
+
+
+_CHECK_PLUGINS: ContextVar[bool] = ContextVar("usvdash_check_plugins", default=True)
+"""False only inside ``load_settings`` while overrides are still to be applied."""
 
 
 def load_settings(path: str | Path | None = None, **overrides: Any) -> Settings:
@@ -269,28 +275,37 @@ def load_settings(path: str | Path | None = None, **overrides: Any) -> Settings:
         if not isinstance(loaded, dict):
             raise ConfigError(f"settings file '{p}' must hold a mapping at the top level")
         data = loaded
+    # With overrides, plug-ins are checked once, after all of them: a source and its
+    # parameters given as two overrides must not fail in between.
+    token = _CHECK_PLUGINS.set(not overrides)
     try:
         settings = Settings(**data)
-        for dotted, value in overrides.items():
-            settings = with_override(settings, dotted, value)
-        return settings
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc)) from None
+    finally:
+        _CHECK_PLUGINS.reset(token)
+    return with_overrides(settings, overrides) if overrides else settings
 
 
 def with_override(settings: Settings, dotted: str, value: Any) -> Settings:
     """A copy of ``settings`` with one dotted field (``sim.sea.state``) replaced and validated."""
-    parts = dotted.replace("__", ".").split(".")
+    return with_overrides(settings, {dotted: value})
+
+
+def with_overrides(settings: Settings, overrides: dict[str, Any]) -> Settings:
+    """A copy of ``settings`` with dotted fields replaced, validated once, all together."""
     dumped = settings.model_dump()
-    node = dumped
-    for part in parts[:-1]:
-        if not isinstance(node, dict) or part not in node:
-            raise ConfigError(f"setting '{dotted}' unknown (no section '{part}')")
-        node = node[part]
-    if parts[-1] not in node:
-        raise ConfigError(f"setting '{dotted}' unknown; '{'.'.join(parts[:-1]) or 'root'}' has: "
-                          f"{', '.join(sorted(node))}")
-    node[parts[-1]] = value
+    for dotted, value in overrides.items():
+        parts = dotted.replace("__", ".").split(".")
+        node = dumped
+        for part in parts[:-1]:
+            if not isinstance(node, dict) or part not in node:
+                raise ConfigError(f"setting '{dotted}' unknown (no section '{part}')")
+            node = node[part]
+        if parts[-1] not in node:
+            raise ConfigError(f"setting '{dotted}' unknown; '{'.'.join(parts[:-1]) or 'root'}' has: "
+                              f"{', '.join(sorted(node))}")
+        node[parts[-1]] = value
     try:
         return Settings.model_validate(dumped)
     except ValidationError as exc:

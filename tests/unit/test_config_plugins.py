@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parents[2]
      r"pipeline\.tracker_params: tracker 'vittrack': tracking_score_threshold must be in \[0, 1\]"),
     ({"pipeline.source": "webcam"}, r"pipeline\.source: source 'webcam' unknown; choose one of: camera, images, sim, video"),
     ({"pipeline.source": "video"}, r"pipeline\.source_params: source 'video' needs parameter 'path'$"),
-    ({"pipeline": {"source": "video", "source_params": {"pth": "a.mp4"}}},  # one override: both at once
+    ({"pipeline.source": "video", "pipeline.source_params": {"pth": "a.mp4"}},
      r"pipeline\.source_params: source 'video' has no parameter 'pth'; choose from: path, hfov_deg,"),
     ({"pipeline.source_params": {"fps": 10.0}},
      r"pipeline\.source_params: source 'sim' parameter 'fps' is set by the loop at build time"),
@@ -86,6 +86,10 @@ def test_good_plugin_settings_load(tmp_path: Path) -> None:
     )
     s = load_settings(path)
     assert s.pipeline.source_params["path"] == "clip.mp4" and s.control.actuator_params["left_id"] == 3
+    # overrides are checked together: a source and its parameters may be two of them
+    overrides: dict[str, Any] = {"pipeline.source": "images", "pipeline.source_params": {"path": "frames/", "fps": 5}}
+    s = load_settings(**overrides)
+    assert s.pipeline.source == "images"
     load_settings(**{"pipeline.tracker": "oracle"})  # ground_truth is the trial's to inject
 
 

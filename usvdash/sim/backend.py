@@ -41,7 +41,7 @@ class SimNav:
         lock: held while reading, if the world is stepped from another thread.
     """
 
-    def __init__(self, world: World, lock: Any = None) -> None:
+    def __init__(self, *, world: World, lock: Any = None) -> None:
         self.world = world
         self._lock = lock if lock is not None else threading.Lock()
 
@@ -107,7 +107,7 @@ class SimBackend:
         self.frames: FrameSource = frames or SimSource(
             camera, fps=settings.sim.camera.fps, lock=self.lock
         )
-        self.nav: NavSource = nav or SimNav(self.world, self.lock)
+        self.nav: NavSource = nav or SimNav(world=self.world, lock=self.lock)
         self.actuator: Actuator = actuator or SimActuator(self.world)
 
     # ------------------------------------------------------------------ the loop's side

@@ -1,25 +1,33 @@
-"""The navigation plug point: name -> (module, factory), imported only when made."""
+"""The navigation plug point: name -> PluginSpec (module, class), imported only when made.
+
+The simulator's navigation gets ``world`` and ``lock`` from its backend (injected), so the
+settings give neither.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
 from usvdash.pipeline.nav.base import NavSource
-from usvdash.registry import PluginSpec, build
+from usvdash.registry import PluginSpec, Registry
 
-NAV_SOURCES: dict[str, PluginSpec] = {
-    "sim": PluginSpec("usvdash.sim.backend", "SimNav", "the simulator's IMU, DVL and LiDAR"),
-    "scripted": PluginSpec(
-        "usvdash.pipeline.nav.scripted", "ScriptedNav", "a constant state or a table of samples"
-    ),
-    "replay": PluginSpec(
-        "usvdash.pipeline.nav.scripted", "ReplayNav", "a logged telemetry CSV played back"
-    ),
-}
+NAV_SOURCES: Registry[NavSource] = Registry("nav source")
+"""Each source's constructor keywords are its parameters (``pipeline.nav_params``)."""
+NAV_SOURCES.register("sim", PluginSpec(
+    "usvdash.sim.backend", "SimNav", "the simulator's IMU, DVL, GNSS and LiDAR",
+    injected=("world", "lock"),
+))
+NAV_SOURCES.register("scripted", PluginSpec(
+    "usvdash.pipeline.nav.scripted", "ScriptedNav", "a constant state or a table of samples",
+))
+NAV_SOURCES.register("replay", PluginSpec(
+    "usvdash.pipeline.nav.scripted", "ReplayNav", "a logged telemetry CSV played back",
+))
 
 
 def nav_names() -> list[str]:
-    return sorted(NAV_SOURCES)
+    """The registered navigation source names, sorted."""
+    return sorted(NAV_SOURCES.names())
 
 
 def make_nav(name: str, **params: Any) -> NavSource:
@@ -29,4 +37,4 @@ def make_nav(name: str, **params: Any) -> NavSource:
         UnknownNameError: ``name`` is not registered (lists the choices).
         ConfigError: a parameter is unknown or invalid.
     """
-    return build("nav source", name, NAV_SOURCES, params)
+    return NAV_SOURCES.make(name, **params)

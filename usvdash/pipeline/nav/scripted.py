@@ -54,8 +54,8 @@ class ScriptedNav:
 
     def __init__(
         self,
-        rows: Sequence[Mapping[str, Any]] | None = None,
         *,
+        rows: Sequence[Mapping[str, Any]] | None = None,
         psi_rad: float = 0.0,
         u_m_s: float = 0.0,
         r_rad_s: float = 0.0,
@@ -158,9 +158,9 @@ class ReplayNav(ScriptedNav):
         stale_after_s: after the log ends, the navigation reports a fault this much later.
     """
 
-    def __init__(self, path: str | Path, *, stale_after_s: float = 1.0) -> None:
+    def __init__(self, *, path: str | Path, stale_after_s: float = 1.0) -> None:
         rows = read_nav_csv(path)
         t0 = float(rows[0]["t_s"])
         shifted = [{**r, "t_s": float(r["t_s"]) - t0} for r in rows]
-        super().__init__(shifted, stale_after_s=stale_after_s)
+        super().__init__(rows=shifted, stale_after_s=stale_after_s)
         self.path = Path(path)

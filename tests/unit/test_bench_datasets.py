@@ -111,7 +111,9 @@ def test_unknown_layout_and_empty_folder(tmp_path: Path) -> None:
 def test_shared_real_sequences(sequences_dir: Path) -> None:
     ds = load_dataset(sequences_dir)
     lengths = {s.name: len(s) for s in ds.sequences}
-    assert ds.layout == "otb" and lengths == {"Crossing": 120, "boat1": 301, "wakeboard7": 67}
+    assert ds.layout == "otb" and lengths == {
+        "Crossing": 120, "boat1": 301, "boat5": 169, "wakeboard4": 233, "wakeboard7": 67,
+    }
     boat = next(s for s in ds.sequences if s.name == "boat1")
     assert boat.gt[0].tolist() == [393, 328, 155, 319]
     assert cv2.imread(str(boat.frames[0])).shape == (720, 1280, 3)

@@ -46,9 +46,10 @@ def test_storm_finishes_without_losing_the_target_over_2_s(controller: str) -> N
     assert m["max_loss_s"] <= 2.0
     assert m["min_distance_m"] >= 0.5 * D_STAR
     assert np.all(np.isfinite(series["ctl_left"])) and np.all(np.isfinite(series["ctl_right"]))
-    # The storm is real: the wind and waves make the controllers work harder than in calm water.
+    # The storm is real: wind and waves push the heading off more than in calm water (SMC's
+    # thrust variation is about the same in both: its switching term dominates either way).
     calm = compute_metrics(oracle_run("triangle", "calm", controller))
-    assert m["thrust_tv_n"] > calm["thrust_tv_n"]
+    assert m["heading_iae_rad_s"] > 1.05 * calm["heading_iae_rad_s"]
 
 
 def test_same_seed_same_run() -> None:

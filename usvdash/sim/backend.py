@@ -23,42 +23,11 @@ from usvdash.config import Settings
 from usvdash.control.actuators.registry import Actuator
 from usvdash.control.actuators.sim import SimActuator
 from usvdash.pipeline.nav.base import NavSource
+from usvdash.pipeline.nav.sim import SimNav
 from usvdash.pipeline.sources.base import FrameSource
 from usvdash.pipeline.sources.sim import SimSource
 from usvdash.sim.world import World
-from usvdash.types import Box, CameraFrame, NavField, NavState, Thrust
-
-_FRESH: tuple[tuple[NavField, float], ...] = (
-    ("attitude", 0.0), ("speed", 0.0), ("position", 0.0), ("range", 0.0)
-)
-
-
-class SimNav:
-    """The simulated IMU (attitude, yaw rate), DVL (surge), GNSS (position) and LiDAR.
-
-    Args:
-        world: the simulator world.
-        lock: held while reading, if the world is stepped from another thread.
-    """
-
-    def __init__(self, *, world: World, lock: Any = None) -> None:
-        self.world = world
-        self._lock = lock if lock is not None else threading.Lock()
-
-    def read(self, now_s: float) -> NavState:
-        with self._lock:
-            imu, dvl, lidar, usv = self.world.imu(), self.world.dvl(), self.world.lidar(), self.world.usv
-            t_s = self.world.t_s
-        return NavState(
-            t_s=t_s, psi_rad=imu.yaw_rad, r_rad_s=imu.yaw_rate_rad_s, roll_rad=imu.roll_rad,
-            pitch_rad=imu.pitch_rad, u_m_s=dvl.u_m_s, sog_m_s=math.hypot(usv.u_m_s, usv.v_m_s),
-            x_m=usv.x_m, y_m=usv.y_m, range_m=lidar.range_m, range_bearing_rad=lidar.bearing_rad,
-            obstacles=lidar.obstacles, ages_s=_FRESH,
-        )
-
-    def close(self) -> None:
-        """Nothing to release."""
-
+from usvdash.types import Box, CameraFrame, Thrust
 
 class _TruthCamera:
     """Looks like the world to ``SimSource`` but renders nothing: ground truth on a blank image."""
@@ -174,4 +143,4 @@ class SimBackend:
             return self.world.environment()
 
 
-__all__ = ["SimBackend", "SimNav"]
+__all__ = ["SimBackend"]

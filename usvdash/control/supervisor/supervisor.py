@@ -40,6 +40,10 @@ from usvdash.errors import ConfigError
 from usvdash.types import Thrust
 
 
+_ARMED_MODES = ("auto", "coast", "hold", "stale")
+"""Modes only an armed boat can be in."""
+
+
 @dataclass(frozen=True)
 class SupervisorStatus:
     """One consistent snapshot of the supervisor, for status messages and trial reports."""
@@ -306,11 +310,15 @@ class Supervisor:
     # ------------------------------------------------------------------ state
     @property
     def mode(self) -> Mode:
-        """The last step's mode; "estop" at once when latched, "idle" at once when reset."""
+        """The last step's mode, corrected at once for what changed since: "estop" when latched,
+        "idle" when reset or disarmed (the next step would say so 20 ms later)."""
         with self._lock:
             if self._arming.estopped:
                 return "estop"
-            return "idle" if self._last.mode == "estop" else self._last.mode
+            last = self._last.mode
+            if last == "estop" or (not self._arming.armed and last in _ARMED_MODES):
+                return "idle"
+            return last
 
     @property
     def last_decision(self) -> GateDecision:

@@ -14,7 +14,7 @@ from usvdash.registry import PluginSpec, Registry
 NAV_SOURCES: Registry[NavSource] = Registry("nav source")
 """Each source's constructor keywords are its parameters (``pipeline.nav_params``)."""
 NAV_SOURCES.register("sim", PluginSpec(
-    "usvdash.sim.backend", "SimNav", "the simulator's IMU, DVL, GNSS and LiDAR",
+    "usvdash.pipeline.nav.sim", "SimNav", "the simulator's IMU, DVL, GNSS and LiDAR",
     injected=("world", "lock"),
 ))
 NAV_SOURCES.register("scripted", PluginSpec(

@@ -8,7 +8,7 @@ setpoints made from them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import Literal, cast, get_args
 
 Verdict = Literal["none", "tracking", "doubtful", "lost"]
 """none: no target selected; tracking: the loss detector is happy; doubtful: some frames looked
@@ -21,7 +21,7 @@ def check_verdict(verdict: object) -> Verdict:
     """``verdict`` itself, or ValueError naming the allowed values."""
     if verdict not in VERDICTS:
         raise ValueError(f"verdict must be one of: {', '.join(VERDICTS)}; got {verdict!r}")
-    return verdict  # type: ignore[return-value]
+    return cast(Verdict, verdict)
 
 
 @dataclass(frozen=True)

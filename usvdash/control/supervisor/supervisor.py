@@ -76,7 +76,7 @@ class Supervisor:
         clock: Callable[[], float] = time.monotonic,
         max_events: int = 200,
     ) -> None:
-        self.settings = SafetySettings() if safety is None else safety
+        self.settings = SafetySettings.model_validate({}) if safety is None else safety
         self.limits = ThrustLimits() if limits is None else limits
         s = self.settings
         self._clock = clock

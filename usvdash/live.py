@@ -33,6 +33,7 @@ from usvdash.control.loop import ControlLoop, ControlOutput
 from usvdash.control.supervisor import Supervisor, TrackingHealth
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.pipeline.calibration import load_calibration
+from usvdash.payloads import Pose, Status, Telemetry, ThrustPayload, VideoMeta
 from usvdash.pipeline.encode import encode_video_message
 from usvdash.pipeline.guidance import Guidance
 from usvdash.pipeline.nav import make_nav
@@ -353,52 +354,57 @@ class LiveLoop:
             f for f in (self.supervisor.fault,) if f)
 
     def status(self) -> dict[str, Any]:
-        latest, last = self._latest, self._last_control
+        """The loop's state (``payloads.Status``) as JSON-ready values."""
+        latest = self._latest
         sup = self.supervisor
+        last = self._last_control
         age = sup.link_age_s
         thrust = self.control.last  # what was last sent (zeroed at once by an e-stop)
         faults = self.faults
-        return {
-            "mode": sup.mode,
-            "armed": sup.armed,
-            "estop": sup.estopped,
-            "tracker": self.tracker.name,
-            "controller": self.control.controller_name,
-            "track_state": latest.verdict if latest is not None else "none",
-            "track_reason": latest.reason if latest is not None else None,
-            "target_selected": self.perception.target_selected,
-            "lease_holder": sup.lease_holder,
-            "link_age_s": None if age is None else round(age, 3),
-            "loop_hz": round(self.loop_hz.hz / self.sim_speed, 2),
-            "camera_hz": round(self.camera_hz.hz / self.sim_speed, 2),
-            "tracker_ms": round(latest.tracker_ms, 2) if latest is not None else 0.0,
-            "t_s": round(self.backend.now_s(), 3),
-            "thrust": {"left_n": thrust.left_n, "right_n": thrust.right_n},
-            "reason": last.decision.reason if last is not None else "",
-            "fault": "; ".join(faults) if faults else None,
-            "holds": sup.holds,
-            "losses": sup.losses,
-            "simulated": self.simulated,
-            "sim_speed": self.sim_speed,
-        }
+        return Status(
+            mode=sup.mode,
+            armed=sup.armed,
+            estop=sup.estopped,
+            tracker=self.tracker.name,
+            controller=self.control.controller_name,
+            track_state=latest.verdict if latest is not None else "none",
+            track_reason=latest.reason if latest is not None else None,
+            target_selected=self.perception.target_selected,
+            lease_holder=sup.lease_holder,
+            link_age_s=None if age is None else round(age, 3),
+            loop_hz=round(self.loop_hz.hz / self.sim_speed, 2),
+            camera_hz=round(self.camera_hz.hz / self.sim_speed, 2),
+            tracker_ms=round(latest.tracker_ms, 2) if latest is not None else 0.0,
+            t_s=round(self.backend.now_s(), 3),
+            thrust=ThrustPayload(left_n=thrust.left_n, right_n=thrust.right_n),
+            reason=last.decision.reason if last is not None else "",
+            fault="; ".join(faults) if faults else None,
+            holds=sup.holds,
+            losses=sup.losses,
+            simulated=self.simulated,
+            sim_speed=self.sim_speed,
+            events=sup.events[-20:],
+        ).model_dump()
 
     # ------------------------------------------------------------------ publishing
     def _publish_frame(self, image: Any, out: Perceived, shown_wall_s: float) -> None:
         track, g = out.track, out.guidance
         width, height = out.frame_size
-        meta = {
-            "seq": out.seq,
-            "t_wall_s": shown_wall_s,
-            "t_s": out.stamp_s,
-            "width": width,
-            "height": height,
-            "box": list(track.box.as_tuple()) if track and track.box else None,
-            "track_state": out.verdict,
-            "track_reason": out.reason,
-            "score": None if track is None else _finite_or_none(track.score),
-            "range_m": g.range_m,
-            "pixel_error_px": list(g.pixel_error_px) if g.pixel_error_px else None,
-        }
+        meta = VideoMeta(
+            seq=out.seq,
+            t_wall_s=shown_wall_s,
+            t_s=out.stamp_s,
+            width=width,
+            height=height,
+            box=list(track.box.as_tuple()) if track and track.box else None,
+            track_state=out.verdict,
+            track_reason=out.reason,
+            track_quality=out.verdict,
+            track_quality_reason=out.reason,
+            score=None if track is None else _finite_or_none(track.score),
+            range_m=g.range_m,
+            pixel_error_px=list(g.pixel_error_px) if g.pixel_error_px else None,
+        ).model_dump()
         self.bus.publish("video", encode_video_message(image, meta, self.settings.api.jpeg_quality))
         self.bus.publish("frame_meta", meta)
 
@@ -407,22 +413,21 @@ class LiveLoop:
         g = latest.guidance if latest is not None else None
         poses = self._sim().poses() if self.simulated else None
         usv = poses["usv"] if poses else (
-            {"x_m": nav.x_m, "y_m": nav.y_m, "psi_rad": nav.psi_rad, "u_m_s": nav.u_m_s}
+            {"x_m": nav.x_m, "y_m": nav.y_m or 0.0, "psi_rad": nav.psi_rad, "u_m_s": nav.u_m_s}
             if nav is not None and nav.x_m is not None else None)
-        self.bus.publish("telemetry", {
-            "type": "telemetry",
-            "t_s": self.backend.now_s(),
-            "mode": out.decision.mode,
-            "frame_t_s": latest.stamp_s if latest is not None else None,
-            "pixel_error_x_px": g.pixel_error_px[0] if g and g.pixel_error_px else None,
-            "heading_error_rad": g.heading_error_rad if g else None,
-            "range_m": g.range_m if g else None,
-            "range_error_m": g.range_error_m if g else None,
-            "thrust_left_n": out.thrust.left_n,
-            "thrust_right_n": out.thrust.right_n,
-            "usv": usv,
-            "target": poses["target"] if poses else None,
-        })
+        self.bus.publish("telemetry", Telemetry(
+            t_s=self.backend.now_s(),
+            mode=out.decision.mode,
+            frame_t_s=latest.stamp_s if latest is not None else None,
+            pixel_error_x_px=g.pixel_error_px[0] if g and g.pixel_error_px else None,
+            heading_error_rad=g.heading_error_rad if g else None,
+            range_m=g.range_m if g else None,
+            range_error_m=g.range_error_m if g else None,
+            thrust_left_n=out.thrust.left_n,
+            thrust_right_n=out.thrust.right_n,
+            usv=Pose(**usv) if usv else None,
+            target=Pose(**poses["target"]) if poses else None,
+        ).model_dump())
 
 
 def _finite_or_none(value: float) -> float | None:

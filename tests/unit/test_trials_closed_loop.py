@@ -1,7 +1,10 @@
-"""Closed loop on the simulator with the oracle tracker: the issue's acceptance figures.
+"""Closed loop on the simulator with the oracle tracker, through the live loop core.
 
-Calm sea, line and triangle, each controller: target in view >= 95 %, RMS range error <= 2 m
-after the first 20 s, never closer than half the stand-off. Storm: no loss longer than 2 s.
+Thresholds are the figures measured on this code (seed 0, 80 s) with a stated margin, so a
+regression shows: measured calm, line and triangle, every controller: in view 100 %, range RMS
+after 20 s 0.008-0.271 m, closest approach 7.24-7.99 m; storm triangle: RMS 0.352-0.384 m,
+closest 6.72-6.81 m, no loss, no supervisor hold. Margins: RMS <= 0.45 m calm / 0.55 m storm
+(about +0.17 m), closest >= 6.8 m calm / 6.3 m storm (about -0.45 m), in view >= 99 %.
 (The full 120 s x 3 seeds grid runs through ``usvdash trial``; these use seed 0 and 80 s,
 which covers the approach and the triangle's first three corners.)
 """
@@ -30,10 +33,10 @@ def oracle_run(scenario: str, sea: str, controller: str, seed: int = 0) -> dict[
 def test_calm_sea_keeps_target_in_view_at_standoff(scenario: str, controller: str) -> None:
     series = oracle_run(scenario, "calm", controller)
     m = compute_metrics(series, MetricOptions(lock_s=20.0))
-    assert m["in_view_pct"] >= 95.0
-    assert m["range_rms_m"] <= 2.0
-    assert m["min_distance_m"] >= 0.5 * D_STAR
-    assert m["faults"] == 0
+    assert m["in_view_pct"] >= 99.0
+    assert m["range_rms_m"] <= 0.45
+    assert m["min_distance_m"] >= 6.8
+    assert m["faults"] == 0 and m["holds"] == 0
     # It really chased: the target moved and the USV ended near the stand-off behind it.
     end = np.hypot(series["ctl_tx"][-1] - series["ctl_x"][-1], series["ctl_ty"][-1] - series["ctl_y"][-1])
     assert abs(end - D_STAR) < 2.0 and series["ctl_x"].max() > 20.0
@@ -43,8 +46,9 @@ def test_calm_sea_keeps_target_in_view_at_standoff(scenario: str, controller: st
 def test_storm_finishes_without_losing_the_target_over_2_s(controller: str) -> None:
     series = oracle_run("triangle", "storm", controller)
     m = compute_metrics(series)
-    assert m["max_loss_s"] <= 2.0
-    assert m["min_distance_m"] >= 0.5 * D_STAR
+    assert m["max_loss_s"] == 0.0 and m["holds"] == 0
+    assert m["range_rms_m"] <= 0.55
+    assert m["min_distance_m"] >= 6.3
     assert np.all(np.isfinite(series["ctl_left"])) and np.all(np.isfinite(series["ctl_right"]))
     # The storm is real: wind and waves push the heading off more than in calm water (SMC's
     # thrust variation is about the same in both: its switching term dominates either way).

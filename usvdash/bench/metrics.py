@@ -182,7 +182,7 @@ def score_sequences(
         seg, overlap, err, err_n = seg[valid], overlap[valid], err[valid], err_n[valid]
     counted = np.bincount(seg, minlength=n_seg).astype(np.float64)
     if (counted <= 0).any():
-        empty = [names[i] for i in np.flatnonzero(counted <= 0)]
+        empty = [names[int(i)] for i in np.flatnonzero(counted <= 0)]
         raise MetricInputError(f"no valid ground-truth frames to score in: {', '.join(empty)}")
     denom = counted[:, None]
     return Curves(

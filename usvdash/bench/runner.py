@@ -40,7 +40,7 @@ def registry_factory(name: str) -> Tracker:
     """A tracker from ``usvdash.pipeline.trackers.make_tracker`` (imported in the worker)."""
     from usvdash.pipeline.trackers import make_tracker
 
-    return make_tracker(name)  # type: ignore[no-any-return]
+    return make_tracker(name)
 
 
 def check_tracker_names(names: Sequence[str]) -> None:

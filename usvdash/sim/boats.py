@@ -64,7 +64,8 @@ class BoatPainter:
         mask = np.zeros((ry1 - ry0, rx1 - rx0), np.uint8)
         key = id(boat.look)
         if key not in self._normals:
-            self._normals[key] = (_face_normals(mesh.hull, mesh.hull_faces), _face_normals(mesh.cabin, mesh.cabin_faces))
+            self._normals[key] = (_face_normals(mesh.hull, mesh.hull_faces),
+                                  _face_normals(mesh.cabin, mesh.cabin_faces))
         hull_n, cabin_n = self._normals[key]
         c, s = math.cos(boat.psi_rad), math.sin(boat.psi_rad)
         cx, cy, cz = (float(v) for v in pose.c_w)

@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     world = World(settings)
     n_frames = max(1, round(duration * fps))
     size = (settings.camera.width_px, settings.camera.height_px)
-    video = cv2.VideoWriter(str(out / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
+    video = cv2.VideoWriter(str(out / "video.mp4"), cv2.VideoWriter.fourcc(*"mp4v"), fps, size)
     if not video.isOpened():
         raise ConfigError(f"cannot write an MP4 to '{out / 'video.mp4'}' (OpenCV has no mp4v writer here)")
     try:

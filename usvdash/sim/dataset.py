@@ -122,7 +122,7 @@ def write_sequence(seq_dir: Path, settings: SimSettings, seed: int, frames: int,
 
 
 def synth(out: Path, base: SimSettings, sequences: int, frames: int, seed: int,
-          progress: Callable[[int], None] | None = None) -> list[str]:
+          progress: Callable[[int], object] | None = None) -> list[str]:
     """Write ``sequences`` sequences of ``frames`` frames, cycling through CONDITIONS."""
     names = []
     out.mkdir(parents=True, exist_ok=True)

@@ -32,13 +32,13 @@ class Lens:
         ]
         sigma = s.noise_sigma * 255.0
         self.pad = 16
+        self.noise_pos: np.ndarray | None = None
+        self.noise_neg: np.ndarray | None = None
         if sigma > 0:
             bank = rng.normal(0.0, sigma, (height_px + self.pad, width_px + self.pad, 3))
             bank = np.clip(np.round(bank), -60, 60)
             self.noise_pos = np.maximum(bank, 0).astype(np.uint8)
             self.noise_neg = np.maximum(-bank, 0).astype(np.uint8)
-        else:
-            self.noise_pos = self.noise_neg = None
 
     def apply(self, img: np.ndarray, t_s: float) -> np.ndarray:
         dt = 0.0 if self.last_t_s is None else max(0.0, t_s - self.last_t_s)
@@ -51,7 +51,7 @@ class Lens:
             img = cv2.addWeighted(img, 0.85, np.full_like(img, 230), 0.15, 0.0)
         for x, y, r in self.droplets:
             self._droplet(img, x, y, r)
-        if self.noise_pos is not None:
+        if self.noise_pos is not None and self.noise_neg is not None:
             ox, oy = int(self.rng.integers(self.pad)), int(self.rng.integers(self.pad))
             cv2.add(img, self.noise_pos[oy : oy + self.h, ox : ox + self.w], dst=img)
             cv2.subtract(img, self.noise_neg[oy : oy + self.h, ox : ox + self.w], dst=img)

@@ -7,11 +7,11 @@ by only 1-2 degrees.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, overload
 
 from pydantic import ValidationError
 
-from usvdash.config import SimSettings, format_validation_error
+from usvdash.config import Settings, SimSettings, format_validation_error
 from usvdash.errors import ConfigError, check_choice
 
 _CLEAR_LENS = {"droplets": 0, "splash_rate_hz": 0.0}
@@ -65,14 +65,18 @@ def merge_patch(base: dict[str, Any], patch: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def apply_preset(settings: SimSettings, name: str) -> SimSettings:
+@overload
+def apply_preset(settings: SimSettings, name: str) -> SimSettings: ...
+@overload
+def apply_preset(settings: Settings, name: str) -> Settings: ...
+def apply_preset(settings: SimSettings | Settings, name: str) -> SimSettings | Settings:
     """A copy of ``settings`` with preset ``name`` merged in; UnknownNameError lists the presets.
 
     Given the whole ``Settings`` instead, returns a copy with its ``sim`` section replaced.
     """
     check_choice("preset", name, PRESETS)
-    if not isinstance(settings, SimSettings) and isinstance(getattr(settings, "sim", None), SimSettings):
-        return settings.model_copy(update={"sim": apply_preset(settings.sim, name)})  # type: ignore[return-value]
+    if isinstance(settings, Settings):
+        return settings.model_copy(update={"sim": apply_preset(settings.sim, name)})
     try:
         return SimSettings.model_validate(merge_patch(settings.model_dump(), PRESETS[name]))
     except ValidationError as exc:

@@ -107,7 +107,8 @@ class Renderer:
         f = math.exp(-visibility_m / 3000.0)  # how far the sky itself turns to airlight
         e = np.clip(self.sky_elev / 0.6, 0.0, 1.0) ** 0.6
         sky = (SKY_HORIZON_BGR * (1 - e[:, None]) + SKY_ZENITH_BGR * e[:, None]) * (1 - f) + air * f
-        self.sky = np.ascontiguousarray(np.broadcast_to(sky[:, None, :], (self.v0, self.level_shape[1], 3))).astype(np.uint8)
+        sky_rows = np.broadcast_to(sky[:, None, :], (self.v0, self.level_shape[1], 3))
+        self.sky = np.ascontiguousarray(sky_rows).astype(np.uint8)
         self.glow = self._make_glow()
 
     # ------------------------------------------------------------------ one frame
@@ -170,7 +171,7 @@ class Renderer:
         # by the position; texture rows are world y, columns world x.
         mx = cv2.addWeighted(self.fwd_tx, c, self.lat_tx, -sn, ox)
         my = cv2.addWeighted(self.fwd_tx, sn, self.lat_tx, c, oy)
-        tex = np.empty(mx.shape, np.float32)
+        tex: np.ndarray = np.empty(mx.shape, np.float32)
         for lvl, r0, r1 in self.bands:
             tex[r0:r1] = cv2.remap(tx.levels_data[lvl], mx[r0:r1], my[r0:r1], cv2.INTER_LINEAR,
                                    borderMode=cv2.BORDER_WRAP)

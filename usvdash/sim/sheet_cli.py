@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from usvdash.config import load_settings
+from usvdash.config import SimSettings, load_settings
 from usvdash.errors import ConfigError
 from usvdash.sim.dataset import CONDITIONS
 from usvdash.sim.options import check_duration
@@ -24,13 +24,14 @@ TILE_PX = (400, 300)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="docs/img/conditions.png", help="PNG to write (default docs/img/conditions.png)")
+    parser.add_argument("--out", default="docs/img/conditions.png",
+                        help="PNG to write (default docs/img/conditions.png)")
     parser.add_argument("--seed", type=int, default=1, help="world seed for every tile")
     parser.add_argument("--at-s", type=float, default=4.0, help="simulated seconds before each snapshot")
     parser.add_argument("--columns", type=int, default=4, help="tiles per row")
 
 
-def contact_sheet(base_settings, seed: int, at_s: float, columns: int) -> np.ndarray:
+def contact_sheet(base_settings: SimSettings, seed: int, at_s: float, columns: int) -> np.ndarray:
     """The sheet as a BGR image."""
     tiles = []
     for name, make in tqdm(CONDITIONS.items(), desc="sheet", unit="tile"):
@@ -41,7 +42,8 @@ def contact_sheet(base_settings, seed: int, at_s: float, columns: int) -> np.nda
             world.step(pursuit(world.usv, world.target, world.hull) if chase else world.applied_thrust, dt)
         tile = cv2.resize(world.render().image, TILE_PX, interpolation=cv2.INTER_AREA)
         vis = settings.visibility
-        label = f"{name}: sea {settings.sea.state}, {vis.kind}" + (f" {vis.visibility_m:g} m" if vis.visibility_m else "")
+        label = f"{name}: sea {settings.sea.state}, {vis.kind}"
+        label += f" {vis.visibility_m:g} m" if vis.visibility_m else ""
         cv2.rectangle(tile, (0, 0), (TILE_PX[0], 26), (0, 0, 0), -1)
         cv2.putText(tile, label, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
         tiles.append(tile)

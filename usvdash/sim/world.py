@@ -66,8 +66,10 @@ class World:
         self._imu = Imu(s.imu, rngs["imu"])
         self._dvl = Dvl(s.dvl, rngs["dvl"])
         self.intrinsics = CameraIntrinsics.from_hfov(s.camera.width_px, s.camera.height_px, s.camera.hfov_deg)
-        self._sea_state = s.sea.state
-        self._visibility, self._visibility_m = s.visibility.kind, s.visibility.visibility_m
+        # Names checked by check_choice at run time (set_environment takes plain strings).
+        self._sea_state: str = s.sea.state
+        self._visibility: str = s.visibility.kind
+        self._visibility_m = s.visibility.visibility_m
         self._renderer: Any = None
         env, self._env = self._env, {}
         if env:

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
 
-def _plt():  # Agg, set before pyplot is imported anywhere in this process
+def _plt() -> ModuleType:  # Agg, set before pyplot is imported anywhere in this process
     import matplotlib
 
     matplotlib.use("Agg")

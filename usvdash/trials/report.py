@@ -62,7 +62,8 @@ def write_report(
 ) -> dict[str, Any]:
     """Write everything under ``out_dir``; returns the metrics.json content."""
     failures = dict(failures or {})
-    rows, first_seed = [], {}
+    rows: list[dict[str, Any]] = []
+    first_seed: dict[tuple[str, str, str, str], tuple[int, dict[str, np.ndarray]]] = {}
     for sp in specs:
         path = out_dir / "runs" / f"{sp.key}.npz"
         if not path.is_file():

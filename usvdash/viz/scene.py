@@ -49,7 +49,8 @@ class Scene3D:
             # camera looks along +x of the boat: rotate the frustum's +z onto +x
             wxyz=(0.5, -0.5, 0.5, -0.5), position=(0.4, 0.0, 0.6),
         )
-        self._trails = {"usv": deque(maxlen=TRAIL_POINTS), "target": deque(maxlen=TRAIL_POINTS)}
+        self._trails: dict[str, deque[tuple[float, float, float]]] = {
+            "usv": deque(maxlen=TRAIL_POINTS), "target": deque(maxlen=TRAIL_POINTS)}
         self._period_s = 1.0 / rate_hz
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="usvdash-viz", daemon=True)

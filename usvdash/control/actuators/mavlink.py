@@ -70,14 +70,14 @@ class MavlinkActuator:
                 raise ConfigError(f"actuator mavlink.{field} must be 1..8, got {value!r}")
         if steer_channel == throttle_channel:
             raise ConfigError("actuator mavlink.steer_channel and throttle_channel must differ")
-        for field, value in (
+        for field, number in (
             ("max_thrust_n", max_thrust_n),
             ("resend_hz", resend_hz),
             ("expiry_s", expiry_s),
             ("heartbeat_hz", heartbeat_hz),
         ):
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"actuator mavlink.{field} must be > 0, got {value!r}")
+            if not (isinstance(number, int | float) and math.isfinite(number) and number > 0):
+                raise ConfigError(f"actuator mavlink.{field} must be > 0, got {number!r}")
         if not (800 <= neutral_us - range_us and neutral_us + range_us <= 2200 and range_us > 0):
             raise ConfigError(
                 f"actuator mavlink: neutral_us +- range_us must lie in 800..2200 us,"

@@ -153,9 +153,10 @@ class CameraSource(SourceBase):
                 if not ok or image is None:
                     if self.is_file:
                         break
-                    cap = self._reconnect(cap)
-                    if cap is None:
+                    reopened = self._reconnect(cap)
+                    if reopened is None:
                         break
+                    cap = reopened
                     continue
                 now = time.monotonic()
                 with self._cond:

@@ -44,7 +44,7 @@ def make_nanotrack(**params: Any) -> Any:
         from usvdash.pipeline.trackers.nanotrack3 import NanoTrack3, NanoTrack3Params
 
         return NanoTrack3(NanoTrack3Params(score_size=16), files=(BACKBONE, HEAD))
-    cv_params = cv2.TrackerNano_Params()
+    cv_params = cv2.TrackerNano.Params()
     cv_params.backbone = str(model_path(BACKBONE))
     cv_params.neckhead = str(model_path(HEAD))
     cv_params.backend, cv_params.target = p.backend, p.target

@@ -124,6 +124,7 @@ class _Nets:
 
     def search(self, x_crop: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(cls 2xSxS, loc 4xSxS) for one search crop."""
+        assert self.template is not None, "set_template() comes first"
         if self._engine == "onnxruntime":
             x_feat = self._ort_backbone.run(None, {"input": x_crop})[0]
             cls, loc = self._ort_head.run(None, {"input1": self.template, "input2": x_feat})
@@ -200,10 +201,7 @@ class NanoTrack3:
             found = self._reacquire(frame, s_x, scale_z)
         else:
             found = self._search(frame, self._center, s_x, scale_z, windowed=True)
-        if found is None:
-            result = TrackResult(None, 0.0, False)
-        else:
-            result = self._commit(frame, found, scale_z)
+        result = TrackResult(None, 0.0, False) if found is None else self._commit(frame, found, scale_z)
         self.loss.update(result, frame)
         if found is not None and not self.loss.lost and self.loss.last_good_box is result.box:
             m = float(found.margin[found.best])

@@ -118,16 +118,16 @@ def _cv_params(cv_cls: Any, params: Any) -> Any:
 def make_mil(**params: Any) -> OpenCvTracker:
     """OpenCV MIL (multiple-instance learning); params: MilParams."""
     p = build_params(MilParams, params, "mil")
-    return OpenCvTracker("mil", cv2.TrackerMIL.create, _cv_params(cv2.TrackerMIL_Params, p))
+    return OpenCvTracker("mil", cv2.TrackerMIL.create, _cv_params(cv2.TrackerMIL.Params, p))
 
 
 def make_kcf(**params: Any) -> OpenCvTracker:
     """OpenCV KCF (kernelised correlation filter); params: KcfParams."""
     p = build_params(KcfParams, params, "kcf")
-    return OpenCvTracker("kcf", cv2.TrackerKCF.create, _cv_params(cv2.TrackerKCF_Params, p))
+    return OpenCvTracker("kcf", cv2.TrackerKCF.create, _cv_params(cv2.TrackerKCF.Params, p))
 
 
 def make_csrt(**params: Any) -> OpenCvTracker:
     """OpenCV CSRT (channel and spatial reliability DCF); params: CsrtParams."""
     p = build_params(CsrtParams, params, "csrt")
-    return OpenCvTracker("csrt", cv2.TrackerCSRT.create, _cv_params(cv2.TrackerCSRT_Params, p))
+    return OpenCvTracker("csrt", cv2.TrackerCSRT.create, _cv_params(cv2.TrackerCSRT.Params, p))

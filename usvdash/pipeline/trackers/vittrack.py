@@ -36,7 +36,7 @@ class VitTrackParams:
 def make_vittrack(**params: Any) -> OpenCvTracker:
     """VitTrack (cv2.TrackerVit); params: VitTrackParams."""
     p = build_params(VitTrackParams, params, "vittrack")
-    cv_params = cv2.TrackerVit_Params()
+    cv_params = cv2.TrackerVit.Params()
     cv_params.net = str(model_path(MODEL))
     cv_params.tracking_score_threshold = p.tracking_score_threshold
     cv_params.backend, cv_params.target = p.backend, p.target

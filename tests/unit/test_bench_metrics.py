@@ -40,7 +40,7 @@ def _got10k_otb(preds: list, gts: list) -> tuple[float, float]:
     exp = ExperimentOTB.__new__(ExperimentOTB)  # no data set download: only the scoring methods
     exp.nbins_iou, exp.nbins_ce = 21, 51
     succ, prec = [], []
-    for pred, gt in zip(preds, gts):
+    for pred, gt in zip(preds, gts, strict=True):
         boxes = pred.copy()
         boxes[0] = gt[0]
         ious, errors = exp._calc_metrics(boxes, gt)
@@ -70,7 +70,7 @@ def test_iou_and_center_error_match_got10k_functions() -> None:
 
 def test_ao_and_sr_agree_with_got10k_evaluate() -> None:
     preds, gts = _random_sequences(4)
-    pooled = np.concatenate([rect_iou(p[1:].copy(), g[1:].copy()) for p, g in zip(preds, gts)])
+    pooled = np.concatenate([rect_iou(p[1:].copy(), g[1:].copy()) for p, g in zip(preds, gts, strict=True)])
     ours = got10k_scores(preds, gts)
     assert ours["ao"] == pytest.approx(np.mean(pooled) * 100, abs=1e-9)
     assert ours["sr50"] == pytest.approx(np.mean(pooled > 0.5) * 100, abs=1e-9)

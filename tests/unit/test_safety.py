@@ -301,7 +301,7 @@ def test_gate_never_nan_and_never_exceeds_limits(
             elif act[0] == "arm":
                 safety.arm("op1", target_selected=True, tracker_healthy=True)
             elif act[0] == "lost":
-                safety.set_target_lost(not safety.mode == "lost")
+                safety.set_target_lost(safety.mode != "lost")
         except SafetyError:
             pass
         out = safety.gate(Thrust(left, right))

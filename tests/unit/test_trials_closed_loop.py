@@ -8,7 +8,7 @@ which covers the approach and the triangle's first three corners.)
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -20,7 +20,7 @@ SETTINGS = load_settings()
 D_STAR = SETTINGS.pipeline.guidance.standoff_m
 
 
-@lru_cache(maxsize=None)
+@cache
 def oracle_run(scenario: str, sea: str, controller: str, seed: int = 0) -> dict[str, np.ndarray]:
     return run_one(TrialSpec(scenario, sea, controller, "oracle", seed, 80.0), SETTINGS)
 

@@ -164,12 +164,12 @@ def score_sequences(
     lengths = np.array([len(g) for g in gts], dtype=np.int64)
     if n_seg == 0 or lengths.min(initial=1) <= 0:
         raise MetricInputError("every sequence needs at least one ground-truth frame")
-    pred = np.concatenate([prepare_predictions(p, g, n) for n, p, g in zip(names, preds, gts)])
+    pred = np.concatenate([prepare_predictions(p, g, n) for n, p, g in zip(names, preds, gts, strict=True)])
     gt = np.concatenate([np.asarray(g, dtype=np.float64).reshape(-1, 4) for g in gts])
     if np.isnan(gt).any():
         raise MetricInputError("ground truth holds NaN; readers turn absent frames into zero rows")
     vis = np.concatenate([np.ones(len(g), bool) if v is None else np.asarray(v, bool)
-                          for g, v in zip(gts, visibles)])
+                          for g, v in zip(gts, visibles, strict=True)])
     valid = (gt[:, 2] > 0) & (gt[:, 3] > 0) & vis
     seg = np.repeat(np.arange(n_seg), lengths)
 
@@ -232,7 +232,7 @@ def got10k_scores(
     visibles = visibles if visibles is not None else [None] * len(gts)
     resolutions = resolutions if resolutions is not None else [None] * len(gts)
     pooled = []
-    for p, g, v, res in zip(preds, gts, visibles, resolutions):
+    for p, g, v, res in zip(preds, gts, visibles, resolutions, strict=True):
         g = np.asarray(g, dtype=np.float64).reshape(-1, 4)
         p = np.asarray(p, dtype=np.float64).reshape(-1, 4)[: len(g)]
         p = np.vstack([p, np.zeros((len(g) - len(p), 4))]) if len(p) < len(g) else p

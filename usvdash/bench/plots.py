@@ -57,7 +57,7 @@ def speed_plot(scores: Sequence[TrackerScore], path: Path) -> Path:
     fig = Figure(figsize=(6.0, 4.5))
     ax = fig.add_subplot()
     fps = [s.fps if math.isfinite(s.fps) and s.fps > 0 else np.nan for s in scores]
-    for i, (score, f) in enumerate(zip(scores, fps)):
+    for i, (score, f) in enumerate(zip(scores, fps, strict=True)):
         ax.scatter([f], [score.summary.auc], s=60)
         ax.annotate(score.name, (f, score.summary.auc), textcoords="offset points",
                     xytext=(6, 5 if i % 2 == 0 else -13))  # alternate, so neighbours stay legible

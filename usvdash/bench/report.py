@@ -96,7 +96,7 @@ def write_report(evaluation: Evaluation, out_dir: Path, failures: Mapping[str, l
         "failures": dict(failures or {}),
         "trackers": {t.name: {
             "summary": asdict(t.summary),
-            "per_sequence_auc": dict(zip(t.curves.names, (t.curves.success.mean(axis=1) * 100).tolist())),
+            "per_sequence_auc": dict(zip(t.curves.names, (t.curves.success.mean(axis=1) * 100).tolist(), strict=True)),
             "conditions": {k: {v: asdict(s) for v, s in vals.items()} for k, vals in t.conditions.items()},
         } for t in scores},
     }

@@ -22,8 +22,19 @@ from usvdash.sim.target import Boat, make_distractors, make_target
 from usvdash.sim.visibility import VISIBILITIES, resolve
 from usvdash.sim.waves import SEA_STATES, HullMotion, WaveField
 from usvdash.sim.wind import WindModel
-from usvdash.types import (Box, CameraFrame, CameraIntrinsics, DvlReading, ImuReading, LidarReading,
-                           TargetState, Thrust, VehicleState, Visibility, wrap_angle)
+from usvdash.types import (
+    Box,
+    CameraFrame,
+    CameraIntrinsics,
+    DvlReading,
+    ImuReading,
+    LidarReading,
+    TargetState,
+    Thrust,
+    VehicleState,
+    Visibility,
+    wrap_angle,
+)
 
 _STREAMS = ("waves", "wind", "target", "distractors", "lidar", "imu", "dvl", "render")
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
+from collections.abc import Callable, Iterator
 
 import pytest
 
@@ -13,19 +14,19 @@ from usvdash.pipeline.telemetry import TelemetryBus
 
 
 @pytest.fixture()
-def bus():
+def bus() -> Iterator[TelemetryBus]:
     bus = TelemetryBus()
     yield bus
     bus.close()
 
 
-def wait_for(predicate, timeout_s: float = 2.0) -> bool:
+def wait_for(predicate: Callable[[], object], timeout_s: float = 2.0) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():
             return True
         time.sleep(0.005)
-    return predicate()
+    return bool(predicate())
 
 
 def test_latest_value_and_version(bus: TelemetryBus) -> None:
@@ -124,32 +125,52 @@ def test_stream_from_another_thread_yields_newest_and_skips() -> None:
     assert len(got) < 100  # skipped values, no backlog
 
 
+class FakeClock:
+    """Time that moves only when the test says so; ``sleep`` waits until it has moved enough."""
+
+    def __init__(self) -> None:
+        self.now_s = 0.0
+
+    def __call__(self) -> float:
+        return self.now_s
+
+    async def sleep(self, delay_s: float) -> None:
+        deadline_s = self.now_s + delay_s
+        while self.now_s < deadline_s:
+            await asyncio.sleep(0)
+
+
 def test_stream_min_interval_caps_rate_and_close_ends_it() -> None:
-    bus = TelemetryBus()
+    clock = FakeClock()
+    bus = TelemetryBus(clock=clock, sleep=clock.sleep)
+    period_s, cap_s = 1 / 128, 1 / 16  # exact in binary: no rounding at the boundaries
 
     async def run() -> tuple[list[float], list[int]]:
         stamps: list[float] = []
         values: list[int] = []
 
         async def consumer() -> None:
-            async for value in bus.stream("hz", min_interval_s=0.05):
-                stamps.append(time.monotonic())
+            async for value in bus.stream("hz", min_interval_s=cap_s):
+                stamps.append(clock())
                 values.append(value)
 
         task = asyncio.create_task(consumer())
-        for i in range(60):  # 60 publishes over ~0.3 s at ~200 Hz
+        for i in range(64):  # 64 publishes over 0.5 s at 128 Hz
+            clock.now_s = i * period_s
             bus.publish("hz", i)
-            await asyncio.sleep(0.005)
-        await asyncio.sleep(0.1)
+            for _ in range(10):  # let the consumer run to its next wait
+                await asyncio.sleep(0)
+        clock.now_s = 64 * period_s
+        for _ in range(10):
+            await asyncio.sleep(0)
         bus.close()
         await asyncio.wait_for(task, 2.0)  # ends because the bus closed
         return stamps, values
 
     stamps, values = asyncio.run(run())
-    gaps = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
-    assert len(values) <= 10
-    assert min(gaps) >= 0.045
-    assert values[-1] == 59
+    # One value per 1/16 s, each the newest at that moment, and the last one not lost.
+    assert values == [0, 8, 16, 24, 32, 40, 48, 56, 63]
+    assert stamps == [k * cap_s for k in range(9)]
 
 
 def test_stream_rejects_negative_interval(bus: TelemetryBus) -> None:

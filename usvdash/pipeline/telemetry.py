@@ -18,7 +18,7 @@ import asyncio
 import logging
 import threading
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -88,7 +88,20 @@ class _Dispatcher:
 class TelemetryBus:
     """Thread-safe latest-value store per topic with callbacks and asyncio streams."""
 
-    def __init__(self) -> None:
+    def __init__(
+        self,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], Awaitable[object]] = asyncio.sleep,
+    ) -> None:
+        """An empty bus; ``clock`` and ``sleep`` time the rate cap of ``stream``.
+
+        Args:
+            clock: monotonic seconds (tests inject a fake clock).
+            sleep: the asyncio wait, in seconds of ``clock``.
+        """
+        self._clock = clock
+        self._sleep = sleep
         self._lock = threading.Lock()
         self._values: dict[str, Any] = {}
         self._versions: dict[str, int] = {}
@@ -193,12 +206,12 @@ class TelemetryBus:
                 if closed:
                     return
                 if version > seen:
-                    wait_s = last_yield_s + min_interval_s - time.monotonic()
+                    wait_s = last_yield_s + min_interval_s - self._clock()
                     if wait_s > 0:
-                        await asyncio.sleep(wait_s)
+                        await self._sleep(wait_s)
                         continue  # re-read: a newer value may have come meanwhile
                     seen = version
-                    last_yield_s = time.monotonic()
+                    last_yield_s = self._clock()
                     yield value
                     continue
                 await waiter.event.wait()

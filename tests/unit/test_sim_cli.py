@@ -43,8 +43,7 @@ def test_sim_writes_video_ground_truth_and_telemetry(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["sim", "--scenario", "zigzag"],
-     "scenario 'zigzag' unknown; choose one of: circle, evasive, line, triangle, waypoints"),
+    (["sim", "--scenario", "zigzag"], "scenario 'zigzag' unknown; choose one of: circle, evasive, line, triangle, waypoints"),
     (["sim", "--sea", "choppy"], "sea state 'choppy' unknown; choose one of: calm, moderate, rough"),
     (["sim", "--visibility", "smog"], "visibility 'smog' unknown; choose one of: clear, dust, fog, haze"),
     (["sim", "--preset", "hurricane"], "preset 'hurricane' unknown; choose one of: calm, fog, glare, moderate"),

@@ -9,12 +9,16 @@ from __future__ import annotations
 import itertools
 import math
 import time
+from typing import Any
 
 import can
 import cantools
 import pytest
 
 from usvdash.control.actuators import Actuator, actuator_names, make_actuator
+from usvdash.control.actuators.can import VescCanActuator
+from usvdash.control.actuators.mavlink import MavlinkActuator
+from usvdash.control.actuators.sim import SimActuator
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.types import Thrust
 
@@ -38,7 +42,9 @@ def channel() -> str:
 
 @pytest.fixture()
 def db() -> cantools.database.Database:
-    return cantools.database.load_string(VESC_DBC, "dbc")
+    database = cantools.database.load_string(VESC_DBC, "dbc")
+    assert isinstance(database, cantools.database.Database)
+    return database
 
 
 def collect(rx: can.BusABC, duration_s: float) -> list[can.Message]:
@@ -56,22 +62,27 @@ def drain(rx: can.BusABC) -> None:
         pass
 
 
-def decode(db, frames: list[can.Message]) -> list[tuple[int, float]]:
+def decode(db: cantools.database.Database, frames: list[can.Message]) -> list[tuple[int, float]]:
     """(controller id, current in A) per frame."""
     out = []
     for msg in frames:
         assert msg.is_extended_id
         assert msg.arbitration_id >> 8 == 1  # CAN_PACKET_SET_CURRENT
-        ma = db.decode_message(msg.arbitration_id, msg.data, force_extended_id=True)["current_ma"]
+        signals = db.decode_message(msg.arbitration_id, bytes(msg.data), force_extended_id=True)
+        assert isinstance(signals, dict)
+        ma = signals["current_ma"]
+        assert isinstance(ma, int | float)
         out.append((msg.arbitration_id & 0xFF, ma / 1000.0))
     return out
 
 
-def make_can(channel: str, **kw):
+def make_can(channel: str, **kw: object) -> VescCanActuator:
     params = dict(
         channel=channel, interface="virtual", left_id=1, right_id=2, max_current_a=10.0, n_per_a=2.0
     )
-    return make_actuator("can", **(params | kw))
+    act = make_actuator("can", **(params | kw))
+    assert isinstance(act, VescCanActuator)
+    return act
 
 
 def test_registry_lists_and_rejects_unknown() -> None:
@@ -85,6 +96,7 @@ def test_registry_lists_and_rejects_unknown() -> None:
 def test_sim_actuator_stores_command_and_stops() -> None:
     act = make_actuator("sim", world=None)
     assert isinstance(act, Actuator)
+    assert isinstance(act, SimActuator)
     assert act.command == Thrust.zero()
     act.send(Thrust(12.0, -3.0))
     assert act.command == Thrust(12.0, -3.0)
@@ -96,7 +108,7 @@ def test_sim_actuator_stores_command_and_stops() -> None:
     assert act.command == Thrust.zero()
 
 
-def test_can_frames_decode_to_commanded_current_at_about_50_hz(channel: str, db) -> None:
+def test_can_frames_decode_to_commanded_current_at_about_50_hz(channel: str, db: cantools.database.Database) -> None:
     rx = can.Bus(channel=channel, interface="virtual")
     act = make_can(channel)
     try:
@@ -114,7 +126,7 @@ def test_can_frames_decode_to_commanded_current_at_about_50_hz(channel: str, db)
     assert 8 <= len(left) <= 24  # ~50 Hz over 0.4 s (20), loose for a shared 2-core machine
 
 
-def test_can_command_expires_to_zero_without_send(channel: str, db) -> None:
+def test_can_command_expires_to_zero_without_send(channel: str, db: cantools.database.Database) -> None:
     rx = can.Bus(channel=channel, interface="virtual")
     act = make_can(channel, expiry_s=0.5)
     try:
@@ -130,7 +142,7 @@ def test_can_command_expires_to_zero_without_send(channel: str, db) -> None:
     assert all(a == 0.0 for _, a in frames)
 
 
-def test_can_stop_sends_zero_immediately_and_is_idempotent(channel: str, db) -> None:
+def test_can_stop_sends_zero_immediately_and_is_idempotent(channel: str, db: cantools.database.Database) -> None:
     rx = can.Bus(channel=channel, interface="virtual")
     act = make_can(channel, resend_hz=2.0)  # slow resend: the zero must come from stop() itself
     try:
@@ -142,6 +154,7 @@ def test_can_stop_sends_zero_immediately_and_is_idempotent(channel: str, db) -> 
         first = rx.recv(timeout=0.2)
         assert first is not None and time.monotonic() - t0 < 0.1
         second = rx.recv(timeout=0.2)
+        assert second is not None
         assert {cid: a for cid, a in decode(db, [first, second])} == {1: 0.0, 2: 0.0}
         act.stop()
     finally:
@@ -151,7 +164,7 @@ def test_can_stop_sends_zero_immediately_and_is_idempotent(channel: str, db) -> 
         rx.shutdown()
 
 
-def test_can_values_are_clamped_and_sides_can_be_inverted(channel: str, db) -> None:
+def test_can_values_are_clamped_and_sides_can_be_inverted(channel: str, db: cantools.database.Database) -> None:
     rx = can.Bus(channel=channel, interface="virtual")
     act = make_can(channel, max_current_a=10.0, n_per_a=2.0, invert_right=True)
     try:
@@ -194,8 +207,9 @@ def test_mavlink_rc_override_over_real_udp() -> None:
     act = make_actuator(
         "mavlink", connection=f"udpout:127.0.0.1:{port}", max_thrust_n=50.0, expiry_s=0.3
     )
+    assert isinstance(act, MavlinkActuator)
 
-    def sticks_become(expected: tuple[int, int], timeout_s: float = 1.0):
+    def sticks_become(expected: tuple[int, int], timeout_s: float = 1.0) -> Any:
         """Read overrides until (CH1, CH3) == expected (older ones wait in the UDP buffer)."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:

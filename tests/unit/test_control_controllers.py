@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -12,7 +13,9 @@ from hypothesis import strategies as st
 
 from usvdash.config import VehicleSettings
 from usvdash.control import Mixer, available_controllers, make_controller
-from usvdash.control.base import Plant
+from usvdash.control.base import BaseController, Plant
+from usvdash.control.pid import PidController
+from usvdash.control.smc import SmcController
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.types import Setpoint, VehicleState, Wrench
 
@@ -70,6 +73,7 @@ def test_smc_bias_stays_inside_boundary_layer_bound() -> None:
     """Without integral action SMC keeps a small bias: |s| <= phi |delta| / (I k)."""
     run = closed_loop("smc", Setpoint(0.5, 1.0), duration_s=30.0, moment_n_m=3.0)
     ctrl = make_controller("smc")
+    assert isinstance(ctrl, SmcController)
     g, p = ctrl.gains, ctrl.plant
     bound_rad = g.phi_psi_rad_s * 3.0 / (p.i_kg_m2 * g.k_psi_rad_s2) / g.lambda_1_s
     bias = abs(np.mean([wrapped(s.psi_rad - 0.5) for s in run[-100:]]))
@@ -107,6 +111,7 @@ def test_anti_windup_after_long_saturation(name: str) -> None:
 
 def test_pid_derivative_on_measurement_no_setpoint_kick() -> None:
     ctrl = make_controller("pid", ki_psi_n_rad_s=0.0)
+    assert isinstance(ctrl, PidController)
     state = VehicleState(psi_rad=0.0, r_rad_s=0.0)
     before = ctrl.step(state, Setpoint(0.0, 0.0), 0.02)
     after = ctrl.step(state, Setpoint(0.2, 0.0), 0.02)
@@ -116,6 +121,7 @@ def test_pid_derivative_on_measurement_no_setpoint_kick() -> None:
 @pytest.mark.parametrize("name", ["pid", "lqr"])
 def test_bumpless_transfer_matches_previous_wrench(name: str) -> None:
     ctrl = make_controller(name)
+    assert isinstance(ctrl, BaseController)
     state, sp, last = VehicleState(psi_rad=0.1, u_m_s=0.8, r_rad_s=0.05), Setpoint(0.2, 1.0), Wrench(30.0, 5.0)
     ctrl.reset()
     ctrl.bumpless(state, sp, last)
@@ -180,7 +186,8 @@ def test_unknown_gain_lists_valid_gains(name: str, valid: str) -> None:
 ])
 def test_bad_gain_values_are_refused(name: str, gain: str, value: object, why: str) -> None:
     with pytest.raises(ConfigError, match=f"{name} gain '{gain}' {why}"):
-        make_controller(name, **{gain: value})
+        params: dict[str, Any] = {gain: value}
+        make_controller(name, **params)
 
 
 def test_gain_override_changes_the_law() -> None:

@@ -4,7 +4,9 @@ played as a live camera (newest-frame-only grabber), and the simulator's camera.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -12,6 +14,8 @@ import pytest
 
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.pipeline.sources import FrameSource, make_source, source_names
+from usvdash.pipeline.sources.camera import CameraSource
+from usvdash.pipeline.sources.video import VideoFileSource
 from usvdash.types import CameraFrame, CameraIntrinsics
 
 BITS = 8  # frame i shows i in binary as 8 black/white bars, so a decoded frame says its index
@@ -28,7 +32,7 @@ def pattern(i: int, size: tuple[int, int]) -> np.ndarray:
 
 
 def write_clip(path: Path, frames: int, fps: float, size: tuple[int, int] = (160, 120)) -> Path:
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), fps, size)
     assert writer.isOpened()
     for i in range(frames):
         writer.write(pattern(i, size))
@@ -58,6 +62,7 @@ def test_registry_lists_and_rejects_unknown() -> None:
 def test_video_source_reads_every_frame_with_container_time(clip: Path) -> None:
     source = make_source("video", path=clip, hfov_deg=90.0)
     assert isinstance(source, FrameSource)
+    assert isinstance(source, VideoFileSource)
     frames = list(source)
     source.close()
     assert len(frames) == 40
@@ -73,7 +78,9 @@ def test_video_source_loop_and_bad_inputs(clip: Path, tmp_path: Path) -> None:
     source = make_source("video", path=clip, loop=True)
     frames = [source.read() for _ in range(45)]
     source.close()
-    assert index_of(frames[40]) == 0 and frames[44].t_s == pytest.approx(44 / 25.0)
+    looped, last = frames[40], frames[44]
+    assert looped is not None and last is not None
+    assert index_of(looped) == 0 and last.t_s == pytest.approx(44 / 25.0)
     with pytest.raises(ConfigError, match="source 'video': missing a required argument: 'path'"):
         make_source("video")
     with pytest.raises(ConfigError, match="is not a file"):
@@ -94,6 +101,7 @@ def test_images_source_on_shared_crossing_sequence(sequences_dir: Path) -> None:
     assert len(frames) == len(list(folder.glob("*.jpg"))) == 120
     assert frames[5].t_s == pytest.approx(0.5)
     reference = cv2.imread(str(folder / "0006.jpg"))
+    assert reference is not None
     np.testing.assert_array_equal(frames[5].image, reference)
     assert frames[0].intrinsics.width_px == reference.shape[1]
     with pytest.raises(ConfigError, match="fps must be > 0, got 0"):
@@ -111,6 +119,7 @@ def test_images_source_rejects_empty_folder(tmp_path: Path) -> None:
 def test_camera_grabber_keeps_only_the_newest_frame(tmp_path: Path) -> None:
     clip = write_clip(tmp_path / "live.mp4", frames=50, fps=100.0)  # 0.5 s played in real time
     source = make_source("camera", device=str(clip))
+    assert isinstance(source, CameraSource)
     try:
         time.sleep(0.2)
         first = source.read()
@@ -135,6 +144,7 @@ def test_camera_grabber_keeps_only_the_newest_frame(tmp_path: Path) -> None:
 def test_camera_slow_consumer_skips_frames(tmp_path: Path) -> None:
     clip = write_clip(tmp_path / "slow.mp4", frames=40, fps=100.0)
     source = make_source("camera", device=str(clip))
+    assert isinstance(source, CameraSource)
     got = []
     try:
         for frame in source:
@@ -173,11 +183,11 @@ class _StandInWorld:
         return CameraFrame(image=image, t_s=self.t_s, intrinsics=self.intrinsics)
 
 
-def _world_and_stepper():
+def _world_and_stepper() -> tuple[Any, Callable[[float], None]]:
     """The real simulator when it can render, else the stand-in."""
     try:
         from usvdash.config import Settings
-        from usvdash.sim.world import World  # type: ignore[import-not-found]
+        from usvdash.sim.world import World
         from usvdash.types import Thrust
 
         settings = Settings()
@@ -235,7 +245,7 @@ class _FlakyCapture:
 
     opened = 0
 
-    def __init__(self, device, *args) -> None:
+    def __init__(self, device: int | str, *args: object) -> None:
         _FlakyCapture.opened += 1
         self.session = _FlakyCapture.opened
         self.frames_left = 5
@@ -250,7 +260,7 @@ class _FlakyCapture:
     def get(self, prop: int) -> float:
         return 0.0
 
-    def read(self):
+    def read(self) -> tuple[bool, np.ndarray | None]:
         time.sleep(0.005)
         if self.frames_left == 0:
             return False, None
@@ -267,6 +277,7 @@ def test_camera_reconnects_after_the_stream_drops(monkeypatch: pytest.MonkeyPatc
     _FlakyCapture.opened = 0
     monkeypatch.setattr(camera_module.cv2, "VideoCapture", _FlakyCapture)
     source = make_source("camera", device=0, reconnect_s=0.05)
+    assert isinstance(source, CameraSource)
     sessions: set[int] = set()
     try:
         deadline = time.monotonic() + 3.0

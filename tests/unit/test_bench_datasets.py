@@ -55,7 +55,7 @@ def test_got10k_labels_and_synthetic_tags(tmp_path: Path) -> None:
     ds = load_dataset(tmp_path / "val")
     assert ds.layout == "got10k"
     s = ds.sequences[0]
-    assert s.visible.tolist() == [True, False, False, True]
+    assert s.visible is not None and s.visible.tolist() == [True, False, False, True]
     assert s.resolution == (32, 24) and s.tags == {"object_class": "ship"}
     (seq / "meta_info.ini").write_text("[METAINFO]\nresolution: (32, 24)\nvisibility: fog\nsea_state: rough\n")
     ds = load_dataset(tmp_path / "val")
@@ -74,7 +74,7 @@ def test_lasot_nested_by_class_with_visibility(tmp_path: Path) -> None:
     assert detect_layout(tmp_path) == "lasot"
     s = load_dataset(tmp_path).sequences[0]
     assert s.name == "boat-3" and s.tags == {"class": "boat"}
-    assert s.visible.tolist() == [True, False, True, False]
+    assert s.visible is not None and s.visible.tolist() == [True, False, True, False]
 
 
 def test_uav123_nan_rows_are_absent(tmp_path: Path) -> None:
@@ -84,7 +84,7 @@ def test_uav123_nan_rows_are_absent(tmp_path: Path) -> None:
     ds = load_dataset(tmp_path)
     assert ds.layout == "uav123"
     s = ds.sequences[0]
-    assert s.visible.tolist() == [True, False, True] and s.gt[1].tolist() == [0, 0, 0, 0]
+    assert s.visible is not None and s.visible.tolist() == [True, False, True] and s.gt[1].tolist() == [0, 0, 0, 0]
 
 
 def test_vot_polygons_become_axis_aligned_boxes(tmp_path: Path) -> None:
@@ -114,4 +114,5 @@ def test_shared_real_sequences(sequences_dir: Path) -> None:
     assert ds.layout == "otb" and lengths == {"Crossing": 120, "boat1": 301, "wakeboard7": 67}
     boat = next(s for s in ds.sequences if s.name == "boat1")
     assert boat.gt[0].tolist() == [393, 328, 155, 319]
-    assert cv2.imread(str(boat.frames[0])).shape == (720, 1280, 3)
+    image = cv2.imread(str(boat.frames[0]))
+    assert image is not None and image.shape == (720, 1280, 3)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from usvdash.cli import COMMANDS, main
 
 
@@ -15,7 +17,7 @@ def test_help_lists_every_command() -> None:
         assert name in COMMANDS and name in out
 
 
-def test_every_command_builds_its_parser(capsys) -> None:
+def test_every_command_builds_its_parser(capsys: pytest.CaptureFixture[str]) -> None:
     for name in COMMANDS:
         try:
             main([name, "--help"])
@@ -25,7 +27,7 @@ def test_every_command_builds_its_parser(capsys) -> None:
         assert "usage: usvdash " + name in out, name
 
 
-def test_bad_setting_exits_2_naming_it(capsys) -> None:
+def test_bad_setting_exits_2_naming_it(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["serve", "--controller", "mpc"]) == 2
     err = capsys.readouterr().err
     assert "controller 'mpc' unknown" in err and "lqr" in err

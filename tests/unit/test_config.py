@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -35,7 +36,8 @@ def test_unknown_yaml_key_is_named(tmp_path: Path) -> None:
 
 def test_bad_values_and_missing_files_are_explained(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"sim\.camera\.width_px.*1920"):
-        load_settings(**{"sim.camera.width_px": 5000})
+        too_wide: dict[str, Any] = {"sim.camera.width_px": 5000}
+        load_settings(**too_wide)
     with pytest.raises(ConfigError, match="not found"):
         load_settings(tmp_path / "nope.yaml")
     (tmp_path / "list.yaml").write_text("- 1\n- 2\n")

@@ -16,6 +16,7 @@ def test_round_trip_keeps_metadata_and_image() -> None:
     decoded_meta, jpeg = decode_video_message(encode_video_message(image, meta, 90))
     assert decoded_meta == meta
     back = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert back is not None
     assert back.shape == image.shape and back[15, 35, 2] > 200 and back[40, 5].max() < 30
 
 

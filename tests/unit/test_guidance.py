@@ -91,9 +91,10 @@ def test_coast_then_search_then_hold() -> None:
     for _ in range(30):  # 1 s of a target drifting right (world bearing decreasing)
         out = g.update(box_at(330.0 + 60 * t), IMU, LidarReading(10.0 - t, None), DVL, t)
         t += 1 / 30
-    assert out.mode == "track"
+    assert out.mode == "track" and out.setpoint is not None
     last_psi = out.setpoint.psi_rad
-    modes, psis = [], []
+    modes: list[tuple[float, str]] = []
+    psis: list[float | None] = []
     while t < 7.0:
         out = g.update(TrackResult(None, 0.0, False), IMU, NO_LIDAR, DVL, t)
         modes.append((round(t, 2), out.mode))
@@ -104,9 +105,10 @@ def test_coast_then_search_then_hold() -> None:
     assert by_mode["search"][0] == pytest.approx(3.0, abs=0.05)
     assert by_mode["search"][-1] == pytest.approx(6.0, abs=0.05)
     assert by_mode["hold"][0] == pytest.approx(6.0, abs=0.05) and psis[-1] is None
+    coast_psi, search_psi = psis[len(by_mode["coast"]) - 1], psis[len(by_mode["coast"])]
+    assert psis[0] is not None and coast_psi is not None and search_psi is not None
     assert psis[0] < last_psi  # coast keeps turning the way the target moved (right)
-    search_psi = psis[len(by_mode["coast"])]
-    assert search_psi < psis[len(by_mode["coast"]) - 1]  # search turns further to the last side
+    assert search_psi < coast_psi  # search turns further to the last side
 
 
 def test_reset_forgets_the_target() -> None:

@@ -49,6 +49,7 @@ def test_range_may_start_after_bearing_and_reset_clears() -> None:
     est = f.estimate(0.0)
     assert est is not None and est.range_m is None
     f.update(0.1, 0.3, 9.0)
-    assert f.estimate(0.1).range_m == pytest.approx(9.0)
+    est = f.estimate(0.1)
+    assert est is not None and est.range_m == pytest.approx(9.0)
     f.reset()
     assert f.estimate(0.2) is None

@@ -55,7 +55,7 @@ def test_zero_thrust_unless_armed_or_manual(safety: Safety) -> None:
     safety.heartbeat("op1")
     assert safety.gate(AUTO) == Thrust.zero()  # lease and heartbeat alone do not enable thrust
     safety.arm("op1", target_selected=True, tracker_healthy=True)
-    assert safety.mode == "auto"
+    assert safety.mode == "auto"  # type: ignore[comparison-overlap]  # mypy keeps the earlier narrowing across arm()
     assert safety.gate(AUTO) == AUTO
     safety.disarm()
     assert safety.gate(AUTO) == Thrust.zero()
@@ -114,7 +114,7 @@ def test_manual_drives_without_arming_and_expires(safety: Safety, clock: FakeClo
     clock.advance(0.51)
     assert safety.gate(None) == Thrust.zero()
     safety.tick()
-    assert safety.mode == "idle"
+    assert safety.mode == "idle"  # type: ignore[comparison-overlap]  # mypy keeps the earlier narrowing across tick()
 
 
 def test_manual_overrides_auto_and_keeps_yaw_at_full_surge(safety: Safety) -> None:
@@ -234,7 +234,7 @@ def test_target_lost_mode_still_passes_guidance_thrust(safety: Safety) -> None:
     hold = Thrust(3.0, 3.0)
     assert safety.gate(hold) == hold
     safety.set_target_lost(False)
-    assert safety.mode == "auto"
+    assert safety.mode == "auto"  # type: ignore[comparison-overlap]  # mypy keeps the narrowing across set_target_lost()
 
 
 def test_bad_auto_thrust_gives_zero_and_limits_clip(safety: Safety) -> None:

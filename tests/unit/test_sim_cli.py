@@ -54,7 +54,8 @@ def test_sim_writes_video_ground_truth_and_telemetry(tmp_path: Path) -> None:
     (["dataset", "synth", "--width", "5000"], "--width must be in 64..1920 px, got 5000"),
     (["sheet", "--out", "x.jpg"], "--out must name a .png file"),
 ])
-def test_bad_input_gets_a_clear_error(argv, message, tmp_path: Path, capsys) -> None:
+def test_bad_input_gets_a_clear_error(
+        argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main([*argv, "--out", str(tmp_path / "o")] if "--out" not in argv else argv) == 2
     err = capsys.readouterr().err
     assert message in err, err
@@ -78,7 +79,8 @@ def test_dataset_synth_is_got10k_and_byte_identical_per_seed(tmp_path: Path) -> 
         assert len(files) == 3 and anno.shape == (3, 4)
         assert meta["conditions"] == names[i].split("_", 2)[2]
         assert meta["cover"].shape == (3,) and set(meta["absence"]) <= {0.0, 1.0}
-        assert cv2.imread(files[0]).shape == (120, 160, 3)
+        image = cv2.imread(files[0])
+        assert image is not None and image.shape == (120, 160, 3)
     storm = (a / names[2] / "meta_info.ini").read_text()
     assert "visibility: dust" in storm and "visibility_m: 200" in storm
 
@@ -93,7 +95,7 @@ def test_sheet_writes_a_png(tmp_path: Path) -> None:
     out = tmp_path / "img" / "sheet.png"
     assert main(["sheet", "--out", str(out), "--at-s", "0.5", "--columns", "4"]) == 0
     img = cv2.imread(str(out))
-    assert img.shape == (600, 1600, 3)
+    assert img is not None and img.shape == (600, 1600, 3)
     tiles = [img[r * 300 + 30 : (r + 1) * 300, c * 400 : (c + 1) * 400] for r in range(2) for c in range(4)]
     means = [t.reshape(-1, 3).mean(axis=0) for t in tiles]
     assert np.linalg.norm(means[2] - means[0]) > 15  # the dust tile does not look like the calm one

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from usvdash.sim.dynamics import HullParams, ThrusterModel, derivative, rk4_step
 from usvdash.types import Thrust
 
 
-def calm_settings(**sea) -> SimSettings:
+def calm_settings(**sea: Any) -> SimSettings:
     return SimSettings.model_validate({"sea": {"state": "calm", **sea}})
 
 
@@ -66,7 +67,8 @@ _command = st.floats(allow_nan=True, allow_infinity=True, width=64) | st.floats(
 @settings(max_examples=60, deadline=None)
 @given(cmds=st.lists(st.tuples(_command, _command, st.floats(0.001, 0.5)), min_size=1, max_size=40),
        lag=st.floats(0.0, 0.5), deadband=st.floats(0.0, 3.0))
-def test_applied_thrust_never_leaves_its_limits(cmds, lag, deadband) -> None:
+def test_applied_thrust_never_leaves_its_limits(
+        cmds: list[tuple[float, float, float]], lag: float, deadband: float) -> None:
     model = ThrusterModel(ThrusterSettings(lag_s=lag, deadband_n=deadband))
     for left, right, dt in cmds:
         tl, tr = model.update(left, right, dt)
@@ -76,7 +78,7 @@ def test_applied_thrust_never_leaves_its_limits(cmds, lag, deadband) -> None:
 
 @settings(max_examples=15, deadline=None)
 @given(st.lists(st.tuples(st.floats(-1e6, 1e6), st.floats(-1e6, 1e6)), min_size=1, max_size=6))
-def test_world_applied_thrust_within_limits(cmds) -> None:
+def test_world_applied_thrust_within_limits(cmds: list[tuple[float, float]]) -> None:
     world = World(calm_settings())
     lim = world.settings.thrusters
     for left, right in cmds:
@@ -99,7 +101,7 @@ def test_rk4_matches_a_tight_reference_solution() -> None:
     s0 = (0.0, 0.0, 0.3, 0.5, 0.1, 0.0)
     ext, cur = (1.0, -2.0, 0.3), (0.1, 0.05)
 
-    def f(_t, s):
+    def f(_t: float, s: np.ndarray) -> tuple[float, ...]:
         return derivative(tuple(s), hull, 12.0, 30.0, ext, cur)
 
     ref = solve_ivp(f, (0.0, 5.0), s0, rtol=1e-11, atol=1e-12).y[:, -1]

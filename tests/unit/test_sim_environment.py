@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -66,11 +67,11 @@ def test_paper_wind_gives_about_five_newtons_of_side_force() -> None:
 
 def test_gusts_are_gauss_markov_with_the_set_sigma() -> None:
     gusts = Gusts(1.5, 2.0, np.random.default_rng(4))
-    xs = []
+    samples = []
     for _ in range(60000):
         gusts.step(0.05)
-        xs.append(gusts.gx)
-    xs = np.asarray(xs)
+        samples.append(gusts.gx)
+    xs = np.asarray(samples)
     assert np.std(xs) == pytest.approx(1.5, rel=0.2)
     lag = int(2.0 / 0.05)  # autocorrelation at one time constant is 1/e
     rho = np.corrcoef(xs[:-lag], xs[lag:])[0, 1]
@@ -111,7 +112,7 @@ def test_set_environment_changes_and_reports() -> None:
     ({"gust_sigma_m_s": float("inf")}, "gust_sigma_m_s must be in"),
     ({"severity": 11.0}, r"severity must be in \[0, 10\], got 11.0"),
 ])
-def test_set_environment_rejects_bad_values(kwargs, match) -> None:
+def test_set_environment_rejects_bad_values(kwargs: dict[str, Any], match: str) -> None:
     world = World(SimSettings())
     before = world.environment()
     with pytest.raises(ConfigError, match=match):
@@ -119,7 +120,7 @@ def test_set_environment_rejects_bad_values(kwargs, match) -> None:
     assert world.environment() == before  # nothing half-applied
 
 
-def _run_target(scenario: str, seconds: float, **target) -> list[tuple[float, float]]:
+def _run_target(scenario: str, seconds: float, **target: Any) -> list[tuple[float, float]]:
     s = SimSettings.model_validate({"target": {"scenario": scenario, **target}})
     world = World(s, seed=5)
     path = []

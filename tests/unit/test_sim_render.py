@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -10,9 +11,9 @@ from scipy.stats import theilslopes
 
 from usvdash.config import SimSettings
 from usvdash.sim import World, apply_preset
-from usvdash.types import Thrust
+from usvdash.types import CameraFrame, Thrust
 
-PLAIN = {
+PLAIN: dict[str, dict[str, Any]] = {
     "sea": {"state": "calm", "gain": 0.0, "severity": 0.0},
     "camera": {"noise_sigma": 0.0, "droplets": 0, "splash_rate_hz": 0.0},
     "visibility": {"kind": "clear", "glint_gain": 0.0},
@@ -20,13 +21,13 @@ PLAIN = {
 }
 
 
-def plain(**target) -> SimSettings:
+def plain(**target: Any) -> SimSettings:
     data = {k: dict(v) for k, v in PLAIN.items()}
     data["target"].update(target)
     return SimSettings.model_validate(data)
 
 
-def boat_pixels(world: World) -> tuple[np.ndarray, object]:
+def boat_pixels(world: World) -> tuple[np.ndarray, CameraFrame]:
     frame = world.render()
     empty = world.render(include_boats=False)
     diff = np.abs(frame.image.astype(int) - empty.image.astype(int)).max(axis=2)
@@ -50,7 +51,8 @@ def test_same_seed_gives_identical_frames_and_other_seeds_differ() -> None:
 
 @pytest.mark.parametrize(("distance_m", "heading_rad", "lateral_m"), [
     (6.0, 0.0, 0.0), (15.0, 0.8, 2.0), (30.0, -2.0, -4.0), (10.0, math.pi / 2, 3.0)])
-def test_gt_box_encloses_the_boat_pixels_within_one_pixel(distance_m, heading_rad, lateral_m) -> None:
+def test_gt_box_encloses_the_boat_pixels_within_one_pixel(
+        distance_m: float, heading_rad: float, lateral_m: float) -> None:
     world = World(plain(start_distance_m=distance_m))
     boat = world.target_boat
     boat.y_m, boat.psi_rad = lateral_m, heading_rad
@@ -58,6 +60,7 @@ def test_gt_box_encloses_the_boat_pixels_within_one_pixel(distance_m, heading_ra
     ys, xs = np.nonzero(mask)
     assert frame.visibility == "visible" and len(xs) > 20
     box = frame.gt_box
+    assert box is not None
     x0, x1, y0, y1 = xs.min(), xs.max() + 1, ys.min(), ys.max() + 1  # pixel edges
     # Every boat pixel lies inside the box grown by 1 px ...
     # (OpenCV fills a pixel whose centre is within half a pixel of the edge: compare centres.)
@@ -111,6 +114,7 @@ def test_target_contrast_falls_as_dust_visibility_falls() -> None:
         frame = world.render()
         empty = world.render(include_boats=False).image
         b = frame.gt_box
+        assert b is not None
         roi = (slice(int(b.y), int(b.y + b.h)), slice(int(b.x), int(b.x + b.w)))
         contrasts.append(float(np.abs(frame.image[roi].astype(int) - empty[roi].astype(int)).mean()))
     assert all(a > b for a, b in zip(contrasts, contrasts[1:], strict=False)), contrasts
@@ -124,7 +128,7 @@ def test_visibility_states() -> None:
     assert world.ground_truth_box() == (None, "out_of_view")
     world.target_boat.x_m, world.target_boat.y_m = 15.0, 8.5  # at the left edge of a 60 deg view
     box, vis = world.ground_truth_box()
-    assert vis == "partly_out_of_view" and box.x == 0.0
+    assert vis == "partly_out_of_view" and box is not None and box.x == 0.0
     world.target_boat.x_m, world.target_boat.y_m = 400.0, 0.0
     assert world.ground_truth_box()[1] == "too_small"
     frame = world.render()

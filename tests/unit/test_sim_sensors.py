@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -10,10 +11,10 @@ import pytest
 from usvdash.config import LidarSettings, SimSettings
 from usvdash.sim import World
 from usvdash.sim.sensors import Lidar
-from usvdash.types import VehicleState
+from usvdash.types import ImuReading, VehicleState
 
 
-def _lidar(**kw) -> Lidar:
+def _lidar(**kw: Any) -> Lidar:
     return Lidar(LidarSettings(**kw), np.random.default_rng(0))
 
 
@@ -44,7 +45,7 @@ def test_lidar_limits_and_dropouts() -> None:
 
 def test_lidar_noise_has_the_set_sigma() -> None:
     lidar = _lidar(noise_m=0.05, dropout_prob=0.0)
-    rs = [lidar.read(VehicleState(), (20.0, 0.0), []).range_m for _ in range(3000)]
+    rs = np.array([lidar.read(VehicleState(), (20.0, 0.0), []).range_m for _ in range(3000)], dtype=float)
     assert np.std(rs) == pytest.approx(0.05, rel=0.1) and np.mean(rs) == pytest.approx(20.0, abs=0.01)
 
 
@@ -65,7 +66,7 @@ def test_world_sensors_see_the_target_and_are_seeded() -> None:
     assert c.imu() == _imu_after(9)
 
 
-def _imu_after(seed: int):
+def _imu_after(seed: int) -> ImuReading:
     w = World(SimSettings(), seed=seed)
     w.step(w.applied_thrust, 1.0)
     return w.imu()

@@ -57,7 +57,8 @@ def test_example_runs_on_boat1(plugin: str, sequences_dir: Path) -> None:
     frames = list(read_frames(paths[:30], size=(640, 360)))
     gt = gt[:30] * 0.5
     tracker = make_tracker(plugin)
-    assert type(tracker.impl).__name__ == "StandInTracker"  # no pytracking here  # type: ignore[attr-defined]
+    # The example's adapter (not imported here: discovery must stay import-free); no pytracking here.
+    assert type(tracker.impl).__name__ == "StandInTracker"  # type: ignore[attr-defined]
     tracker.init(frames[0], Box(*gt[0]))
     results = [tracker.update(f) for f in frames[1:]]
     ious = [r.box.iou(Box(*g)) if r.box else 0.0 for r, g in zip(results, gt[1:], strict=True)]

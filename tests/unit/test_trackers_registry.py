@@ -33,7 +33,7 @@ def test_every_tracker_has_description_docstring_and_frozen_params(name: str) ->
     factory = getattr(module, spec.factory)
     assert inspect.getdoc(factory), f"{spec.factory} needs a docstring"
     params_cls = getattr(module, PARAMS_CLASSES[name])
-    assert dataclasses.is_dataclass(params_cls) and params_cls.__dataclass_params__.frozen
+    assert dataclasses.is_dataclass(params_cls) and vars(params_cls)["__dataclass_params__"].frozen
     assert params_cls.__doc__
 
 

@@ -123,7 +123,7 @@ def test_bad_frame_is_refused(name: str, frame: np.ndarray) -> None:
     with pytest.raises(ConfigError, match="shape H x W x 3"):
         tracker.init(frame[:, :, 0], box)
     with pytest.raises(ConfigError, match="numpy array"):
-        tracker.init(frame.tolist(), box)  # type: ignore[arg-type]
+        tracker.init(frame.tolist(), box)
     tracker.init(frame, box)
     with pytest.raises(ValueError, match="differs from the init frame"):
         tracker.update(frame[:100])

@@ -81,7 +81,8 @@ class WsViewer(threading.Thread):
 
     def __init__(self, port: int, stop: threading.Event) -> None:
         super().__init__(daemon=True)
-        self.port, self.stop, self.frames, self.error = port, stop, 0, None
+        self.port, self.stop, self.frames = port, stop, 0
+        self.error: str | None = None
 
     def run(self) -> None:
         from websockets.sync.client import connect

@@ -104,7 +104,10 @@ def main(argv: list[str] | None = None) -> int:
         names.insert(names.index("nanotrack") + 1, "nanotrack@engine=onnxruntime")
     paths, gt = load_otb(args.sequence)
     paths, gt = paths[: args.frames + 1], gt[: args.frames + 1]
-    native_h, native_w = cv2.imread(str(paths[0])).shape[:2]
+    first = cv2.imread(str(paths[0]))
+    if first is None:
+        raise SystemExit(f"cannot read {paths[0]}")
+    native_h, native_w = first.shape[:2]
     results: dict[str, dict[str, dict[str, float]]] = {}
     for width, height in SIZES:
         frames = list(read_frames(paths, size=(width, height)))

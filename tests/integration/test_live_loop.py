@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import pytest
 
@@ -14,7 +16,7 @@ from usvdash.types import Box
 CLIENT = "test-operator"
 
 
-def _wait_for(predicate, timeout_s: float):
+def _wait_for(predicate: Callable[[], object], timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():
@@ -24,9 +26,9 @@ def _wait_for(predicate, timeout_s: float):
 
 
 @pytest.fixture()
-def armed_loop():
-    settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm",
-                                "pipeline.tracker": "csrt"})
+def armed_loop() -> Iterator[LiveLoop]:
+    overrides: dict[str, Any] = {"api.enable_viser": False, "sim.sea.state": "calm", "pipeline.tracker": "csrt"}
+    settings = load_settings(**overrides)
     loop = LiveLoop(settings, sim_speed=2.0)
     loop.start()
     stop = threading.Event()
@@ -53,13 +55,13 @@ def armed_loop():
         loop.stop()
 
 
-def test_a_crashing_tracker_disarms_and_zeroes_thrust(armed_loop):
+def test_a_crashing_tracker_disarms_and_zeroes_thrust(armed_loop: LiveLoop, monkeypatch: pytest.MonkeyPatch) -> None:
     loop = armed_loop
 
-    def crash(frame):
+    def crash(frame: object) -> None:
         raise RuntimeError("simulated tracker crash")
 
-    loop.tracker.update = crash  # the fault is injected at the tracker edge only
+    monkeypatch.setattr(loop.tracker, "update", crash)  # the fault is injected at the tracker edge only
     assert _wait_for(lambda: not loop.safety.armed, 2)
     assert _wait_for(lambda: loop.status()["thrust"] == {"left_n": 0.0, "right_n": 0.0}, 1)
     status = loop.status()
@@ -68,15 +70,16 @@ def test_a_crashing_tracker_disarms_and_zeroes_thrust(armed_loop):
     assert _wait_for(lambda: loop.status()["t_s"] > t0 + 0.2, 2)
 
 
-def test_a_stalled_perception_thread_stops_autonomous_thrust(armed_loop):
+def test_a_stalled_perception_thread_stops_autonomous_thrust(
+        armed_loop: LiveLoop, monkeypatch: pytest.MonkeyPatch) -> None:
     loop = armed_loop
     gate = threading.Event()
 
-    def hang(frame):  # the tracker never returns (until the test ends)
+    def hang(frame: object) -> None:  # the tracker never returns (until the test ends)
         gate.wait(5)
         raise RuntimeError("released")
 
-    loop.tracker.update = hang
+    monkeypatch.setattr(loop.tracker, "update", hang)
     start = time.monotonic()
     assert _wait_for(lambda: loop.status()["thrust"] == {"left_n": 0.0, "right_n": 0.0}, 3)
     # setpoints expire after 1 s of wall time (0.5 s here: sim runs 2x), never later

@@ -7,10 +7,12 @@ import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import httpx
 import pytest
 import uvicorn
+from fastapi import FastAPI
 
 from usvdash.api.app import create_app
 from usvdash.api.auth import Authenticator
@@ -25,7 +27,7 @@ VIEWER = "viewer-secret-token"
 class LiveServer:
     base_url: str
     port: int
-    app: object
+    app: FastAPI
 
     def client(self, token: str | None = None) -> httpx.Client:
         headers = {"Authorization": f"Bearer {token}"} if token else {}
@@ -35,11 +37,11 @@ class LiveServer:
         return f"ws://127.0.0.1:{self.port}{path}"
 
     @property
-    def loop(self):
+    def loop(self) -> Any:
         return self.app.state.loop
 
 
-def _serve(sim_speed: float, **overrides) -> Iterator[LiveServer]:
+def _serve(sim_speed: float, **overrides: Any) -> Iterator[LiveServer]:
     settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm", **overrides})
     auth = Authenticator([OPERATOR, OPERATOR2], [VIEWER])
     app = create_app(settings, auth, sim_speed=sim_speed)

@@ -5,22 +5,28 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections.abc import Callable
+from typing import TypeVar
 
 import cv2
+import httpx
 import numpy as np
 import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
+from websockets.typing import Subprotocol
 
 from usvdash.pipeline.encode import decode_video_message
 
-from .conftest import OPERATOR, OPERATOR2, VIEWER
+from .conftest import OPERATOR, OPERATOR2, VIEWER, LiveServer
+
+T = TypeVar("T")
 
 
 class Heartbeat:
     """An operator's /ws/control link sending heartbeats at 20 Hz from a thread (bounded)."""
 
-    def __init__(self, server, token: str, max_s: float = 120.0) -> None:
+    def __init__(self, server: LiveServer, token: str, max_s: float = 120.0) -> None:
         self.ws = connect(server.ws_url("/ws/control"),
                           additional_headers={"Authorization": f"Bearer {token}"})
         self._stop = threading.Event()
@@ -44,7 +50,7 @@ class Heartbeat:
         self.ws.close()
 
 
-def _wait_for(predicate, timeout_s: float, interval_s: float = 0.02):
+def _wait_for(predicate: Callable[[], T], timeout_s: float, interval_s: float = 0.02) -> T:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         value = predicate()
@@ -54,7 +60,7 @@ def _wait_for(predicate, timeout_s: float, interval_s: float = 0.02):
     return predicate()
 
 
-def _select_truth_target(client) -> None:
+def _select_truth_target(client: httpx.Client) -> None:
     truth = _wait_for(lambda: client.get("/api/sim/truth").json()["box"], 10)
     assert truth, "the simulated target is not in view"
     x, y, w, h = truth
@@ -69,7 +75,7 @@ def _select_truth_target(client) -> None:
     assert r.status_code == 200, r.text
 
 
-def test_login_roles_and_status(live_server):
+def test_login_roles_and_status(live_server: LiveServer) -> None:
     with live_server.client() as anon:
         assert anon.get("/api/status").status_code == 401
         r = anon.post("/api/login", json={"token": "wrong"})
@@ -84,7 +90,7 @@ def test_login_roles_and_status(live_server):
         assert anon.get("/api/status").status_code == 401
 
 
-def test_login_is_throttled_after_repeated_wrong_tokens(live_server):
+def test_login_is_throttled_after_repeated_wrong_tokens(live_server: LiveServer) -> None:
     with live_server.client() as anon:
         codes = [anon.post("/api/login", json={"token": f"guess-{i}"}).status_code for i in range(12)]
         assert codes[:9] == [401] * 9 and codes[-1] == 429
@@ -92,27 +98,29 @@ def test_login_is_throttled_after_repeated_wrong_tokens(live_server):
     live_server.app.state.login_throttle._failures.clear()
 
 
-def test_page_and_openapi_are_served(live_server):
+def test_page_and_openapi_are_served(live_server: LiveServer) -> None:
     with live_server.client() as anon:
         assert "usvdash" in anon.get("/").text.lower()
         schema = anon.get("/openapi.json").json()
         assert "/api/arm" in schema["paths"] and "/api/sim/environment" in schema["paths"]
 
 
-def test_video_frames_arrive_as_jpeg_with_metadata(live_server):
+def test_video_frames_arrive_as_jpeg_with_metadata(live_server: LiveServer) -> None:
     with connect(live_server.ws_url("/ws/video"),
                  additional_headers={"Authorization": f"Bearer {VIEWER}"}) as ws:
         seqs = []
         for _ in range(5):
-            meta, jpeg = decode_video_message(ws.recv(timeout=10))
+            message = ws.recv(timeout=10)
+            assert isinstance(message, bytes)
+            meta, jpeg = decode_video_message(message)
             seqs.append(meta["seq"])
         image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
-    assert image.shape == (480, 640, 3)
+    assert image is not None and image.shape == (480, 640, 3)
     assert meta["width"] == 640 and meta["height"] == 480 and meta["t_wall_s"] > 0
     assert seqs == sorted(seqs) and len(set(seqs)) == 5
 
 
-def test_websocket_refuses_foreign_origin_and_missing_auth(live_server):
+def test_websocket_refuses_foreign_origin_and_missing_auth(live_server: LiveServer) -> None:
     with pytest.raises(InvalidStatus):
         connect(live_server.ws_url("/ws/video"),
                 additional_headers={"Authorization": f"Bearer {VIEWER}", "Origin": "http://evil.example"})
@@ -122,7 +130,7 @@ def test_websocket_refuses_foreign_origin_and_missing_auth(live_server):
         connect(live_server.ws_url("/ws/control"), additional_headers={"Authorization": f"Bearer {VIEWER}"})
 
 
-def test_bad_requests_name_the_field_and_do_not_stop_the_loop(live_server):
+def test_bad_requests_name_the_field_and_do_not_stop_the_loop(live_server: LiveServer) -> None:
     with live_server.client(OPERATOR) as op:
         t0 = op.get("/api/status").json()["t_s"]
         r = op.post("/api/target", json={"x0": 0.5, "y0": 0.5, "x1": 0.51, "y1": 0.52})
@@ -144,7 +152,7 @@ def test_bad_requests_name_the_field_and_do_not_stop_the_loop(live_server):
         assert op.get("/api/status").json()["t_s"] > t0  # the loop kept running
 
 
-def test_control_socket_caps_size_and_validates_messages(live_server):
+def test_control_socket_caps_size_and_validates_messages(live_server: LiveServer) -> None:
     headers = {"Authorization": f"Bearer {OPERATOR}"}
     with connect(live_server.ws_url("/ws/control"), additional_headers=headers) as ws:
         ws.send(json.dumps({"type": "manual", "surge": 3, "yaw": 0}))
@@ -156,10 +164,10 @@ def test_control_socket_caps_size_and_validates_messages(live_server):
         ws.send("x" * 10000)
         with pytest.raises(ConnectionClosed) as info:
             ws.recv(timeout=5)
-        assert info.value.rcvd.code == 1009
+        assert info.value.rcvd is not None and info.value.rcvd.code == 1009
 
 
-def test_environment_changes_live(live_server):
+def test_environment_changes_live(live_server: LiveServer) -> None:
     with live_server.client(OPERATOR) as op:
         env = op.put("/api/sim/environment", json={"visibility": "dust", "visibility_m": 200,
                                                     "wind_m_s": [1.5, -5.0]}).json()
@@ -168,7 +176,7 @@ def test_environment_changes_live(live_server):
         op.put("/api/sim/environment", json={"visibility": "clear", "wind_m_s": [0.0, 0.0]})
 
 
-def test_sim_reset_restarts_the_scenario_disarmed(live_server):
+def test_sim_reset_restarts_the_scenario_disarmed(live_server: LiveServer) -> None:
     with live_server.client(OPERATOR) as op, live_server.client(VIEWER) as viewer:
         assert viewer.post("/api/sim/reset").status_code == 403
         time.sleep(0.3)
@@ -181,11 +189,13 @@ def test_sim_reset_restarts_the_scenario_disarmed(live_server):
         # frames keep coming after the world's clock went back
         with connect(live_server.ws_url("/ws/video"),
                      additional_headers={"Authorization": f"Bearer {VIEWER}"}) as ws:
-            meta, _ = decode_video_message(ws.recv(timeout=10))
+            message = ws.recv(timeout=10)
+            assert isinstance(message, bytes)
+            meta, _ = decode_video_message(message)
         assert meta["t_s"] < before + 5
 
 
-def test_lease_arm_estop_and_link_loss(fast_server):
+def test_lease_arm_estop_and_link_loss(fast_server: LiveServer) -> None:
     server = fast_server
     with server.client(OPERATOR) as op, server.client(OPERATOR2) as op2:
         assert op.post("/api/lease").json()["you_hold_lease"] is True
@@ -223,19 +233,19 @@ def test_lease_arm_estop_and_link_loss(fast_server):
             op.delete("/api/lease")
 
 
-def test_control_socket_rate_limit_closes_a_flooding_client(live_server):
+def test_control_socket_rate_limit_closes_a_flooding_client(live_server: LiveServer) -> None:
     headers = {"Authorization": f"Bearer {OPERATOR}"}
     with connect(live_server.ws_url("/ws/control"), additional_headers=headers) as ws:
         with pytest.raises(ConnectionClosed) as info:
             for _ in range(500):  # far over api.max_messages_per_s = 100 in one burst
                 ws.send(json.dumps({"type": "heartbeat"}))
             ws.recv(timeout=5)
-        assert info.value.rcvd.code == 1008
+        assert info.value.rcvd is not None and info.value.rcvd.code == 1008
     with live_server.client(OPERATOR) as op:
         assert op.get("/api/status").status_code == 200  # the server carries on
 
 
-def test_3d_scene_is_proxied_behind_auth(viz_server):
+def test_3d_scene_is_proxied_behind_auth(viz_server: LiveServer) -> None:
     import viser
 
     with viz_server.client() as anon:
@@ -248,11 +258,11 @@ def test_3d_scene_is_proxied_behind_auth(viz_server):
 
     port = viz_server.app.state.scene.port
     listening = {c.laddr.ip for c in psutil.net_connections("tcp")
-                 if c.laddr.port == port and c.status == psutil.CONN_LISTEN}
+                 if c.laddr and c.laddr.port == port and c.status == psutil.CONN_LISTEN}
     assert listening == {"127.0.0.1"}  # viser (no auth of its own) listens on loopback only ...
     with pytest.raises(InvalidStatus):  # ... and its proxied socket needs a log-in
-        connect(viz_server.ws_url("/viz"), subprotocols=[f"viser-v{viser.__version__}"])
-    with connect(viz_server.ws_url("/viz"), subprotocols=[f"viser-v{viser.__version__}"],
+        connect(viz_server.ws_url("/viz"), subprotocols=[Subprotocol(f"viser-v{viser.__version__}")])
+    with connect(viz_server.ws_url("/viz"), subprotocols=[Subprotocol(f"viser-v{viser.__version__}")],
                  additional_headers={"Authorization": f"Bearer {VIEWER}"}, max_size=None) as ws:
         assert ws.subprotocol == f"viser-v{viser.__version__}"
         assert isinstance(ws.recv(timeout=10), bytes)  # the scene's first messages arrive

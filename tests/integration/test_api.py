@@ -90,7 +90,7 @@ def test_login_roles_and_status(live_server: LiveServer) -> None:
         assert anon.get("/api/status").status_code == 401
 
 
-def test_login_is_throttled_after_repeated_wrong_tokens(live_server: LiveServer) -> None:
+def test_login_is_throttled_after_repeated_wrong_tokens(live_server):
     with live_server.client() as anon:
         codes = [anon.post("/api/login", json={"token": f"guess-{i}"}).status_code for i in range(12)]
         assert codes[:9] == [401] * 9 and codes[-1] == 429

@@ -46,6 +46,12 @@ def index_of(frame: CameraFrame) -> int:
     return sum(1 << b for b, on in enumerate(bits) if on)
 
 
+def read_frame(source: FrameSource) -> CameraFrame:
+    frame = source.read()
+    assert frame is not None
+    return frame
+
+
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_clip(tmp_path_factory.mktemp("clip") / "clip.mp4", frames=40, fps=25.0)
@@ -76,11 +82,9 @@ def test_video_source_reads_every_frame_with_container_time(clip: Path) -> None:
 
 def test_video_source_loop_and_bad_inputs(clip: Path, tmp_path: Path) -> None:
     source = make_source("video", path=clip, loop=True)
-    frames = [source.read() for _ in range(45)]
+    frames = [read_frame(source) for _ in range(45)]
     source.close()
-    looped, last = frames[40], frames[44]
-    assert looped is not None and last is not None
-    assert index_of(looped) == 0 and last.t_s == pytest.approx(44 / 25.0)
+    assert index_of(frames[40]) == 0 and frames[44].t_s == pytest.approx(44 / 25.0)
     with pytest.raises(ConfigError, match="source 'video': missing a required argument: 'path'"):
         make_source("video")
     with pytest.raises(ConfigError, match="is not a file"):

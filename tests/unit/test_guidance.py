@@ -14,7 +14,13 @@ from usvdash.errors import UnknownNameError
 from usvdash.pipeline.guidance import Guidance, pixel_bearing
 from usvdash.pipeline.speed_laws import SpeedInput, paper_speed, speed_law, standoff_speed
 from usvdash.types import (
-    Box, CameraIntrinsics, DvlReading, ImuReading, LidarReading, NavState, TrackResult,
+    Box,
+    CameraIntrinsics,
+    DvlReading,
+    ImuReading,
+    LidarReading,
+    NavState,
+    TrackResult,
 )
 
 K = CameraIntrinsics.from_hfov(640, 480, 60.0)
@@ -23,7 +29,7 @@ DVL = DvlReading(1.0)
 NO_LIDAR = LidarReading(None, None)
 
 
-def _nav(lidar):
+def _nav(lidar: LidarReading) -> NavState:
     return NavState.from_readings(IMU, DVL, lidar)
 
 

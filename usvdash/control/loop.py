@@ -18,9 +18,9 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from usvdash.control.actuators.registry import Actuator
 from usvdash.control.base import BaseController
 from usvdash.control.mixer import Mixer
-from usvdash.control.actuators.registry import Actuator
 from usvdash.control.supervisor import GateDecision, Supervisor, TrackingHealth
 from usvdash.types import NavState, Setpoint, Thrust, Wrench
 

@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from usvdash.control import make_controller
 
     for name in dict.fromkeys(sp.controller for sp in specs):  # bad gains: fail before any run
-        make_controller(name, vehicle=settings.sim.vehicle, thrusters=settings.sim.thrusters,
+        make_controller(name, vehicle=settings.vehicle, thrusters=settings.vehicle.thrusters,
                         **settings.control.gains.get(name, {}))
     out = Path(args.out)
     t0 = time.perf_counter()

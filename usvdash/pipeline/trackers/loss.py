@@ -121,8 +121,9 @@ class LossDetector:
     def reset(self, box: Box | None, frame: np.ndarray | None = None) -> None:
         """Start over from a known-good box (a new init); ``frame`` gives the target's appearance."""
         self.last_good_box: Box | None = box
-        use_appearance = self.params.min_similarity > 0 and frame is not None and box is not None
-        self.appearance = Appearance(frame, box) if use_appearance else None  # off: no histograms
+        self.appearance = (  # off (min_similarity 0): no histograms
+            Appearance(frame, box) if self.params.min_similarity > 0 and frame is not None and box is not None else None
+        )
         self.similarity = 1.0
         self.lost = False
         self.reason: str | None = None

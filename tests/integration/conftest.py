@@ -5,7 +5,7 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,7 +41,7 @@ class LiveServer:
         return self.app.state.loop
 
 
-def _serve(sim_speed: float, **overrides: Any) -> Iterator[LiveServer]:
+def _serve(sim_speed: float, **overrides: Any) -> Generator[LiveServer, None, None]:
     settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm", **overrides})
     auth = Authenticator([OPERATOR, OPERATOR2], [VIEWER])
     app = create_app(settings, auth, sim_speed=sim_speed)

@@ -12,6 +12,7 @@ import math
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import can
 import cv2
@@ -33,23 +34,28 @@ def clip_320(sequences_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> t
     seq = sequences_dir / "boat1"
     images = sorted((seq / "img").iterdir())[:90]
     first = cv2.imread(str(images[0]))
+    assert first is not None
     sx, sy = W / first.shape[1], H / first.shape[0]
     path = tmp_path_factory.mktemp("clip") / "boat1_320.mp4"
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, (W, H))
-    for image in images:
-        writer.write(cv2.resize(cv2.imread(str(image)), (W, H), interpolation=cv2.INTER_AREA))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), 30.0, (W, H))
+    for image_path in images:
+        image = cv2.imread(str(image_path))
+        assert image is not None
+        writer.write(cv2.resize(image, (W, H), interpolation=cv2.INTER_AREA))
     writer.release()
     rows = (seq / "groundtruth_rect.txt").read_text().split()[:90]
     boxes = [[float(v) for v in r.replace("\t", ",").split(",")] for r in rows]
     return path, [(x * sx, y * sy, w * sx, h * sy) for x, y, w, h in boxes]
 
 
-def test_video_scripted_nav_and_can_with_no_simulator(clip_320, monkeypatch) -> None:
+def test_video_scripted_nav_and_can_with_no_simulator(
+    clip_320: tuple[Path, list[tuple[float, float, float, float]]], monkeypatch: pytest.MonkeyPatch
+) -> None:
     path, boxes = clip_320
     built = []
     original = sim_world.World.__init__
 
-    def counting(self, *a, **kw):  # a World built anywhere in this process is counted
+    def counting(self: sim_world.World, *a: Any, **kw: Any) -> None:  # a World built anywhere is counted
         built.append(1)
         original(self, *a, **kw)
 
@@ -123,8 +129,9 @@ def test_video_scripted_nav_and_can_with_no_simulator(clip_320, monkeypatch) -> 
                         if armed.status_code == 200:
                             break
                         time.sleep(0.1)
-                    assert armed is not None and armed.status_code == 200, armed.text
-                    currents = []
+                    assert armed is not None
+                    assert armed.status_code == 200, armed.text
+                    currents: list[int] = []
                     deadline = time.monotonic() + 10
                     while time.monotonic() < deadline and not any(c != 0 for c in currents):
                         msg = rx.recv(timeout=0.5)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import time
 
-from .conftest import OPERATOR, OPERATOR2
+from .conftest import OPERATOR, OPERATOR2, LiveServer
 from .test_api import Heartbeat, _select_truth_target, _wait_for
 
 
-def test_a_non_holder_cannot_change_what_the_holder_steers_but_can_stop_it(live_server) -> None:
+def test_a_non_holder_cannot_change_what_the_holder_steers_but_can_stop_it(live_server: LiveServer) -> None:
     server = live_server
     with server.client(OPERATOR) as op, server.client(OPERATOR2) as op2:
         assert op.post("/api/lease").status_code == 200

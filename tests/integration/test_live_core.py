@@ -180,7 +180,8 @@ class ExplodingActuator:
 
 
 def test_an_actuator_that_raises_cannot_kill_the_control_period_and_the_fault_clears() -> None:
-    settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm"})
+    overrides: dict[str, Any] = {"api.enable_viser": False, "sim.sea.state": "calm"}
+    settings = load_settings(**overrides)
     actuator = ExplodingActuator()
     from usvdash.sim.backend import SimBackend
 
@@ -196,8 +197,9 @@ def test_an_actuator_that_raises_cannot_kill_the_control_period_and_the_fault_cl
 
 
 def test_a_hardware_actuator_on_simulated_navigation_is_refused_unless_asked_by_name() -> None:
-    settings = load_settings(**{"control.actuator": "can",
-                                "control.actuator_params": {"channel": "x", "interface": "virtual"}})
+    overrides: dict[str, Any] = {"control.actuator": "can",
+                                 "control.actuator_params": {"channel": "x", "interface": "virtual"}}
+    settings = load_settings(**overrides)
     with pytest.raises(Exception, match="bench_test_links"):
         build_backend(settings)
 

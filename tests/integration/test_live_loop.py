@@ -8,20 +8,22 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
+import numpy as np
 import pytest
 
 from usvdash.config import load_settings
+from usvdash.control.loop import ControlOutput
 from usvdash.live import LiveLoop, build_backend
 from usvdash.pipeline.trackers.switching import SwitchableTracker
-from usvdash.types import Box
+from usvdash.types import Box, TrackResult
 
 CLIENT = "test-operator"
 
 
-def _wait_for(predicate, timeout_s: float) -> bool:
+def _wait_for(predicate: Callable[[], object], timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():
@@ -37,7 +39,7 @@ class Recorder:
         self.samples: list[dict[str, Any]] = []
         step = loop.control_once
 
-        def recorded(dt_s: float):  # wraps the real step; the thread calls it as before
+        def recorded(dt_s: float) -> ControlOutput:  # wraps the real step; the thread calls it as before
             t_s = loop.backend.now_s()
             out = step(dt_s)
             latest = loop._latest
@@ -54,7 +56,8 @@ class Recorder:
 @pytest.fixture()
 def armed_loop() -> Iterator[LiveLoop]:
     """The oracle tracker behind the real perception, supervisor and control threads."""
-    settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm"})
+    overrides: dict[str, Any] = {"api.enable_viser": False, "sim.sea.state": "calm"}
+    settings = load_settings(**overrides)
     backend: Any = build_backend(settings)
     tracker = SwitchableTracker("oracle", ground_truth=backend.truth_box)
     loop = LiveLoop(settings, backend=backend, tracker=tracker)
@@ -85,7 +88,7 @@ def armed_loop() -> Iterator[LiveLoop]:
 def test_a_crashing_tracker_disarms_and_zeroes_thrust(armed_loop: LiveLoop) -> None:
     loop = armed_loop
 
-    def crash(frame):
+    def crash(frame: np.ndarray) -> TrackResult:
         raise RuntimeError("simulated tracker crash")
 
     loop.tracker.update = crash  # type: ignore[method-assign]  # the fault enters at the tracker
@@ -105,7 +108,7 @@ def test_a_hung_tracker_gives_zero_thrust_within_the_frame_age_limit_and_no_burs
     period_s = 1.0 / loop.settings.control.rate_hz
     release = threading.Event()
 
-    def hang(frame):  # 3 s (sim time at 1x) per frame, like a tracker stuck on a huge box
+    def hang(frame: np.ndarray) -> TrackResult:  # 3 s (sim time at 1x) per frame, like a tracker stuck on a huge box
         release.wait(3.0)
         return loop.tracker._tracker.update(frame)  # then an answer, from a frame now stale
 

@@ -18,14 +18,16 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.mark.parametrize(("overrides", "message"), [
     ({"pipeline.tracker": "csrt2"},
-     r"^pipeline\.tracker: tracker 'csrt2' unknown; choose one of: csrt, kcf, mil, nanotrack, nanotrack3, oracle, vittrack$"),
+     r"^pipeline\.tracker: tracker 'csrt2' unknown; "
+     r"choose one of: csrt, kcf, mil, nanotrack, nanotrack3, oracle, vittrack$"),
     ({"pipeline.tracker_params": {"engin": "opencv"}},
      r"^pipeline\.tracker_params: tracker 'nanotrack' has no parameter 'engin'; choose from: engine, backend, target$"),
     ({"pipeline.tracker_params": {"engine": "tensorrt"}},
      r"pipeline\.tracker_params: tracker 'nanotrack' parameter 'engine': Input should be 'opencv' or 'onnxruntime'"),
     ({"pipeline.tracker": "vittrack", "pipeline.tracker_params": {"tracking_score_threshold": 3.0}},
      r"pipeline\.tracker_params: tracker 'vittrack': tracking_score_threshold must be in \[0, 1\]"),
-    ({"pipeline.source": "webcam"}, r"pipeline\.source: source 'webcam' unknown; choose one of: camera, images, sim, video"),
+    ({"pipeline.source": "webcam"},
+     r"pipeline\.source: source 'webcam' unknown; choose one of: camera, images, sim, video"),
     ({"pipeline.source": "video"}, r"pipeline\.source_params: source 'video' needs parameter 'path'$"),
     ({"pipeline.source": "video", "pipeline.source_params": {"pth": "a.mp4"}},
      r"pipeline\.source_params: source 'video' has no parameter 'pth'; choose from: path, hfov_deg,"),
@@ -68,7 +70,8 @@ def test_a_yaml_file_with_typos_names_every_one(tmp_path: Path) -> None:
 
 def test_environment_and_cli_overrides_are_checked_too(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("USVDASH_CONTROL__ACTUATOR", "mavlnk")
-    with pytest.raises(ConfigError, match="control.actuator: actuator 'mavlnk' unknown; choose one of: can, mavlink, sim"):
+    with pytest.raises(ConfigError,
+                       match="control.actuator: actuator 'mavlnk' unknown; choose one of: can, mavlink, sim"):
         load_settings()
     monkeypatch.delenv("USVDASH_CONTROL__ACTUATOR")
     with pytest.raises(ConfigError, match="pipeline.tracker: tracker 'bogus' unknown; choose one of: csrt"):

@@ -177,7 +177,8 @@ def make_keyword(path: str, *, fps: float = 30.0, world: Any = None) -> Made:
 def _demo() -> Registry[Made]:
     registry: Registry[Made] = Registry("widget")
     registry.register("demo", PluginSpec(__name__, "make_demo", "the demo family, a dataclass of params",
-                                         params=f"{__name__}:DemoParams", injected=("clock",)))  # clock: a factory keyword
+                                         # clock: a factory keyword
+                                         params=f"{__name__}:DemoParams", injected=("clock",)))
     registry.register("keyword", PluginSpec(__name__, "make_keyword", "a family with a keyword signature",
                                             injected=("world",)))
     registry.register("ghost", PluginSpec("usvdash_no_such_module", "make", "a family that is not installed",

@@ -61,7 +61,8 @@ def test_unknown_gain_in_settings_is_refused_before_any_run(
     rc = main(["--config", str(cfg), "trial", "--scenario", "line", "--sea", "calm", "--controller", "pid",
                "--seeds", "1", "--duration-s", "1", "--workers", "1", "--out", str(out)])
     assert rc == 2
-    assert "control.gains.pid: controller 'pid' has no parameter 'kp'; choose from: kp_psi_n_rad" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "control.gains.pid: controller 'pid' has no parameter 'kp'; choose from: kp_psi_n_rad" in err
     assert not out.exists()
 
 
@@ -77,5 +78,6 @@ def test_a_failing_run_is_recorded_and_the_others_go_on(tmp_path: Path) -> None:
     bad_settings.control.gains = {"pid": {"kp": 1.0}}
     failures = run_all([bad], bad_settings, tmp_path) | run_all([good], settings, tmp_path)
     assert list(failures) == [bad.key]
-    assert "has no parameter 'kp'; choose from: kp_psi_n_rad" in (tmp_path / "runs" / f"{bad.key}.error.txt").read_text()
+    error_text = (tmp_path / "runs" / f"{bad.key}.error.txt").read_text()
+    assert "has no parameter 'kp'; choose from: kp_psi_n_rad" in error_text
     assert (tmp_path / "runs" / f"{good.key}.npz").is_file()

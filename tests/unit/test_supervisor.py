@@ -85,7 +85,7 @@ def test_zero_thrust_unless_armed_or_manual(sup: Supervisor) -> None:
     sup.heartbeat("op1")
     assert step(sup) == ZERO  # lease and heartbeat alone do not enable thrust
     sup.arm("op1", target_selected=True, verdict="tracking")
-    assert step(sup) == AUTO and sup.mode == "auto"
+    assert step(sup) == AUTO and sup.mode == "auto"  # type: ignore[comparison-overlap]  # narrowed before arm()
     assert sup.last_decision.reason == ""
     sup.disarm()
     assert step(sup) == ZERO and sup.mode == "idle"
@@ -205,7 +205,7 @@ def test_manual_drives_without_arming_and_expires(sup: Supervisor, clock: FakeCl
     clock.advance(0.51)
     sup.heartbeat("op1")
     assert step(sup, None, NO_TARGET) == ZERO
-    assert sup.mode == "idle" and "manual command expired" in texts(sup)
+    assert sup.mode == "idle" and "manual command expired" in texts(sup)  # type: ignore[comparison-overlap]  # stale narrowing
 
 
 def test_manual_overrides_auto_and_keeps_yaw_at_full_surge(sup: Supervisor) -> None:
@@ -461,9 +461,10 @@ def test_snapshot_reads_everything_at_once(sup: Supervisor) -> None:
 # ---------------------------------------------------------------------- settings
 def test_from_settings_uses_the_safety_section_and_thruster_limits(clock: FakeClock) -> None:
     cfg = load_settings(None, **{"safety.heartbeat_timeout_s": 0.3, "safety.resume_frames": 5})
-    sup = Supervisor.from_settings(cfg.safety, cfg.sim.thrusters.min_n, cfg.sim.thrusters.max_n, clock)
+    thrusters = cfg.vehicle.thrusters
+    sup = Supervisor.from_settings(cfg.safety, thrusters.min_n, thrusters.max_n, clock)
     assert sup.settings.heartbeat_timeout_s == 0.3 and sup.settings.resume_frames == 5
-    assert sup.limits == ThrustLimits(cfg.sim.thrusters.min_n, cfg.sim.thrusters.max_n)
+    assert sup.limits == ThrustLimits(thrusters.min_n, thrusters.max_n)
     with pytest.raises(ConfigError, match=r"manual_thrust_scale_n must be in \(0, 20.0\] N"):
         Supervisor.from_settings(SafetySettings(manual_thrust_scale_n=30.0), -10.0, 20.0)
     with pytest.raises(ConfigError, match="max_n must be a finite number > 0"):

@@ -29,6 +29,7 @@ from usvdash.pipeline.sources.sim import SimSource
 from usvdash.sim.world import World
 from usvdash.types import Box, CameraFrame, Thrust
 
+
 class _TruthCamera:
     """Looks like the world to ``SimSource`` but renders nothing: ground truth on a blank image."""
 

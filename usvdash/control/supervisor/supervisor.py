@@ -39,7 +39,6 @@ from usvdash.control.supervisor.teleop import Teleop, check_axis
 from usvdash.errors import ConfigError
 from usvdash.types import Thrust
 
-
 _ARMED_MODES = ("auto", "coast", "hold", "stale")
 """Modes only an armed boat can be in."""
 

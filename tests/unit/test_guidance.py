@@ -14,7 +14,13 @@ from usvdash.errors import UnknownNameError
 from usvdash.pipeline.guidance import Guidance, pixel_bearing
 from usvdash.pipeline.speed_laws import SpeedInput, paper_speed, speed_law, standoff_speed
 from usvdash.types import (
-    Box, CameraIntrinsics, DvlReading, ImuReading, LidarReading, NavState, TrackResult,
+    Box,
+    CameraIntrinsics,
+    DvlReading,
+    ImuReading,
+    LidarReading,
+    NavState,
+    TrackResult,
 )
 
 K = CameraIntrinsics.from_hfov(640, 480, 60.0)
@@ -23,7 +29,7 @@ DVL = DvlReading(1.0)
 NO_LIDAR = LidarReading(None, None)
 
 
-def _nav(lidar):
+def _nav(lidar: LidarReading) -> NavState:
     return NavState.from_readings(IMU, DVL, lidar)
 
 
@@ -97,9 +103,10 @@ def test_coast_then_search_then_hold() -> None:
     for _ in range(30):  # 1 s of a target drifting right (world bearing decreasing)
         out = g.update(box_at(330.0 + 60 * t), _nav(LidarReading(10.0 - t, None)), t)
         t += 1 / 30
-    assert out.mode == "track"
+    assert out.mode == "track" and out.setpoint is not None
     last_psi = out.setpoint.psi_rad
-    modes, psis = [], []
+    modes: list[tuple[float, str]] = []
+    psis: list[float | None] = []
     while t < 7.0:
         out = g.update(TrackResult(None, 0.0, False), _nav(NO_LIDAR), t)
         modes.append((round(t, 2), out.mode))
@@ -110,9 +117,10 @@ def test_coast_then_search_then_hold() -> None:
     assert by_mode["search"][0] == pytest.approx(3.0, abs=0.05)
     assert by_mode["search"][-1] == pytest.approx(6.0, abs=0.05)
     assert by_mode["hold"][0] == pytest.approx(6.0, abs=0.05) and psis[-1] is None
+    coast_psi, search_psi = psis[len(by_mode["coast"]) - 1], psis[len(by_mode["coast"])]
+    assert psis[0] is not None and coast_psi is not None and search_psi is not None
     assert psis[0] < last_psi  # coast keeps turning the way the target moved (right)
-    search_psi = psis[len(by_mode["coast"])]
-    assert search_psi < psis[len(by_mode["coast"]) - 1]  # search turns further to the last side
+    assert search_psi < coast_psi  # search turns further to the last side
 
 
 def test_reset_forgets_the_target() -> None:

@@ -187,7 +187,9 @@ class GuidanceSettings(_Section):
     search_s: float = Field(10.0, ge=0, description="then turn toward the last bearing this long")
     search_speed_m_s: float = Field(0.3, ge=0)
     search_turn_rad: float = Field(0.5, ge=0, description="search heading: last bearing + this, toward its side")
-    lidar_gate_rad: float = Field(0.2, gt=0, description="a LiDAR return this close to the camera bearing is the target")
+    lidar_gate_rad: float = Field(
+        0.2, gt=0, description="a LiDAR return this close to the camera bearing is the target"
+    )
     bearing_sigma_rad: float = Field(0.01, gt=0, description="target filter: bearing measurement noise")
     bearing_accel_rad_s2: float = Field(0.2, gt=0, description="target filter: bearing process noise")
     range_sigma_m: float = Field(0.05, gt=0, description="target filter: range measurement noise")

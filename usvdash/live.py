@@ -28,12 +28,12 @@ from typing import Any
 from usvdash.config import Settings
 from usvdash.control import Mixer, available_controllers, make_controller
 from usvdash.control.actuators import make_actuator
-from usvdash.control.base import BaseController
+from usvdash.control.base import Controller
 from usvdash.control.loop import ControlLoop, ControlOutput
 from usvdash.control.supervisor import Supervisor, TrackingHealth
 from usvdash.errors import ConfigError, UnknownNameError
-from usvdash.pipeline.calibration import load_calibration
 from usvdash.payloads import Pose, Status, Telemetry, ThrustPayload, VideoMeta
+from usvdash.pipeline.calibration import load_calibration
 from usvdash.pipeline.encode import encode_video_message
 from usvdash.pipeline.guidance import Guidance
 from usvdash.pipeline.nav import make_nav
@@ -139,7 +139,7 @@ class LiveLoop:
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
 
-    def _make_controller(self, name: str) -> BaseController:
+    def _make_controller(self, name: str) -> Controller:
         if name not in available_controllers():
             raise UnknownNameError("controller", name, available_controllers())
         gains = self.settings.control.gains.get(name, {})

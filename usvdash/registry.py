@@ -244,7 +244,9 @@ class Registry(Generic[T]):
         try:
             cls = _import_attr(spec.params)
         except (ImportError, AttributeError) as exc:
-            raise ConfigError(f"{self.kind} '{name}' ({spec.origin}): params {spec.params} cannot be loaded: {exc}") from exc
+            raise ConfigError(
+                f"{self.kind} '{name}' ({spec.origin}): params {spec.params} cannot be loaded: {exc}"
+            ) from exc
         if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
             raise ConfigError(f"{self.kind} '{name}': params {spec.params} is not a dataclass")
         return cls

@@ -37,6 +37,10 @@ class Controller(Protocol):
 
     def step(self, state: VehicleState, setpoint: Setpoint, dt_s: float) -> Wrench: ...
 
+    def bumpless(self, state: VehicleState, setpoint: Setpoint, wrench: Wrench) -> None:
+        """Preload internal state so the first step gives about ``wrench`` (controller switch)."""
+        ...
+
 
 @dataclass(frozen=True)
 class Plant:

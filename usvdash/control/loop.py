@@ -19,7 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from usvdash.control.actuators.registry import Actuator
-from usvdash.control.base import BaseController
+from usvdash.control.base import Controller
 from usvdash.control.mixer import Mixer
 from usvdash.control.supervisor import GateDecision, Supervisor, TrackingHealth
 from usvdash.types import NavState, Setpoint, Thrust, Wrench
@@ -52,7 +52,7 @@ class ControlLoop:
 
     def __init__(
         self,
-        make_controller: Callable[[str], BaseController],
+        make_controller: Callable[[str], Controller],
         controller: str,
         mixer: Mixer,
         supervisor: Supervisor,
@@ -64,7 +64,7 @@ class ControlLoop:
         self.supervisor = supervisor
         self.actuator = actuator
         self._switch_lock = threading.Lock()
-        self._pending: tuple[str, BaseController] | None = None
+        self._pending: tuple[str, Controller] | None = None
         self._send_lock = threading.Lock()  # an e-stop cannot slip between the gate and the send
         self._wrench = Wrench(0.0, 0.0)
         self._faults: dict[str, str] = {}

@@ -118,7 +118,8 @@ def _run_to_file(spec: TrialSpec, settings: Settings, path: Path) -> str | None:
     try:
         series = run_one(spec, settings)
         tmp = path.with_suffix(".tmp.npz")
-        np.savez_compressed(tmp, **series)
+        arrays: dict[str, Any] = dict(series)  # numpy's stub reads ** as its allow_pickle flag
+        np.savez_compressed(tmp, **arrays)
         tmp.replace(path)
         return None
     except Exception:  # recorded, counted and reported; the other runs go on

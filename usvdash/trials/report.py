@@ -124,7 +124,8 @@ def _write_csv(path: Path, rows: list[dict[str, Any]], summary: list[dict[str, A
 
 
 TABLE = ("heading_iae_rad_s", "pixel_iae_px_s", "range_rms_m", "settling_time_s", "overshoot_pct",
-         "thrust_tv_n", "energy_n_s", "time_saturated_s", "in_view_pct", "max_loss_s", "min_distance_m")
+         "thrust_tv_n", "energy_n_s", "time_saturated_s", "in_view_pct", "max_loss_s", "min_distance_m",
+         "supervisor_losses", "holds", "hold_time_s")
 
 
 def _pm(g: dict[str, Any], k: str) -> str:
@@ -140,6 +141,11 @@ def _markdown(doc: dict[str, Any], rows: list[dict[str, Any]], summary: list[dic
              "Definitions: usvdash/trials/metrics.py and docs/control.md.", ""]
     if doc.get("wall_s") is not None:
         lines += [f"Wall time of this trial: {doc['wall_s']:.1f} s.", ""]
+    losses = sum(int(r["metrics"].get("supervisor_losses", 0)) for r in rows)
+    holds = sum(int(r["metrics"].get("holds", 0)) for r in rows)
+    lines += ["## Supervisor", "",
+              f"Every run goes through the live loop's supervisor: {losses} track losses and {holds}"
+              " holds (zero thrust on a lost track after `safety.coast_s`) over all runs.", ""]
     lines += ["## Checks per run", ""]
     for label, ok in CHECKS:
         passed = sum(bool(ok(r["metrics"], standoff_m)) for r in rows)

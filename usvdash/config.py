@@ -9,11 +9,12 @@ setting is an error that names it instead of a silent new option.
 from __future__ import annotations
 
 import os
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
 
 from usvdash.errors import ConfigError
@@ -23,9 +24,21 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
-# ---------------------------------------------------------------- simulator (the world)
+# ---------------------------------------------------------------- the boat
+class ThrusterSettings(_Section):
+    """Per-side thrust limits (they bound every command that reaches the thrusters) and response."""
+
+    min_n: float = Field(-25.0, le=0, description="most reverse thrust per side")
+    max_n: float = Field(50.0, gt=0, description="most forward thrust per side")
+    lag_s: float = Field(0.15, ge=0, description="first-order lag time constant")
+    deadband_n: float = Field(0.5, ge=0, description="commands smaller than this give no thrust")
+
+
 class VehicleSettings(_Section):
-    """The reference catamaran (paper) plus Fossen/Otter-style added mass, drag and windage."""
+    """The boat: the reference catamaran (paper) plus Fossen/Otter-style added mass, drag and
+    windage, and its thrusters. Controllers derive their model from it; the simulator simulates
+    it unless ``sim.vehicle`` gives the simulated boat other (true) parameters.
+    """
 
     length_m: float = Field(1.5, gt=0)
     beam_m: float = Field(0.8, gt=0)
@@ -47,13 +60,7 @@ class VehicleSettings(_Section):
     wind_cx: float = Field(0.6, ge=0, description="surge wind-force coefficient")
     wind_cy: float = Field(0.55, ge=0, description="sway wind-force coefficient")
     wind_cn: float = Field(0.05, ge=0, description="yaw wind-moment coefficient (per length)")
-
-
-class ThrusterSettings(_Section):
-    min_n: float = Field(-25.0, le=0, description="most reverse thrust per side")
-    max_n: float = Field(50.0, gt=0, description="most forward thrust per side")
-    lag_s: float = Field(0.15, ge=0, description="first-order lag time constant")
-    deadband_n: float = Field(0.5, ge=0, description="commands smaller than this give no thrust")
+    thrusters: ThrusterSettings = ThrusterSettings()
 
 
 SeaStateName = Literal["calm", "moderate", "rough"]
@@ -151,8 +158,9 @@ class TargetSettings(_Section):
 class SimSettings(_Section):
     seed: int = 0
     dt_s: float = Field(0.01, gt=0, le=0.01, description="RK4 step")
-    vehicle: VehicleSettings = VehicleSettings()
-    thrusters: ThrusterSettings = ThrusterSettings()
+    vehicle: VehicleSettings | None = Field(
+        None, description="the simulated boat's true parameters; None: the top-level vehicle"
+    )
     sea: SeaSettings = SeaSettings()
     wind: WindSettings = WindSettings()
     visibility: VisibilitySettings = VisibilitySettings()
@@ -179,7 +187,9 @@ class GuidanceSettings(_Section):
     search_s: float = Field(10.0, ge=0, description="then turn toward the last bearing this long")
     search_speed_m_s: float = Field(0.3, ge=0)
     search_turn_rad: float = Field(0.5, ge=0, description="search heading: last bearing + this, toward its side")
-    lidar_gate_rad: float = Field(0.2, gt=0, description="a LiDAR return this close to the camera bearing is the target")
+    lidar_gate_rad: float = Field(
+        0.2, gt=0, description="a LiDAR return this close to the camera bearing is the target"
+    )
     bearing_sigma_rad: float = Field(0.01, gt=0, description="target filter: bearing measurement noise")
     bearing_accel_rad_s2: float = Field(0.2, gt=0, description="target filter: bearing process noise")
     range_sigma_m: float = Field(0.05, gt=0, description="target filter: range measurement noise")
@@ -189,6 +199,12 @@ class GuidanceSettings(_Section):
 class PipelineSettings(_Section):
     source: str = Field("sim", description="frame source: sim, video, images, camera")
     source_params: dict[str, Any] = Field(default_factory=dict)
+    calibration: str | None = Field(
+        None, description="camera calibration file (YAML/JSON: camera_matrix, dist_coeffs,"
+        " image_size) for a non-simulated source"
+    )
+    nav: str = Field("sim", description="navigation source: sim, scripted, replay")
+    nav_params: dict[str, Any] = Field(default_factory=dict)
     tracker: str = "nanotrack"
     tracker_params: dict[str, Any] = Field(default_factory=dict)
     guidance: GuidanceSettings = GuidanceSettings()
@@ -203,6 +219,10 @@ class ControlSettings(_Section):
     )
     actuator: str = "sim"
     actuator_params: dict[str, Any] = Field(default_factory=dict)
+    bench_test_links: bool = Field(
+        False, description="allow a hardware actuator with simulated navigation (a bench test of"
+        " the links with the boat out of the water); refused otherwise"
+    )
 
 
 # ---------------------------------------------------------------- operator link
@@ -212,8 +232,6 @@ class ApiSettings(_Section):
     operator_tokens: list[str] = Field(default_factory=list)
     viewer_tokens: list[str] = Field(default_factory=list)
     allowed_origins: list[str] = Field(default_factory=list, description="extra WebSocket origins")
-    heartbeat_timeout_s: float = Field(0.5, gt=0)
-    disarm_timeout_s: float = Field(5.0, gt=0)
     max_message_bytes: int = Field(4096, gt=0)
     max_messages_per_s: float = Field(100.0, gt=0)
     jpeg_quality: int = Field(80, ge=10, le=100)
@@ -221,17 +239,74 @@ class ApiSettings(_Section):
     enable_viser: bool = True
 
 
+# ---------------------------------------------------------------- safety (the supervisor)
+class SafetySettings(_Section):
+    """Timeouts and track rules of the supervisor (docs/safety.md, "Supervisor rules")."""
+
+    heartbeat_timeout_s: float = Field(
+        0.5, gt=0, allow_inf_nan=False,
+        description="s; no heartbeat from the lease holder this long -> zero thrust",
+    )
+    disarm_timeout_s: float = Field(
+        5.0, gt=0, allow_inf_nan=False,
+        description="s; no heartbeat this long -> disarm and release the lease",
+    )
+    manual_timeout_s: float = Field(
+        0.5, gt=0, allow_inf_nan=False, description="s; life of one manual command (deadman)"
+    )
+    coast_s: float = Field(
+        2.0, ge=0, allow_inf_nan=False,
+        description="s; after a loss, coast on the target filter this long, then hold",
+    )
+    max_frame_age_s: float = Field(
+        0.5, gt=0, allow_inf_nan=False,
+        description="s; a setpoint from an older frame (from capture) gives zero thrust",
+    )
+    stall_disarm_s: float = Field(
+        3.0, gt=0, allow_inf_nan=False,
+        description="s; stale frames this long while armed -> disarm, with a fault",
+    )
+    resume_frames: int = Field(
+        3, ge=1, description="frames; confirmed good frames needed to resume after a hold"
+    )
+    manual_thrust_scale_n: float | None = Field(
+        None, gt=0, allow_inf_nan=False,
+        description="N per side for full manual surge; None: min(25, thruster max_n)",
+    )
+
+    @model_validator(mode="after")
+    def _check_order(self) -> SafetySettings:
+        if self.disarm_timeout_s <= self.heartbeat_timeout_s:
+            raise ValueError(
+                f"safety.disarm_timeout_s ({self.disarm_timeout_s}) must be greater than"
+                f" safety.heartbeat_timeout_s ({self.heartbeat_timeout_s})"
+            )
+        if self.manual_timeout_s > self.disarm_timeout_s:
+            raise ValueError(
+                f"safety.manual_timeout_s ({self.manual_timeout_s}) must be <="
+                f" safety.disarm_timeout_s ({self.disarm_timeout_s})"
+            )
+        if self.stall_disarm_s < self.max_frame_age_s:
+            raise ValueError(
+                f"safety.stall_disarm_s ({self.stall_disarm_s}) must be >="
+                f" safety.max_frame_age_s ({self.max_frame_age_s})"
+            )
+        return self
+
+
 class Settings(BaseSettings):
-    """All of usvdash's settings. Sections: sim, pipeline, control, api."""
+    """All of usvdash's settings. Sections: vehicle, sim, pipeline, control, safety, api."""
 
     model_config = SettingsConfigDict(
         env_prefix="USVDASH_", env_nested_delimiter="__", extra="forbid", validate_assignment=True
     )
 
+    vehicle: VehicleSettings = VehicleSettings()
     sim: SimSettings = SimSettings()
     pipeline: PipelineSettings = PipelineSettings()
     control: ControlSettings = ControlSettings()
     api: ApiSettings = ApiSettings()
+    safety: SafetySettings = SafetySettings()
 
     @classmethod
     def settings_customise_sources(
@@ -244,6 +319,25 @@ class Settings(BaseSettings):
     ) -> tuple[PydanticBaseSettingsSource, ...]:
         # Environment wins over the YAML file (passed as init values).
         return (env_settings, init_settings)
+
+    @property
+    def simulated_vehicle(self) -> VehicleSettings:
+        """The boat the simulator simulates: ``sim.vehicle`` when given, else ``vehicle``."""
+        return self.sim.vehicle or self.vehicle
+
+    @model_validator(mode="after")
+    def _check_plugins(self) -> Settings:
+        """Plug-in names and parameters against their registries, so a typo fails at load."""
+        if _CHECK_PLUGINS.get():
+            from usvdash.plugin_settings import check_plugin_settings
+
+            check_plugin_settings(self)
+        return self
+
+
+
+_CHECK_PLUGINS: ContextVar[bool] = ContextVar("usvdash_check_plugins", default=True)
+"""False only inside ``load_settings`` while overrides are still to be applied."""
 
 
 def load_settings(path: str | Path | None = None, **overrides: Any) -> Settings:
@@ -261,28 +355,37 @@ def load_settings(path: str | Path | None = None, **overrides: Any) -> Settings:
         if not isinstance(loaded, dict):
             raise ConfigError(f"settings file '{p}' must hold a mapping at the top level")
         data = loaded
+    # With overrides, plug-ins are checked once, after all of them: a source and its
+    # parameters given as two overrides must not fail in between.
+    token = _CHECK_PLUGINS.set(not overrides)
     try:
         settings = Settings(**data)
-        for dotted, value in overrides.items():
-            settings = with_override(settings, dotted, value)
-        return settings
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc)) from None
+    finally:
+        _CHECK_PLUGINS.reset(token)
+    return with_overrides(settings, overrides) if overrides else settings
 
 
 def with_override(settings: Settings, dotted: str, value: Any) -> Settings:
     """A copy of ``settings`` with one dotted field (``sim.sea.state``) replaced and validated."""
-    parts = dotted.replace("__", ".").split(".")
+    return with_overrides(settings, {dotted: value})
+
+
+def with_overrides(settings: Settings, overrides: dict[str, Any]) -> Settings:
+    """A copy of ``settings`` with dotted fields replaced, validated once, all together."""
     dumped = settings.model_dump()
-    node = dumped
-    for part in parts[:-1]:
-        if not isinstance(node, dict) or part not in node:
-            raise ConfigError(f"setting '{dotted}' unknown (no section '{part}')")
-        node = node[part]
-    if parts[-1] not in node:
-        raise ConfigError(f"setting '{dotted}' unknown; '{'.'.join(parts[:-1]) or 'root'}' has: "
-                          f"{', '.join(sorted(node))}")
-    node[parts[-1]] = value
+    for dotted, value in overrides.items():
+        parts = dotted.replace("__", ".").split(".")
+        node = dumped
+        for part in parts[:-1]:
+            if not isinstance(node, dict) or part not in node:
+                raise ConfigError(f"setting '{dotted}' unknown (no section '{part}')")
+            node = node[part]
+        if parts[-1] not in node:
+            raise ConfigError(f"setting '{dotted}' unknown; '{'.'.join(parts[:-1]) or 'root'}' has: "
+                              f"{', '.join(sorted(node))}")
+        node[parts[-1]] = value
     try:
         return Settings.model_validate(dumped)
     except ValidationError as exc:
@@ -293,6 +396,10 @@ def format_validation_error(exc: ValidationError) -> str:
     """One line per problem: ``sim.camera.width_px: Input should be less than or equal to 1920``."""
     lines = []
     for err in exc.errors():
+        cause = (err.get("ctx") or {}).get("error")
+        if isinstance(cause, ConfigError):  # a validator's own message already names the field
+            lines.append(str(cause))
+            continue
         loc = ".".join(str(p) for p in err["loc"])
         lines.append(f"{loc}: {err['msg']} (got {err.get('input')!r})")
     return "; ".join(lines)

@@ -15,8 +15,6 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.browser.server import OPERATOR_TOKEN, VIEWER_TOKEN, ScenePool, Server, start_server, stop_server
-from tests.browser.shots import readme_shot, shot
 from tests.browser.pages import (
     lock_on_target,
     on_target,
@@ -26,6 +24,8 @@ from tests.browser.pages import (
     thrust_n,
     wait_for,
 )
+from tests.browser.server import OPERATOR_TOKEN, VIEWER_TOKEN, ScenePool, Server, start_server, stop_server
+from tests.browser.shots import readme_shot, shot
 from usvdash.config import load_settings
 
 pytestmark = pytest.mark.browser

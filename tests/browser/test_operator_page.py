@@ -57,7 +57,7 @@ def _box_edge_colour(page: Any, box: list[float]) -> tuple[int, int, int] | None
         return best; }""", [*box, list(AMBER)])
 
 
-def test_estop_and_mode_stay_in_view_after_restart_scenario_at_1280x720(browser, settled: Server) -> None:
+def test_estop_and_mode_stay_in_view_after_restart_scenario_at_1280x720(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, OPERATOR_TOKEN, viewport=(1280, 720))
     try:
         page.locator("#sim-reset-btn").scroll_into_view_if_needed()
@@ -81,7 +81,7 @@ def test_estop_and_mode_stay_in_view_after_restart_scenario_at_1280x720(browser,
         page.context.close()
 
 
-def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(browser, boat_server: Server) -> None:
+def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(browser: Any, boat_server: Server) -> None:
     srv = boat_server
     page = open_dashboard(browser, srv, OPERATOR_TOKEN, viewport=(1280, 720))
     env0 = srv.operator.get("/api/sim/environment").json()
@@ -100,7 +100,7 @@ def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(bro
         page.wait_for_function("document.getElementById('quality-badge').className.includes('quality-doubtful')",
                                timeout=3000)
         colour = _box_edge_colour(page, stats(page)["lastMeta"]["box"])
-        assert colour is not None and sum(abs(a - b) for a, b in zip(colour, AMBER)) < 90, colour
+        assert colour is not None and sum(abs(a - b) for a, b in zip(colour, AMBER, strict=True)) < 90, colour
         assert page.locator("#alarm").is_hidden()  # not armed: no alarm
         shot(page, "doubtful_track_amber")
 
@@ -129,7 +129,7 @@ def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(bro
 
 
 def test_3d_view_is_off_by_default_and_loads_only_when_opened(
-    browser, scene_pool: ScenePool, tmp_path: Path
+    browser: Any, scene_pool: ScenePool, tmp_path: Path
 ) -> None:
     scene_pool.drop()  # one server at a time on a small machine
     srv = start_server(tmp_path, 1.0, viser=True)
@@ -161,7 +161,7 @@ def test_3d_view_is_off_by_default_and_loads_only_when_opened(
         stop_server(srv)
 
 
-def test_keyboard_pick_moves_and_sizes_the_default_box(browser, settled: Server) -> None:
+def test_keyboard_pick_moves_and_sizes_the_default_box(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, OPERATOR_TOKEN, name="Alice")
     try:
         # The name given at log-in is how the control holder is shown.
@@ -190,7 +190,7 @@ def test_keyboard_pick_moves_and_sizes_the_default_box(browser, settled: Server)
 
 
 def _serious(page: Any) -> list[dict[str, Any]]:
-    from axe_playwright_python.sync_playwright import Axe
+    from axe_playwright_python.sync_playwright import Axe  # type: ignore[import-untyped]
 
     results = Axe().run(page)
     violations = results.response["violations"]
@@ -205,7 +205,7 @@ def _describe(violations: list[dict[str, Any]]) -> str:
     return "; ".join(f"{v['id']} ({v['impact']}): {[n['target'] for n in v['nodes']][:3]}" for v in violations)
 
 
-def test_axe_core_finds_no_serious_or_critical_violations(browser, settled: Server) -> None:
+def test_axe_core_finds_no_serious_or_critical_violations(browser: Any, settled: Server) -> None:
     pytest.importorskip("axe_playwright_python", reason="dev extra axe-playwright-python (axe-core)")
     context = browser.new_context(viewport={"width": 1280, "height": 720})
     login = context.new_page()

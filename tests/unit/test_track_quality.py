@@ -79,3 +79,16 @@ def test_monitor_remembers_the_previous_box_and_forgets_it_without_a_target() ->
     assert mon.update(None, FRAME, lost=False).state == "none"
     assert mon.update(TrackResult(Box(300, 220, 20, 10), 0.9, True), FRAME, lost=False).state == "tracking"
     assert mon.last.state == "tracking"
+
+
+def test_judge_is_never_better_than_the_supervisors_verdict() -> None:
+    mon = TrackQualityMonitor()
+    good = TrackResult(BOAT, 0.9, True)
+    assert mon.judge(good, FRAME, "tracking", None).state == "tracking"
+    q = mon.judge(good, FRAME, "doubtful", "score under 0.3")
+    assert (q.state, q.reason) == ("doubtful", "score under 0.3")
+    assert mon.judge(good, FRAME, "lost", "box left the image").state == "lost"
+    huge = TrackResult(Box(0, 0, 500, 400), 0.9, True)
+    q = mon.judge(huge, FRAME, "tracking", None)  # the supervisor still trusts it; the page warns
+    assert q.state == "doubtful" and "of the frame" in (q.reason or "")
+    assert mon.judge(None, FRAME, "none", None).state == "none"

@@ -50,7 +50,7 @@ def test_packaged_manifest_matches_the_files() -> None:
     from usvdash.models import PACKAGED_DIR
 
     lines = (PACKAGED_DIR / "SHA256SUMS").read_text().split("\n")
-    listed = dict(reversed(line.split()) for line in lines if line.strip())
+    listed = {line.split()[1]: line.split()[0] for line in lines if line.strip()}
     assert sorted(listed) == sorted(p.name for p in PACKAGED_DIR.glob("*.onnx"))
     for name, digest in listed.items():
         assert models.sha256_of(PACKAGED_DIR / name) == digest and digest in models.MODEL_FILES[name].sha256

@@ -33,14 +33,14 @@ def test_every_tracker_has_description_docstring_and_frozen_params(name: str) ->
     factory = getattr(module, spec.factory)
     assert inspect.getdoc(factory), f"{spec.factory} needs a docstring"
     params_cls = getattr(module, PARAMS_CLASSES[name])
-    assert dataclasses.is_dataclass(params_cls) and params_cls.__dataclass_params__.frozen
+    assert dataclasses.is_dataclass(params_cls) and vars(params_cls)["__dataclass_params__"].frozen
     assert params_cls.__doc__
 
 
 @pytest.mark.models
 @pytest.mark.parametrize("name", [n for n in NAMES if n != "oracle"])
 def test_unknown_params_are_named(name: str) -> None:
-    with pytest.raises(ConfigError, match=r"no parameter\(s\) bogus_knob.*allowed:"):
+    with pytest.raises(ConfigError, match=f"tracker '{name}' has no parameter 'bogus_knob'; choose from: "):
         make_tracker(name, bogus_knob=1)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ipaddress
 import logging
 import socket
@@ -14,6 +15,7 @@ from usvdash.api.app import create_app
 from usvdash.api.auth import Authenticator
 from usvdash.config import Settings, load_settings, with_override
 from usvdash.errors import ConfigError
+from usvdash.live import sea_presets, with_sea_preset
 
 FALLBACK_TRACKER = "csrt"
 """Needs no model file: the dashboard still starts when the default tracker's files are missing."""
@@ -33,17 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ssl-keyfile", help="TLS private key")
 
 
-def sea_presets() -> list[str]:
-    from usvdash.sim.presets import PRESETS
-
-    return list(PRESETS)
-
-
 def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
     if args.sea is not None:
-        from usvdash.sim.presets import apply_preset
-
-        settings = settings.model_copy(update={"sim": apply_preset(settings.sim, args.sea)})
+        settings = with_sea_preset(settings, args.sea)
     for dotted, value in (
         ("api.host", args.host), ("api.port", args.port), ("sim.target.scenario", args.scenario),
         ("pipeline.tracker", args.tracker), ("control.controller", args.controller),
@@ -128,10 +122,8 @@ def run(args: argparse.Namespace) -> int:
     config = uvicorn.Config(app, host=api.host, port=port, log_level="warning", ws_per_message_deflate=False,
                             ws_max_size=max(api.max_message_bytes * 4, 65536),
                             ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
-    with sock:
-        try:
-            uvicorn.Server(config).run(sockets=[sock])
-        except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C it shut down on: a requested stop
-            pass
+    # uvicorn re-raises the Ctrl-C it shut down on: that is a requested stop, not an error.
+    with sock, contextlib.suppress(KeyboardInterrupt):
+        uvicorn.Server(config).run(sockets=[sock])
     print("usvdash: stopped", flush=True)
     return 0

@@ -12,7 +12,9 @@ before the loss detector's ``bad_frames`` have passed:
   - a calibrated score (``0 <= score <= 1``) under ``min_score``; trackers without one (OpenCV's MIL,
     KCF, CSRT give ``-1``) are judged on the box alone;
 - ``tracking`` otherwise.
-Published per video frame as ``track_quality`` and ``track_quality_reason`` (docs/api.md).
+Published per video frame as ``track_quality`` and ``track_quality_reason`` (docs/api.md), as the worse
+of this assessment and the perception verdict the supervisor gates on (``TrackQualityMonitor.judge``):
+it can warn earlier than the supervisor acts, never report better than it.
 """
 
 from __future__ import annotations
@@ -97,6 +99,14 @@ def assess_track(
     return TrackQuality("tracking", None)
 
 
+_RANK: dict[str, int] = {"none": 0, "tracking": 1, "doubtful": 2, "lost": 3}
+
+
+def worse(a: TrackQuality, b: TrackQuality) -> TrackQuality:
+    """The less trustworthy of two judgements (``a`` on a tie)."""
+    return b if _RANK[b.state] > _RANK[a.state] else a
+
+
 class TrackQualityMonitor:
     """Keeps the previous box between frames for ``assess_track`` (one per live loop)."""
 
@@ -112,5 +122,15 @@ class TrackQualityMonitor:
         self._prev_box = track.box if track is not None else None
         return self.last
 
+    def judge(self, track: TrackResult | None, frame_shape: tuple[int, ...], verdict: str,
+              reason: str | None) -> TrackQuality:
+        """The worse of the perception ``verdict`` (with its ``reason``) and this frame's assessment."""
+        if verdict == "none":
+            return self.update(None, frame_shape, lost=False)
+        own = self.update(track, frame_shape, lost=verdict == "lost", lost_reason=reason)
+        given = TrackQuality(verdict, reason) if verdict in _RANK else TrackQuality("doubtful", reason)  # type: ignore[arg-type]
+        self.last = worse(given, own)
+        return self.last
 
-__all__ = ["TrackQuality", "TrackQualityMonitor", "TrackQualityParams", "assess_track"]
+
+__all__ = ["TrackQuality", "TrackQualityMonitor", "TrackQualityParams", "assess_track", "worse"]

@@ -121,7 +121,9 @@ class LossDetector:
     def reset(self, box: Box | None, frame: np.ndarray | None = None) -> None:
         """Start over from a known-good box (a new init); ``frame`` gives the target's appearance."""
         self.last_good_box: Box | None = box
-        self.appearance = Appearance(frame, box) if frame is not None and box is not None else None
+        self.appearance = (  # off (min_similarity 0): no histograms
+            Appearance(frame, box) if self.params.min_similarity > 0 and frame is not None and box is not None else None
+        )
         self.similarity = 1.0
         self.lost = False
         self.reason: str | None = None
@@ -164,6 +166,11 @@ class LossDetector:
             self._good_streak = 0
         self._prev = box
         return self.lost
+
+    @property
+    def doubtful(self) -> bool:
+        """Not lost, but the last frame was bad (low score or similarity): the loss is pending."""
+        return not self.lost and self._bad > 0
 
     def predicted_box(self) -> Box | None:
         """Where the target should be now: the last good box moved at constant velocity."""

@@ -122,7 +122,8 @@ def locate(name: str) -> tuple[Path | None, str | None]:
         if path.is_file():
             if _verified_ok(path, spec):
                 return path, None
-            return None, f"model file {path} is corrupt (sha256 mismatch); run: usvdash models fetch --force {name}"
+            return None, (f"model file {path} is corrupt (sha256 mismatch); "
+                          f"run: usvdash models fetch --force {name}")
     where = ", ".join(str(d) for d in search_dirs())
     return None, f"model file {name} missing (looked in {where}); {FETCH_HINT}"
 
@@ -161,7 +162,8 @@ def fetch(
     Args:
         progress: called with (bytes so far, total bytes) while downloading.
     Returns:
-        The path of the verified file (a copy found in ``search_dirs()`` unless ``force``). Raises ModelFileCorrupt when the download's hash is wrong.
+        The path of the verified file (a copy found in ``search_dirs()`` unless ``force``).
+        Raises ModelFileCorrupt when the download's hash is wrong.
     """
     spec = MODEL_FILES[check_choice("model file", name, MODEL_FILES)]
     found, _ = locate(name)

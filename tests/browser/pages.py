@@ -47,6 +47,7 @@ def stats(page: Any) -> dict[str, Any]:
         return {framesShown: s.framesShown, lastSeq: s.lastSeq, lastMeta: s.lastMeta, status: s.status,
                 plotUpdates: s.plotUpdates, telemetryCount: s.telemetryCount, role: s.role,
                 heartbeatsSent: s.heartbeatsSent, manualSent: s.manualSent, stopsSent: s.stopsSent,
+                manualAtLastStop: s.manualAtLastStop,
                 latencies_ms: s.latencies_ms.slice(-200)}; }""")
 
 

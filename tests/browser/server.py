@@ -61,10 +61,13 @@ class Server:
         return self.log_path.read_text(errors="replace")[-n_chars:]
 
     def settle(self) -> None:
-        """Back to a known state between tests: no e-stop, disarmed, no target."""
+        """Back to a known state between tests: nobody holds control (a closed tab's lease is taken
+        over and given back), no e-stop, disarmed, no target."""
+        self.operator.post("/api/lease", json={"take_over": True})
         self.operator.post("/api/reset", json={"confirm": True})
         self.operator.post("/api/disarm")
         self.operator.delete("/api/target")
+        self.operator.delete("/api/lease")
 
 
 def start_server(tmp_dir: Path, sim_speed: float, extra_args: list[str] | None = None,

@@ -253,8 +253,10 @@ def test_keyboard_teleop_is_a_deadman(browser, settled: Server) -> None:
         assert stop_s <= 0.45, f"thrust still on {stop_s:.2f} s after release"
         page.wait_for_timeout(300)
         after = stats(page)
-        assert after["manualSent"] - before["manualSent"] <= 1, "manual messages kept coming after release"
+        # Behaviour, not timing: after the one stop command no manual message followed it (the ones
+        # sent while the key-up was on its way from the test to the page do not count).
         assert after["stopsSent"] - before["stopsSent"] == 1, "expected exactly one stop command on release"
+        assert after["manualSent"] == after["manualAtLastStop"], "manual messages kept coming after release"
         assert after["heartbeatsSent"] > before["heartbeatsSent"], "no heartbeats after release"
     finally:
         page.context.close()

@@ -42,10 +42,14 @@ def _in_view(page: Any, selector: str) -> bool:
         return hit === el || el.contains(hit); }""", selector))
 
 
-def _box_edge_colour(page: Any, box: list[float]) -> tuple[int, int, int] | None:
-    """The canvas pixel nearest to AMBER on the middle of the box's top and left edges (frame pixels)."""
-    return page.evaluate("""([x, y, w, h, ref]) => {
-        const c = document.getElementById('video'), g = c.getContext('2d');
+def _shown_quality_and_box_colour(page: Any) -> tuple[str, list[int] | None]:
+    """The track quality of the frame on screen and, from the same drawing, the canvas pixel nearest
+    to AMBER on the middle of its box's top and left edges (read in one go: both are of one frame)."""
+    got = page.evaluate("""(ref) => {
+        const m = window.__usvdash.lastMeta;
+        if (!m || !m.box) return [m ? m.track_quality : 'none', null];
+        const [x, y, w, h] = m.box;
+        const g = document.getElementById('video').getContext('2d');
         let best = null, bestD = 1e9;
         for (const [px, py] of [[x + w / 2, y], [x, y + h / 2]]) {
           const d = g.getImageData(Math.max(0, Math.round(px) - 2), Math.max(0, Math.round(py) - 2), 5, 5).data;
@@ -54,7 +58,12 @@ def _box_edge_colour(page: Any, box: list[float]) -> tuple[int, int, int] | None
             if (dist < bestD) { bestD = dist; best = [d[i], d[i + 1], d[i + 2]]; }
           }
         }
-        return best; }""", [*box, list(AMBER)])
+        return [m.track_quality, best]; }""", list(AMBER))
+    return str(got[0]), got[1]
+
+
+def _amber(colour: list[int] | None) -> bool:
+    return colour is not None and sum(abs(a - b) for a, b in zip(colour, AMBER, strict=True)) < 90
 
 
 def test_estop_and_mode_stay_in_view_after_restart_scenario_at_1280x720(browser: Any, settled: Server) -> None:
@@ -99,8 +108,13 @@ def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(bro
         assert "of the frame" in meta["track_quality_reason"], meta
         page.wait_for_function("document.getElementById('quality-badge').className.includes('quality-doubtful')",
                                timeout=3000)
-        colour = _box_edge_colour(page, stats(page)["lastMeta"]["box"])
-        assert colour is not None and sum(abs(a - b) for a, b in zip(colour, AMBER, strict=True)) < 90, colour
+        seen: list[Any] = []
+
+        def amber_box() -> bool:
+            seen[:] = _shown_quality_and_box_colour(page)
+            return seen[0] == "doubtful" and _amber(seen[1])
+
+        wait_for("an amber box on a doubtful frame", amber_box, 10)
         assert page.locator("#alarm").is_hidden()  # not armed: no alarm
         shot(page, "doubtful_track_amber")
 
@@ -109,7 +123,9 @@ def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(bro
         lock_on_target(page, srv)
         take_control_and_arm(page, srv)
         assert page.locator("#alarm").is_hidden()
-        srv.operator.put("/api/sim/environment", json={"visibility": "fog", "visibility_m": 5})
+        # From the page, which holds control (the world changes only for the lease holder).
+        page.select_option("#visibility", "fog")
+        page.locator("#visibility-m").fill("0.7")  # log10(5 m)
         page.wait_for_function("window.__usvdash.alarm === 'lost' || window.__usvdash.alarm === 'doubtful'",
                                timeout=30_000)
         page.wait_for_function("window.__usvdash.alarm === 'lost'", timeout=30_000)
@@ -123,9 +139,10 @@ def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(bro
         srv.operator.post("/api/disarm")
         page.wait_for_function("window.__usvdash.alarm === null", timeout=5000)
     finally:
+        page.context.close()
+        srv.settle()  # nobody holds control now: the weather can be put back
         srv.operator.put("/api/sim/environment", json={"visibility": env0["visibility"],
                                                         "visibility_m": env0.get("visibility_m") or 20000})
-        page.context.close()
 
 
 def test_3d_view_is_off_by_default_and_loads_only_when_opened(
@@ -148,7 +165,7 @@ def test_3d_view_is_off_by_default_and_loads_only_when_opened(
         scene = page.frame_locator("#viz-frame")
         scene.locator("canvas[data-engine]").wait_for(state="visible", timeout=30_000)
         # viser's own panel and toasts are hidden inside the dashboard.
-        scene.locator("#usvdash-hide-viser-ui").wait_for(state="attached", timeout=5000)
+        scene.locator("#usvdash-hide-viser-ui").wait_for(state="attached", timeout=30_000)
         assert scene.locator(".mantine-Paper-root").evaluate_all(
             "els => els.every(e => getComputedStyle(e).display === 'none')")
         page.wait_for_timeout(1500)  # let the scene draw for the screenshot

@@ -71,7 +71,7 @@ export class Teleop {
       // Released: one zero command stops the thrusters now instead of after the server's 0.5 s
       // expiry of the last manual command; from the next tick on, heartbeats only.
       sent = this.control.send({ type: 'manual', surge: 0, yaw: 0 });
-      if (sent) this.stats.stopsSent += 1;
+      if (sent) { this.stats.stopsSent += 1; this.stats.manualAtLastStop = this.stats.manualSent; }
     } else {
       sent = this.control.send({ type: 'heartbeat' });
       if (sent) this.stats.heartbeatsSent += 1;

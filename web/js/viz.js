@@ -26,19 +26,28 @@ export class VizPanel {
     frame.id = 'viz-frame';
     frame.title = '3D scene (viser)';
     frame.src = this.path;
-    frame.addEventListener('load', () => {
+    this.slot.appendChild(frame);
+    // As soon as the frame's document has a head (not only at 'load', which waits for every
+    // resource), and again if viser's page replaces it; for the first 30 s.
+    let tries = 0;
+    clearInterval(this.styleTimer);
+    this.styleTimer = setInterval(() => {
+      tries += 1;
+      if (tries > 150 || !frame.isConnected) { clearInterval(this.styleTimer); return; }
       try {
-        const style = frame.contentDocument.createElement('style');
+        const doc = frame.contentDocument;
+        if (!doc || !doc.head || doc.location.href === 'about:blank' || doc.getElementById('usvdash-hide-viser-ui')) return;
+        const style = doc.createElement('style');
         style.id = 'usvdash-hide-viser-ui';
         style.textContent = HIDE_VISER_UI;
-        frame.contentDocument.head.appendChild(style);
-      } catch { /* not same-origin: leave viser as it is */ }
-    });
-    this.slot.appendChild(frame);
+        doc.head.appendChild(style);
+      } catch { clearInterval(this.styleTimer); /* not same-origin: leave viser as it is */ }
+    }, 200);
     this.stats.vizLoaded = true;
   }
 
   unload() {
+    clearInterval(this.styleTimer);
     this.slot.replaceChildren();
     this.stats.vizLoaded = false;
   }

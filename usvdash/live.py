@@ -356,9 +356,7 @@ class LiveLoop:
     def status(self) -> dict[str, Any]:
         """The loop's state (``payloads.Status``) as JSON-ready values."""
         latest = self._latest
-        sup = self.supervisor
-        last = self._last_control
-        age = sup.link_age_s
+        sup = self.supervisor.snapshot()  # one consistent read of the supervisor
         thrust = self.control.last  # what was last sent (zeroed at once by an e-stop)
         faults = self.faults
         return Status(
@@ -371,19 +369,19 @@ class LiveLoop:
             track_reason=latest.reason if latest is not None else None,
             target_selected=self.perception.target_selected,
             lease_holder=sup.lease_holder,
-            link_age_s=None if age is None else round(age, 3),
+            link_age_s=None if sup.link_age_s is None else round(sup.link_age_s, 3),
             loop_hz=round(self.loop_hz.hz / self.sim_speed, 2),
             camera_hz=round(self.camera_hz.hz / self.sim_speed, 2),
             tracker_ms=round(latest.tracker_ms, 2) if latest is not None else 0.0,
             t_s=round(self.backend.now_s(), 3),
             thrust=ThrustPayload(left_n=thrust.left_n, right_n=thrust.right_n),
-            reason=last.decision.reason if last is not None else "",
+            reason=sup.reason,
             fault="; ".join(faults) if faults else None,
             holds=sup.holds,
             losses=sup.losses,
             simulated=self.simulated,
             sim_speed=self.sim_speed,
-            events=sup.events[-20:],
+            events=self.supervisor.events[-20:],
         ).model_dump()
 
     # ------------------------------------------------------------------ publishing

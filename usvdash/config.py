@@ -211,7 +211,24 @@ class ApiSettings(_Section):
     port: int = Field(8000, ge=0, le=65535)
     operator_tokens: list[str] = Field(default_factory=list)
     viewer_tokens: list[str] = Field(default_factory=list)
-    allowed_origins: list[str] = Field(default_factory=list, description="extra WebSocket origins")
+    allowed_origins: list[str] = Field(
+        default_factory=list,
+        description="extra page origins (scheme://host:port) allowed on sockets and state-changing routes",
+    )
+    allowed_hosts: list[str] = Field(
+        default_factory=list,
+        description="Host header names accepted besides the bound host, localhost, 127.0.0.1 and ::1",
+    )
+    trusted_proxies: list[str] = Field(
+        default_factory=list,
+        description="addresses whose X-Forwarded-For/-Proto are believed; empty = no proxy headers trusted",
+    )
+    max_body_bytes: int = Field(16384, gt=0, le=2**24, description="largest request body (413 above)")
+    session_idle_s: float = Field(1800.0, gt=0, description="a session unused this long ends")
+    session_max_s: float = Field(43200.0, gt=0, description="a session ends this long after log-in")
+    max_sessions: int = Field(1000, gt=0, description="oldest sessions are dropped above this")
+    auth_max_failures: int = Field(10, gt=0, description="wrong tokens per client per auth_window_s")
+    auth_window_s: float = Field(60.0, gt=0)
     heartbeat_timeout_s: float = Field(0.5, gt=0)
     disarm_timeout_s: float = Field(5.0, gt=0)
     max_message_bytes: int = Field(4096, gt=0)

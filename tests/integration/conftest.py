@@ -14,6 +14,7 @@ import uvicorn
 
 from usvdash.api.app import create_app
 from usvdash.api.auth import Authenticator
+from usvdash.api.server_options import uvicorn_options
 from usvdash.config import load_settings
 
 OPERATOR = "op-secret-token"
@@ -44,7 +45,7 @@ def _serve(sim_speed: float, **overrides) -> Iterator[LiveServer]:
     auth = Authenticator([OPERATOR, OPERATOR2], [VIEWER])
     app = create_app(settings, auth, sim_speed=sim_speed)
     config = uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning",
-                            ws_per_message_deflate=False)
+                            **uvicorn_options(settings))
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()

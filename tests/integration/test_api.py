@@ -80,7 +80,8 @@ def test_login_roles_and_status(live_server):
         assert status["role"] == "viewer"
         assert status["mode"] == "idle" and status["thrust"] == {"left_n": 0.0, "right_n": 0.0}
         assert anon.post("/api/arm").status_code == 403
-        anon.post("/api/logout")
+        assert anon.post("/api/logout").status_code == 403  # cookie, but no Origin: CSRF check
+        assert anon.post("/api/logout", headers={"X-Usvdash-Request": "1"}).status_code == 200
         assert anon.get("/api/status").status_code == 401
 
 
@@ -88,8 +89,9 @@ def test_login_is_throttled_after_repeated_wrong_tokens(live_server):
     with live_server.client() as anon:
         codes = [anon.post("/api/login", json={"token": f"guess-{i}"}).status_code for i in range(12)]
         assert codes[:9] == [401] * 9 and codes[-1] == 429
-        assert anon.post("/api/login", json={"token": OPERATOR}).status_code == 429  # even a right one
-    live_server.app.state.login_throttle._failures.clear()
+        # While blocked, a right token from the same client gets 429 too: a guesser learns nothing.
+        assert anon.post("/api/login", json={"token": OPERATOR}).status_code == 429
+    live_server.app.state.auth.throttle._failures.clear()
 
 
 def test_page_and_openapi_are_served(live_server):

@@ -1,11 +1,12 @@
 """The app factory: settings in, a FastAPI app (REST + WebSockets + the page) out.
 
 The live loop and the 3D scene start with the app (lifespan) and stop with it; thrust is zeroed
-on the way out.
+on the way out. Middleware, outermost first: Host check, body-size limit, CSRF, security headers.
 """
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
 import os
@@ -13,17 +14,28 @@ from collections.abc import AsyncIterator
 from pathlib import Path
 
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from usvdash import __version__
 from usvdash.api import routes, sockets, vizproxy
-from usvdash.api.auth import Authenticator, LoginThrottle
+from usvdash.api.auth import Authenticator
+from usvdash.api.connections import Connections
+from usvdash.api.errors import validation_error
+from usvdash.api.middleware.body_limit import BodyLimitMiddleware
+from usvdash.api.middleware.csrf import CsrfMiddleware
+from usvdash.api.middleware.host_check import HostCheckMiddleware
+from usvdash.api.middleware.security_headers import SecurityHeadersMiddleware
+from usvdash.api.origins import allowed_host_names
+from usvdash.api.video import VideoLadder
 from usvdash.config import Settings
 from usvdash.errors import ConfigError
 from usvdash.pipeline.runner import LiveLoop
 
 log = logging.getLogger(__name__)
+
+SESSION_SWEEP_S = 1.0
 
 
 def web_dir() -> Path:
@@ -31,36 +43,63 @@ def web_dir() -> Path:
     return Path(os.environ.get("USVDASH_WEB_DIR") or Path(__file__).resolve().parents[2] / "web")
 
 
+async def _end_sessions(app: FastAPI) -> None:
+    """Once a second: expired sessions lose their sockets (4401) and their control lease."""
+    while True:
+        await asyncio.sleep(SESSION_SWEEP_S)
+        for principal in app.state.auth.expire():
+            await app.state.connections.close_client(principal.client_id, "session expired")
+            app.state.loop.safety.release_lease(principal.client_id)
+
+
 def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.0) -> FastAPI:
     """Build the app. The loop is created and started in the lifespan, not here."""
+    api = settings.api
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         loop = LiveLoop(settings, sim_speed=sim_speed)
         app.state.loop = loop
         app.state.scene = None
-        if settings.api.enable_viser:
+        if api.enable_viser:
             from usvdash.viz.scene import Scene3D
 
             cam = settings.sim.camera
-            app.state.scene = Scene3D(loop.bus, port=settings.api.viser_port, hfov_deg=cam.hfov_deg,
+            app.state.scene = Scene3D(loop.bus, port=api.viser_port, hfov_deg=cam.hfov_deg,
                                       aspect=cam.width_px / cam.height_px)
         loop.start()
+        sweeper = asyncio.create_task(_end_sessions(app))
         try:
             yield
         finally:
+            sweeper.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await sweeper
             loop.stop()
             if app.state.scene is not None:
                 app.state.scene.close()
 
-    app = FastAPI(title="usvdash", version=__version__, lifespan=lifespan,
-                  description="Operator API of usvdash (docs/api.md).")
+    # No /docs or /redoc: FastAPI's pages load their scripts from a CDN, which the CSP forbids
+    # and which would run on the dashboard's origin. The schema stays at /openapi.json.
+    app = FastAPI(title="usvdash", version=__version__, lifespan=lifespan, docs_url=None,
+                  redoc_url=None, description="Operator API of usvdash (docs/api.md).")
+    auth.configure(session_idle_s=api.session_idle_s, session_max_s=api.session_max_s,
+                   max_sessions=api.max_sessions, max_failures=api.auth_max_failures,
+                   window_s=api.auth_window_s)
     app.state.settings = settings
     app.state.auth = auth
-    app.state.login_throttle = LoginThrottle()
+    app.state.connections = Connections()
+    app.state.ladder = VideoLadder()
+    app.state.viewers = {}
     app.include_router(routes.router)
     app.include_router(sockets.router)
     app.include_router(vizproxy.router)
+    # add_middleware wraps: the last added runs first.
+    app.add_middleware(SecurityHeadersMiddleware)
+    app.add_middleware(CsrfMiddleware, extra_origins=api.allowed_origins)
+    app.add_middleware(BodyLimitMiddleware, max_bytes=api.max_body_bytes)
+    app.add_middleware(HostCheckMiddleware, allowed=allowed_host_names(api.host, api.allowed_hosts))
+    app.add_exception_handler(RequestValidationError, validation_error)
 
     @app.exception_handler(ConfigError)
     async def _config_error(request: Request, exc: ConfigError) -> JSONResponse:

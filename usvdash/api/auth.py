@@ -1,7 +1,9 @@
 """Tokens, roles, sessions and the WebSocket origin check.
 
-Programs send ``Authorization: Bearer <token>``; the page trades a token for an HttpOnly session
-cookie at log-in. A client's identity (``client_id``) is what the control lease is held by.
+Programs send ``Authorization: Bearer <token>`` (sockets may use ``?token=``); the page trades a
+token for an HttpOnly session cookie at log-in. Every token check, on every path, goes through
+one ``CredentialThrottle`` (usvdash/api/throttle.py). A client's identity (``client_id``) is what
+the control lease is held by.
 """
 
 from __future__ import annotations
@@ -10,37 +12,42 @@ import hashlib
 import hmac
 import secrets
 import time
-from dataclasses import dataclass
-from typing import Literal
-from urllib.parse import urlsplit
+from collections import OrderedDict
 
 from starlette.requests import HTTPConnection
 
-Role = Literal["viewer", "operator"]
+from usvdash.api.origins import origin_ok
+from usvdash.api.principal import Principal, Role
+from usvdash.api.sessions import SessionStore
+from usvdash.api.throttle import CredentialThrottle, Throttled
+
+__all__ = ["SESSION_COOKIE", "DEVICE_COOKIE", "Authenticator", "Principal", "Role", "Throttled",
+           "origin_allowed"]
+
 SESSION_COOKIE = "usvdash_session"
-
-
-@dataclass(frozen=True)
-class Principal:
-    """Who is calling: a role and a stable id (per session for the page, per token for programs)."""
-
-    role: Role
-    client_id: str
-
-    @property
-    def is_operator(self) -> bool:
-        return self.role == "operator"
+DEVICE_COOKIE = "usvdash_device"
+DEVICE_LIFETIME_S = 30 * 86400.0
+MAX_DEVICES = 1000
 
 
 class Authenticator:
-    """Holds the tokens and the live sessions (in memory: a restart logs everyone out)."""
+    """Holds the tokens, the live sessions and the throttle (in memory: a restart logs everyone out)."""
 
     def __init__(self, operator_tokens: list[str], viewer_tokens: list[str]) -> None:
         if not operator_tokens and not viewer_tokens:
             raise ValueError("at least one token is needed")
         self._tokens: dict[str, Role] = {t: "viewer" for t in viewer_tokens}
         self._tokens.update({t: "operator" for t in operator_tokens})
-        self._sessions: dict[str, Principal] = {}
+        self.sessions = SessionStore()
+        self.throttle = CredentialThrottle()
+        self._devices: OrderedDict[str, float] = OrderedDict()  # device id -> expiry (monotonic)
+
+    def configure(self, *, session_idle_s: float, session_max_s: float, max_sessions: int,
+                  max_failures: int, window_s: float) -> None:
+        """Apply the ``api.session_*`` and ``api.auth_*`` settings (called by the app factory)."""
+        self.sessions.idle_s, self.sessions.max_s = session_idle_s, session_max_s
+        self.sessions.max_sessions = max_sessions
+        self.throttle.max_failures, self.throttle.window_s = max_failures, window_s
 
     @classmethod
     def generated(cls) -> tuple[Authenticator, str, str]:
@@ -48,67 +55,85 @@ class Authenticator:
         operator, viewer = secrets.token_urlsafe(18), secrets.token_urlsafe(18)
         return cls([operator], [viewer]), operator, viewer
 
+    # ------------------------------------------------------------------ tokens
     def role_of_token(self, token: str) -> Role | None:
-        for known, role in self._tokens.items():
+        found: Role | None = None
+        for known, role in self._tokens.items():  # compare against all: no early exit
             if hmac.compare_digest(known.encode(), token.encode()):
-                return role
-        return None
+                found = role
+        return found
 
-    def login(self, token: str) -> tuple[str, Principal] | None:
-        """A new session id and its principal, or None for an unknown token."""
+    def throttle_key(self, conn: HTTPConnection) -> str:
+        device = conn.cookies.get(DEVICE_COOKIE)
+        if device and self._devices.get(device, 0.0) > time.monotonic():
+            return f"device:{device}"
+        return f"addr:{conn.client.host if conn.client else '?'}"
+
+    def _checked_role(self, conn: HTTPConnection, token: str) -> Role | None:
+        key = self.throttle_key(conn)
+        self.throttle.check(key)  # raises Throttled before the token is looked at
         role = self.role_of_token(token)
         if role is None:
-            return None
-        session_id = secrets.token_urlsafe(24)
-        principal = Principal(role, f"session:{session_id[:12]}")
-        self._sessions[session_id] = principal
-        return session_id, principal
+            self.throttle.failed(key)
+        return role
 
-    def logout(self, session_id: str) -> None:
-        self._sessions.pop(session_id, None)
+    # ------------------------------------------------------------------ sessions
+    def login(self, conn: HTTPConnection, token: str) -> tuple[str, Principal, str] | None:
+        """``(session id, principal, device id)`` for a right token, None for a wrong one.
+
+        Raises:
+            Throttled: this client has sent too many wrong tokens lately.
+        """
+        role = self._checked_role(conn, token)
+        if role is None:
+            return None
+        session_id, principal = self.sessions.create(role)
+        device = conn.cookies.get(DEVICE_COOKIE)
+        if not device or device not in self._devices:
+            device = secrets.token_urlsafe(18)
+        self._devices[device] = time.monotonic() + DEVICE_LIFETIME_S
+        self._devices.move_to_end(device)
+        while len(self._devices) > MAX_DEVICES:
+            self._devices.popitem(last=False)
+        return session_id, principal, device
+
+    def logout(self, session_id: str) -> Principal | None:
+        """End the session; returns whose it was (to close its sockets and release its lease)."""
+        return self.sessions.end(session_id)
 
     def authenticate(self, conn: HTTPConnection) -> Principal | None:
-        """The caller of an HTTP request or WebSocket handshake, or None."""
+        """The caller of an HTTP request or WebSocket handshake, or None.
+
+        Raises:
+            Throttled: a token was sent by a client over the wrong-token limit.
+        """
         header = conn.headers.get("authorization", "")
         token = header[7:].strip() if header.lower().startswith("bearer ") else None
         if token is None and conn.scope["type"] == "websocket":
             token = conn.query_params.get("token")
         if token:
-            role = self.role_of_token(token)
+            role = self._checked_role(conn, token)
             if role is None:
                 return None
             digest = hashlib.sha256(token.encode()).hexdigest()[:12]
             return Principal(role, f"token:{digest}")
         session_id = conn.cookies.get(SESSION_COOKIE)
-        return self._sessions.get(session_id) if session_id else None
+        return self.sessions.get(session_id) if session_id else None
 
-
-class LoginThrottle:
-    """At most ``max_failures`` wrong tokens per client address per ``window_s`` (then 429)."""
-
-    def __init__(self, max_failures: int = 10, window_s: float = 60.0) -> None:
-        self.max_failures, self.window_s = max_failures, window_s
-        self._failures: dict[str, list[float]] = {}
-
-    def blocked(self, address: str) -> bool:
+    def expire(self) -> list[Principal]:
+        """Drop expired sessions and devices; the principals whose sessions ended since last time."""
         now = time.monotonic()
-        recent = [t for t in self._failures.get(address, []) if now - t < self.window_s]
-        self._failures[address] = recent
-        return len(recent) >= self.max_failures
-
-    def failed(self, address: str) -> None:
-        self._failures.setdefault(address, []).append(time.monotonic())
+        for device, until in list(self._devices.items()):
+            if until <= now:
+                del self._devices[device]
+        self.throttle.prune()
+        return self.sessions.expire()
 
 
 def origin_allowed(conn: HTTPConnection, extra_origins: list[str]) -> bool:
     """A browser's WebSocket must come from this server's own page (or a configured origin).
 
-    Non-browser clients send no Origin header; they still need a token.
+    Scheme, host and port must all match. Non-browser clients send no Origin header; they still
+    need a token.
     """
-    origin = conn.headers.get("origin")
-    if origin is None:
-        return True
-    if origin in extra_origins:
-        return True
-    host = conn.headers.get("host", "")
-    return urlsplit(origin).netloc == host
+    return origin_ok(conn.scope, extra_origins)[0]

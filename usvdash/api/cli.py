@@ -11,6 +11,7 @@ import uvicorn
 
 from usvdash.api.app import create_app
 from usvdash.api.auth import Authenticator
+from usvdash.api.server_options import uvicorn_options
 from usvdash.config import Settings, load_settings, with_override
 from usvdash.errors import ConfigError
 
@@ -93,11 +94,10 @@ def run(args: argparse.Namespace) -> int:
     auth = _authenticator(settings)
     scheme = "https" if tls else "http"
     print(f"usvdash: dashboard at {scheme}://{api.host}:{api.port}/ (log in with a token above); "
-          f"API docs at /docs", flush=True)
+          f"API schema at /openapi.json", flush=True)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)
     app = create_app(settings, auth, sim_speed=args.sim_speed)
-    uvicorn.run(app, host=api.host, port=api.port, log_level="warning", ws_per_message_deflate=False,
-                ws_max_size=max(api.max_message_bytes * 4, 65536),
+    uvicorn.run(app, host=api.host, port=api.port, log_level="warning", **uvicorn_options(settings),
                 ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
     return 0

@@ -6,7 +6,7 @@ from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
 
-from usvdash.api.auth import Authenticator, Principal
+from usvdash.api.auth import Authenticator, Principal, Throttled
 from usvdash.pipeline.runner import LiveLoop
 
 
@@ -18,8 +18,15 @@ def get_auth(request: Request) -> Authenticator:
     return request.app.state.auth
 
 
+def throttled(exc: Throttled) -> HTTPException:
+    return HTTPException(429, str(exc), headers={"Retry-After": str(max(1, round(exc.retry_after_s)))})
+
+
 def get_principal(request: Request) -> Principal:
-    principal = request.app.state.auth.authenticate(request)
+    try:
+        principal = request.app.state.auth.authenticate(request)
+    except Throttled as exc:
+        raise throttled(exc) from None
     if principal is None:
         raise HTTPException(401, "not logged in: send 'Authorization: Bearer <token>' or log in at /api/login")
     return principal

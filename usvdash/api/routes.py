@@ -6,8 +6,8 @@ from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request, Response
 
-from usvdash.api.auth import SESSION_COOKIE
-from usvdash.api.deps import AuthDep, LoopDep, Operator, Viewer
+from usvdash.api.auth import DEVICE_COOKIE, DEVICE_LIFETIME_S, SESSION_COOKIE, Throttled
+from usvdash.api.deps import AuthDep, LoopDep, Operator, Viewer, throttled
 from usvdash.api.schemas import (
     EnvironmentRequest,
     LeaseRequest,
@@ -41,26 +41,28 @@ def _conflict(exc: Exception) -> HTTPException:
 
 @router.post("/login", response_model=LoginResponse)
 def login(body: LoginRequest, auth: AuthDep, request: Request, response: Response) -> LoginResponse:
-    throttle, address = request.app.state.login_throttle, request.client.host if request.client else "?"
-    if throttle.blocked(address):
-        raise HTTPException(429, "token: too many wrong tokens from this address; wait a minute")
-    result = auth.login(body.token)
+    try:
+        result = auth.login(request, body.token)
+    except Throttled as exc:
+        raise throttled(exc) from None
     if result is None:
-        throttle.failed(address)
         raise HTTPException(401, "token: unknown token")
-    session_id, principal = result
-    response.set_cookie(
-        SESSION_COOKIE, session_id, httponly=True, samesite="strict",
-        secure=request.url.scheme == "https",
-    )
+    session_id, principal, device = result
+    secure = request.url.scheme == "https"
+    response.set_cookie(SESSION_COOKIE, session_id, httponly=True, samesite="strict", secure=secure)
+    response.set_cookie(DEVICE_COOKIE, device, httponly=True, samesite="strict", secure=secure,
+                        max_age=int(DEVICE_LIFETIME_S))
     return LoginResponse(role=principal.role)
 
 
 @router.post("/logout")
-def logout(auth: AuthDep, request: Request, response: Response) -> dict[str, bool]:
+async def logout(auth: AuthDep, loop: LoopDep, request: Request, response: Response) -> dict[str, bool]:
+    """End this session: its sockets close (4401) and its control lease, if held, is released."""
     session_id = request.cookies.get(SESSION_COOKIE)
-    if session_id:
-        auth.logout(session_id)
+    principal = auth.logout(session_id) if session_id else None
+    if principal is not None:
+        await request.app.state.connections.close_client(principal.client_id, "logged out")
+        loop.safety.release_lease(principal.client_id)
     response.delete_cookie(SESSION_COOKIE)
     return {"ok": True}
 

@@ -1,4 +1,9 @@
-"""Request and response models: one per direction, unknown fields refused."""
+"""Request and response models: one per direction, unknown fields refused, types strict.
+
+Strict means no coercion: ``"yes"`` or ``1`` is not a bool, ``"0.5"`` is not a number, and
+NaN/Infinity (or ``1e400``, which JSON parsing turns into infinity) are refused as numbers.
+An int is still accepted where a float is expected.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 
 class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class LoginRequest(_In):
@@ -64,6 +69,11 @@ class EnvironmentRequest(_In):
     visibility: Literal["clear", "haze", "fog", "dust"] | None = None
     visibility_m: float | None = Field(None, gt=0, le=100000)
     severity: float | None = Field(None, ge=0, le=10)
+
+    @field_validator("wind_m_s", mode="before")
+    @classmethod
+    def _wind_pair(cls, v: object) -> object:
+        return tuple(v) if isinstance(v, list) else v  # JSON has arrays, not tuples
 
     @field_validator("wind_m_s")
     @classmethod

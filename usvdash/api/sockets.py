@@ -1,7 +1,9 @@
 """WebSocket endpoints: video (binary, newest frame only), telemetry (JSON), operator control.
 
-Every socket is authenticated and its Origin checked BEFORE accept(): Starlette's CORS middleware
-does not cover WebSockets. Closing before accept refuses the handshake (the client sees HTTP 403).
+Every socket is authenticated and its Origin checked BEFORE accept() (``admission.admit``):
+Starlette's CORS middleware does not cover WebSockets. Closing before accept refuses the
+handshake (the client sees HTTP 403). Each open socket is registered under its client id, so
+that a log-out or an expired session closes it (4401).
 """
 
 from __future__ import annotations
@@ -14,8 +16,9 @@ from typing import Annotated
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from pydantic import Field, TypeAdapter, ValidationError
 
-from usvdash.api.auth import Principal, origin_allowed
+from usvdash.api.admission import admit
 from usvdash.api.schemas import EstopMessage, HeartbeatMessage, ManualMessage
+from usvdash.api.video_socket import stream_video
 from usvdash.control.safety import SafetyError
 
 router = APIRouter()
@@ -25,51 +28,36 @@ TELEMETRY_INTERVAL_S = 0.05  # 20 Hz to the plots
 _control_message = TypeAdapter(
     Annotated[HeartbeatMessage | ManualMessage | EstopMessage, Field(discriminator="type")]
 )
-
-
-async def _admit(ws: WebSocket, *, operator: bool = False) -> Principal | None:
-    """Authenticate + origin check before the handshake completes; None means refused."""
-    app = ws.app
-    if not origin_allowed(ws, app.state.settings.api.allowed_origins):
-        await ws.close(code=4003, reason="origin not allowed")
-        return None
-    principal = app.state.auth.authenticate(ws)
-    if principal is None:
-        await ws.close(code=4401, reason="not logged in")
-        return None
-    if operator and not principal.is_operator:
-        await ws.close(code=4403, reason="operator role needed")
-        return None
-    await ws.accept()
-    return principal
+_GONE = (WebSocketDisconnect, RuntimeError, ConnectionError)
 
 
 @router.websocket("/ws/video")
 async def video(ws: WebSocket) -> None:
-    if await _admit(ws) is None:
+    principal = await admit(ws)
+    if principal is None:
         return
-    bus = ws.app.state.loop.bus
-    try:
-        async for message in bus.stream("video"):
-            await ws.send_bytes(message)
-    except (WebSocketDisconnect, RuntimeError, ConnectionError):
-        pass
+    with ws.app.state.connections.track(principal.client_id, ws):
+        try:
+            await stream_video(ws, adaptive=ws.query_params.get("ack") == "1")
+        except _GONE:
+            pass
 
 
 @router.websocket("/ws/telemetry")
 async def telemetry(ws: WebSocket) -> None:
-    principal = await _admit(ws)
+    principal = await admit(ws)
     if principal is None:
         return
     loop = ws.app.state.loop
-    try:
-        async for sample in loop.bus.stream("telemetry", min_interval_s=TELEMETRY_INTERVAL_S):
-            status = loop.status()
-            status["role"] = principal.role
-            status["you_hold_lease"] = status["lease_holder"] == principal.client_id
-            await ws.send_text(json.dumps({**sample, "status": status}))
-    except (WebSocketDisconnect, RuntimeError, ConnectionError):
-        pass
+    with ws.app.state.connections.track(principal.client_id, ws):
+        try:
+            async for sample in loop.bus.stream("telemetry", min_interval_s=TELEMETRY_INTERVAL_S):
+                status = loop.status()
+                status["role"] = principal.role
+                status["you_hold_lease"] = status["lease_holder"] == principal.client_id
+                await ws.send_text(json.dumps({**sample, "status": status}))
+        except _GONE:
+            pass
 
 
 class _RateLimiter:
@@ -90,7 +78,7 @@ class _RateLimiter:
 
 @router.websocket("/ws/control")
 async def control(ws: WebSocket) -> None:
-    principal = await _admit(ws, operator=True)
+    principal = await admit(ws, operator=True)
     if principal is None:
         return
     api = ws.app.state.settings.api
@@ -99,18 +87,25 @@ async def control(ws: WebSocket) -> None:
     client = principal.client_id
     loop.control_socket_opened(client)
     try:
-        while True:
-            text = await ws.receive_text()
-            if len(text.encode()) > api.max_message_bytes:
-                await ws.close(code=1009, reason=f"message over {api.max_message_bytes} bytes")
-                return
-            if not limiter.allow():
-                await ws.close(code=1008, reason=f"over {api.max_messages_per_s:g} messages per second")
-                return
-            reply = _handle_control(loop, client, text)
-            if reply is not None:
-                await ws.send_text(json.dumps(reply))
-    except (WebSocketDisconnect, RuntimeError, ConnectionError, asyncio.CancelledError):
+        with ws.app.state.connections.track(client, ws):
+            while True:
+                message = await ws.receive()
+                if message["type"] == "websocket.disconnect":
+                    return
+                text = message.get("text")
+                if text is None:
+                    await ws.close(code=1003, reason="binary frames are not accepted: send JSON text")
+                    return
+                if len(text.encode()) > api.max_message_bytes:
+                    await ws.close(code=1009, reason=f"message over {api.max_message_bytes} bytes")
+                    return
+                if not limiter.allow():
+                    await ws.close(code=1008, reason=f"over {api.max_messages_per_s:g} messages per second")
+                    return
+                reply = _handle_control(loop, client, text)
+                if reply is not None:
+                    await ws.send_text(json.dumps(reply))
+    except (*_GONE, asyncio.CancelledError):
         pass
     finally:
         loop.control_socket_closed(client)
@@ -123,7 +118,7 @@ def _handle_control(loop, client: str, text: str) -> dict | None:
     except ValidationError as exc:
         err = exc.errors()[0]
         field = ".".join(str(p) for p in err["loc"]) or "message"
-        return {"type": "error", "detail": f"{field}: {err['msg']}"}
+        return {"type": "error", "detail": f"{field[:80]}: {err['msg'][:200]}"}
     try:
         if isinstance(message, EstopMessage):
             loop.estop(client)

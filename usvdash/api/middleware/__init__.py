@@ -1,0 +1,1 @@
+"""ASGI middleware of the operator API, one per module (as Starlette does)."""

@@ -1,0 +1,142 @@
+"""``/ws/video``: newest frame only, and, for viewers that ack, adapted to each viewer's link.
+
+Without ``?ack=1`` a viewer gets every newest frame at level 0 as fast as its socket takes them
+(each send waits for the previous one, so a slow viewer skips frames, never queues them). With
+``?ack=1`` the viewer answers each frame with ``{"type": "ack", "seq": n}`` and gets the level,
+rate and window its ``ViewerFlow`` chooses (usvdash/api/video/flow.py); the encodings per level
+come from the app's shared ``VideoLadder``. Messages from the viewer are small text: a binary
+frame closes the socket with 1003, a message over 256 bytes with 1009.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+import json
+import math
+import time
+from dataclasses import dataclass, field
+
+from fastapi import WebSocket
+
+from usvdash.api.video import ViewerFlow, VideoLadder
+from usvdash.api.video.ladder import frame_meta
+
+MAX_VIEWER_MESSAGE_BYTES = 256
+_ids = itertools.count(1)
+
+
+@dataclass(eq=False)
+class ViewerStats:
+    """What one viewer got (read by tests and bench/bench_load.py through ``app.state.viewers``)."""
+
+    adaptive: bool
+    flow: ViewerFlow | None = None
+    frames_sent: int = 0
+    bytes_sent: int = 0
+    acks: int = 0
+    ages_s: list[float] = field(default_factory=list)  # age at ack, newest last (bounded)
+
+
+async def stream_video(ws: WebSocket, *, adaptive: bool) -> None:
+    bus = ws.app.state.loop.bus
+    viewers: dict[int, ViewerStats] = ws.app.state.viewers
+    viewer_id = next(_ids)
+    stats = viewers[viewer_id] = ViewerStats(adaptive=adaptive)
+    try:
+        if not adaptive:
+            async for message in bus.stream("video"):
+                await ws.send_bytes(message)
+                stats.frames_sent += 1
+                stats.bytes_sent += len(message)
+            return
+        await _adaptive(ws, bus, ws.app.state.ladder, stats)
+    finally:
+        viewers.pop(viewer_id, None)
+
+
+async def _adaptive(ws: WebSocket, bus, ladder: VideoLadder, stats: ViewerStats) -> None:
+    flow = stats.flow = ViewerFlow(time.time())
+    wake = asyncio.Event()
+    rendered: dict[int, float] = {}  # seq -> t_wall_s of the frames in flight
+
+    async def watch_frames() -> None:
+        async for _ in bus.stream("video"):
+            wake.set()
+
+    async def read_acks() -> None:
+        while True:
+            message = await ws.receive()
+            if message["type"] == "websocket.disconnect":
+                return
+            text = message.get("text")
+            if text is None:
+                await ws.close(code=1003, reason="binary frames are not accepted on /ws/video")
+                return
+            if len(text) > MAX_VIEWER_MESSAGE_BYTES:
+                await ws.close(code=1009, reason=f"message over {MAX_VIEWER_MESSAGE_BYTES} bytes")
+                return
+            seq = _ack_seq(text)
+            if seq is not None:
+                now = time.time()
+                t_rendered = rendered.get(seq)
+                flow.acked(seq, t_rendered, now)
+                stats.acks += 1
+                if t_rendered is not None:
+                    stats.ages_s.append(now - t_rendered)
+                    if len(stats.ages_s) > 2000:
+                        del stats.ages_s[:1000]
+                for s in [s for s in rendered if s <= seq]:
+                    del rendered[s]
+                wake.set()
+
+    async def send_frames() -> None:
+        sent_version = 0
+        while True:
+            wake.clear()  # before reading the state: a wake-up after this is never lost
+            now = time.time()
+            wait = flow.wait_s(now)
+            version = bus.version("video")
+            if version > sent_version and wait <= 0:
+                sent_version = version
+                message = bus.latest("video")
+                meta = frame_meta(message)
+                data = await ladder.get(message, int(meta["seq"]), flow.level)
+                await ws.send_bytes(data)
+                flow.sent(int(meta["seq"]), len(data), time.time())
+                rendered[int(meta["seq"])] = float(meta["t_wall_s"])
+                stats.frames_sent += 1
+                stats.bytes_sent += len(data)
+                continue
+            if math.isinf(wait):
+                flow.stalled(now)
+                timeout: float | None = 0.5  # look again: stalled() may step down while no ack comes
+            else:
+                timeout = wait if version > sent_version else None
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(wake.wait(), timeout)
+
+    tasks = [asyncio.create_task(t()) for t in (watch_frames, read_acks, send_frames)]
+    try:
+        done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        for task in done:
+            task.result()  # re-raise a send error, e.g. the peer went away
+    finally:
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(BaseException):
+                await task
+
+
+def _ack_seq(text: str) -> int | None:
+    try:
+        message = json.loads(text)
+    except ValueError:
+        return None
+    if isinstance(message, dict) and message.get("type") == "ack":
+        seq = message.get("seq")
+        if isinstance(seq, int) and not isinstance(seq, bool):
+            return seq
+    return None

@@ -108,9 +108,11 @@ def test_viz_proxy_answers_400_on_bad_paths_and_502_on_a_dead_upstream(live_serv
     saved, app.state.scene = app.state.scene, types.SimpleNamespace(port=dead_port)
     try:
         with live_server.client(VIEWER) as viewer:
-            for bad in ("%09", "..%2f..%2fetc/passwd", "a/%2e%2e/b", "%00", "x%0d%0aHost:%20evil"):
+            for bad in ("%09", "..%2f..%2fetc/passwd", "a/%2e%2e/b", "%00", "a%20b"):
                 r = viewer.get(f"/viz/{bad}")
-                assert r.status_code == 400, (bad, r.status_code)
+                assert r.status_code == 400 and "path" in r.json()["detail"], (bad, r.status_code)
+            # a line break does not even match the route (Starlette's path pattern stops there)
+            assert viewer.get("/viz/x%0d%0aHost:%20evil").status_code == 404
             r = viewer.get("/viz/index.html")
             assert r.status_code == 502 and "did not answer" in r.json()["detail"]
     finally:

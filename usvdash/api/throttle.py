@@ -57,7 +57,7 @@ class CredentialThrottle:
         now = self._clock() if now is None else now
         while self._failures:
             key, times = next(iter(self._failures.items()))
-            if len(self._failures) > self.max_keys or (times and now - times[-1] >= self.window_s):
+            if len(self._failures) > self.max_keys or not times or now - times[-1] >= self.window_s:
                 self._failures.popitem(last=False)
             else:
                 break

@@ -1,0 +1,63 @@
+"""schemathesis against the served OpenAPI schema: valid and invalid requests, zero 5xx.
+
+Bounded: ``EXAMPLES`` cases per operation and mode, and ``BUDGET_S`` seconds in all.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import schemathesis
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis.errors import Unsatisfiable
+from schemathesis import GenerationMode
+
+from .conftest import OPERATOR
+
+EXAMPLES = 30
+BUDGET_S = 45.0
+
+
+def test_no_generated_request_gets_a_5xx(live_server):
+    live_server.app.state.auth.throttle.max_failures = 10**6  # random log-in tokens: keep testing routes
+    with live_server.client() as anon:
+        raw = anon.get("/openapi.json").json()
+    schema = schemathesis.openapi.from_dict(raw)
+    headers = {"Authorization": f"Bearer {OPERATOR}"}
+    start = time.monotonic()
+    calls, server_errors = 0, []
+    operations = [result.ok() for result in schema.get_all_operations()]
+    assert len(operations) >= 18
+    for operation in operations:
+        for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
+            if time.monotonic() - start > BUDGET_S:
+                break
+
+            @given(case=operation.as_strategy(generation_mode=mode))
+            @settings(max_examples=EXAMPLES, deadline=None, database=None, phases=[Phase.generate],
+                      suppress_health_check=list(HealthCheck))
+            def check(case) -> None:
+                nonlocal calls
+                if time.monotonic() - start > BUDGET_S:
+                    return
+                response = case.call(base_url=live_server.base_url, headers=headers, timeout=10)
+                calls += 1
+                if response.status_code >= 500:
+                    server_errors.append(f"{case.method} {case.formatted_path} -> {response.status_code}")
+
+            try:
+                check()
+            except Unsatisfiable:  # no invalid input exists (an operation without parameters)
+                pass
+    print(f"schemathesis: {calls} requests over {len(operations)} operations in "
+          f"{time.monotonic() - start:.1f} s, {len(server_errors)} x 5xx")
+    assert calls >= 300
+    assert server_errors == []
+    assert live_server.loop.status()["t_s"] > 0
+
+
+@pytest.fixture(autouse=True)
+def _restore_throttle(live_server):
+    yield
+    live_server.app.state.auth.throttle.max_failures = live_server.app.state.settings.api.auth_max_failures

@@ -3,7 +3,7 @@
 
 import { api, ApiError, showMessage } from './js/api.js';
 import { ReconnectingSocket } from './js/socket.js';
-import { VideoView } from './js/video.js';
+import { VideoView, frameSeq } from './js/video.js';
 import { Plots } from './js/plots.js';
 import { Teleop } from './js/teleop.js';
 import { renderStatus } from './js/status.js';
@@ -96,10 +96,17 @@ function startDashboard(r) {
   });
   const plots = new Plots(stats);
 
-  sockets.push(new ReconnectingSocket('/ws/video', {
-    binary: true, onMessage: (d) => { if (d instanceof ArrayBuffer) video.push(d); },
+  // ?ack=1: the server adapts this viewer's video to its link from the acks (docs/api.md).
+  const videoSocket = new ReconnectingSocket('/ws/video?ack=1', {
+    binary: true,
+    onMessage: (d) => {
+      if (!(d instanceof ArrayBuffer)) return;
+      video.push(d);
+      videoSocket.send({ type: 'ack', seq: frameSeq(d) });
+    },
     onState: (s) => setLink('video', s), onAuthLost: authLost,
-  }));
+  });
+  sockets.push(videoSocket);
   sockets.push(new ReconnectingSocket('/ws/telemetry', {
     onMessage: (d) => {
       let msg;

@@ -23,6 +23,12 @@ export function decodeFrame(buf) {
   return { meta, jpeg };
 }
 
+/** The frame's ``seq`` without decoding the rest (for the ack that drives the server's adaptation). */
+export function frameSeq(buf) {
+  const n = new DataView(buf).getUint32(0, true);
+  return JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n))).seq;
+}
+
 /** Normalized corners of a drag, or null when the box is under 0.1 % of the frame (a click, not a pick). */
 export function dragToBox(a, b) {
   const clamp = (v) => Math.min(1, Math.max(0, v));

@@ -8,8 +8,9 @@ From the acks the server measures, on its own clock, for that viewer only:
   propagation and minimum transfer time), which grows as soon as frames queue anywhere;
 - throughput: bytes acked per second over the last ``RATE_WINDOW_S``.
 
-Frames in flight (sent, not acked) are capped, so nothing queues beyond a few frames however
-deep the buffers of the link are; only the newest frame is ever sent. The level steps down when
+Frames in flight (sent, not acked) are capped at twice the measured bandwidth-delay product
+(at least 2 frames, at most 8), so nothing queues beyond that however deep the buffers of the
+link are; only the newest frame is ever sent. The level steps down when
 the age or the queueing passes its bound, straight to the best level the measured throughput
 carries; it steps up one level after ``UP_AFTER_S`` of short queues, and a step up that fails
 doubles the wait before the next try (at most ``UP_AFTER_MAX_S``), as adaptive-bitrate players do.
@@ -73,14 +74,26 @@ class ViewerFlow:
     # ------------------------------------------------------------------ what to send, when
     @property
     def max_in_flight(self) -> int:
+        """Frames in flight: enough to fill one round trip at the level's rate, 2..8."""
         fps = LEVELS[self.level].max_fps
         rtt = self.rtt_s if self.rtt_s is not None else 0.0
         return max(MIN_IN_FLIGHT, min(MAX_IN_FLIGHT, math.ceil(rtt * fps) + 1))
 
+    def max_in_flight_bytes(self, now_s: float) -> float:
+        """Bytes in flight: twice the measured bandwidth-delay product (BBR's rule), or 2 frames."""
+        rate = self.throughput_bps(now_s)
+        rtt = self.rtt_s if self.rtt_s is not None else 0.0
+        return 2.0 * rate * rtt
+
     def wait_s(self, now_s: float) -> float:
         """Seconds until the next frame may go (0: now; inf: the window is full, wait for an ack)."""
-        if len(self.in_flight) >= self.max_in_flight:
+        n = len(self.in_flight)
+        if n >= self.max_in_flight:
             return math.inf
+        if n >= MIN_IN_FLIGHT:
+            in_flight_bytes = sum(b for _, b in self.in_flight.values())
+            if in_flight_bytes >= self.max_in_flight_bytes(now_s):
+                return math.inf
         return max(0.0, self._last_sent_s + 1.0 / LEVELS[self.level].max_fps - now_s)
 
     def sent(self, seq: int, nbytes: int, now_s: float) -> None:

@@ -13,7 +13,7 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from usvdash.api.principal import Principal
+from usvdash.api.principal import Principal, Role
 
 
 @dataclass
@@ -34,9 +34,9 @@ class SessionStore:
     def __len__(self) -> int:
         return len(self._sessions)
 
-    def create(self, role: str) -> tuple[str, Principal]:
+    def create(self, role: Role) -> tuple[str, Principal]:
         session_id = secrets.token_urlsafe(24)
-        principal = Principal(role, f"session:{secrets.token_hex(6)}")  # type: ignore[arg-type]
+        principal = Principal(role, f"session:{secrets.token_hex(6)}")
         now = self._clock()
         self._sessions[session_id] = _Session(principal, now, now)
         while len(self._sessions) > self.max_sessions:

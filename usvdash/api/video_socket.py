@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from fastapi import WebSocket
 
 from usvdash.api.video import ViewerFlow, VideoLadder
-from usvdash.api.video.ladder import frame_meta
 
 MAX_VIEWER_MESSAGE_BYTES = 256
 _ids = itertools.count(1)
@@ -101,7 +100,7 @@ async def _adaptive(ws: WebSocket, bus, ladder: VideoLadder, stats: ViewerStats)
             if version > sent_version and wait <= 0:
                 sent_version = version
                 message = bus.latest("video")
-                meta = frame_meta(message)
+                meta = ladder.meta(message)
                 data = await ladder.get(message, int(meta["seq"]), flow.level)
                 await ws.send_bytes(data)
                 flow.sent(int(meta["seq"]), len(data), time.time())

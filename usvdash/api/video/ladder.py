@@ -47,8 +47,17 @@ class VideoLadder:
 
     def __init__(self) -> None:
         self._cache: dict[int, tuple[int, asyncio.Future[bytes]]] = {}
+        self._meta: tuple[bytes | None, dict[str, Any]] = (None, {})
         self.encodes = [0] * len(LEVELS)
         self.sizes = [0] * len(LEVELS)  # bytes of the newest encoding per level
+
+    def meta(self, message: bytes) -> dict[str, Any]:
+        """The frame's metadata, parsed once per frame however many viewers ask."""
+        cached, meta = self._meta
+        if cached is not message:
+            meta = frame_meta(message)
+            self._meta = (message, meta)
+        return meta
 
     async def get(self, message: bytes, seq: int, level: int) -> bytes:
         """``message`` (the loop's frame ``seq``) at ``level``; concurrent callers share one encode."""

@@ -33,7 +33,7 @@ def open_dashboard(browser: Any, server: Server, token: str, *, viewport: tuple[
     page.fill("#token-input", token)
     page.click("#login-btn")
     page.wait_for_selector("#dashboard", state="visible", timeout=10_000)
-    page.wait_for_function("window.__usvdash && window.__usvdash.framesShown >= 5",
+    page.wait_for_function("() => window.__usvdash && window.__usvdash.framesShown >= 5",
                            timeout=FRAME_TIMEOUT_S * 1000)
     return page
 

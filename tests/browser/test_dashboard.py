@@ -75,10 +75,10 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
               f"first seen; period {period_s:.3f} s; {len(samples)} samples, median gap "
               f"{statistics.median(b['t_s'] - a['t_s'] for a, b in zip(samples, samples[1:])) * 1000:.0f} ms")
         assert all(s["estop"] and s["mode"] == "estop" for s in late)
-        page.wait_for_function("document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
+        page.wait_for_function("() => document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
         # Latched: arming again is refused with the reason shown in the message line.
         page.click("#arm-btn")
-        page.wait_for_function("document.getElementById('message').textContent.includes('409')", timeout=3000)
+        page.wait_for_function("() => document.getElementById('message').textContent.includes('409')", timeout=3000)
         assert srv.status()["estop"]
         page.click("#reset-btn")  # confirm() is accepted by the dialog handler
         wait_for("the latch cleared", lambda: not srv.status()["estop"], 3)
@@ -168,7 +168,7 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
         page.mouse.down()
         page.mouse.move(bb["x"] + 110, bb["y"] + 105)
         page.mouse.up()
-        page.wait_for_function("document.getElementById('message').textContent.includes('1%')", timeout=3000)
+        page.wait_for_function("() => document.getElementById('message').textContent.includes('1%')", timeout=3000)
         assert requests == []
         # The sim environment panel is filled from the server and changes it live.
         env0 = settled.operator.get("/api/sim/environment").json()
@@ -213,7 +213,7 @@ def test_restart_scenario_button_sends_the_world_back_to_its_start(browser, sett
         assert resp.value.status == 200
         after = settled.status()
         assert after["t_s"] < before and after["mode"] == "idle" and not after["target_selected"]
-        page.wait_for_function("document.getElementById('message').textContent.includes('restarted')",
+        page.wait_for_function("() => document.getElementById('message').textContent.includes('restarted')",
                                timeout=3000)
         shown = stats(page)["framesShown"]
         page.wait_for_timeout(800)
@@ -294,7 +294,7 @@ def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: Sc
     second = None
     try:
         stop_server(first)
-        page.wait_for_function("['video', 'telemetry', 'control'].every("
+        page.wait_for_function("() => ['video', 'telemetry', 'control'].every("
                                "n => document.getElementById('link-' + n).dataset.state !== 'up')", timeout=5000)
         assert page.locator("#dashboard").is_visible()  # no crash, no blank page while the server is away
         second = start_server(tmp_path, 1.0, port=port)
@@ -302,8 +302,8 @@ def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: Sc
         assert "log in again" in page.locator("#message").inner_text()
         page.fill("#token-input", OPERATOR_TOKEN)
         page.click("#login-btn")
-        page.wait_for_function("window.__usvdash.framesShown >= 5", timeout=15_000)
-        page.wait_for_function("document.getElementById('link-control').dataset.state === 'up'", timeout=5000)
+        page.wait_for_function("() => window.__usvdash.framesShown >= 5", timeout=15_000)
+        page.wait_for_function("() => document.getElementById('link-control').dataset.state === 'up'", timeout=5000)
     finally:
         page.context.close()
         if second is not None:

@@ -161,7 +161,7 @@ async def main(args: argparse.Namespace) -> dict[str, Any]:
     try:
         with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {VIEWER_TOKEN}"}, timeout=10) as client:
             wait_up(client, server, log_path)
-            time.sleep(2.0)  # the camera and the rate meters settle
+            await asyncio.sleep(2.0)  # the camera and the rate meters settle
             proc = psutil.Process(server.pid)
             out = [await run_case(base, port, client, proc, name, specs, args.seconds)
                    for name, specs in cases.items() if args.only is None or name in args.only]

@@ -18,7 +18,7 @@ class LinkUnavailable(Exception):
 
 
 def _run(*cmd: str) -> subprocess.CompletedProcess:
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=20)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=20, check=False)
 
 
 @dataclass

@@ -26,7 +26,7 @@ def test_a_session_ends_after_its_idle_time_and_after_its_absolute_lifetime():
     clock.t += 5  # ... 30 s after log-in it ends anyway
     assert store.get(sid) is None
     assert store.expire() == [principal]
-    idle, p2 = store.create("viewer")
+    _, p2 = store.create("viewer")
     clock.t += 10
     assert store.expire() == [p2] and len(store) == 0
 

@@ -21,8 +21,15 @@ from usvdash.api.principal import Principal, Role
 from usvdash.api.sessions import SessionStore
 from usvdash.api.throttle import CredentialThrottle, Throttled
 
-__all__ = ["SESSION_COOKIE", "DEVICE_COOKIE", "Authenticator", "Principal", "Role", "Throttled",
-           "origin_allowed"]
+__all__ = [
+    "DEVICE_COOKIE",
+    "SESSION_COOKIE",
+    "Authenticator",
+    "Principal",
+    "Role",
+    "Throttled",
+    "origin_allowed",
+]
 
 SESSION_COOKIE = "usvdash_session"
 DEVICE_COOKIE = "usvdash_device"

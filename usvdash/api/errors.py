@@ -21,7 +21,8 @@ def _problem(err: dict) -> str:
     return f"{'.'.join(loc)[:80]}: {message}"
 
 
-async def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
+async def validation_error(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)  # registered for that class only
     problems = [_problem(e) for e in exc.errors()[:MAX_PROBLEMS]]
     more = len(exc.errors()) - len(problems)
     detail = "; ".join(problems) + (f"; and {more} more" if more > 0 else "")

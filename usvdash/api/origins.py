@@ -23,7 +23,7 @@ def _header(scope: Scope, name: bytes) -> str | None:
 
 def page_scheme(scope: Scope) -> str:
     """``http`` or ``https``: a WebSocket's ws/wss mapped to the scheme of the page that opened it."""
-    scheme = scope.get("scheme", "http")
+    scheme = str(scope.get("scheme", "http"))
     return {"ws": "http", "wss": "https"}.get(scheme, scheme)
 
 

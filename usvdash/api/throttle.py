@@ -56,7 +56,7 @@ class CredentialThrottle:
         """Drop keys with no failure inside the window; then the oldest while over ``max_keys``."""
         now = self._clock() if now is None else now
         while self._failures:
-            key, times = next(iter(self._failures.items()))
+            times = next(iter(self._failures.values()))
             if len(self._failures) > self.max_keys or not times or now - times[-1] >= self.window_s:
                 self._failures.popitem(last=False)
             else:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 from fastapi import WebSocket
 
-from usvdash.api.video import ViewerFlow, VideoLadder
+from usvdash.api.video import VideoLadder, ViewerFlow
 
 MAX_VIEWER_MESSAGE_BYTES = 256
 _ids = itertools.count(1)

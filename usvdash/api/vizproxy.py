@@ -12,8 +12,16 @@ import re
 
 import httpx
 import websockets
-from fastapi import APIRouter, HTTPException, Request, Response, WebSocket, WebSocketDisconnect
+from fastapi import (
+    APIRouter,
+    HTTPException,
+    Request,
+    Response,
+    WebSocket,
+    WebSocketDisconnect,
+)
 from websockets.exceptions import ConnectionClosed
+from websockets.typing import Subprotocol
 
 from usvdash.api.admission import admit
 from usvdash.api.deps import Viewer
@@ -64,7 +72,8 @@ async def viz_ws(ws: WebSocket) -> None:
     if app.state.scene is None:
         await ws.close(code=4404)
         return
-    protocols = [p.strip() for p in ws.headers.get("sec-websocket-protocol", "").split(",") if p.strip()]
+    protocols = [Subprotocol(p.strip()) for p in ws.headers.get("sec-websocket-protocol", "").split(",")
+                 if p.strip()]
     port = app.state.scene.port
     try:
         upstream = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=protocols or None,

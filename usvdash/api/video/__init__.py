@@ -3,4 +3,4 @@
 from usvdash.api.video.flow import LEVELS, Level, ViewerFlow
 from usvdash.api.video.ladder import VideoLadder
 
-__all__ = ["LEVELS", "Level", "ViewerFlow", "VideoLadder"]
+__all__ = ["LEVELS", "Level", "VideoLadder", "ViewerFlow"]

@@ -60,3 +60,12 @@ def test_the_throttle_table_is_bounded():
     for i in range(1000):
         throttle.failed(f"addr:{i}")
     assert len(throttle) == 100
+
+
+def test_uvicorn_believes_proxy_headers_only_from_configured_proxies():
+    from usvdash.api.server_options import uvicorn_options
+    from usvdash.config import load_settings
+
+    assert uvicorn_options(load_settings())["proxy_headers"] is False
+    behind = uvicorn_options(load_settings(**{"api.trusted_proxies": ["10.0.0.5"]}))
+    assert behind["proxy_headers"] is True and behind["forwarded_allow_ips"] == ["10.0.0.5"]

@@ -80,6 +80,40 @@ def test_a_chunked_body_is_cut_off_at_the_limit(live_server):
     _loop_keeps_running(live_server)
 
 
+def test_four_parallel_50_mb_log_ins_do_not_grow_the_server(live_server):
+    import threading
+
+    import psutil
+
+    head = (f"POST /api/login HTTP/1.1\r\nHost: 127.0.0.1:{live_server.port}\r\n"
+            f"Content-Type: application/json\r\nTransfer-Encoding: chunked\r\n")
+    chunk = b"%x\r\n%s\r\n" % (65536, b"a" * 65536)
+    codes: list[int] = []
+
+    def upload() -> None:
+        with socket.create_connection(("127.0.0.1", live_server.port), timeout=10) as s:
+            s.sendall(head.encode() + b"\r\n")
+            try:
+                for _ in range(BIG // 65536):  # the server answers and stops reading long before
+                    s.sendall(chunk)
+            except OSError:
+                pass
+            try:
+                codes.append(int(s.recv(4096).split(b" ", 2)[1]))
+            except (OSError, IndexError, ValueError):
+                codes.append(0)
+
+    rss0 = psutil.Process().memory_info().rss
+    threads = [threading.Thread(target=upload) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    grown_mb = (psutil.Process().memory_info().rss - rss0) / 2**20
+    assert codes == [413] * 4 and grown_mb < 30, (codes, grown_mb)  # was +476 MB for four
+    _loop_keeps_running(live_server)
+
+
 def test_a_422_never_echoes_the_input(live_server):
     junk = "x" * 15000
     with live_server.client() as anon:

@@ -59,7 +59,8 @@ def parse_origin(origin: str) -> tuple[str, str, int] | None:
         port = parts.port
     except ValueError:
         return None
-    if parts.scheme not in DEFAULT_PORTS or not parts.hostname or parts.path not in ("", "/"):
+    if (parts.scheme not in DEFAULT_PORTS or not parts.hostname or parts.path not in ("", "/")
+            or parts.username is not None or parts.query or parts.fragment):
         return None
     return parts.scheme, parts.hostname.lower(), DEFAULT_PORTS[parts.scheme] if port is None else port
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import secrets
+import threading
 import time
 from collections import OrderedDict
 
@@ -48,6 +49,7 @@ class Authenticator:
         self.sessions = SessionStore()
         self.throttle = CredentialThrottle()
         self._devices: OrderedDict[str, float] = OrderedDict()  # device id -> expiry (monotonic)
+        self._devices_lock = threading.Lock()
 
     def configure(self, *, session_idle_s: float, session_max_s: float, max_sessions: int,
                   max_failures: int, window_s: float) -> None:
@@ -96,12 +98,13 @@ class Authenticator:
             return None
         session_id, principal = self.sessions.create(role)
         device = conn.cookies.get(DEVICE_COOKIE)
-        if not device or device not in self._devices:
-            device = secrets.token_urlsafe(18)
-        self._devices[device] = time.monotonic() + DEVICE_LIFETIME_S
-        self._devices.move_to_end(device)
-        while len(self._devices) > MAX_DEVICES:
-            self._devices.popitem(last=False)
+        with self._devices_lock:
+            if not device or device not in self._devices:
+                device = secrets.token_urlsafe(18)
+            self._devices[device] = time.monotonic() + DEVICE_LIFETIME_S
+            self._devices.move_to_end(device)
+            while len(self._devices) > MAX_DEVICES:
+                self._devices.popitem(last=False)
         return session_id, principal, device
 
     def logout(self, session_id: str) -> Principal | None:
@@ -130,9 +133,10 @@ class Authenticator:
     def expire(self) -> list[Principal]:
         """Drop expired sessions and devices; the principals whose sessions ended since last time."""
         now = time.monotonic()
-        for device, until in list(self._devices.items()):
-            if until <= now:
-                del self._devices[device]
+        with self._devices_lock:
+            for device, until in list(self._devices.items()):
+                if until <= now:
+                    del self._devices[device]
         self.throttle.prune()
         return self.sessions.expire()
 

@@ -2,12 +2,14 @@
 
 A session ends when unused for ``idle_s``, ``max_s`` after log-in, at log-out, or when the table
 is full and it is the least recently used. Ended sessions are reported by ``expire()`` so that
-their sockets can be closed and their control lease released.
+their sockets can be closed and their control lease released. Thread-safe: routes run in a
+thread pool while the sweeper runs on the event loop.
 """
 
 from __future__ import annotations
 
 import secrets
+import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
@@ -30,6 +32,7 @@ class SessionStore:
         self._clock = clock
         self._sessions: OrderedDict[str, _Session] = OrderedDict()  # least recently used first
         self._ended: list[Principal] = []
+        self._lock = threading.Lock()
 
     def __len__(self) -> int:
         return len(self._sessions)
@@ -38,38 +41,42 @@ class SessionStore:
         session_id = secrets.token_urlsafe(24)
         principal = Principal(role, f"session:{secrets.token_hex(6)}")
         now = self._clock()
-        self._sessions[session_id] = _Session(principal, now, now)
-        while len(self._sessions) > self.max_sessions:
-            _, evicted = self._sessions.popitem(last=False)
-            self._ended.append(evicted.principal)
+        with self._lock:
+            self._sessions[session_id] = _Session(principal, now, now)
+            while len(self._sessions) > self.max_sessions:
+                _, evicted = self._sessions.popitem(last=False)
+                self._ended.append(evicted.principal)
         return session_id, principal
 
     def get(self, session_id: str) -> Principal | None:
         """The session's principal (and mark it used), or None if unknown or expired."""
-        session = self._sessions.get(session_id)
-        if session is None:
-            return None
         now = self._clock()
-        if self._expired(session, now):
-            del self._sessions[session_id]
-            self._ended.append(session.principal)
-            return None
-        session.used_s = now
-        self._sessions.move_to_end(session_id)
-        return session.principal
+        with self._lock:
+            session = self._sessions.get(session_id)
+            if session is None:
+                return None
+            if self._expired(session, now):
+                del self._sessions[session_id]
+                self._ended.append(session.principal)
+                return None
+            session.used_s = now
+            self._sessions.move_to_end(session_id)
+            return session.principal
 
     def end(self, session_id: str) -> Principal | None:
-        session = self._sessions.pop(session_id, None)
+        with self._lock:
+            session = self._sessions.pop(session_id, None)
         return None if session is None else session.principal
 
     def expire(self) -> list[Principal]:
         """Remove expired sessions; return every principal ended since the last call."""
         now = self._clock()
-        for session_id, session in list(self._sessions.items()):
-            if self._expired(session, now):
-                del self._sessions[session_id]
-                self._ended.append(session.principal)
-        ended, self._ended = self._ended, []
+        with self._lock:
+            for session_id, session in list(self._sessions.items()):
+                if self._expired(session, now):
+                    del self._sessions[session_id]
+                    self._ended.append(session.principal)
+            ended, self._ended = self._ended, []
         return ended
 
     def _expired(self, session: _Session, now: float) -> bool:

@@ -11,6 +11,7 @@ the window. The table is bounded: expired keys are dropped, and the oldest go fi
 
 from __future__ import annotations
 
+import threading
 import time
 from collections import OrderedDict, deque
 from collections.abc import Callable
@@ -30,6 +31,7 @@ class CredentialThrottle:
         self.max_failures, self.window_s, self.max_keys = max_failures, window_s, max_keys
         self._clock = clock
         self._failures: OrderedDict[str, deque[float]] = OrderedDict()
+        self._lock = threading.Lock()  # routes run in a thread pool
 
     def __len__(self) -> int:
         return len(self._failures)
@@ -37,24 +39,29 @@ class CredentialThrottle:
     def check(self, key: str) -> None:
         """Raise ``Throttled`` when ``key`` is over the limit (before its token is even looked at)."""
         now = self._clock()
-        recent = self._recent(key, now)
-        if recent is not None and len(recent) >= self.max_failures:
-            raise Throttled(max(recent[0] + self.window_s - now, 0.0))
+        with self._lock:
+            recent = self._recent(key, now)
+            if recent is not None and len(recent) >= self.max_failures:
+                raise Throttled(max(recent[0] + self.window_s - now, 0.0))
 
     def failed(self, key: str) -> None:
         now = self._clock()
-        recent = self._recent(key, now)
-        if recent is None:
-            recent = self._failures[key] = deque()
-        recent.append(now)
-        if len(recent) > self.max_failures:
-            recent.popleft()
-        self._failures.move_to_end(key)
-        self.prune(now)
+        with self._lock:
+            recent = self._recent(key, now)
+            if recent is None:
+                recent = self._failures[key] = deque()
+            recent.append(now)
+            if len(recent) > self.max_failures:
+                recent.popleft()
+            self._failures.move_to_end(key)
+            self._prune(now)
 
     def prune(self, now: float | None = None) -> None:
         """Drop keys with no failure inside the window; then the oldest while over ``max_keys``."""
-        now = self._clock() if now is None else now
+        with self._lock:
+            self._prune(self._clock() if now is None else now)
+
+    def _prune(self, now: float) -> None:
         while self._failures:
             times = next(iter(self._failures.values()))
             if len(self._failures) > self.max_keys or not times or now - times[-1] >= self.window_s:

@@ -10,7 +10,9 @@ scene) and runs these cases one after another, each for ``--seconds`` (bounded):
   100 ms each way would (it waits ``bytes / 125000`` s per frame, then 100 ms, before it acks);
 - ``10+stalled``: 10 viewers, plus 5 that never read (plain ``/ws/video``) and 5 that never ack.
 
-Per case: the control and camera rates (``GET /api/status``, mean of 1 Hz samples), each
+- ``20plain``: 20 viewers on plain ``/ws/video`` (no acks, no adaptation), for comparison.
+
+Per case: the server process's CPU use (percent of one core), the control and camera rates (``GET /api/status``, mean of 1 Hz samples), each
 viewer's frame age on arrival (p50/p95, ``time.time() - t_wall_s``: same host, same clock), fps and
 level, and the server's resident memory before and after. Prints one JSON object.
 
@@ -121,6 +123,7 @@ def summarise(result: dict[str, Any], seconds: float) -> dict[str, Any]:
 async def run_case(base: str, port: int, client: httpx.Client, proc: psutil.Process, name: str,
                    specs: list[dict[str, Any]], seconds: float) -> dict[str, Any]:
     rss0 = proc.memory_info().rss
+    cpu0, t0 = proc.cpu_times(), time.monotonic()
     until = time.time() + seconds
     url = f"ws://127.0.0.1:{port}/ws/video"
     tasks = [asyncio.create_task(viewer(url, until, **spec)) for spec in specs]
@@ -130,6 +133,7 @@ async def run_case(base: str, port: int, client: httpx.Client, proc: psutil.Proc
         status = await asyncio.to_thread(lambda: client.get("/api/status").json())
         rates.append((status["loop_hz"], status["camera_hz"]))
     results = await asyncio.gather(*tasks)
+    cpu1, t1 = proc.cpu_times(), time.monotonic()
     await asyncio.sleep(1.0)  # let the server drop the closed sockets
     rss1 = proc.memory_info().rss
     viewers = [summarise(r, seconds) for r in results]
@@ -138,6 +142,7 @@ async def run_case(base: str, port: int, client: httpx.Client, proc: psutil.Proc
         "case": name, "viewers": len(specs),
         "control_hz": round(float(np.mean([r[0] for r in rates[1:] or rates])), 2),
         "camera_hz": round(float(np.mean([r[1] for r in rates[1:] or rates])), 2),
+        "server_cpu_percent": round(100 * (cpu1.user + cpu1.system - cpu0.user - cpu0.system) / (t1 - t0), 1),
         "age_p95_ms_worst_fast_viewer": max((v["age_p95_ms"] or 0) for v in reading) if reading else None,
         "rss_mb_before": round(rss0 / 2**20, 1), "rss_mb_after": round(rss1 / 2**20, 1),
         "per_viewer": viewers,
@@ -157,6 +162,7 @@ async def main(args: argparse.Namespace) -> dict[str, Any]:
         "10+slow": [{"ack": True}] * 10 + [{"ack": True, "slow": True}],
         "10+stalled": [{"ack": True}] * 10 + [{"ack": False, "read": False}] * 5
                       + [{"ack": True, "read": False}] * 5,
+        "20plain": [{"ack": False}] * 20,  # for comparison: 20 viewers that do not ack (no adaptation)
     }
     try:
         with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {VIEWER_TOKEN}"}, timeout=10) as client:
@@ -182,7 +188,7 @@ async def main(args: argparse.Namespace) -> dict[str, Any]:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=10.0, help="length of each case (default 10)")
-    parser.add_argument("--only", nargs="*", help="run only these cases: 0 1 10 20 10+slow 10+stalled")
+    parser.add_argument("--only", nargs="*", help="run only these cases: 0 1 10 20 10+slow 10+stalled 20plain")
     arguments = parser.parse_args()
     if not 1 <= arguments.seconds <= 120:
         raise SystemExit(f"--seconds must be in 1..120, got {arguments.seconds}")

@@ -38,6 +38,28 @@ class ViewerStats:
     ages_s: list[float] = field(default_factory=list)  # age at ack, newest last (bounded)
 
 
+class FrameFanout:
+    """One watcher of the loop's ``video`` topic that wakes every adaptive viewer (not one each)."""
+
+    def __init__(self, bus) -> None:
+        self.bus = bus
+        self._events: set[asyncio.Event] = set()
+        self._task: asyncio.Task | None = None
+
+    def add(self, event: asyncio.Event) -> None:
+        self._events.add(event)
+        if self._task is None or self._task.done():
+            self._task = asyncio.create_task(self._run())
+
+    def discard(self, event: asyncio.Event) -> None:
+        self._events.discard(event)
+
+    async def _run(self) -> None:
+        async for _ in self.bus.stream("video"):
+            for event in tuple(self._events):
+                event.set()
+
+
 async def stream_video(ws: WebSocket, *, adaptive: bool) -> None:
     bus = ws.app.state.loop.bus
     viewers: dict[int, ViewerStats] = ws.app.state.viewers
@@ -50,19 +72,19 @@ async def stream_video(ws: WebSocket, *, adaptive: bool) -> None:
                 stats.frames_sent += 1
                 stats.bytes_sent += len(message)
             return
-        await _adaptive(ws, bus, ws.app.state.ladder, stats)
+        state = ws.app.state
+        if getattr(state, "video_fanout", None) is None or state.video_fanout.bus is not bus:
+            state.video_fanout = FrameFanout(bus)
+        await _adaptive(ws, bus, state.ladder, state.video_fanout, stats)
     finally:
         viewers.pop(viewer_id, None)
 
 
-async def _adaptive(ws: WebSocket, bus, ladder: VideoLadder, stats: ViewerStats) -> None:
+async def _adaptive(ws: WebSocket, bus, ladder: VideoLadder, fanout: FrameFanout,
+                    stats: ViewerStats) -> None:
     flow = stats.flow = ViewerFlow(time.time())
     wake = asyncio.Event()
     rendered: dict[int, float] = {}  # seq -> t_wall_s of the frames in flight
-
-    async def watch_frames() -> None:
-        async for _ in bus.stream("video"):
-            wake.set()
 
     async def read_acks() -> None:
         while True:
@@ -116,12 +138,14 @@ async def _adaptive(ws: WebSocket, bus, ladder: VideoLadder, stats: ViewerStats)
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(wake.wait(), timeout)
 
-    tasks = [asyncio.create_task(t()) for t in (watch_frames, read_acks, send_frames)]
+    fanout.add(wake)
+    tasks = [asyncio.create_task(t()) for t in (read_acks, send_frames)]
     try:
         done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
         for task in done:
             task.result()  # re-raise a send error, e.g. the peer went away
     finally:
+        fanout.discard(wake)
         for task in tasks:
             task.cancel()
         for task in tasks:

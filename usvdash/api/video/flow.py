@@ -62,8 +62,9 @@ class ViewerFlow:
         self.age_s: float | None = None     # smoothed age at ack
         self.queue_s: float = 0.0           # smoothed queueing delay
         self.rtt_s: float | None = None     # smallest send-to-ack time seen
-        self._ages: deque[tuple[float, float]] = deque()   # (t, age) for the base age
+        self._base: deque[tuple[float, float]] = deque()   # (t, age), ages increasing: window minimum
         self._acked: deque[tuple[float, int]] = deque()    # (t, bytes) for throughput
+        self._acked_bytes = 0
         self._last_sent_s = -math.inf
         self._changed_s = now_s
         self._calm_since_s = now_s
@@ -114,16 +115,19 @@ class ViewerFlow:
         while self.in_flight:
             s, (sent_s, nbytes) = self.in_flight.popitem(last=False)
             self._acked.append((now_s, nbytes))
+            self._acked_bytes += nbytes
             if s == seq:
                 rtt = now_s - sent_s
                 self.rtt_s = rtt if self.rtt_s is None else min(self.rtt_s, rtt)
                 break
         if rendered_s is not None:
             age = max(0.0, now_s - rendered_s)
-            self._ages.append((now_s, age))
-            while self._ages and now_s - self._ages[0][0] > BASE_WINDOW_S:
-                self._ages.popleft()
-            base = min(a for _, a in self._ages)
+            while self._base and self._base[-1][1] >= age:  # sliding-window minimum, O(1) amortised
+                self._base.pop()
+            self._base.append((now_s, age))
+            while now_s - self._base[0][0] > BASE_WINDOW_S:
+                self._base.popleft()
+            base = self._base[0][1]
             self.age_s = age if self.age_s is None else (1 - EWMA) * self.age_s + EWMA * age
             self.queue_s = (1 - EWMA) * self.queue_s + EWMA * (age - base)
         self._decide(now_s)
@@ -131,11 +135,11 @@ class ViewerFlow:
     def throughput_bps(self, now_s: float) -> float:
         """Bytes per second acked over the last ``RATE_WINDOW_S`` (the link's rate when it is full)."""
         while self._acked and now_s - self._acked[0][0] > RATE_WINDOW_S:
-            self._acked.popleft()
+            self._acked_bytes -= self._acked.popleft()[1]
         if not self._acked:
             return 0.0
         span = max(now_s - self._acked[0][0], 1.0 / LEVELS[self.level].max_fps, 0.25)
-        return sum(n for _, n in self._acked) / span
+        return self._acked_bytes / span
 
     def stalled(self, now_s: float) -> None:
         """Called while the window is full: the oldest frame in flight ages too (no ack to wait for)."""
@@ -177,7 +181,7 @@ class ViewerFlow:
     def _size0_estimate(self) -> float:
         if not self._acked:
             return 18000.0
-        mean = sum(n for _, n in self._acked) / len(self._acked)
+        mean = self._acked_bytes / len(self._acked)
         return mean / LEVELS[self.level].size_ratio
 
     def _set(self, level: int, now_s: float) -> None:

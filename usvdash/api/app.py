@@ -21,7 +21,7 @@ from fastapi.staticfiles import StaticFiles
 from usvdash import __version__
 from usvdash.api import routes, sockets, vizproxy
 from usvdash.api.auth import Authenticator
-from usvdash.api.connections import Connections
+from usvdash.api.connections import Connections, end_client
 from usvdash.api.errors import validation_error
 from usvdash.api.middleware.body_limit import BodyLimitMiddleware
 from usvdash.api.middleware.csrf import CsrfMiddleware
@@ -48,8 +48,7 @@ async def _end_sessions(app: FastAPI) -> None:
     while True:
         await asyncio.sleep(SESSION_SWEEP_S)
         for principal in app.state.auth.expire():
-            await app.state.connections.close_client(principal.client_id, "session expired")
-            app.state.loop.safety.release_lease(principal.client_id)
+            await end_client(app, principal.client_id, "session expired")
 
 
 def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.0) -> FastAPI:

@@ -39,3 +39,9 @@ class Connections:
             with contextlib.suppress(Exception):  # already closing: nothing left to do
                 await ws.close(code=CLOSE_SESSION_ENDED, reason=reason)
         return len(sockets)
+
+
+async def end_client(app, client_id: str, reason: str) -> None:
+    """A session ended: close its sockets (4401) and release its control lease if it held one."""
+    await app.state.connections.close_client(client_id, reason)
+    app.state.loop.safety.release_lease(client_id)  # releasing a lease not held changes nothing

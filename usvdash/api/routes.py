@@ -7,6 +7,7 @@ from typing import Any
 from fastapi import APIRouter, HTTPException, Request, Response
 
 from usvdash.api.auth import DEVICE_COOKIE, DEVICE_LIFETIME_S, SESSION_COOKIE, Throttled
+from usvdash.api.connections import end_client
 from usvdash.api.deps import AuthDep, LoopDep, Operator, Viewer, throttled
 from usvdash.api.schemas import (
     EnvironmentRequest,
@@ -56,13 +57,12 @@ def login(body: LoginRequest, auth: AuthDep, request: Request, response: Respons
 
 
 @router.post("/logout")
-async def logout(auth: AuthDep, loop: LoopDep, request: Request, response: Response) -> dict[str, bool]:
+async def logout(auth: AuthDep, request: Request, response: Response) -> dict[str, bool]:
     """End this session: its sockets close (4401) and its control lease, if held, is released."""
     session_id = request.cookies.get(SESSION_COOKIE)
     principal = auth.logout(session_id) if session_id else None
     if principal is not None:
-        await request.app.state.connections.close_client(principal.client_id, "logged out")
-        loop.safety.release_lease(principal.client_id)
+        await end_client(request.app, principal.client_id, "logged out")
     response.delete_cookie(SESSION_COOKIE)
     return {"ok": True}
 

@@ -50,6 +50,7 @@ HOLD_AFTER_DOWN_S = 1.0  # let a step down take effect before judging again
 BASE_WINDOW_S = 10.0
 RATE_WINDOW_S = 2.0
 MIN_IN_FLIGHT, MAX_IN_FLIGHT = 2, 8
+RATE_SLACK = 0.8
 EWMA = 0.3
 
 
@@ -95,7 +96,9 @@ class ViewerFlow:
             in_flight_bytes = sum(b for _, b in self.in_flight.values())
             if in_flight_bytes >= self.max_in_flight_bytes(now_s):
                 return math.inf
-        return max(0.0, self._last_sent_s + 1.0 / LEVELS[self.level].max_fps - now_s)
+        # 80 % of the level's frame interval: with exactly 1/fps, a 30 fps level behind a 30 fps
+        # camera would hold each early-arriving frame back, and that delay never drains.
+        return max(0.0, self._last_sent_s + RATE_SLACK / LEVELS[self.level].max_fps - now_s)
 
     def sent(self, seq: int, nbytes: int, now_s: float) -> None:
         self.in_flight[seq] = (now_s, nbytes)

@@ -73,7 +73,8 @@ def wait_up(client: httpx.Client, proc: subprocess.Popen[bytes], log_path: Path,
 
 
 async def viewer(url: str, until: float, *, ack: bool, slow: bool = False, read: bool = True) -> dict[str, Any]:
-    ages, levels, nbytes = [], [], 0
+    ages, levels, nbytes, start = [], [], 0, time.time()
+    after: list[float] = []  # ages from the third second on (the slow viewer has found its level)
     headers = {"Authorization": f"Bearer {VIEWER_TOKEN}"}
     async with websockets.connect(url + ("?ack=1" if ack else ""), additional_headers=headers,
                                   compression=None, max_size=2**22) as ws:
@@ -94,6 +95,8 @@ async def viewer(url: str, until: float, *, ack: bool, slow: bool = False, read:
                 link_free = max(arrived, link_free) + len(message) / SLOW_BYTES_PER_S
                 arrived = link_free + SLOW_ONE_WAY_S
             ages.append(arrived - meta["t_wall_s"])
+            if arrived - start >= 2.0:
+                after.append(ages[-1])
             levels.append(meta.get("level", 0))
             nbytes += len(message)
             if ack:
@@ -105,15 +108,17 @@ async def viewer(url: str, until: float, *, ack: bool, slow: bool = False, read:
                 task = asyncio.create_task(send_ack())
                 pending.add(task)
                 task.add_done_callback(pending.discard)
-    return {"kind": "slow" if slow else "ack" if ack else "plain", "ages": ages, "levels": levels, "bytes": nbytes}
+    return {"kind": "slow" if slow else "ack" if ack else "plain", "ages": ages, "after": after,
+            "levels": levels, "bytes": nbytes}
 
 
 def summarise(result: dict[str, Any], seconds: float) -> dict[str, Any]:
     ages = result.pop("ages", None)
     if ages is None:
         return result
-    levels = result.pop("levels")
+    levels, after = result.pop("levels"), result.pop("after")
     return {"kind": result["kind"], "fps": round(len(ages) / seconds, 1),
+            "age_p95_ms_after_2s": round(float(np.percentile(after, 95)) * 1000, 1) if after else None,
             "age_p50_ms": round(float(np.percentile(ages, 50)) * 1000, 1) if ages else None,
             "age_p95_ms": round(float(np.percentile(ages, 95)) * 1000, 1) if ages else None,
             "kB_s": round(result["bytes"] / 1000 / seconds, 1),

@@ -116,7 +116,8 @@ def test_a_viewer_on_a_1_mbit_200_ms_link_gets_a_live_picture(shaped_server):
     try:
         while proc.poll() is None and time.monotonic() - t_wall0 < RUN_S + 30:
             time.sleep(0.5)
-            loop_hz.append(loop.status()["loop_hz"])
+            if time.monotonic() - t_wall0 >= WARM_UP_S:  # the rate meter needs its 2 s window first
+                loop_hz.append(loop.status()["loop_hz"])
         out, err = proc.communicate(timeout=10)
     finally:
         if proc.poll() is None:
@@ -148,7 +149,8 @@ def test_a_viewer_on_a_1_mbit_200_ms_link_gets_a_live_picture(shaped_server):
                      "level0_share": round(fast_levels.count(0) / max(len(fast_levels), 1), 2)},
         "legacy": {"fps": round(len(legacy_ages) / (RUN_S - WARM_UP_S), 1),
                    "age_p95_s": round(_p(legacy_ages, 95), 3)},
-        "loop_hz_min": min(loop_hz), "sim_s_per_wall_s": round(sim_advance / wall, 2),
+        "loop_hz_min": min(loop_hz), "loop_hz_median": float(np.median(loop_hz)),
+        "sim_s_per_wall_s": round(sim_advance / wall, 2),
         "encodes_per_level": app.state.ladder.encodes,
     }
     print("slow-viewer figures:", json.dumps(figures))

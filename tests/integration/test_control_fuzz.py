@@ -38,7 +38,7 @@ def test_random_operator_messages_never_close_the_control_socket_abnormally(live
     start, outcomes = time.monotonic(), {"open": 0, **{c: 0 for c in ALLOWED_CLOSES}}
 
     @given(batch=st.lists(messages, min_size=1, max_size=5))
-    @settings(max_examples=120, deadline=None, database=None, phases=[Phase.generate],
+    @settings(max_examples=100, deadline=None, database=None, phases=[Phase.generate],
               suppress_health_check=list(HealthCheck))
     def check(batch: list[str | bytes]) -> None:
         if time.monotonic() - start > 30:

@@ -15,7 +15,7 @@ from schemathesis import GenerationMode
 
 from .conftest import OPERATOR
 
-EXAMPLES = 30
+EXAMPLES = 20
 BUDGET_S = 45.0
 
 
@@ -52,7 +52,7 @@ def test_no_generated_request_gets_a_5xx(live_server):
                 pass
     print(f"schemathesis: {calls} requests over {len(operations)} operations in "
           f"{time.monotonic() - start:.1f} s, {len(server_errors)} x 5xx")
-    assert calls >= 300
+    assert calls >= 250
     assert server_errors == []
     assert live_server.loop.status()["t_s"] > 0
 

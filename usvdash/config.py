@@ -91,7 +91,7 @@ class VisibilitySettings(_Section):
     """Haze/fog/dust (I = J t + A (1 - t), t = exp(-beta d)) and the sun that makes glint."""
 
     kind: VisibilityName = "clear"
-    visibility_m: float | None = Field(None, gt=0, description="None: the kind's default")
+    visibility_m: float | None = Field(None, ge=1, le=100_000, description="None: the kind's default")
     sun_azimuth_rad: float = Field(0.5, description="world azimuth of the sun (CCW from east)")
     sun_elevation_deg: float = Field(25.0, gt=0, lt=90)
     glint_gain: float = Field(0.5, ge=0, le=3, description="strength of sun glint on the sea")

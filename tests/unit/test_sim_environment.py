@@ -106,7 +106,7 @@ def test_set_environment_changes_and_reports() -> None:
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"sea_state": "choppy"}, "sea state 'choppy' unknown; choose one of: calm, moderate, rough"),
     ({"visibility": "murk"}, "visibility 'murk' unknown; choose one of: clear, dust, fog, haze"),
-    ({"visibility_m": -5.0}, "visibility_m must be a finite number > 0, got -5.0"),
+    ({"visibility_m": -5.0}, "visibility_m must be in 1..100000 m, got -5.0"),
     ({"wind_m_s": -1.0}, r"wind_m_s must be a speed in \[0, 40\]"),
     ({"wind_m_s": (1.0,)}, "wind_m_s vector must be"),
     ({"gust_sigma_m_s": float("inf")}, "gust_sigma_m_s must be in"),

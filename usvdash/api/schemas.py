@@ -67,7 +67,7 @@ class EnvironmentRequest(_In):
     wind_m_s: tuple[float, float] | None = None
     gust_sigma_m_s: float | None = Field(None, ge=0, le=10)
     visibility: Literal["clear", "haze", "fog", "dust"] | None = None
-    visibility_m: float | None = Field(None, gt=0, le=100000)
+    visibility_m: float | None = Field(None, ge=1, le=100000)
     severity: float | None = Field(None, ge=0, le=10)
 
     @field_validator("wind_m_s", mode="before")

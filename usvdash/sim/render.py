@@ -98,16 +98,17 @@ class Renderer:
     # ------------------------------------------------------------------ visibility tables
     def set_visibility(self, spec: VisibilitySpec, visibility_m: float) -> None:
         """Re-table haze for a new visibility: ``C0 = J t + A (1 - t)``, ``G = gain t``."""
-        self.vis_spec, self.vis_m = spec, visibility_m
+        # Everything is computed before anything is assigned: a failure leaves the old tables whole.
         air = np.asarray(spec.airlight_bgr, np.float32)
         t = np.exp(-self.range_m[..., None] * betas_bgr(spec, visibility_m)[None, None, :]).astype(np.float32)
-        self.t_sea = t
-        self.c0 = (self.sea_base * t + air * (1.0 - t)).astype(np.float32)
-        self.g = (self.tex_gain[:, None, None] * t).astype(np.float32)
+        c0 = (self.sea_base * t + air * (1.0 - t)).astype(np.float32)
+        g = (self.tex_gain[:, None, None] * t).astype(np.float32)
         f = math.exp(-visibility_m / 3000.0)  # how far the sky itself turns to airlight
         e = np.clip(self.sky_elev / 0.6, 0.0, 1.0) ** 0.6
         sky = (SKY_HORIZON_BGR * (1 - e[:, None]) + SKY_ZENITH_BGR * e[:, None]) * (1 - f) + air * f
         sky_rows = np.broadcast_to(sky[:, None, :], (self.v0, self.level_shape[1], 3))
+        self.vis_spec, self.vis_m = spec, visibility_m
+        self.t_sea, self.c0, self.g = t, c0, g
         self.sky = np.ascontiguousarray(sky_rows).astype(np.uint8)
         self.glow = self._make_glow()
 

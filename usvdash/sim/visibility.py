@@ -42,8 +42,8 @@ def resolve(kind: str, visibility_m: float | None) -> tuple[VisibilitySpec, floa
     spec = VISIBILITIES[kind]
     if visibility_m is None:
         return spec, spec.visibility_m
-    if not (math.isfinite(visibility_m) and visibility_m > 0):
-        raise ConfigError(f"visibility_m must be a finite number > 0, got {visibility_m!r}")
+    if not (math.isfinite(visibility_m) and 1.0 <= visibility_m <= 100_000.0):
+        raise ConfigError(f"visibility_m must be in 1..100000 m, got {visibility_m!r}")
     return spec, float(visibility_m)
 
 

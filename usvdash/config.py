@@ -91,7 +91,7 @@ class VisibilitySettings(_Section):
     """Haze/fog/dust (I = J t + A (1 - t), t = exp(-beta d)) and the sun that makes glint."""
 
     kind: VisibilityName = "clear"
-    visibility_m: float | None = Field(None, gt=0, description="None: the kind's default")
+    visibility_m: float | None = Field(None, ge=1, le=100_000, description="None: the kind's default")
     sun_azimuth_rad: float = Field(0.5, description="world azimuth of the sun (CCW from east)")
     sun_elevation_deg: float = Field(25.0, gt=0, lt=90)
     glint_gain: float = Field(0.5, ge=0, le=3, description="strength of sun glint on the sea")
@@ -231,7 +231,24 @@ class ApiSettings(_Section):
     port: int = Field(8000, ge=0, le=65535)
     operator_tokens: list[str] = Field(default_factory=list)
     viewer_tokens: list[str] = Field(default_factory=list)
-    allowed_origins: list[str] = Field(default_factory=list, description="extra WebSocket origins")
+    allowed_origins: list[str] = Field(
+        default_factory=list,
+        description="extra page origins (scheme://host:port) allowed on sockets and state-changing routes",
+    )
+    allowed_hosts: list[str] = Field(
+        default_factory=list,
+        description="Host header names accepted besides the bound host, localhost, 127.0.0.1 and ::1",
+    )
+    trusted_proxies: list[str] = Field(
+        default_factory=list,
+        description="addresses whose X-Forwarded-For/-Proto are believed; empty = no proxy headers trusted",
+    )
+    max_body_bytes: int = Field(16384, gt=0, le=2**24, description="largest request body (413 above)")
+    session_idle_s: float = Field(1800.0, gt=0, description="a session unused this long ends")
+    session_max_s: float = Field(43200.0, gt=0, description="a session ends this long after log-in")
+    max_sessions: int = Field(1000, gt=0, description="oldest sessions are dropped above this")
+    auth_max_failures: int = Field(10, gt=0, description="wrong tokens per client per auth_window_s")
+    auth_window_s: float = Field(60.0, gt=0)
     max_message_bytes: int = Field(4096, gt=0)
     max_messages_per_s: float = Field(100.0, gt=0)
     jpeg_quality: int = Field(80, ge=10, le=100)

@@ -42,7 +42,7 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
         wait_for("thrust while armed", lambda: thrust_n(srv.status()) > 0.5, 5)
         # While armed: Arm is off and says why; Disarm and E-STOP are on.
         arm = page.locator("#arm-btn")
-        page.wait_for_function("document.getElementById('arm-btn').disabled", timeout=3000)
+        page.wait_for_function("() => document.getElementById('arm-btn').disabled", timeout=3000)
         assert arm.get_attribute("title") == "already armed"
         assert page.locator("#disarm-btn").is_enabled() and page.locator("#estop-btn").is_enabled()
         assert page.locator("#reset-btn").is_disabled()
@@ -82,9 +82,9 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
               f"first seen; period {period_s:.3f} s; {len(samples)} samples, median gap "
               f"{statistics.median(b['t_s'] - a['t_s'] for a, b in zip(samples, samples[1:])) * 1000:.0f} ms")
         assert all(s["estop"] and s["mode"] == "estop" for s in late)
-        page.wait_for_function("document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
+        page.wait_for_function("() => document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
         # Latched: Arm is off with the reason as its title, Reset E-STOP is on; the server refuses too.
-        page.wait_for_function("document.getElementById('arm-btn').title.startsWith('E-STOP is latched')",
+        page.wait_for_function("() => document.getElementById('arm-btn').title.startsWith('E-STOP is latched')",
                                timeout=3000)
         assert arm.is_disabled() and page.locator("#reset-btn").is_enabled()
         assert page.locator("#disarm-btn").is_disabled()  # the e-stop disarmed the boat
@@ -179,7 +179,7 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
         page.mouse.down()
         page.mouse.move(bb["x"] + 110, bb["y"] + 105)
         page.mouse.up()
-        page.wait_for_function("document.getElementById('message').textContent.includes('0.1%')", timeout=3000)
+        page.wait_for_function("() => document.getElementById('message').textContent.includes('0.1%')", timeout=3000)
         assert requests == []
         # The sim environment panel is filled from the server and changes it live.
         env0 = settled.operator.get("/api/sim/environment").json()
@@ -224,7 +224,7 @@ def test_restart_scenario_button_sends_the_world_back_to_its_start(browser, sett
         assert resp.value.status == 200
         after = settled.status()
         assert after["t_s"] < before and after["mode"] == "idle" and not after["target_selected"]
-        page.wait_for_function("document.getElementById('message').textContent.includes('restarted')",
+        page.wait_for_function("() => document.getElementById('message').textContent.includes('restarted')",
                                timeout=3000)
         shown = stats(page)["framesShown"]
         page.wait_for_timeout(800)
@@ -307,7 +307,7 @@ def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: Sc
     second = None
     try:
         stop_server(first)
-        page.wait_for_function("['video', 'telemetry', 'control'].every("
+        page.wait_for_function("() => ['video', 'telemetry', 'control'].every("
                                "n => document.getElementById('link-' + n).dataset.state !== 'up')", timeout=5000)
         assert page.locator("#dashboard").is_visible()  # no crash, no blank page while the server is away
         second = start_server(tmp_path, 1.0, port=port)
@@ -315,8 +315,8 @@ def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: Sc
         assert "log in again" in page.locator("#message").inner_text()
         page.fill("#token-input", OPERATOR_TOKEN)
         page.click("#login-btn")
-        page.wait_for_function("window.__usvdash.framesShown >= 5", timeout=15_000)
-        page.wait_for_function("document.getElementById('link-control').dataset.state === 'up'", timeout=5000)
+        page.wait_for_function("() => window.__usvdash.framesShown >= 5", timeout=15_000)
+        page.wait_for_function("() => document.getElementById('link-control').dataset.state === 'up'", timeout=5000)
     finally:
         page.context.close()
         if second is not None:

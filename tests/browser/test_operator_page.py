@@ -73,7 +73,7 @@ def test_estop_and_mode_stay_in_view_after_restart_scenario_at_1280x720(browser:
         with page.expect_response("**/api/sim/reset") as resp:
             page.click("#sim-reset-btn")  # confirm() is accepted by the dialog handler
         assert resp.value.status == 200
-        page.wait_for_function("document.getElementById('message').textContent.includes('restarted')",
+        page.wait_for_function("() => document.getElementById('message').textContent.includes('restarted')",
                                timeout=3000)
         for sel in ("#estop-btn", "#mode-badge"):
             assert _in_view(page, sel), f"{sel} is not in view after Restart scenario"
@@ -85,7 +85,7 @@ def test_estop_and_mode_stay_in_view_after_restart_scenario_at_1280x720(browser:
         with page.expect_response("**/api/estop") as resp:
             page.keyboard.press("Escape")
         assert resp.value.status == 200 and settled.status()["estop"]
-        page.wait_for_function("document.getElementById('mode-badge').textContent === 'E-STOP'", timeout=3000)
+        page.wait_for_function("() => document.getElementById('mode-badge').textContent === 'E-STOP'", timeout=3000)
     finally:
         page.context.close()
 
@@ -106,7 +106,7 @@ def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(bro
         meta = wait_for("a doubtful track", lambda: (m := stats(page)["lastMeta"])["track_quality"] == "doubtful"
                         and m["box"] and m, 10)
         assert "of the frame" in meta["track_quality_reason"], meta
-        page.wait_for_function("document.getElementById('quality-badge').className.includes('quality-doubtful')",
+        page.wait_for_function("() => document.getElementById('quality-badge').className.includes('quality-doubtful')",
                                timeout=3000)
         seen: list[Any] = []
 
@@ -126,9 +126,9 @@ def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(bro
         # From the page, which holds control (the world changes only for the lease holder).
         page.select_option("#visibility", "fog")
         page.locator("#visibility-m").fill("0.7")  # log10(5 m)
-        page.wait_for_function("window.__usvdash.alarm === 'lost' || window.__usvdash.alarm === 'doubtful'",
+        page.wait_for_function("() => window.__usvdash.alarm === 'lost' || window.__usvdash.alarm === 'doubtful'",
                                timeout=30_000)
-        page.wait_for_function("window.__usvdash.alarm === 'lost'", timeout=30_000)
+        page.wait_for_function("() => window.__usvdash.alarm === 'lost'", timeout=30_000)
         alarm = page.locator("#alarm")
         assert alarm.is_visible() and alarm.get_attribute("role") == "alert"
         assert alarm.inner_text().startswith("ALARM: armed on a lost track")
@@ -137,7 +137,7 @@ def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(bro
         shot(page, "armed_on_lost_track_alarm")
         # Disarming silences it.
         srv.operator.post("/api/disarm")
-        page.wait_for_function("window.__usvdash.alarm === null", timeout=5000)
+        page.wait_for_function("() => window.__usvdash.alarm === null", timeout=5000)
     finally:
         page.context.close()
         srv.settle()  # nobody holds control now: the weather can be put back
@@ -153,7 +153,7 @@ def test_3d_view_is_off_by_default_and_loads_only_when_opened(
     try:
         page = open_dashboard(browser, srv, OPERATOR_TOKEN, viewport=(1280, 720))
         panel = page.locator("#viz-panel")
-        page.wait_for_function("!document.getElementById('viz-panel').hidden", timeout=5000)
+        page.wait_for_function("() => !document.getElementById('viz-panel').hidden", timeout=5000)
         assert panel.get_attribute("open") is None and page.locator("iframe").count() == 0
         assert not page.evaluate("window.__usvdash.vizLoaded")
         shot(page, "viz_closed_by_default")
@@ -183,7 +183,7 @@ def test_keyboard_pick_moves_and_sizes_the_default_box(browser: Any, settled: Se
     try:
         # The name given at log-in is how the control holder is shown.
         page.click("#lease-btn")
-        page.wait_for_function("document.getElementById('status-lease').textContent === 'Alice (you)'",
+        page.wait_for_function("() => document.getElementById('status-lease').textContent === 'Alice (you)'",
                                timeout=5000)
         page.focus("#video")
         assert page.evaluate("document.activeElement.id") == "video"

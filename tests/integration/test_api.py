@@ -81,12 +81,13 @@ def test_login_roles_and_status(live_server: LiveServer) -> None:
         r = anon.post("/api/login", json={"token": "wrong"})
         assert r.status_code == 401 and "token" in r.json()["detail"]
         r = anon.post("/api/login", json={"token": VIEWER})
-        assert r.status_code == 200 and r.json() == {"role": "viewer", "name": None}
+        assert r.status_code == 200 and r.json() == {"role": "viewer"}  # no name given: none sent
         status = anon.get("/api/status").json()  # the session cookie now authenticates
         assert status["role"] == "viewer"
         assert status["mode"] == "idle" and status["thrust"] == {"left_n": 0.0, "right_n": 0.0}
         assert anon.post("/api/arm").status_code == 403
-        anon.post("/api/logout")
+        assert anon.post("/api/logout").status_code == 403  # cookie, but no Origin: CSRF check
+        assert anon.post("/api/logout", headers={"X-Usvdash-Request": "1"}).status_code == 200
         assert anon.get("/api/status").status_code == 401
 
 
@@ -98,6 +99,8 @@ def test_health_needs_no_token(live_server: LiveServer) -> None:
 
 def test_login_name_is_the_lease_holders_display_name(live_server: LiveServer) -> None:
     with live_server.client() as alice, live_server.client() as bob:
+        for c in (alice, bob):  # cookie sessions, as the page: they pass the CSRF check this way
+            c.headers["X-Usvdash-Request"] = "1"
         r = alice.post("/api/login", json={"token": OPERATOR, "name": "  Alice  "})
         assert r.status_code == 200 and r.json() == {"role": "operator", "name": "Alice"}
         assert bob.post("/api/login", json={"token": OPERATOR, "name": "Bob"}).status_code == 200
@@ -136,8 +139,9 @@ def test_login_is_throttled_after_repeated_wrong_tokens(live_server):
     with live_server.client() as anon:
         codes = [anon.post("/api/login", json={"token": f"guess-{i}"}).status_code for i in range(12)]
         assert codes[:9] == [401] * 9 and codes[-1] == 429
-        assert anon.post("/api/login", json={"token": OPERATOR}).status_code == 429  # even a right one
-    live_server.app.state.login_throttle._failures.clear()
+        # While blocked, a right token from the same client gets 429 too: a guesser learns nothing.
+        assert anon.post("/api/login", json={"token": OPERATOR}).status_code == 429
+    live_server.app.state.auth.throttle._failures.clear()
 
 
 def test_page_and_openapi_are_served(live_server: LiveServer) -> None:

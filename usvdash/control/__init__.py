@@ -1,6 +1,6 @@
 """Heading/surge controllers (pid, smc, lqr), their registry and the thrust mixer.
 
-Safety (arming, watchdog, e-stop) and actuators live in ``usvdash.control.safety`` and
+The supervisor (lease, arming, teleop, e-stop, the gate) and actuators live in ``usvdash.control.supervisor`` and
 ``usvdash.control.actuators``.
 """
 

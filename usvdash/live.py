@@ -435,18 +435,4 @@ def _finite_or_none(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def sea_presets() -> list[str]:
-    """The names ``--sea`` takes in ``serve``, ``sim`` and ``trial`` (``usvdash.sim.presets``)."""
-    from usvdash.sim.presets import PRESETS
-
-    return list(PRESETS)
-
-
-def with_sea_preset(settings: Settings, name: str) -> Settings:
-    """``settings`` with sea preset ``name`` merged into its ``sim`` section; unknown names list the choices."""
-    from usvdash.sim.presets import apply_preset
-
-    return settings.model_copy(update={"sim": apply_preset(settings.sim, name)})
-
-
-__all__ = ["LiveLoop", "build_backend", "sea_presets", "with_sea_preset"]
+__all__ = ["LiveLoop", "build_backend"]

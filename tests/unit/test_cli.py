@@ -40,7 +40,7 @@ def test_serve_takes_the_sea_presets_of_sim_and_trial() -> None:
 
     from usvdash.api import cli as serve_cli
     from usvdash.config import load_settings
-    from usvdash.sim.presets import PRESETS
+    from usvdash.presets import PRESETS
 
     parser = argparse.ArgumentParser()
     serve_cli.add_arguments(parser)

@@ -8,7 +8,7 @@ import numpy as np
 
 from usvdash.config import load_settings
 from usvdash.pipeline.guidance import pixel_bearing
-from usvdash.sim.presets import apply_preset
+from usvdash.presets import apply_preset
 from usvdash.sim.world import World
 from usvdash.types import Thrust
 

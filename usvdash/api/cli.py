@@ -16,7 +16,7 @@ from usvdash.api.auth import Authenticator
 from usvdash.api.server_options import uvicorn_options
 from usvdash.config import Settings, load_settings, with_override
 from usvdash.errors import ConfigError
-from usvdash.live import sea_presets, with_sea_preset
+from usvdash.presets import sea_presets, with_sea_preset
 
 FALLBACK_TRACKER = "csrt"
 """Needs no model file: the dashboard still starts when the default tracker's files are missing."""

@@ -4,7 +4,7 @@ Public names: ``World``, ``apply_preset``, ``PRESETS``, ``SCENARIOS``, ``SEA_STA
 ``VISIBILITIES`` (see docs/simulator.md).
 """
 
-from usvdash.sim.presets import PRESETS, apply_preset
+from usvdash.presets import PRESETS, apply_preset
 from usvdash.sim.target import SCENARIOS
 from usvdash.sim.visibility import VISIBILITIES
 from usvdash.sim.waves import SEA_STATES

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from usvdash.config import SimSettings
-from usvdash.sim.presets import apply_preset, merge_patch
+from usvdash.presets import apply_preset, merge_patch
 from usvdash.sim.pursuit import pursuit
 from usvdash.sim.visibility import resolve
 from usvdash.sim.world import World

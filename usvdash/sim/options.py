@@ -17,7 +17,7 @@ from pydantic import ValidationError
 
 from usvdash.config import SimSettings, format_validation_error
 from usvdash.errors import ConfigError, check_choice
-from usvdash.sim.presets import PRESETS, apply_preset, merge_patch
+from usvdash.presets import PRESETS, apply_preset, merge_patch
 from usvdash.sim.target import SCENARIOS
 from usvdash.sim.visibility import VISIBILITIES
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from usvdash.config import Settings
 from usvdash.errors import ConfigError, UnknownNameError
+from usvdash.presets import apply_preset, sea_presets
 
 SCENARIOS = ("line", "triangle", "circle", "evasive")
 """Target paths a trial may use (``usvdash.sim`` also has ``waypoints``, which needs points)."""
@@ -40,16 +41,8 @@ class TrialSpec:
         return (self.scenario, self.sea, self.controller, self.tracker)
 
 
-def sea_presets() -> list[str]:
-    from usvdash.sim.presets import PRESETS
-
-    return sorted(PRESETS)
-
-
 def sim_settings_for(settings: Settings, spec: TrialSpec) -> Settings:
     """``settings`` with the spec's sea preset and target scenario applied (seed set per run)."""
-    from usvdash.sim.presets import apply_preset
-
     sim = apply_preset(settings.sim, spec.sea)
     sim = sim.model_copy(update={
         "seed": spec.seed,

@@ -1,5 +1,8 @@
 """Named environment presets: partial ``SimSettings`` merged over the user's settings.
 
+The one vocabulary of ``--sea`` in ``serve``, ``sim`` and ``trial``. Settings patches only (no
+simulator code), so the command line and the trials may use them without importing the world.
+
 ``storm`` is the paper's test (waves gain 0.5, period 5 s, wind [1.5, -5.0, 0] m/s, dust storm);
 its severity of 2 doubles the roll/pitch response, because such waves alone tilt a small boat
 by only 1-2 degrees.
@@ -81,3 +84,13 @@ def apply_preset(settings: SimSettings | Settings, name: str) -> SimSettings | S
         return SimSettings.model_validate(merge_patch(settings.model_dump(), PRESETS[name]))
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc)) from None
+
+
+def sea_presets() -> list[str]:
+    """The names ``--sea`` takes in every command."""
+    return list(PRESETS)
+
+
+def with_sea_preset(settings: Settings, name: str) -> Settings:
+    """``settings`` with preset ``name`` merged into its ``sim`` section; unknown names list the choices."""
+    return settings.model_copy(update={"sim": apply_preset(settings.sim, name)})

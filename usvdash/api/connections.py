@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 
-from fastapi import WebSocket
+from fastapi import FastAPI, WebSocket
 
 CLOSE_SESSION_ENDED = 4401
 
@@ -41,7 +41,7 @@ class Connections:
         return len(sockets)
 
 
-async def end_client(app, client_id: str, reason: str) -> None:
+async def end_client(app: FastAPI, client_id: str, reason: str) -> None:
     """A session ended: close its sockets (4401) and release its control lease if it held one."""
     await app.state.connections.close_client(client_id, reason)
     app.state.loop.release_lease(client_id)  # releasing a lease not held changes nothing

@@ -9,6 +9,7 @@ that a log-out or an expired session closes it (4401).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import time
 from typing import Annotated
@@ -20,6 +21,7 @@ from usvdash.api.admission import admit
 from usvdash.api.schemas import EstopMessage, HeartbeatMessage, ManualMessage
 from usvdash.api.video_socket import stream_video
 from usvdash.control.supervisor import SupervisorError
+from usvdash.live import LiveLoop
 
 router = APIRouter()
 
@@ -36,11 +38,8 @@ async def video(ws: WebSocket) -> None:
     principal = await admit(ws)
     if principal is None:
         return
-    with ws.app.state.connections.track(principal.client_id, ws):
-        try:
-            await stream_video(ws, adaptive=ws.query_params.get("ack") == "1")
-        except _GONE:
-            pass
+    with ws.app.state.connections.track(principal.client_id, ws), contextlib.suppress(*_GONE):
+        await stream_video(ws, adaptive=ws.query_params.get("ack") == "1")
 
 
 @router.websocket("/ws/telemetry")
@@ -111,7 +110,7 @@ async def control(ws: WebSocket) -> None:
         loop.control_link_closed(client)
 
 
-def _handle_control(loop, client: str, text: str) -> dict | None:
+def _handle_control(loop: LiveLoop, client: str, text: str) -> dict | None:
     """Apply one operator message; returns an error reply or None. Never raises."""
     try:
         message = _control_message.validate_json(text)

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from fastapi import WebSocket
 
 from usvdash.api.video import VideoLadder, ViewerFlow
+from usvdash.pipeline.telemetry import TelemetryBus
 
 MAX_VIEWER_MESSAGE_BYTES = 256
 _ids = itertools.count(1)
@@ -41,7 +42,7 @@ class ViewerStats:
 class FrameFanout:
     """One watcher of the loop's ``video`` topic that wakes every adaptive viewer (not one each)."""
 
-    def __init__(self, bus) -> None:
+    def __init__(self, bus: TelemetryBus) -> None:
         self.bus = bus
         self._events: set[asyncio.Event] = set()
         self._task: asyncio.Task | None = None
@@ -80,7 +81,7 @@ async def stream_video(ws: WebSocket, *, adaptive: bool) -> None:
         viewers.pop(viewer_id, None)
 
 
-async def _adaptive(ws: WebSocket, bus, ladder: VideoLadder, fanout: FrameFanout,
+async def _adaptive(ws: WebSocket, bus: TelemetryBus, ladder: VideoLadder, fanout: FrameFanout,
                     stats: ViewerStats) -> None:
     flow = stats.flow = ViewerFlow(time.time())
     wake = asyncio.Event()

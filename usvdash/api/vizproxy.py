@@ -9,17 +9,20 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import re
+from collections.abc import Awaitable, Callable
 
 import httpx
 import websockets
 from fastapi import (
     APIRouter,
+    FastAPI,
     HTTPException,
     Request,
     Response,
     WebSocket,
     WebSocketDisconnect,
 )
+from websockets.asyncio.client import ClientConnection
 from websockets.exceptions import ConnectionClosed
 from websockets.typing import Subprotocol
 
@@ -29,7 +32,7 @@ from usvdash.api.deps import Viewer
 router = APIRouter()
 
 
-def _viser_port(app) -> int:
+def _viser_port(app: FastAPI) -> int:
     scene = app.state.scene
     if scene is None:
         raise HTTPException(404, "the 3D scene is disabled (api.enable_viser = false)")
@@ -87,7 +90,7 @@ async def viz_ws(ws: WebSocket) -> None:
             await _pump(ws, upstream)
 
 
-async def _pump(ws: WebSocket, upstream) -> None:
+async def _pump(ws: WebSocket, upstream: ClientConnection) -> None:
     """Copy messages both ways until either side closes."""
     async def down() -> None:
         async for message in upstream:
@@ -104,7 +107,7 @@ async def _pump(ws: WebSocket, upstream) -> None:
             data = message.get("bytes")
             await upstream.send(data if data is not None else message.get("text", ""))
 
-    async def quietly(pump) -> None:  # either side closing ends the proxy; not an error
+    async def quietly(pump: Callable[[], Awaitable[None]]) -> None:  # either side closing ends the proxy; not an error
         with contextlib.suppress(WebSocketDisconnect, ConnectionClosed, RuntimeError):
             await pump()
 

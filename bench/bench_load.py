@@ -12,9 +12,10 @@ scene) and runs these cases one after another, each for ``--seconds`` (bounded):
 
 - ``20plain``: 20 viewers on plain ``/ws/video`` (no acks, no adaptation), for comparison.
 
-Per case: the server process's CPU use (percent of one core), the control and camera rates (``GET /api/status``, mean of 1 Hz samples), each
-viewer's frame age on arrival (p50/p95, ``time.time() - t_wall_s``: same host, same clock), fps and
-level, and the server's resident memory before and after. Prints one JSON object.
+Per case: the server process's CPU use (percent of one core), the control and camera rates
+(``GET /api/status``, mean of 1 Hz samples), each viewer's frame age on arrival (p50/p95,
+``time.time() - t_wall_s``: same host, same clock), fps and level, and the server's resident
+memory before and after. Prints one JSON object.
 
     python3 bench/bench_load.py --seconds 10
 """
@@ -88,6 +89,7 @@ async def viewer(url: str, until: float, *, ack: bool, slow: bool = False, read:
                 message = await asyncio.wait_for(ws.recv(), timeout=max(until - time.time(), 0.01))
             except TimeoutError:
                 break
+            assert isinstance(message, bytes), "/ws/video sends binary frames only"
             (n,) = struct.unpack_from("<I", message)
             meta = json.loads(message[4 : 4 + n])
             arrived = time.time()

@@ -81,6 +81,7 @@ async def main(args: argparse.Namespace) -> dict:
             except TimeoutError:
                 continue
             now = time.time()
+            assert isinstance(message, bytes), "/ws/video sends binary frames only"
             (n,) = struct.unpack_from("<I", message)
             meta = json.loads(message[4 : 4 + n])
             frames.append((now - start, now - meta["t_wall_s"], meta.get("level", 0), len(message)))

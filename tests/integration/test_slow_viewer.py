@@ -14,11 +14,14 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 import uvicorn
+from fastapi import FastAPI
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
@@ -55,6 +58,7 @@ class FastViewer(threading.Thread):
                 except (TimeoutError, ConnectionClosed):
                     continue
                 now = time.time()
+                assert isinstance(message, bytes), "/ws/video sends binary frames only"
                 n = int.from_bytes(message[:4], "little")
                 meta = json.loads(message[4 : 4 + n])
                 self.frames.append((now - start, now - meta["t_wall_s"], meta.get("level", 0)))
@@ -63,13 +67,14 @@ class FastViewer(threading.Thread):
 
 
 @pytest.fixture()
-def shaped_server():
+def shaped_server() -> Iterator[tuple[FastAPI, ShapedLink, int, int]]:
     try:
         link = ShapedLink.create(rate="1mbit", delay_ms=100)
     except LinkUnavailable as exc:
         pytest.skip(f"no shaped link on this machine: {exc}")
-    settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm",
-                                "api.allowed_hosts": [link.host_ip]})
+    overrides: dict[str, Any] = {"api.enable_viser": False, "sim.sea.state": "calm",
+                                 "api.allowed_hosts": [link.host_ip]}
+    settings = load_settings(**overrides)
     app = create_app(settings, Authenticator([OPERATOR], [VIEWER]))
     sockets = []
     for host in ("127.0.0.1", link.host_ip):
@@ -98,7 +103,8 @@ def _p(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
 
 
-def test_a_viewer_on_a_1_mbit_200_ms_link_gets_a_live_picture(shaped_server):
+def test_a_viewer_on_a_1_mbit_200_ms_link_gets_a_live_picture(
+        shaped_server: tuple[FastAPI, ShapedLink, int, int]) -> None:
     app, link, local_port, link_port = shaped_server
     fast = FastViewer(local_port, ack=True, max_s=RUN_S + 30)
     legacy = FastViewer(local_port, ack=False, max_s=RUN_S + 30)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 
 from usvdash.api.sessions import SessionStore
@@ -16,7 +18,7 @@ class Clock:
         return self.t
 
 
-def test_a_session_ends_after_its_idle_time_and_after_its_absolute_lifetime():
+def test_a_session_ends_after_its_idle_time_and_after_its_absolute_lifetime() -> None:
     clock = Clock()
     store = SessionStore(idle_s=10, max_s=30, clock=clock)
     sid, principal = store.create("operator")
@@ -31,7 +33,7 @@ def test_a_session_ends_after_its_idle_time_and_after_its_absolute_lifetime():
     assert store.expire() == [p2] and len(store) == 0
 
 
-def test_the_session_table_is_bounded_and_drops_the_least_recently_used():
+def test_the_session_table_is_bounded_and_drops_the_least_recently_used() -> None:
     store = SessionStore(max_sessions=3, clock=Clock())
     ids = [store.create("viewer")[0] for _ in range(3)]
     store.get(ids[0])
@@ -40,7 +42,7 @@ def test_the_session_table_is_bounded_and_drops_the_least_recently_used():
     assert len(store.expire()) == 1
 
 
-def test_the_throttle_blocks_a_key_for_the_window_then_forgets_it():
+def test_the_throttle_blocks_a_key_for_the_window_then_forgets_it() -> None:
     clock = Clock()
     throttle = CredentialThrottle(max_failures=3, window_s=60, clock=clock)
     for _ in range(3):
@@ -55,17 +57,18 @@ def test_the_throttle_blocks_a_key_for_the_window_then_forgets_it():
     assert len(throttle) == 0
 
 
-def test_the_throttle_table_is_bounded():
+def test_the_throttle_table_is_bounded() -> None:
     throttle = CredentialThrottle(max_failures=3, window_s=60, max_keys=100, clock=Clock())
     for i in range(1000):
         throttle.failed(f"addr:{i}")
     assert len(throttle) == 100
 
 
-def test_uvicorn_believes_proxy_headers_only_from_configured_proxies():
+def test_uvicorn_believes_proxy_headers_only_from_configured_proxies() -> None:
     from usvdash.api.server_options import uvicorn_options
     from usvdash.config import load_settings
 
     assert uvicorn_options(load_settings())["proxy_headers"] is False
-    behind = uvicorn_options(load_settings(**{"api.trusted_proxies": ["10.0.0.5"]}))
+    overrides: dict[str, Any] = {"api.trusted_proxies": ["10.0.0.5"]}
+    behind = uvicorn_options(load_settings(**overrides))
     assert behind["proxy_headers"] is True and behind["forwarded_allow_ips"] == ["10.0.0.5"]

@@ -126,7 +126,8 @@ class ScenePool:
     Otherwise it is replaced by a new world (the boat 15 m ahead). Each start costs ~4 s."""
 
     def __init__(self, tmp_dir: Path) -> None:
-        self.tmp_dir, self.current, self.starts = tmp_dir, None, 0
+        self.tmp_dir, self.starts = tmp_dir, 0
+        self.current: Server | None = None
 
     def get(self, *, need_boat: bool, sim_speed: float = 1.0) -> Server:
         srv = self.current

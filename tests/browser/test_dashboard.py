@@ -7,10 +7,12 @@ or viewer. Every test gets a settled server (disarmed, no e-stop, no target) fro
 
 from __future__ import annotations
 
+import itertools
 import statistics
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -32,7 +34,7 @@ pytestmark = pytest.mark.browser
 
 
 
-def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Server) -> None:
+def test_estop_zeroes_thrust_within_one_control_period(browser: Any, boat_server: Server) -> None:
     srv = boat_server
     period_s = 1.0 / load_settings().control.rate_hz  # in sim time
     page = open_dashboard(browser, srv, OPERATOR_TOKEN)
@@ -80,7 +82,7 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
         zero = next(s for s in samples if s["estop"] and thrust_n(s) == 0.0)
         print(f"E-STOP: first zero-thrust sample {zero['t_s'] - latched_t_s:+.3f} s (sim) after the latch was "
               f"first seen; period {period_s:.3f} s; {len(samples)} samples, median gap "
-              f"{statistics.median(b['t_s'] - a['t_s'] for a, b in zip(samples, samples[1:])) * 1000:.0f} ms")
+              f"{statistics.median(b['t_s'] - a['t_s'] for a, b in itertools.pairwise(samples)) * 1000:.0f} ms")
         assert all(s["estop"] and s["mode"] == "estop" for s in late)
         page.wait_for_function("() => document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
         # Latched: Arm is off with the reason as its title, Reset E-STOP is on; the server refuses too.
@@ -99,7 +101,7 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
         page.context.close()
 
 
-def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, boat_server: Server) -> None:
+def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser: Any, boat_server: Server) -> None:
     srv = boat_server
     page = open_dashboard(browser, srv, OPERATOR_TOKEN)
     context = page.context
@@ -117,7 +119,7 @@ def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, bo
         context.close()
 
 
-def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, boat_server: Server) -> None:
+def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser: Any, boat_server: Server) -> None:
     srv = boat_server
     page = open_dashboard(browser, srv, OPERATOR_TOKEN)
     try:
@@ -146,7 +148,7 @@ def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, bo
         page.context.close()
 
 
-def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> None:
+def test_login_shows_live_video_plots_and_status(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
         assert page.locator("#role").inner_text().lower() == "operator"
@@ -167,7 +169,7 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
             "#tracker-select option", "os => os.map(o => ({name: o.value, disabled: o.disabled, title: o.title}))")
         listed = settled.operator.get("/api/trackers").json()
         assert [o["name"] for o in options] == [t["name"] for t in listed] and len(listed) >= 2
-        for opt, t in zip(options, listed):  # not-ready trackers: disabled, the reason as tooltip
+        for opt, t in zip(options, listed, strict=True):  # not-ready trackers: disabled, the reason as tooltip
             assert opt["disabled"] == (not t["ready"]), (opt, t)
             if not t["ready"]:
                 assert opt["title"] == t["reason"]
@@ -195,7 +197,7 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
         page.context.close()
 
 
-def test_viewer_sees_video_but_cannot_arm(browser, settled: Server) -> None:
+def test_viewer_sees_video_but_cannot_arm(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, VIEWER_TOKEN)
     try:
         assert page.locator("#role").inner_text().lower() == "viewer"
@@ -214,7 +216,7 @@ def test_viewer_sees_video_but_cannot_arm(browser, settled: Server) -> None:
         page.context.close()
 
 
-def test_restart_scenario_button_sends_the_world_back_to_its_start(browser, settled: Server) -> None:
+def test_restart_scenario_button_sends_the_world_back_to_its_start(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
         wait_for("some sim time", lambda: settled.status()["t_s"] > 1.0, 10)
@@ -233,7 +235,7 @@ def test_restart_scenario_button_sends_the_world_back_to_its_start(browser, sett
         page.context.close()
 
 
-def test_keyboard_teleop_is_a_deadman(browser, settled: Server) -> None:
+def test_keyboard_teleop_is_a_deadman(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
         page.click("#lease-btn")
@@ -262,7 +264,7 @@ def test_keyboard_teleop_is_a_deadman(browser, settled: Server) -> None:
         page.context.close()
 
 
-def test_page_modules_decode_pick_and_gamepad_rules(browser, settled: Server) -> None:
+def test_page_modules_decode_pick_and_gamepad_rules(browser: Any, settled: Server) -> None:
     server = settled
     """The pure rules inside the page's modules, run in chromium on the files the server serves."""
     page = browser.new_page()
@@ -298,7 +300,7 @@ def test_page_modules_decode_pick_and_gamepad_rules(browser, settled: Server) ->
     assert out["left"] == pytest.approx({"surge": 0.0, "yaw": 0.5})  # stick left = positive yaw
 
 
-def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: ScenePool, tmp_path: Path) -> None:
+def test_page_survives_a_server_restart(browser: Any, settled: Server, scene_pool: ScenePool, tmp_path: Path) -> None:
     """Links go down and retry; sessions live in server memory, so the page asks to log in again."""
     first = settled
     scene_pool.current = None  # this test stops it; the pool adopts the second one
@@ -323,7 +325,7 @@ def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: Sc
             scene_pool.adopt(second)
 
 
-def test_drag_lock_arm_closes_to_standoff(browser, fast_server: Server) -> None:
+def test_drag_lock_arm_closes_to_standoff(browser: Any, fast_server: Server) -> None:
     srv = fast_server
     standoff_m = load_settings().pipeline.guidance.standoff_m
     page = open_dashboard(browser, srv, OPERATOR_TOKEN)

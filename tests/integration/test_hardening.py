@@ -9,19 +9,20 @@ import json
 import socket
 import time
 import types
+from collections.abc import Iterator
 
 import httpx
 import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
-from websockets.sync.client import connect
+from websockets.sync.client import ClientConnection, connect
 
-from .conftest import OPERATOR, OPERATOR2, VIEWER
+from .conftest import OPERATOR, OPERATOR2, VIEWER, LiveServer
 
 BIG = 50 * 2**20
 CUSTOM = {"X-Usvdash-Request": "1"}
 
 
-def _loop_keeps_running(server) -> None:
+def _loop_keeps_running(server: LiveServer) -> None:
     t0 = server.loop.status()["t_s"]
     deadline = time.monotonic() + 5
     while server.loop.status()["t_s"] <= t0 and time.monotonic() < deadline:
@@ -49,7 +50,7 @@ def _raw_request(port: int, head: str, body: bytes = b"", read_s: float = 5.0) -
 
 
 @pytest.fixture(autouse=True)
-def _fresh_throttle(live_server):
+def _fresh_throttle(live_server: LiveServer) -> Iterator[None]:
     live_server.app.state.auth.throttle._failures.clear()
     yield
     live_server.app.state.auth.throttle._failures.clear()
@@ -57,7 +58,7 @@ def _fresh_throttle(live_server):
 
 # ---------------------------------------------------------------- unbounded bodies, echoed back
 @pytest.mark.parametrize("path", ["/api/login", "/api/target"])
-def test_a_declared_50_mb_body_is_refused_with_413_before_it_is_read(live_server, path):
+def test_a_declared_50_mb_body_is_refused_with_413_before_it_is_read(live_server: LiveServer, path: str) -> None:
     head = (f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1:{live_server.port}\r\n"
             f"Content-Type: application/json\r\nContent-Length: {BIG}\r\n")
     code, reply = _raw_request(live_server.port, head, b'{"token": "' + b"a" * 60000)
@@ -66,8 +67,8 @@ def test_a_declared_50_mb_body_is_refused_with_413_before_it_is_read(live_server
     _loop_keeps_running(live_server)
 
 
-def test_a_chunked_body_is_cut_off_at_the_limit(live_server):
-    def chunks():
+def test_a_chunked_body_is_cut_off_at_the_limit(live_server: LiveServer) -> None:
+    def chunks() -> Iterator[bytes]:
         for _ in range(BIG // 65536):  # stops early: the server answers after 16 KiB
             yield b"a" * 65536
 
@@ -80,7 +81,7 @@ def test_a_chunked_body_is_cut_off_at_the_limit(live_server):
     _loop_keeps_running(live_server)
 
 
-def test_four_parallel_50_mb_log_ins_do_not_grow_the_server(live_server):
+def test_four_parallel_50_mb_log_ins_do_not_grow_the_server(live_server: LiveServer) -> None:
     import threading
 
     import psutil
@@ -114,7 +115,7 @@ def test_four_parallel_50_mb_log_ins_do_not_grow_the_server(live_server):
     _loop_keeps_running(live_server)
 
 
-def test_a_422_never_echoes_the_input(live_server):
+def test_a_422_never_echoes_the_input(live_server: LiveServer) -> None:
     junk = "x" * 15000
     with live_server.client() as anon:
         r = anon.post("/api/login", json={"token": junk})
@@ -123,7 +124,7 @@ def test_a_422_never_echoes_the_input(live_server):
 
 # ---------------------------------------------------------------- 500s
 @pytest.mark.parametrize("number", ["NaN", "Infinity", "-Infinity", "1e400"])
-def test_non_finite_numbers_get_422_naming_the_field(live_server, number):
+def test_non_finite_numbers_get_422_naming_the_field(live_server: LiveServer, number: str) -> None:
     with live_server.client(OPERATOR) as op:
         r = op.post("/api/target", content=f'{{"x0": {number}, "y0": 0.1, "x1": 0.5, "y1": 0.5}}',
                     headers={"Content-Type": "application/json"})
@@ -134,7 +135,7 @@ def test_non_finite_numbers_get_422_naming_the_field(live_server, number):
     _loop_keeps_running(live_server)
 
 
-def test_viz_proxy_answers_400_on_bad_paths_and_502_on_a_dead_upstream(live_server):
+def test_viz_proxy_answers_400_on_bad_paths_and_502_on_a_dead_upstream(live_server: LiveServer) -> None:
     with socket.socket() as s:  # a port where nothing listens
         s.bind(("127.0.0.1", 0))
         dead_port = s.getsockname()[1]
@@ -154,7 +155,7 @@ def test_viz_proxy_answers_400_on_bad_paths_and_502_on_a_dead_upstream(live_serv
     _loop_keeps_running(live_server)
 
 
-def test_a_binary_frame_on_the_control_socket_closes_it_with_1003(live_server):
+def test_a_binary_frame_on_the_control_socket_closes_it_with_1003(live_server: LiveServer) -> None:
     with connect(live_server.ws_url("/ws/control"),
                  additional_headers={"Authorization": f"Bearer {OPERATOR}"}) as ws:
         ws.send(b"\x00\x01binary")
@@ -165,14 +166,14 @@ def test_a_binary_frame_on_the_control_socket_closes_it_with_1003(live_server):
 
 
 # ---------------------------------------------------------------- the throttle
-def test_a_new_x_forwarded_for_per_guess_does_not_get_round_the_throttle(live_server):
+def test_a_new_x_forwarded_for_per_guess_does_not_get_round_the_throttle(live_server: LiveServer) -> None:
     with live_server.client() as anon:
         codes = [anon.post("/api/login", json={"token": f"guess-{i}"},
                            headers={"X-Forwarded-For": f"10.9.{i}.1"}).status_code for i in range(12)]
     assert codes[:10] == [401] * 10 and codes[10:] == [429, 429]
 
 
-def test_bearer_and_socket_token_guesses_are_throttled_too(live_server):
+def test_bearer_and_socket_token_guesses_are_throttled_too(live_server: LiveServer) -> None:
     codes = []
     for i in range(6):
         with live_server.client(f"bearer-guess-{i}") as guess:
@@ -191,7 +192,7 @@ def test_bearer_and_socket_token_guesses_are_throttled_too(live_server):
     assert info.value.response.status_code == 403
 
 
-def test_someone_elses_guesses_do_not_lock_out_a_browser_that_logged_in_before(live_server):
+def test_someone_elses_guesses_do_not_lock_out_a_browser_that_logged_in_before(live_server: LiveServer) -> None:
     with live_server.client() as browser:
         assert browser.post("/api/login", json={"token": OPERATOR}).status_code == 200
         assert browser.post("/api/logout", headers=CUSTOM).status_code == 200
@@ -206,7 +207,7 @@ def test_someone_elses_guesses_do_not_lock_out_a_browser_that_logged_in_before(l
 # ---------------------------------------------------------------- CSRF, Host, headers
 @pytest.mark.parametrize("origin", ["http://evil.example", "http://127.0.0.1:1", "https://127.0.0.1:{port}",
                                     "null"])
-def test_state_changes_with_the_cookie_and_a_foreign_origin_get_403(live_server, origin):
+def test_state_changes_with_the_cookie_and_a_foreign_origin_get_403(live_server: LiveServer, origin: str) -> None:
     origin = origin.format(port=live_server.port)
     with live_server.client() as browser:
         assert browser.post("/api/login", json={"token": OPERATOR2}).status_code == 200
@@ -224,7 +225,7 @@ def test_state_changes_with_the_cookie_and_a_foreign_origin_get_403(live_server,
     _loop_keeps_running(live_server)
 
 
-def test_a_foreign_host_is_refused_on_http_and_on_sockets(live_server):
+def test_a_foreign_host_is_refused_on_http_and_on_sockets(live_server: LiveServer) -> None:
     with live_server.client(VIEWER) as viewer:
         r = viewer.get("/api/status", headers={"Host": "evil.example"})
         assert r.status_code == 400 and "api.allowed_hosts" in r.json()["detail"]
@@ -243,7 +244,7 @@ def test_a_foreign_host_is_refused_on_http_and_on_sockets(live_server):
         assert json.loads(ws.recv(timeout=10))["type"] == "telemetry"
 
 
-def test_security_headers_and_no_cdn_docs(live_server):
+def test_security_headers_and_no_cdn_docs(live_server: LiveServer) -> None:
     with live_server.client() as anon:
         for path in ("/", "/api/status", "/openapi.json"):
             r = anon.get(path)
@@ -259,7 +260,7 @@ def test_security_headers_and_no_cdn_docs(live_server):
 
 # ---------------------------------------------------------------- loose coercion
 @pytest.mark.parametrize("confirm", ['"yes"', "1", '"true"'])
-def test_a_non_bool_confirm_does_not_clear_the_estop(live_server, confirm):
+def test_a_non_bool_confirm_does_not_clear_the_estop(live_server: LiveServer, confirm: str) -> None:
     with live_server.client(OPERATOR) as op:
         assert op.post("/api/estop").status_code == 200
         r = op.post("/api/reset", content=f'{{"confirm": {confirm}}}',
@@ -276,13 +277,13 @@ def test_a_non_bool_confirm_does_not_clear_the_estop(live_server, confirm):
 
 
 # ---------------------------------------------------------------- sessions
-def _open_sockets(server, cookie: str, operator: bool):
+def _open_sockets(server: LiveServer, cookie: str, operator: bool) -> list[ClientConnection]:
     headers = {"Cookie": f"usvdash_session={cookie}"}
     paths = ["/ws/telemetry", "/ws/video"] + (["/ws/control"] if operator else [])
     return [connect(server.ws_url(p), additional_headers=headers) for p in paths]
 
 
-def _closed_code(ws, timeout_s: float = 5.0) -> int | None:
+def _closed_code(ws: ClientConnection, timeout_s: float = 5.0) -> int | None:
     deadline = time.monotonic() + timeout_s
     try:
         while time.monotonic() < deadline:
@@ -294,7 +295,7 @@ def _closed_code(ws, timeout_s: float = 5.0) -> int | None:
     return None
 
 
-def test_logout_closes_the_sessions_sockets_and_releases_its_lease(live_server):
+def test_logout_closes_the_sessions_sockets_and_releases_its_lease(live_server: LiveServer) -> None:
     with live_server.client() as browser:
         assert browser.post("/api/login", json={"token": OPERATOR}).status_code == 200
         cookie = browser.cookies["usvdash_session"]
@@ -308,7 +309,7 @@ def test_logout_closes_the_sessions_sockets_and_releases_its_lease(live_server):
     _loop_keeps_running(live_server)
 
 
-def test_an_idle_session_expires_and_its_sockets_close(live_server):
+def test_an_idle_session_expires_and_its_sockets_close(live_server: LiveServer) -> None:
     sessions = live_server.app.state.auth.sessions
     saved = sessions.idle_s
     with live_server.client() as browser:

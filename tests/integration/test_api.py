@@ -135,7 +135,7 @@ def test_selection_answers_with_the_state_it_will_be_in(live_server: LiveServer)
             op.put("/api/selection", json={"tracker": before["tracker"], "controller": before["controller"]})
 
 
-def test_login_is_throttled_after_repeated_wrong_tokens(live_server):
+def test_login_is_throttled_after_repeated_wrong_tokens(live_server: LiveServer) -> None:
     with live_server.client() as anon:
         codes = [anon.post("/api/login", json={"token": f"guess-{i}"}).status_code for i in range(12)]
         assert codes[:9] == [401] * 9 and codes[-1] == 429

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-from .conftest import OPERATOR
+from .conftest import OPERATOR, LiveServer
 
 ALLOWED_CLOSES = {1003, 1008, 1009}
 numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30),
@@ -33,9 +33,10 @@ messages = st.one_of(
 )
 
 
-def test_random_operator_messages_never_close_the_control_socket_abnormally(live_server):
+def test_random_operator_messages_never_close_the_control_socket_abnormally(live_server: LiveServer) -> None:
     url, headers = live_server.ws_url("/ws/control"), {"Authorization": f"Bearer {OPERATOR}"}
-    start, outcomes = time.monotonic(), {"open": 0, **{c: 0 for c in ALLOWED_CLOSES}}
+    start = time.monotonic()
+    outcomes: dict[str | int, int] = {"open": 0, **{c: 0 for c in ALLOWED_CLOSES}}
 
     @given(batch=st.lists(messages, min_size=1, max_size=5))
     @settings(max_examples=100, deadline=None, database=None, phases=[Phase.generate],

@@ -5,21 +5,24 @@ Bounded: ``EXAMPLES`` cases per operation and mode, and ``BUDGET_S`` seconds in 
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis.errors import Unsatisfiable
-from schemathesis import GenerationMode
+from schemathesis import APIOperation, Case, GenerationMode
+from schemathesis.core.result import Err
 
-from .conftest import OPERATOR
+from .conftest import OPERATOR, LiveServer
 
 EXAMPLES = 20
 BUDGET_S = 45.0
 
 
-def test_no_generated_request_gets_a_5xx(live_server):
+def test_no_generated_request_gets_a_5xx(live_server: LiveServer) -> None:
     live_server.app.state.auth.throttle.max_failures = 10**6  # random log-in tokens: keep testing routes
     with live_server.client() as anon:
         raw = anon.get("/openapi.json").json()
@@ -27,7 +30,11 @@ def test_no_generated_request_gets_a_5xx(live_server):
     headers = {"Authorization": f"Bearer {OPERATOR}"}
     start = time.monotonic()
     calls, server_errors = 0, []
-    operations = [result.ok() for result in schema.get_all_operations()]
+    operations: list[APIOperation] = []
+    for result in schema.get_all_operations():
+        if isinstance(result, Err):  # the served schema must load whole
+            raise result.err()
+        operations.append(result.ok())
     assert len(operations) >= 18
     for operation in operations:
         for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
@@ -37,7 +44,7 @@ def test_no_generated_request_gets_a_5xx(live_server):
             @given(case=operation.as_strategy(generation_mode=mode))
             @settings(max_examples=EXAMPLES, deadline=None, database=None, phases=[Phase.generate],
                       suppress_health_check=list(HealthCheck))
-            def check(case) -> None:
+            def check(case: Case) -> None:
                 nonlocal calls
                 if time.monotonic() - start > BUDGET_S:
                     return
@@ -46,10 +53,8 @@ def test_no_generated_request_gets_a_5xx(live_server):
                 if response.status_code >= 500:
                     server_errors.append(f"{case.method} {case.formatted_path} -> {response.status_code}")
 
-            try:
+            with contextlib.suppress(Unsatisfiable):  # no invalid input exists (an operation without parameters)
                 check()
-            except Unsatisfiable:  # no invalid input exists (an operation without parameters)
-                pass
     print(f"schemathesis: {calls} requests over {len(operations)} operations in "
           f"{time.monotonic() - start:.1f} s, {len(server_errors)} x 5xx")
     assert calls >= 250
@@ -58,6 +63,6 @@ def test_no_generated_request_gets_a_5xx(live_server):
 
 
 @pytest.fixture(autouse=True)
-def _restore_throttle(live_server):
+def _restore_throttle(live_server: LiveServer) -> Iterator[None]:
     yield
     live_server.app.state.auth.throttle.max_failures = live_server.app.state.settings.api.auth_max_failures

@@ -32,7 +32,9 @@ def test_a_non_holder_cannot_change_what_the_holder_steers_but_can_stop_it(live_
                 assert "lease" in r.json()["detail"], (what, r.text)
             after = op.get("/api/status").json()
             assert (after["tracker"], after["controller"]) == (before["tracker"], before["controller"])
-            assert after["target_selected"] and after["armed"] and after["t_s"] > before["t_s"]
+            assert after["target_selected"] and after["armed"] and after["t_s"] >= before["t_s"]
+            # not restarted: the world's clock runs on from where it was
+            assert _wait_for(lambda: op.get("/api/status").json()["t_s"] > before["t_s"], 5)
             assert op.get("/api/sim/environment").json() == env_before
             # stopping is never refused
             assert op2.post("/api/estop").status_code == 200

@@ -24,7 +24,6 @@ import argparse
 import json
 import os
 import platform
-import socket
 import statistics
 import subprocess
 import sys
@@ -35,45 +34,12 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+from serving import VIEWER_TOKEN, free_port, start_server  # bench/serving.py (scripts run from this folder)
 from tqdm import tqdm
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-OPERATOR_TOKEN, VIEWER_TOKEN = "bench-op-token", "bench-view-token"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def start_server(port: int, args: argparse.Namespace, log_path: Path) -> subprocess.Popen[bytes]:
-    env = dict(os.environ)
-    env.update({
-        "USVDASH_API__OPERATOR_TOKENS": json.dumps([OPERATOR_TOKEN]),
-        "USVDASH_API__VIEWER_TOKENS": json.dumps([VIEWER_TOKEN]),
-        "USVDASH_SIM__CAMERA__WIDTH_PX": str(args.width), "USVDASH_SIM__CAMERA__HEIGHT_PX": str(args.height),
-        "USVDASH_SIM__CAMERA__FPS": str(args.fps),
-    })
-    cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port), "--no-viser"]
-    with log_path.open("wb") as log:  # the child keeps its own copy of the descriptor
-        return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
-
-
-def wait_up(client: httpx.Client, proc: subprocess.Popen[bytes], log_path: Path, timeout_s: float = 60) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise SystemExit(f"usvdash serve exited ({proc.returncode}):\n{log_path.read_text()[-3000:]}")
-        try:
-            if client.get("/api/status").status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        time.sleep(0.2)
-    raise SystemExit(f"usvdash serve not up after {timeout_s:.0f} s:\n{log_path.read_text()[-3000:]}")
 
 
 class WsViewer(threading.Thread):
@@ -164,11 +130,13 @@ def main(argv: list[str] | None = None) -> int:
 
     port = free_port()
     base = f"http://127.0.0.1:{port}"
-    proc = start_server(port, args, args.log)
+    proc = start_server(port, args.log, args=["--no-viser"], env={
+        "USVDASH_SIM__CAMERA__WIDTH_PX": str(args.width), "USVDASH_SIM__CAMERA__HEIGHT_PX": str(args.height),
+        "USVDASH_SIM__CAMERA__FPS": str(args.fps),
+    })
     api = httpx.Client(base_url=base, headers={"Authorization": f"Bearer {VIEWER_TOKEN}"}, timeout=5)
     stop = threading.Event()
     try:
-        wait_up(api, proc, args.log)
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
             page = open_page(browser, base)

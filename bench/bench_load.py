@@ -28,10 +28,8 @@ import contextlib
 import json
 import os
 import platform
-import socket
 import struct
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -41,36 +39,9 @@ import httpx
 import numpy as np
 import psutil
 import websockets
+from serving import VIEWER_TOKEN, free_port, start_server  # bench/serving.py (scripts run from this folder)
 
-OPERATOR_TOKEN, VIEWER_TOKEN = "bench-op-token", "bench-view-token"
 SLOW_BYTES_PER_S, SLOW_ONE_WAY_S = 125000.0, 0.1
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def start_server(port: int, log_path: Path) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "USVDASH_API__OPERATOR_TOKENS": json.dumps([OPERATOR_TOKEN]),
-           "USVDASH_API__VIEWER_TOKENS": json.dumps([VIEWER_TOKEN])}
-    cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port),
-           "--no-viser", "--sea", "calm"]
-    with log_path.open("wb") as log:
-        return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
-
-
-def wait_up(client: httpx.Client, proc: subprocess.Popen[bytes], log_path: Path, timeout_s: float = 60) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise SystemExit(f"usvdash serve exited ({proc.returncode}):\n{log_path.read_text()[-3000:]}")
-        with contextlib.suppress(httpx.TransportError):
-            if client.get("/api/status").status_code == 200:
-                return
-        time.sleep(0.2)
-    raise SystemExit(f"usvdash serve not up after {timeout_s:.0f} s")
 
 
 async def viewer(url: str, until: float, *, ack: bool, slow: bool = False, read: bool = True) -> dict[str, Any]:
@@ -159,7 +130,7 @@ async def run_case(base: str, port: int, client: httpx.Client, proc: psutil.Proc
 async def main(args: argparse.Namespace) -> dict[str, Any]:
     port = free_port()
     log_path = Path(tempfile.gettempdir()) / f"usvdash-bench-load-{port}.log"
-    server = start_server(port, log_path)
+    server = start_server(port, log_path, args=["--no-viser", "--sea", "calm"])
     base = f"http://127.0.0.1:{port}"
     cases: dict[str, list[dict[str, Any]]] = {
         "0": [],  # the baseline: what the loop does on this machine right now with nobody watching
@@ -173,7 +144,6 @@ async def main(args: argparse.Namespace) -> dict[str, Any]:
     }
     try:
         with httpx.Client(base_url=base, headers={"Authorization": f"Bearer {VIEWER_TOKEN}"}, timeout=10) as client:
-            wait_up(client, server, log_path)
             await asyncio.sleep(2.0)  # the camera and the rate meters settle
             proc = psutil.Process(server.pid)
             out = [await run_case(base, port, client, proc, name, specs, args.seconds)

@@ -16,7 +16,6 @@ import argparse
 import json
 import os
 import platform
-import socket
 import subprocess
 import sys
 import tempfile
@@ -24,43 +23,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-import httpx
+from serving import OPERATOR_TOKEN, free_port, start_server  # bench/serving.py (scripts run from this folder)
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-OPERATOR_TOKEN, VIEWER_TOKEN = "bench-op-token", "bench-view-token"
-START_TIMEOUT_S = 60.0
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def start_server(port: int, log_path: Path) -> subprocess.Popen[bytes]:
-    env = dict(os.environ)
-    env.update({
-        "USVDASH_API__OPERATOR_TOKENS": json.dumps([OPERATOR_TOKEN]),
-        "USVDASH_API__VIEWER_TOKENS": json.dumps([VIEWER_TOKEN]),
-        "USVDASH_API__VISER_PORT": str(free_port()),
-    })
-    cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port)]
-    with log_path.open("wb") as log:
-        proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + START_TIMEOUT_S
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise SystemExit(f"usvdash serve exited with {proc.returncode}: {log_path.read_text()[-2000:]}")
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=2).status_code == 200:
-                return proc
-        except httpx.TransportError:
-            pass
-        time.sleep(0.3)
-    proc.terminate()
-    raise SystemExit(f"usvdash serve not up after {START_TIMEOUT_S:.0f} s")
 
 
 def frames_per_s(page: Any, duration_s: float) -> float:
@@ -82,7 +49,7 @@ def main() -> int:
 
     port = free_port()
     log_path = Path(tempfile.gettempdir()) / f"usvdash-bench-page-fps-{port}.log"
-    proc = start_server(port, log_path)
+    proc = start_server(port, log_path, env={"USVDASH_API__VISER_PORT": str(free_port())})
     out: dict[str, Any] = {"machine": platform.machine(), "cpus": os.cpu_count(),
                            "load_avg_1min": os.getloadavg()[0], "duration_s": args.duration_s}
     try:

@@ -1,0 +1,51 @@
+"""A real ``usvdash serve`` in a child process on 127.0.0.1, for the bench scripts that need one.
+
+The child gets two known tokens through the environment (``OPERATOR_TOKEN``, ``VIEWER_TOKEN``)
+plus any settings the script passes; ``start_server`` returns once ``/api/health`` answers, or
+exits with the end of the server's log.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import httpx
+
+OPERATOR_TOKEN, VIEWER_TOKEN = "bench-op-token", "bench-view-token"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def start_server(
+    port: int, log_path: Path, *, env: Mapping[str, str] | None = None, args: Sequence[str] = (),
+    timeout_s: float = 60.0,
+) -> subprocess.Popen[bytes]:
+    """``usvdash serve --host 127.0.0.1 --port PORT ARGS`` with ``env`` added; waits until it answers."""
+    child_env = {**os.environ, "USVDASH_API__OPERATOR_TOKENS": json.dumps([OPERATOR_TOKEN]),
+                 "USVDASH_API__VIEWER_TOKENS": json.dumps([VIEWER_TOKEN]), **(env or {})}
+    cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port), *args]
+    with log_path.open("wb") as log:  # the child keeps its own copy of the descriptor
+        proc = subprocess.Popen(cmd, env=child_env, stdout=log, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise SystemExit(f"usvdash serve exited ({proc.returncode}):\n{log_path.read_text()[-3000:]}")
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=2).status_code == 200:
+                return proc
+        except httpx.TransportError:
+            pass
+        time.sleep(0.2)
+    proc.terminate()
+    raise SystemExit(f"usvdash serve not up after {timeout_s:.0f} s:\n{log_path.read_text()[-3000:]}")

@@ -12,6 +12,8 @@ SHARED = REPO_ROOT.parent / "shared"
 SEQUENCES = SHARED / "data" / "sequences"
 
 os.environ.setdefault("USVDASH_MODEL_DIR", str(SHARED / "models"))
+# Tests record only where they ask to (into a temporary folder), never into the working directory.
+os.environ.setdefault("USVDASH_RECORDING__ENABLED", "false")
 
 
 @pytest.fixture(scope="session")

@@ -239,6 +239,32 @@ class ApiSettings(_Section):
     enable_viser: bool = True
 
 
+# ---------------------------------------------------------------- recording (MCAP)
+class RecordingSettings(_Section):
+    """Every ``serve`` run is kept as MCAP files (docs/recording.md): rotated, with a retention limit."""
+
+    enabled: bool = Field(True, description="record serve runs; --no-record switches it off")
+    folder: str = Field("recordings", description="where the files go (relative: to the working directory)")
+    max_file_bytes: int = Field(
+        1 << 30, ge=1 << 20, description="bytes; a file this big is closed and a new one started"
+    )
+    max_file_s: float = Field(
+        600.0, gt=0, allow_inf_nan=False, description="s (wall clock); a file this old is rotated"
+    )
+    max_total_bytes: int = Field(
+        20 << 30, ge=1 << 20, description="bytes; the oldest recordings are deleted beyond this"
+    )
+    max_files: int = Field(200, ge=1, description="files kept in the folder at most (oldest go first)")
+    flush_interval_s: float = Field(
+        0.5, gt=0, le=1.0, allow_inf_nan=False,
+        description="s; a chunk is closed and flushed at least this often (SIGKILL loses at most this)",
+    )
+    queue_size: int = Field(
+        2048, ge=16, description="messages waiting for the writer; more are dropped and counted"
+    )
+    status_interval_s: float = Field(1.0, gt=0, allow_inf_nan=False, description="s; how often the status is kept")
+
+
 # ---------------------------------------------------------------- safety (the supervisor)
 class SafetySettings(_Section):
     """Timeouts and track rules of the supervisor (docs/safety.md, "Supervisor rules")."""
@@ -295,7 +321,7 @@ class SafetySettings(_Section):
 
 
 class Settings(BaseSettings):
-    """All of usvdash's settings. Sections: vehicle, sim, pipeline, control, safety, api."""
+    """All of usvdash's settings. Sections: vehicle, sim, pipeline, control, safety, api, recording."""
 
     model_config = SettingsConfigDict(
         env_prefix="USVDASH_", env_nested_delimiter="__", extra="forbid", validate_assignment=True
@@ -307,6 +333,7 @@ class Settings(BaseSettings):
     control: ControlSettings = ControlSettings()
     api: ApiSettings = ApiSettings()
     safety: SafetySettings = SafetySettings()
+    recording: RecordingSettings = RecordingSettings()
 
     @classmethod
     def settings_customise_sources(

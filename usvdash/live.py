@@ -32,7 +32,7 @@ from usvdash.control.base import Controller
 from usvdash.control.loop import ControlLoop, ControlOutput
 from usvdash.control.supervisor import Supervisor, TrackingHealth
 from usvdash.errors import ConfigError, UnknownNameError
-from usvdash.payloads import Pose, Status, Telemetry, ThrustPayload, VideoMeta
+from usvdash.payloads import Pose, RecordingStatus, Status, Telemetry, ThrustPayload, VideoMeta
 from usvdash.pipeline.calibration import load_calibration
 from usvdash.pipeline.encode import encode_video_message
 from usvdash.pipeline.guidance import Guidance
@@ -43,6 +43,7 @@ from usvdash.pipeline.sources import make_source
 from usvdash.pipeline.telemetry import TelemetryBus
 from usvdash.pipeline.trackers import available as trackers_available
 from usvdash.pipeline.trackers.switching import SwitchableTracker
+from usvdash.recording import FrameRecord, PeriodItem, Recorder
 from usvdash.types import Box, CameraIntrinsics, NavState, Setpoint
 from usvdash.world import DeviceBackend, WorldBackend
 
@@ -138,6 +139,19 @@ class LiveLoop:
         self._faults: dict[str, str] = {}
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
+        self.recorder: Recorder | None = None
+        self._pick: Box | None = None  # the operator's pick, until a frame initialises the tracker
+
+    def start_recording(self, kind: str, folder: Path | None = None) -> Recorder:
+        """Record this loop to MCAP (``settings.recording``) until ``stop()``; returns the recorder."""
+        if self.recorder is None:
+            self.recorder = Recorder(
+                self.settings.recording, kind=kind, now_s=self.backend.now_s, folder=folder,
+                metadata={"settings": self.settings.model_dump_json(), "simulated": str(self.simulated)},
+                status=self.status, events=lambda: self.supervisor.events,
+                jpeg_quality=self.settings.api.jpeg_quality,
+            )
+        return self.recorder
 
     def _make_controller(self, name: str) -> Controller:
         if name not in available_controllers():
@@ -156,6 +170,7 @@ class LiveLoop:
         shown_wall_s = time.time()  # glass-to-glass latency starts here
         self.camera_hz.tick(time.monotonic())
         nav = self.backend.nav.read(stamp_s)
+        pick = self._pick
         out = self.perception.step(frame, stamp_s, nav)
         if out.crashed is not None:
             self._faults["tracker"] = out.crashed
@@ -163,8 +178,13 @@ class LiveLoop:
         elif out.verdict == "none":
             self._faults.pop("tracker", None)
         self._latest = out
-        if self.publish:
-            self._publish_frame(frame.image, out, shown_wall_s)
+        message = self._publish_frame(frame.image, out, shown_wall_s) if self.publish else None
+        init_box = None
+        if pick is not None and out.track is not None and out.track.box == pick:
+            init_box, self._pick = list(pick.as_tuple()), None
+        if self.recorder is not None:
+            self.recorder.frame(self._frame_record(out, shown_wall_s, init_box), video_message=message,
+                                image=None if message is not None else frame.image)
         return out
 
     def control_once(self, dt_s: float) -> ControlOutput:
@@ -184,8 +204,14 @@ class LiveLoop:
         out = self.control.step(nav, setpoint, self.health(now_s), dt_s)
         self._last_control = out
         self.backend.advance(out.thrust, dt_s)
-        if self.publish:
-            self._publish_telemetry(out, nav)
+        telemetry = self._publish_telemetry(out, nav) if self.publish else None
+        if self.recorder is not None:
+            self.recorder.period(PeriodItem(
+                t_s=now_s, nav=nav, setpoint=setpoint,
+                frame_t_s=latest.stamp_s if latest is not None else None,
+                controller=self.control.controller_name, wrench=out.wrench, thrust=out.thrust,
+                mode=out.decision.mode, reason=out.decision.reason, saturated=out.saturated,
+                telemetry=telemetry))
         return out
 
     @property
@@ -216,6 +242,8 @@ class LiveLoop:
         for t in self._threads:
             t.join(timeout=2.0)
         self.backend.close()
+        if self.recorder is not None:
+            self.recorder.close()
 
     def _perception_thread(self) -> None:
         while not self._stop.is_set():
@@ -256,12 +284,15 @@ class LiveLoop:
 
     def select_target(self, client_id: str, box: Box) -> None:
         self._steer(client_id, "pick the target")
+        self._pick = box
         self.perception.select_target(box)
+        self._record(client_id, "select_target", {"box": list(box.as_tuple())})
 
     def clear_target(self, client_id: str) -> None:
         self._steer(client_id, "clear the target")
         self.perception.clear_target()
         self.supervisor.disarm("disarmed: target cleared")
+        self._record(client_id, "clear_target")
 
     def switch_tracker(self, client_id: str, name: str) -> None:
         self._steer(client_id, "switch the tracker")
@@ -271,27 +302,33 @@ class LiveLoop:
         if ready[name] is not None:
             raise ConfigError(f"tracker '{name}' is not ready: {ready[name]}")
         self.tracker.switch(name)
+        self._record(client_id, "switch_tracker", {"tracker": name})
 
     def switch_controller(self, client_id: str, name: str) -> None:
         self._steer(client_id, "switch the controller")
         self.control.switch_controller(name)
+        self._record(client_id, "switch_controller", {"controller": name})
 
     def arm(self, client_id: str) -> None:
         latest = self._latest
         verdict = latest.verdict if latest is not None else "none"
         self.supervisor.arm(client_id, target_selected=self.perception.target_selected,
                             verdict=verdict)
+        self._record(client_id, "arm")
 
     def disarm(self, client_id: str) -> None:
         """Open to every operator: stopping is never refused."""
         self.supervisor.disarm(f"disarmed by '{client_id}'")
+        self._record(client_id, "disarm")
 
     def estop(self, client_id: str | None) -> None:
         """Open to every operator; zeroes the thrusters now, not at the next period."""
         self.control.estop(client_id)
+        self._record(client_id, "estop")
 
     def reset_estop(self, client_id: str, confirm: bool) -> None:
         self.supervisor.reset_estop(confirm)
+        self._record(client_id, "reset_estop")
 
     def acquire_lease(self, client_id: str, take_over: bool = False) -> None:
         self.supervisor.acquire_lease(client_id, take_over)
@@ -304,6 +341,7 @@ class LiveLoop:
 
     def manual(self, client_id: str, surge: float, yaw: float) -> None:
         self.supervisor.manual(client_id, surge, yaw)
+        self._record(client_id, "manual", {"surge": surge, "yaw": yaw})
 
     def control_link_opened(self, client_id: str) -> None:
         self.supervisor.link_opened(client_id)
@@ -326,7 +364,9 @@ class LiveLoop:
 
     def set_environment(self, client_id: str, **changes: Any) -> dict[str, Any]:
         self._steer(client_id, "change the sea")
-        return dict(self._sim().set_environment(**changes))
+        result = dict(self._sim().set_environment(**changes))
+        self._record(client_id, "set_environment", result)
+        return result
 
     def reset_world(self, client_id: str, seed: int | None = None) -> None:
         """Start the scenario again (optionally with another seed): disarmed, no target."""
@@ -336,6 +376,11 @@ class LiveLoop:
         self.supervisor.disarm("disarmed: scenario restarted")
         sim.reset(seed)
         self._latest = None
+        self._record(client_id, "reset_world", {"seed": seed})
+
+    def _record(self, client_id: str | None, command: str, data: dict[str, Any] | None = None) -> None:
+        if self.recorder is not None:
+            self.recorder.command(self.backend.now_s(), client_id, command, data)
 
     def truth(self) -> dict[str, Any]:
         return dict(self._sim().truth())
@@ -384,10 +429,31 @@ class LiveLoop:
             simulated=self.simulated,
             sim_speed=self.sim_speed,
             events=sup.events[-20:],
+            recording=self._recording_status(),
         ).model_dump()
 
+    def _recording_status(self) -> RecordingStatus | None:
+        if self.recorder is None:
+            return None
+        r = self.recorder.stats()
+        return RecordingStatus(path=r.path, files=r.files, messages=r.messages, bytes=r.bytes,
+                               dropped=r.dropped_total, error=r.error)
+
     # ------------------------------------------------------------------ publishing
-    def _publish_frame(self, image: Any, out: Perceived, shown_wall_s: float) -> None:
+    def _frame_record(self, out: Perceived, shown_wall_s: float, init_box: list[float] | None) -> FrameRecord:
+        track, g, k = out.track, out.guidance, out.intrinsics
+        return FrameRecord(
+            seq=out.seq, t_s=out.stamp_s, t_wall_s=shown_wall_s, width=k.width_px, height=k.height_px,
+            fx_px=k.fx_px, fy_px=k.fy_px, cx_px=k.cx_px, cy_px=k.cy_px, tracker=self.tracker.name,
+            box=list(track.box.as_tuple()) if track and track.box else None, init_box=init_box,
+            score=None if track is None else _finite_or_none(track.score), track_state=out.verdict,
+            track_reason=out.reason, tracker_ms=out.tracker_ms, range_m=g.range_m,
+            pixel_error_px=list(g.pixel_error_px) if g.pixel_error_px else None,
+            truth_box=list(out.truth_box.as_tuple()) if out.truth_box is not None else None,
+            truth_visibility=out.truth_visibility,
+        )
+
+    def _publish_frame(self, image: Any, out: Perceived, shown_wall_s: float) -> bytes:
         track, g = out.track, out.guidance
         width, height = out.frame_size
         meta = VideoMeta(
@@ -405,17 +471,19 @@ class LiveLoop:
             range_m=g.range_m,
             pixel_error_px=list(g.pixel_error_px) if g.pixel_error_px else None,
         ).model_dump()
-        self.bus.publish("video", encode_video_message(image, meta, self.settings.api.jpeg_quality))
+        message = encode_video_message(image, meta, self.settings.api.jpeg_quality)
+        self.bus.publish("video", message)
         self.bus.publish("frame_meta", meta)
+        return message
 
-    def _publish_telemetry(self, out: ControlOutput, nav: NavState | None) -> None:
+    def _publish_telemetry(self, out: ControlOutput, nav: NavState | None) -> dict[str, Any]:
         latest = self._latest
         g = latest.guidance if latest is not None else None
         poses = self._sim().poses() if self.simulated else None
         usv = poses["usv"] if poses else (
             {"x_m": nav.x_m, "y_m": nav.y_m or 0.0, "psi_rad": nav.psi_rad, "u_m_s": nav.u_m_s}
             if nav is not None and nav.x_m is not None else None)
-        self.bus.publish("telemetry", Telemetry(
+        telemetry = Telemetry(
             t_s=self.backend.now_s(),
             mode=out.decision.mode,
             frame_t_s=latest.stamp_s if latest is not None else None,
@@ -427,7 +495,9 @@ class LiveLoop:
             thrust_right_n=out.thrust.right_n,
             usv=Pose(**usv) if usv else None,
             target=Pose(**poses["target"]) if poses else None,
-        ).model_dump())
+        ).model_dump()
+        self.bus.publish("telemetry", telemetry)
+        return telemetry
 
 
 def _finite_or_none(value: float) -> float | None:

@@ -80,6 +80,19 @@ class Telemetry(_Payload):
     """The simulator's truth; None on a real boat."""
 
 
+class RecordingStatus(_Payload):
+    """What the MCAP recorder has written so far (``recording.Recorder.stats``)."""
+
+    path: str | None
+    """The file being written."""
+    files: int
+    messages: int
+    bytes: int
+    dropped: int
+    """Items the loop offered that the full queue refused (never the loop waiting)."""
+    error: str | None
+
+
 class Status(_Payload):
     """The loop's state for ``GET /api/status`` and the status socket."""
 
@@ -107,6 +120,8 @@ class Status(_Payload):
     sim_speed: float
     events: list[tuple[float, str]]
     """The supervisor's recent events, oldest first: ``(t_s, text)``."""
+    recording: RecordingStatus | None = None
+    """None: this run is not recorded."""
 
 
 # ---------------------------------------------------------------- TypeScript declarations
@@ -128,7 +143,7 @@ def _ts_type(annotation: Any) -> str:
     return {bool: "boolean", int: "number", float: "number", str: "string"}[annotation]
 
 
-MODELS: tuple[type[_Payload], ...] = (Pose, ThrustPayload, VideoMeta, Telemetry, Status)
+MODELS: tuple[type[_Payload], ...] = (Pose, ThrustPayload, VideoMeta, Telemetry, RecordingStatus, Status)
 
 
 def typescript() -> str:

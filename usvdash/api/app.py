@@ -37,6 +37,8 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         loop = LiveLoop(settings, sim_speed=sim_speed)
+        if settings.recording.enabled:
+            loop.start_recording("serve")
         app.state.loop = loop
         app.state.scene = None
         if settings.api.enable_viser:

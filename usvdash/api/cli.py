@@ -28,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sim-speed", type=float, default=1.0,
                         help="simulated seconds per wall-clock second (tests use > 1)")
     parser.add_argument("--no-viser", action="store_true", help="do not start the 3D scene")
+    parser.add_argument("--no-record", action="store_true",
+                        help="do not record this run (default: MCAP files in recording.folder)")
+    parser.add_argument("--record-dir", help="folder for the recordings (default: recording.folder)")
     parser.add_argument("--ssl-certfile", help="TLS certificate (needed to bind beyond loopback safely)")
     parser.add_argument("--ssl-keyfile", help="TLS private key")
 
@@ -42,6 +45,10 @@ def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
             settings = with_override(settings, dotted, value)
     if args.no_viser:
         settings = with_override(settings, "api.enable_viser", False)
+    if getattr(args, "no_record", False):
+        settings = with_override(settings, "recording.enabled", False)
+    if getattr(args, "record_dir", None):
+        settings = with_override(settings, "recording.folder", args.record_dir)
     return settings
 
 
@@ -91,6 +98,9 @@ def run(args: argparse.Namespace) -> int:
               "in clear text.\nUse --ssl-certfile/--ssl-keyfile or a TLS proxy in front.\n" + "!" * 78,
               file=sys.stderr)
     auth = _authenticator(settings)
+    rec = settings.recording
+    print(f"usvdash: recording to {rec.folder}/ (MCAP; --no-record to switch off)" if rec.enabled
+          else "usvdash: not recording (--no-record)")
     scheme = "https" if tls else "http"
     print(f"usvdash: dashboard at {scheme}://{api.host}:{api.port}/ (log in with a token above); "
           f"API docs at /docs", flush=True)

@@ -48,6 +48,16 @@ export interface Telemetry {
   target: Pose | null;
 }
 
+/** What the MCAP recorder has written so far (``recording.Recorder.stats``). */
+export interface RecordingStatus {
+  path: string | null;
+  files: number;
+  messages: number;
+  bytes: number;
+  dropped: number;
+  error: string | null;
+}
+
 /** The loop's state for ``GET /api/status`` and the status socket. */
 export interface Status {
   mode: "estop" | "idle" | "manual" | "auto" | "coast" | "hold" | "stale";
@@ -72,4 +82,5 @@ export interface Status {
   simulated: boolean;
   sim_speed: number;
   events: [number, string][];
+  recording: RecordingStatus | null;
 }

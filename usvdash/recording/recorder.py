@@ -1,0 +1,340 @@
+"""The recorder: the live loop hands it each frame and control period; its own thread writes MCAP.
+
+The loop's side (``frame``, ``period``, ``command``) only puts a tuple of frozen values on a
+bounded queue (``put_nowait``), so recording never slows the loop; when the queue is full the
+item is dropped and counted (``stats()``, shown in the status). The recorder's thread turns the
+items into messages (JSON, JPEG when the loop did not encode one), polls the supervisor's
+events and the status, and writes them through a ``RotatingWriter``. A failing disk stops the
+recording (``stats().error``), never the loop.
+
+Log times: the loop's clock shifted onto Unix time at the start; when the clock jumps back (the
+simulator restarted), the shift grows so the file's times stay increasing.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import logging
+import queue
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from usvdash.config import RecordingSettings
+from usvdash.payloads import Status, Telemetry
+from usvdash.pipeline.encode import decode_video_message
+from usvdash.recording import records as R
+from usvdash.recording.records import EventRecord, FrameRecord
+from usvdash.recording.schemas import LINE_LOOP
+from usvdash.recording.writer import RotatingWriter
+from usvdash.types import NavState, Setpoint, Thrust, Wrench
+
+log = logging.getLogger(__name__)
+
+RESET_JUMP_S = 1.0
+"""A loop clock this far behind the newest time seen is a restart, not two threads' jitter."""
+
+_COLORS = {"tracking": (0.1, 0.9, 0.2, 1.0), "doubtful": (1.0, 0.8, 0.0, 1.0), "lost": (1.0, 0.2, 0.2, 1.0),
+           "none": (0.6, 0.6, 0.6, 1.0)}
+
+
+@dataclass(frozen=True)
+class RecorderStats:
+    """What the recorder did so far (the status shows it)."""
+
+    path: str | None
+    files: int
+    messages: int
+    bytes: int
+    offered: dict[str, int]
+    dropped: dict[str, int]
+    error: str | None
+
+    @property
+    def dropped_total(self) -> int:
+        return sum(self.dropped.values())
+
+
+@dataclass(frozen=True)
+class PeriodItem:
+    t_s: float
+    nav: NavState | None
+    setpoint: Setpoint | None
+    frame_t_s: float | None
+    controller: str
+    wrench: Wrench | None
+    thrust: Thrust
+    mode: str
+    reason: str
+    saturated: bool
+    telemetry: dict[str, Any] | None = None
+
+
+@dataclass
+class _Clock:
+    """Loop seconds -> Unix nanoseconds, kept increasing across restarts of the loop's clock."""
+
+    epoch_ns: int
+    newest_s: float = -float("inf")
+    shift_ns: int = 0
+
+    def to_ns(self, t_s: float) -> int:
+        if t_s < self.newest_s - RESET_JUMP_S:
+            self.shift_ns += int(round((self.newest_s - t_s) * 1e9))
+            self.newest_s = t_s
+        self.newest_s = max(self.newest_s, t_s)
+        return self.epoch_ns + self.shift_ns + int(round(t_s * 1e9))
+
+
+@dataclass
+class _Counts:
+    offered: Counter[str] = field(default_factory=Counter)
+    dropped: Counter[str] = field(default_factory=Counter)
+
+
+class Recorder:
+    """Records one run to MCAP on its own thread.
+
+    Args:
+        settings: the ``recording`` section (folder, rotation, retention, queue, flushing).
+        kind: what runs (``serve``, ``trial``): the start of every file name.
+        now_s: the loop's clock (the backend's ``now_s``); log times are on it.
+        metadata: extra key/values for the file's ``usvdash`` metadata record.
+        status: called at ``status_interval_s`` on the recorder's thread (``LiveLoop.status``).
+        events: called on the recorder's thread; the supervisor's ``(t_s, text)`` events.
+        jpeg_quality: for frames the loop hands over unencoded.
+        folder: overrides ``settings.folder``.
+    """
+
+    def __init__(
+        self,
+        settings: RecordingSettings,
+        *,
+        kind: str,
+        now_s: Callable[[], float],
+        metadata: dict[str, str] | None = None,
+        status: Callable[[], dict[str, Any]] | None = None,
+        events: Callable[[], list[tuple[float, str]]] | None = None,
+        jpeg_quality: int = 80,
+        folder: Path | None = None,
+    ) -> None:
+        self.settings = settings
+        self._queue: queue.Queue[tuple[str, int, Any]] = queue.Queue(maxsize=settings.queue_size)
+        self._clock = _Clock(time.time_ns() - int(round(now_s() * 1e9)))
+        self._status, self._events = status, events
+        self.jpeg_quality = jpeg_quality
+        self._writer = RotatingWriter(
+            Path(folder or settings.folder), f"usvdash-{kind}", R.TOPICS,
+            max_file_bytes=settings.max_file_bytes, max_file_s=settings.max_file_s,
+            max_total_bytes=settings.max_total_bytes, max_files=settings.max_files,
+            flush_interval_s=settings.flush_interval_s, metadata={"kind": kind, **(metadata or {})},
+        )
+        self._counts = _Counts()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._error: str | None = None
+        self._last_event: tuple[float, str] | None = None
+        self._status_due_s = 0.0
+        self._thread = threading.Thread(target=self._run, name="usvdash-recorder", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ the loop's side
+    def frame(self, record: FrameRecord, *, video_message: bytes | None = None,
+              image: np.ndarray | None = None) -> None:
+        """One perceived frame: the video socket's message (its JPEG is kept), or the image to encode."""
+        self._offer("frame", (record, video_message, image))
+
+    def period(self, item: PeriodItem) -> None:
+        """One control period."""
+        self._offer("period", item)
+
+    def command(self, t_s: float, client_id: str | None, command: str, data: dict[str, Any] | None = None) -> None:
+        """An operator command the loop accepted."""
+        text = f"{client_id or 'operator'}: {command}"
+        self._offer("command", EventRecord(t_s=t_s, source="operator", text=text, client_id=client_id,
+                                           command=command, data=data))
+
+    def _offer(self, kind: str, payload: Any) -> None:
+        with self._lock:
+            self._counts.offered[kind] += 1
+        if self._stop.is_set():
+            with self._lock:
+                self._counts.dropped[kind] += 1
+            return
+        try:
+            self._queue.put_nowait((kind, time.time_ns(), payload))
+        except queue.Full:
+            with self._lock:
+                self._counts.dropped[kind] += 1
+
+    # ------------------------------------------------------------------ status and shutdown
+    def stats(self) -> RecorderStats:
+        w = self._writer
+        with self._lock:
+            offered, dropped = dict(self._counts.offered), dict(self._counts.dropped)
+        return RecorderStats(
+            path=str(w.path) if w.path else None, files=len(w.files), messages=w.messages,
+            bytes=w.bytes_written + w.current_bytes, offered=offered, dropped=dropped, error=self._error)
+
+    @property
+    def files(self) -> list[Path]:
+        return list(self._writer.files)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic, all files together."""
+        return dict(self._writer.counts)
+
+    def close(self, timeout_s: float = 10.0) -> None:
+        """Write what is queued, finish the file, stop the thread."""
+        self._stop.set()
+        self._thread.join(timeout_s)
+
+    # ------------------------------------------------------------------ the recorder's thread
+    def _run(self) -> None:
+        try:
+            while True:
+                try:
+                    kind, publish_ns, payload = self._queue.get(timeout=0.05)
+                except queue.Empty:
+                    if self._stop.is_set():
+                        break
+                else:
+                    self._guarded(self._write_item, kind, publish_ns, payload)
+                self._guarded(self._poll)
+                self._guarded(self._writer.tick)
+        finally:
+            self._guarded(self._write_stats)
+            self._guarded(self._writer.close)
+
+    def _guarded(self, fn: Callable[..., None], *args: Any) -> None:
+        if self._error is not None:
+            return
+        try:
+            fn(*args)
+        except Exception as exc:  # a full disk stops the recording, never the loop
+            log.exception("recording failed; no more messages are written")
+            self._error = f"recording: {exc}"
+
+    def _emit(self, topic: R.Topic, t_s: float, publish_ns: int, data: bytes) -> None:
+        self._writer.write(topic.name, self._clock.to_ns(t_s), publish_ns, data)
+
+    def _write_item(self, kind: str, publish_ns: int, payload: Any) -> None:
+        if kind == "frame":
+            self._write_frame(publish_ns, *payload)
+        elif kind == "period":
+            self._write_period(publish_ns, payload)
+        else:
+            self._emit(R.EVENTS, payload.t_s, publish_ns, payload.model_dump_json().encode())
+
+    def _write_frame(self, publish_ns: int, rec: FrameRecord, message: bytes | None,
+                     image: np.ndarray | None) -> None:
+        if message is not None:
+            jpeg = decode_video_message(message)[1]
+        else:
+            assert image is not None
+            ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+            if not ok:
+                raise ValueError(f"JPEG encoding of frame {rec.seq} failed")
+            jpeg = buf.tobytes()
+        stamp_ns = self._clock.to_ns(rec.t_s)
+        stamp = {"sec": stamp_ns // 1_000_000_000, "nsec": stamp_ns % 1_000_000_000}
+        image_msg = {"timestamp": stamp, "frame_id": "camera", "format": "jpeg",
+                     "data": base64.b64encode(jpeg).decode("ascii")}
+        self._writer.write(R.IMAGE.name, stamp_ns, publish_ns, json.dumps(image_msg).encode())
+        self._writer.write(R.ANNOTATIONS.name, stamp_ns, publish_ns,
+                           json.dumps(_annotations(rec, stamp)).encode())
+        self._writer.write(R.FRAME.name, stamp_ns, publish_ns, rec.model_dump_json().encode())
+
+    def _write_period(self, publish_ns: int, p: PeriodItem) -> None:
+        t = p.t_s
+        if p.nav is not None:
+            self._emit(R.NAV, t, publish_ns, _nav_record(p.nav).model_dump_json().encode())
+        if p.setpoint is not None:
+            sp = R.SetpointRecord(t_s=t, psi_rad=p.setpoint.psi_rad, u_m_s=p.setpoint.u_m_s,
+                                  frame_t_s=p.frame_t_s)
+            self._emit(R.SETPOINT, t, publish_ns, sp.model_dump_json().encode())
+        if p.wrench is not None:
+            wr = R.WrenchRecord(t_s=t, controller=p.controller, t1_n=p.wrench.t1_n, t2_n=p.wrench.t2_n)
+            self._emit(R.WRENCH, t, publish_ns, wr.model_dump_json().encode())
+        th = R.ThrustRecord(t_s=t, left_n=p.thrust.left_n, right_n=p.thrust.right_n, mode=p.mode,
+                            reason=p.reason, saturated=p.saturated)
+        self._emit(R.THRUST, t, publish_ns, th.model_dump_json().encode())
+        if p.telemetry is not None:
+            tel = Telemetry.model_validate(p.telemetry)
+            self._emit(R.TELEMETRY, t, publish_ns, tel.model_dump_json().encode())
+
+    def _poll(self) -> None:
+        now_ns = time.time_ns()
+        if self._events is not None:
+            for t_s, text in self._new_events(self._events()):
+                rec = EventRecord(t_s=t_s, source="supervisor", text=text)
+                self._emit(R.EVENTS, t_s, now_ns, rec.model_dump_json().encode())
+        if self._status is not None and time.monotonic() >= self._status_due_s:
+            self._status_due_s = time.monotonic() + self.settings.status_interval_s
+            status = Status.model_validate(self._status())
+            self._emit(R.STATUS, status.t_s, now_ns, status.model_dump_json().encode())
+
+    def _new_events(self, events: list[tuple[float, str]]) -> list[tuple[float, str]]:
+        last = self._last_event
+        if not events:
+            return []
+        if last is None:
+            new = events
+        elif last in events:
+            idx = len(events) - 1 - events[::-1].index(last)
+            new = events[idx + 1:]
+        else:  # the log rolled over (or the world restarted): all that is not older
+            new = [e for e in events if e[0] >= last[0]] or events
+        self._last_event = events[-1]
+        return new
+
+    def _write_stats(self) -> None:
+        """A closing metadata record: what the loop offered and what was dropped."""
+        s = self.stats()
+        if self._writer.path is None:
+            return
+        # written into the last file before it is finished (see RotatingWriter.close)
+        self._writer.annotate("usvdash.stats", {"offered": json.dumps(s.offered),
+                                                "dropped": json.dumps(s.dropped),
+                                                "counts": json.dumps(self.counts)})
+
+
+def _box_points(box: list[float]) -> list[dict[str, float]]:
+    x, y, w, h = box
+    return [{"x": x, "y": y}, {"x": x + w, "y": y}, {"x": x + w, "y": y + h}, {"x": x, "y": y + h}]
+
+
+def _annotations(rec: FrameRecord, stamp: dict[str, int]) -> dict[str, Any]:
+    points, texts = [], []
+    if rec.box is not None:
+        r, g, b, a = _COLORS.get(rec.track_state, _COLORS["none"])
+        color = {"r": r, "g": g, "b": b, "a": a}
+        points.append({"timestamp": stamp, "type": LINE_LOOP, "points": _box_points(rec.box),
+                       "outline_color": color, "outline_colors": [], "fill_color": {"r": 0, "g": 0, "b": 0, "a": 0},
+                       "thickness": 2.0})
+        score = "" if rec.score is None else f" {rec.score:.2f}"
+        texts.append({"timestamp": stamp, "position": {"x": rec.box[0], "y": max(0.0, rec.box[1] - 4)},
+                      "text": f"{rec.tracker} {rec.track_state}{score}", "font_size": 14.0,
+                      "text_color": color, "background_color": {"r": 0, "g": 0, "b": 0, "a": 0.5}})
+    if rec.truth_box is not None:
+        points.append({"timestamp": stamp, "type": LINE_LOOP, "points": _box_points(rec.truth_box),
+                       "outline_color": {"r": 0.2, "g": 0.5, "b": 1.0, "a": 0.8}, "outline_colors": [],
+                       "fill_color": {"r": 0, "g": 0, "b": 0, "a": 0}, "thickness": 1.0})
+    return {"circles": [], "points": points, "texts": texts}
+
+
+def _nav_record(nav: NavState) -> R.NavRecord:
+    return R.NavRecord(
+        t_s=nav.t_s, psi_rad=nav.psi_rad, r_rad_s=nav.r_rad_s, roll_rad=nav.roll_rad,
+        pitch_rad=nav.pitch_rad, u_m_s=nav.u_m_s, sog_m_s=nav.sog_m_s, x_m=nav.x_m, y_m=nav.y_m,
+        range_m=nav.range_m, range_bearing_rad=nav.range_bearing_rad,
+        obstacles=[list(o) for o in nav.obstacles], ages_s=dict(nav.ages_s), fault=nav.fault)

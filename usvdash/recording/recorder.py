@@ -42,6 +42,9 @@ log = logging.getLogger(__name__)
 RESET_JUMP_S = 1.0
 """A loop clock this far behind the newest time seen is a restart, not two threads' jitter."""
 
+RESTART_GAP_S = 0.001
+"""After a restart, the recording's time goes on this long after the newest time before it."""
+
 _COLORS = {"tracking": (0.1, 0.9, 0.2, 1.0), "doubtful": (1.0, 0.8, 0.0, 1.0), "lost": (1.0, 0.2, 0.2, 1.0),
            "none": (0.6, 0.6, 0.6, 1.0)}
 
@@ -88,7 +91,7 @@ class _Clock:
 
     def to_ns(self, t_s: float) -> int:
         if t_s < self.newest_s - RESET_JUMP_S:
-            self.shift_ns += int(round((self.newest_s - t_s) * 1e9))
+            self.shift_ns += int(round((self.newest_s - t_s + RESTART_GAP_S) * 1e9))
             self.newest_s = t_s
         self.newest_s = max(self.newest_s, t_s)
         return self.epoch_ns + self.shift_ns + int(round(t_s * 1e9))

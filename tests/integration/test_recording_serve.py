@@ -1,0 +1,151 @@
+"""Recording a real ``serve`` run: read back with the ``mcap`` library; a SIGKILL loses <= 1 s.
+
+The 30 s run is 30 s of the loop's clock at ``sim_speed`` 3 (about 10 s of wall time); counts are
+compared with what the loop published on its bus, time stamps with each other, never with the
+wall clock's rate.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+from mcap.exceptions import EndOfFile
+from mcap.reader import NonSeekingReader, make_reader
+
+from tests.integration.conftest import OPERATOR, _serve
+from usvdash.recording import records as R
+from usvdash.recording.reader import iter_messages
+
+pytestmark = pytest.mark.slow
+
+RUN_S = 30.0
+
+
+def test_a_30_s_serve_run_reads_back_with_every_topic(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("USVDASH_RECORDING__ENABLED", "true")  # tests/conftest.py switches it off
+    gen = _serve(3.0, **{"recording.folder": str(tmp_path), "pipeline.tracker": "csrt"})
+    server = next(gen)
+    try:
+        loop = server.loop
+        with server.client(OPERATOR) as c:
+            deadline = time.monotonic() + 60
+            while loop.frame_size() is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            truth = loop.truth()
+            assert c.post("/api/lease").status_code == 200
+            box = truth.get("box")
+            if box is not None:  # a target pick, so boxes and events are recorded too
+                w, h = loop.frame_size()
+                x, y, bw, bh = box
+                r = c.post("/api/target", json={"x0": x / w, "y0": y / h, "x1": (x + bw) / w,
+                                                "y1": (y + bh) / h})
+                assert r.status_code == 200, r.text
+            t_end = loop.backend.now_s() + RUN_S
+            while loop.backend.now_s() < t_end and time.monotonic() < deadline + 120:
+                time.sleep(0.1)
+            status = c.get("/api/status").json()
+            assert status["recording"]["messages"] > 0
+            assert status["recording"]["error"] is None
+        published = {R.IMAGE.name: loop.bus.version("video"), R.TELEMETRY.name: loop.bus.version("telemetry")}
+    finally:
+        with pytest.raises(StopIteration):
+            next(gen)  # stops uvicorn, the loop and the recorder (the file is finished)
+    stats = loop.recorder.stats()
+    files = sorted(tmp_path.glob("*.mcap"))
+    assert len(files) == 1
+    with open(files[0], "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        topics = {ch.topic for ch in summary.channels.values()}
+        assert topics == {t.name for t in R.TOPICS}
+        schemas = {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()}
+        assert schemas[R.IMAGE.name] == "foxglove.CompressedImage"
+        assert schemas[R.ANNOTATIONS.name] == "foxglove.ImageAnnotations"
+        counts: dict[str, int] = {}
+        stamps: list[int] = []
+        header_stamps: list[int] = []
+        for _schema, channel, message in reader.iter_messages(log_time_order=False):
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == R.IMAGE.name:
+                stamps.append(message.log_time)
+                ts = json.loads(message.data)["timestamp"]
+                header_stamps.append(ts["sec"] * 1_000_000_000 + ts["nsec"])
+    for topic, n_published in published.items():
+        assert n_published > 0
+        assert abs(counts[topic] - n_published) <= 0.02 * n_published, (topic, counts[topic], n_published)
+    assert counts[R.IMAGE.name] == counts[R.ANNOTATIONS.name] == counts[R.FRAME.name]
+    assert counts[R.NAV.name] == counts[R.THRUST.name] == counts[R.TELEMETRY.name]
+    assert counts.get(R.STATUS.name, 0) >= 3
+    assert counts.get(R.EVENTS.name, 0) >= 1  # at least the lease taken
+    assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False)), "frame stamps not increasing"
+    assert header_stamps == stamps
+    span_s = (stamps[-1] - stamps[0]) / 1e9
+    assert span_s >= RUN_S * 0.95
+    assert stats.dropped_total == 0 or stats.dropped_total <= 0.02 * sum(stats.offered.values())
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path) -> None:
+    port = _free_port()
+    env = {**os.environ, "USVDASH_RECORDING__ENABLED": "true",
+           "USVDASH_API__OPERATOR_TOKENS": json.dumps([OPERATOR])}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "usvdash.cli", "serve", "--port", str(port), "--no-viser",
+         "--tracker", "csrt", "--sea", "calm", "--record-dir", str(tmp_path)],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 90
+        status = None
+        while time.monotonic() < deadline:  # up, recording, and a few seconds of it written
+            try:
+                r = httpx.get(f"http://127.0.0.1:{port}/api/status",
+                              headers={"Authorization": f"Bearer {OPERATOR}"}, timeout=2)
+                status = r.json()
+                if (status.get("recording") or {}).get("bytes", 0) > 0 and status["t_s"] > 4.0:
+                    break
+            except httpx.HTTPError:
+                pass
+            assert proc.poll() is None, "serve exited"
+            time.sleep(0.2)
+        assert status is not None and status["recording"]["bytes"] > 0
+        time.sleep(1.0)
+        kill_ns = time.time_ns()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+    files = sorted(tmp_path.glob("*.mcap"))
+    assert len(files) == 1
+    # usvdash's reader (on the mcap library's stream reader) stops at the torn tail
+    messages = list(iter_messages(files[0]))
+    last_ns = max(m.publish_time_ns for m in messages)
+    assert kill_ns - last_ns <= 1_000_000_000, f"lost {(kill_ns - last_ns) / 1e9:.2f} s"
+    topics = {m.topic for m in messages}
+    assert {R.IMAGE.name, R.FRAME.name, R.NAV.name, R.THRUST.name, R.TELEMETRY.name} <= topics
+    # the mcap library's own non-seeking reader reads the same messages before the torn tail
+    n = 0
+    with open(files[0], "rb") as f:
+        try:
+            for _ in NonSeekingReader(f).iter_messages(log_time_order=False):
+                n += 1
+        except EndOfFile:
+            pass
+    assert n == len(messages)

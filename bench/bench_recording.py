@@ -98,7 +98,7 @@ def main() -> None:
     ready = available()
     tracker = args.tracker or ("nanotrack" if ready.get("nanotrack") is None else "csrt")
     folder = Path(tempfile.mkdtemp(prefix="usvdash-bench-rec-"))
-    settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm",
+    settings = load_settings(None, **{"api.enable_viser": False, "sim.sea.state": "calm",
                                 "pipeline.tracker": tracker, "recording.folder": str(folder)})
     loop = LiveLoop(settings)
     probe = Probe(loop)

@@ -263,6 +263,10 @@ class RecordingSettings(_Section):
         2048, ge=16, description="messages waiting for the writer; more are dropped and counted"
     )
     status_interval_s: float = Field(1.0, gt=0, allow_inf_nan=False, description="s; how often the status is kept")
+    track_recorded_frames: bool = Field(
+        True, description="while recording, the tracker works on the recorded JPEG (decoded), so a"
+        " replay gives it the same pixels and reproduces its boxes; costs one JPEG decode per frame",
+    )
 
 
 # ---------------------------------------------------------------- safety (the supervisor)

@@ -17,6 +17,7 @@ that steer or change the world need the control lease when someone holds it.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import threading
@@ -24,6 +25,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import cv2
+import numpy as np
 
 from usvdash.config import Settings
 from usvdash.control import Mixer, available_controllers, make_controller
@@ -34,7 +38,7 @@ from usvdash.control.supervisor import Supervisor, TrackingHealth
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.payloads import Pose, RecordingStatus, Status, Telemetry, ThrustPayload, VideoMeta
 from usvdash.pipeline.calibration import load_calibration
-from usvdash.pipeline.encode import encode_video_message
+from usvdash.pipeline.encode import encode_jpeg, encode_video_message, pack_video_message
 from usvdash.pipeline.guidance import Guidance
 from usvdash.pipeline.nav import make_nav
 from usvdash.pipeline.perception import Perceived, Perception
@@ -171,6 +175,14 @@ class LiveLoop:
         self.camera_hz.tick(time.monotonic())
         nav = self.backend.nav.read(stamp_s)
         pick = self._pick
+        jpeg = None
+        if self.recorder is not None and self.settings.recording.track_recorded_frames:
+            # the tracker sees the pixels the file keeps, so a replay reproduces its boxes
+            jpeg = encode_jpeg(frame.image, self.settings.api.jpeg_quality)
+            decoded = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+            if decoded is None:
+                raise ValueError("the frame's own JPEG does not decode")
+            frame = dataclasses.replace(frame, image=decoded)
         out = self.perception.step(frame, stamp_s, nav)
         if out.crashed is not None:
             self._faults["tracker"] = out.crashed
@@ -178,13 +190,13 @@ class LiveLoop:
         elif out.verdict == "none":
             self._faults.pop("tracker", None)
         self._latest = out
-        message = self._publish_frame(frame.image, out, shown_wall_s) if self.publish else None
+        message = self._publish_frame(frame.image, out, shown_wall_s, jpeg) if self.publish else None
         init_box = None
         if pick is not None and out.track is not None and out.track.box == pick:
             init_box, self._pick = list(pick.as_tuple()), None
         if self.recorder is not None:
             self.recorder.frame(self._frame_record(out, shown_wall_s, init_box), video_message=message,
-                                image=None if message is not None else frame.image)
+                                jpeg=jpeg, image=None if message is not None or jpeg else frame.image)
         return out
 
     def control_once(self, dt_s: float) -> ControlOutput:
@@ -453,7 +465,7 @@ class LiveLoop:
             truth_visibility=out.truth_visibility,
         )
 
-    def _publish_frame(self, image: Any, out: Perceived, shown_wall_s: float) -> bytes:
+    def _publish_frame(self, image: Any, out: Perceived, shown_wall_s: float, jpeg: bytes | None) -> bytes:
         track, g = out.track, out.guidance
         width, height = out.frame_size
         meta = VideoMeta(
@@ -471,7 +483,8 @@ class LiveLoop:
             range_m=g.range_m,
             pixel_error_px=list(g.pixel_error_px) if g.pixel_error_px else None,
         ).model_dump()
-        message = encode_video_message(image, meta, self.settings.api.jpeg_quality)
+        message = (pack_video_message(jpeg, meta) if jpeg is not None
+                   else encode_video_message(image, meta, self.settings.api.jpeg_quality))
         self.bus.publish("video", message)
         self.bus.publish("frame_meta", meta)
         return message

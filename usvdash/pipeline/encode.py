@@ -15,11 +15,20 @@ import numpy as np
 
 
 def encode_video_message(image_bgr: np.ndarray, meta: dict[str, Any], jpeg_quality: int = 80) -> bytes:
+    return pack_video_message(encode_jpeg(image_bgr, jpeg_quality), meta)
+
+
+def encode_jpeg(image_bgr: np.ndarray, jpeg_quality: int = 80) -> bytes:
     ok, jpeg = cv2.imencode(".jpg", image_bgr, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
     if not ok:
         raise ValueError("JPEG encoding failed")
+    return jpeg.tobytes()
+
+
+def pack_video_message(jpeg: bytes, meta: dict[str, Any]) -> bytes:
+    """A video message from JPEG bytes already encoded (the recorder's, so both keep the same)."""
     header = json.dumps(meta, separators=(",", ":")).encode()
-    return struct.pack("<I", len(header)) + header + jpeg.tobytes()
+    return struct.pack("<I", len(header)) + header + jpeg
 
 
 def decode_video_message(message: bytes) -> tuple[dict[str, Any], bytes]:

@@ -131,10 +131,10 @@ class Recording:
     def settings_json(self) -> str | None:
         return self.metadata.get("usvdash", {}).get("settings")
 
-    def nav_at(self, t_s: float) -> NavRecord | None:
-        """The newest navigation record at or before ``t_s``."""
-        i = bisect.bisect_right(self._nav_times, t_s) - 1
-        return self.nav[i][1] if i >= 0 else None
+    def nav_sample_at(self, t_s: float) -> tuple[float, NavRecord] | None:
+        """The newest navigation record at or before ``t_s``, with its time on the timeline."""
+        i = bisect.bisect_right(self._nav_times, t_s + 1e-9) - 1
+        return self.nav[i] if i >= 0 else None
 
     def frame_index_at(self, t_s: float) -> int:
         """Index of the newest frame at or before ``t_s`` (-1: none yet)."""

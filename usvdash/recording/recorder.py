@@ -150,10 +150,10 @@ class Recorder:
         self._thread.start()
 
     # ------------------------------------------------------------------ the loop's side
-    def frame(self, record: FrameRecord, *, video_message: bytes | None = None,
+    def frame(self, record: FrameRecord, *, video_message: bytes | None = None, jpeg: bytes | None = None,
               image: np.ndarray | None = None) -> None:
-        """One perceived frame: the video socket's message (its JPEG is kept), or the image to encode."""
-        self._offer("frame", (record, video_message, image))
+        """One perceived frame: its JPEG, or the video socket's message (its JPEG is kept), or the image."""
+        self._offer("frame", (record, video_message if jpeg is None else None, jpeg, image))
 
     def period(self, item: PeriodItem) -> None:
         """One control period."""
@@ -238,11 +238,11 @@ class Recorder:
         else:
             self._emit(R.EVENTS, payload.t_s, publish_ns, payload.model_dump_json().encode())
 
-    def _write_frame(self, publish_ns: int, rec: FrameRecord, message: bytes | None,
+    def _write_frame(self, publish_ns: int, rec: FrameRecord, message: bytes | None, jpeg: bytes | None,
                      image: np.ndarray | None) -> None:
         if message is not None:
             jpeg = decode_video_message(message)[1]
-        else:
+        elif jpeg is None:
             assert image is not None
             ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
             if not ok:

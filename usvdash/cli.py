@@ -22,6 +22,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "trial": ("usvdash.trials.cli", "closed-loop controller/tracker trials in the simulator"),
     "models": ("usvdash.pipeline.trackers.models_cli", "list, fetch and verify tracker model files"),
     "sheet": ("usvdash.sim.sheet_cli", "render a contact sheet of the simulator's conditions"),
+    "replay": ("usvdash.api.replay_cli", "play an MCAP recording in the dashboard (timeline, pause, seek)"),
+    "export": ("usvdash.recording.export_cli", "write a recording's frames and boxes as an OTB sequence"),
 }
 
 

@@ -7,6 +7,7 @@ than real time), with the JPEGs the video socket sends, so the replay sees exact
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -104,3 +105,25 @@ def test_a_recording_is_a_frame_source_and_a_nav_source(tmp_path: Path) -> None:
     backend.seek(0.0)  # back to the start: the frames come again
     assert backend.frames.read() is not None
     assert isinstance(Box(*first.gt_box.as_tuple()), Box)
+
+
+@pytest.mark.models
+def test_export_writes_otb_sequences_and_bench_reads_a_recording(nanotrack_recording: Path, tmp_path: Path) -> None:
+    from usvdash.bench.datasets import load_dataset
+    from usvdash.cli import main
+    from usvdash.recording.export import export_otb
+
+    rec = open_recording(nanotrack_recording)
+    exported = export_otb(rec, tmp_path / "otb")
+    assert len(exported) == 1 and exported[0].labels == "simulator truth"
+    seq = load_dataset(tmp_path / "otb", "otb").sequences[0]
+    first = next(i for i, f in enumerate(rec.frames) if f.record.init_box is not None)
+    assert len(seq) == len(rec.frames) - first
+    assert np.allclose(seq.gt[0], rec.frames[first].record.init_box, atol=0.01)  # the operator's pick
+    assert np.allclose(seq.gt[5], rec.frames[first + 5].record.truth_box, atol=0.01)
+    assert seq.frames[0].read_bytes() == rec.frames[first].jpeg  # the JPEG as recorded
+    out = tmp_path / "bench"
+    assert main(["bench", "--tracker", "nanotrack", "--dataset", str(nanotrack_recording), "--out", str(out),
+                 "--workers", "0", "--no-progress"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert "nanotrack" in json.dumps(summary)

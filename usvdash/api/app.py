@@ -9,15 +9,16 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from usvdash import __version__
-from usvdash.api import routes, sockets, vizproxy
+from usvdash.api import replay, routes, sockets, vizproxy
 from usvdash.api.auth import Authenticator, LoginThrottle
 from usvdash.config import Settings
 from usvdash.errors import ConfigError
@@ -31,17 +32,27 @@ def web_dir() -> Path:
     return Path(os.environ.get("USVDASH_WEB_DIR") or Path(__file__).resolve().parents[2] / "web")
 
 
-def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.0) -> FastAPI:
-    """Build the app. The loop is created and started in the lifespan, not here."""
+def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.0,
+               make_loop: Callable[[], Any] | None = None) -> FastAPI:
+    """Build the app. The loop is created and started in the lifespan, not here.
+
+    Args:
+        make_loop: builds what the API drives instead of a ``LiveLoop`` (``usvdash replay``: a
+            ``ReplayPlayer``); it is not recorded and has no 3D scene.
+    """
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        loop = LiveLoop(settings, sim_speed=sim_speed)
-        if settings.recording.enabled:
-            loop.start_recording("serve")
+        loop: Any
+        if make_loop is not None:
+            loop = make_loop()
+        else:
+            loop = LiveLoop(settings, sim_speed=sim_speed)
+            if settings.recording.enabled:
+                loop.start_recording("serve")
         app.state.loop = loop
         app.state.scene = None
-        if settings.api.enable_viser:
+        if settings.api.enable_viser and make_loop is None:
             from usvdash.viz.scene import Scene3D
 
             cam = settings.sim.camera  # the 3D view's frustum
@@ -63,6 +74,7 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
     app.include_router(routes.router)
     app.include_router(sockets.router)
     app.include_router(vizproxy.router)
+    app.include_router(replay.router)
 
     @app.exception_handler(ConfigError)
     async def _config_error(request: Request, exc: ConfigError) -> JSONResponse:

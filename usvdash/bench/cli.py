@@ -23,7 +23,8 @@ from usvdash.errors import ConfigError
 
 def _scoring_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dataset", action="append", default=[], metavar="PATH",
-                   help="data set root (OTB, GOT-10k, LaSOT, UAV123, VOT or synthetic; repeatable)")
+                   help="data set root (OTB, GOT-10k, LaSOT, UAV123, VOT or synthetic), or an MCAP"
+                        " recording (its picks, exported as OTB under --out/recordings/); repeatable")
     p.add_argument("--layout", default="auto", choices=["auto", *READERS],
                    help="data set layout (default: detected)")
     p.add_argument("--out", metavar="DIR", help="output folder (report; for a run also results/)")
@@ -57,6 +58,13 @@ def _sequences(args: argparse.Namespace) -> list[Sequence]:
         raise ConfigError("--dataset PATH is needed (at least one)")
     seqs: list[Sequence] = []
     for path in args.dataset:
+        if str(path).endswith(".mcap"):  # a recording: its picks become OTB sequences under --out
+            from usvdash.recording.export import export_otb
+
+            folder = Path(args.out) / "recordings" / Path(path).stem
+            export_otb(Path(path), folder)
+            seqs += load_dataset(folder, "otb").sequences
+            continue
         seqs += load_dataset(path, args.layout).sequences
     return seqs
 

@@ -1,0 +1,47 @@
+"""``usvdash replay FILE``: a recording in the dashboard, as it was, with a timeline on the page."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+import uvicorn
+
+from usvdash.api.app import create_app
+from usvdash.api.cli import _authenticator
+from usvdash.config import load_settings, with_override
+from usvdash.errors import ConfigError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", help="an MCAP recording (from usvdash serve; one cut short by a kill works too)")
+    parser.add_argument("--host", help="bind address (default: api.host = 127.0.0.1)")
+    parser.add_argument("--port", type=int, help="port (default: api.port = 8000)")
+    parser.add_argument("--speed", type=float, default=1.0, help="playback speed, 0.05-20 (default 1)")
+    parser.add_argument("--paused", action="store_true", help="start paused at the beginning")
+
+
+def run(args: argparse.Namespace) -> int:
+    from usvdash.recording.player import ReplayPlayer
+    from usvdash.recording.reader import open_recording
+
+    path = Path(args.file)
+    recording = open_recording(path)  # a bad file fails here, before the server starts
+    if not recording.frames:
+        raise ConfigError(f"recording '{path}' has no camera frames")
+    settings = load_settings(args.config)
+    for dotted, value in (("api.host", args.host), ("api.port", args.port)):
+        if value is not None:
+            settings = with_override(settings, dotted, value)
+    player_args = {"speed": args.speed, "playing": not args.paused}
+    ReplayPlayer(recording, **player_args)  # checks the speed before the server starts
+    auth = _authenticator(settings)
+    api = settings.api
+    state = "complete" if recording.complete else "cut short (read up to its last whole chunk)"
+    print(f"usvdash: replaying {path} ({recording.duration_s:.1f} s, {len(recording.frames)} frames, {state})")
+    print(f"usvdash: dashboard at http://{api.host}:{api.port}/ (log in with a token above)", flush=True)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    app = create_app(settings, auth, make_loop=lambda: ReplayPlayer(recording, **player_args))
+    uvicorn.run(app, host=api.host, port=api.port, log_level="warning", ws_per_message_deflate=False)
+    return 0

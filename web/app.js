@@ -95,6 +95,7 @@ function startDashboard(r) {
     onTooSmall: () => showMessage('box under 1% of the frame ignored: drag a larger box', 'info'),
   });
   const plots = new Plots(stats);
+  stats.plots = plots;  // the replay timeline refills the plots after a seek (js/replay.js)
 
   sockets.push(new ReconnectingSocket('/ws/video', {
     binary: true, onMessage: (d) => { if (d instanceof ArrayBuffer) video.push(d); },
@@ -106,6 +107,7 @@ function startDashboard(r) {
       try { msg = JSON.parse(d); } catch { return; }
       if (msg.type !== 'telemetry') return;
       stats.telemetryCount += 1;
+      stats.lastTelemetryT = msg.t_s;
       plots.push(msg);
       if (msg.status) onStatus(msg.status);
     },

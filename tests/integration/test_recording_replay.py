@@ -26,7 +26,7 @@ from usvdash.types import Box
 OPERATOR = "test-operator"
 
 
-def record_sim_run(folder: Path, tracker: str, duration_s: float, *, seed: int = 3) -> Path:
+def record_sim_run(folder: Path, tracker: str, duration_s: float, *, seed: int = 3, pick: bool = True) -> Path:
     settings = load_settings(None, **{"sim.sea.state": "calm", "pipeline.tracker": tracker, "api.enable_viser": False,
                                 "sim.target.scenario": "circle"})
     backend: Any = build_backend(settings, seed=seed)
@@ -35,7 +35,7 @@ def record_sim_run(folder: Path, tracker: str, duration_s: float, *, seed: int =
     loop.acquire_lease(OPERATOR)
     loop.control_link_opened(OPERATOR)
     dt_s = 1.0 / settings.control.rate_hz
-    picked = False
+    picked = not pick
     for _ in range(int(duration_s / dt_s)):
         out = loop.perceive_once()
         if out is not None and not picked and 0.5 < out.stamp_s:

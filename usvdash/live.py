@@ -22,7 +22,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +48,7 @@ from usvdash.pipeline.telemetry import TelemetryBus
 from usvdash.pipeline.trackers import available as trackers_available
 from usvdash.pipeline.trackers.switching import SwitchableTracker
 from usvdash.recording import FrameRecord, PeriodItem, Recorder
+from usvdash.recording.recorder import Tap
 from usvdash.types import Box, CameraIntrinsics, NavState, Setpoint
 from usvdash.world import DeviceBackend, WorldBackend
 
@@ -146,11 +147,16 @@ class LiveLoop:
         self.recorder: Recorder | None = None
         self._pick: Box | None = None  # the operator's pick, until a frame initialises the tracker
 
-    def start_recording(self, kind: str, folder: Path | None = None) -> Recorder:
-        """Record this loop to MCAP (``settings.recording``) until ``stop()``; returns the recorder."""
+    def start_recording(self, kind: str, folder: Path | None = None, *, files: bool = True,
+                        taps: Sequence[Tap] = ()) -> Recorder:
+        """Record this loop to MCAP (``settings.recording``) until ``stop()``; returns the recorder.
+
+        ``files=False`` writes no file, only feeds ``taps`` (the Foxglove live server).
+        """
         if self.recorder is None:
             self.recorder = Recorder(
                 self.settings.recording, kind=kind, now_s=self.backend.now_s, folder=folder,
+                files=files, taps=taps,
                 metadata={"settings": self.settings.model_dump_json(), "simulated": str(self.simulated)},
                 status=self.status, events=lambda: self.supervisor.events,
                 jpeg_quality=self.settings.api.jpeg_quality,

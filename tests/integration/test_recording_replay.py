@@ -119,7 +119,8 @@ def test_export_writes_otb_sequences_and_bench_reads_a_recording(nanotrack_recor
     seq = load_dataset(tmp_path / "otb", "otb").sequences[0]
     first = next(i for i, f in enumerate(rec.frames) if f.record.init_box is not None)
     assert len(seq) == len(rec.frames) - first
-    assert np.allclose(seq.gt[0], np.asarray(rec.frames[first].record.init_box, float), atol=0.01)  # the operator's pick
+    # the first row is the operator's pick
+    assert np.allclose(seq.gt[0], np.asarray(rec.frames[first].record.init_box, float), atol=0.01)
     assert np.allclose(seq.gt[5], np.asarray(rec.frames[first + 5].record.truth_box, float), atol=0.01)
     assert seq.frames[0].read_bytes() == rec.frames[first].jpeg  # the JPEG as recorded
     out = tmp_path / "bench"

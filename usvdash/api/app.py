@@ -48,8 +48,15 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
             loop = make_loop()
         else:
             loop = LiveLoop(settings, sim_speed=sim_speed)
-            if settings.recording.enabled:
-                loop.start_recording("serve")
+            rec = settings.recording
+            if rec.enabled or rec.foxglove:
+                taps: list[Any] = []
+                if rec.foxglove:
+                    from usvdash.recording.foxglove_live import FoxgloveLive
+
+                    taps.append(FoxgloveLive(rec.foxglove_port))
+                    app.state.foxglove = taps[-1]
+                loop.start_recording("serve", files=rec.enabled, taps=taps)
         app.state.loop = loop
         app.state.scene = None
         if settings.api.enable_viser and make_loop is None:

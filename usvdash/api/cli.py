@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-record", action="store_true",
                         help="do not record this run (default: MCAP files in recording.folder)")
     parser.add_argument("--record-dir", help="folder for the recordings (default: recording.folder)")
+    parser.add_argument("--foxglove", nargs="?", type=int, const=-1, default=None, metavar="PORT",
+                        help="also serve the recorded topics live to Foxglove on ws://127.0.0.1:PORT"
+                             " (default port: recording.foxglove_port = 8765; no authentication: use an SSH tunnel)")
     parser.add_argument("--ssl-certfile", help="TLS certificate (needed to bind beyond loopback safely)")
     parser.add_argument("--ssl-keyfile", help="TLS private key")
 
@@ -49,6 +52,10 @@ def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
         settings = with_override(settings, "recording.enabled", False)
     if getattr(args, "record_dir", None):
         settings = with_override(settings, "recording.folder", args.record_dir)
+    if getattr(args, "foxglove", None) is not None:
+        settings = with_override(settings, "recording.foxglove", True)
+        if args.foxglove >= 0:
+            settings = with_override(settings, "recording.foxglove_port", args.foxglove)
     return settings
 
 
@@ -101,6 +108,9 @@ def run(args: argparse.Namespace) -> int:
     rec = settings.recording
     print(f"usvdash: recording to {rec.folder}/ (MCAP; --no-record to switch off)" if rec.enabled
           else "usvdash: not recording (--no-record)")
+    if rec.foxglove:
+        print(f"usvdash: Foxglove live view at ws://127.0.0.1:{rec.foxglove_port} (no authentication; from"
+              f" another machine: ssh -L {rec.foxglove_port}:127.0.0.1:{rec.foxglove_port} HOST)")
     scheme = "https" if tls else "http"
     print(f"usvdash: dashboard at {scheme}://{api.host}:{api.port}/ (log in with a token above); "
           f"API docs at /docs", flush=True)

@@ -16,11 +16,12 @@ from __future__ import annotations
 import base64
 import json
 import logging
+import math
 import queue
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,11 +43,18 @@ log = logging.getLogger(__name__)
 RESET_JUMP_S = 1.0
 """A loop clock this far behind the newest time seen is a restart, not two threads' jitter."""
 
+SCENE_INTERVAL_S = 0.1
+"""The 3D scene's poses are kept at 10 Hz (the control loop runs at 50)."""
+
 RESTART_GAP_S = 0.001
 """After a restart, the recording's time goes on this long after the newest time before it."""
 
 _COLORS = {"tracking": (0.1, 0.9, 0.2, 1.0), "doubtful": (1.0, 0.8, 0.0, 1.0), "lost": (1.0, 0.2, 0.2, 1.0),
            "none": (0.6, 0.6, 0.6, 1.0)}
+
+
+Tap = Callable[[str, int, bytes], None]
+"""Gets every recorded message: ``(topic, log_time_ns, JSON bytes)``."""
 
 
 @dataclass(frozen=True)
@@ -115,6 +123,9 @@ class Recorder:
         events: called on the recorder's thread; the supervisor's ``(t_s, text)`` events.
         jpeg_quality: for frames the loop hands over unencoded.
         folder: overrides ``settings.folder``.
+        files: write MCAP files (False: only the taps get the messages, e.g. ``serve --foxglove --no-record``).
+        taps: also called with every message ``(topic, log_time_ns, data)`` on the recorder's thread
+            (the Foxglove live server); closed with the recorder when they have ``close()``.
     """
 
     def __init__(
@@ -128,6 +139,8 @@ class Recorder:
         events: Callable[[], list[tuple[float, str]]] | None = None,
         jpeg_quality: int = 80,
         folder: Path | None = None,
+        files: bool = True,
+        taps: Sequence[Tap] = (),
     ) -> None:
         self.settings = settings
         self._queue: queue.Queue[tuple[str, int, Any]] = queue.Queue(maxsize=settings.queue_size)
@@ -140,6 +153,9 @@ class Recorder:
             max_total_bytes=settings.max_total_bytes, max_files=settings.max_files,
             flush_interval_s=settings.flush_interval_s, metadata={"kind": kind, **(metadata or {})},
         )
+        self._files = files
+        self._taps = tuple(taps)
+        self._scene_t_s = -float("inf")
         self._counts = _Counts()
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -215,8 +231,13 @@ class Recorder:
                 self._guarded(self._poll)
                 self._guarded(self._writer.tick)
         finally:
-            self._guarded(self._write_stats)
-            self._guarded(self._writer.close)
+            if self._files:
+                self._guarded(self._write_stats)
+                self._guarded(self._writer.close)
+            for tap in self._taps:
+                close = getattr(tap, "close", None)
+                if callable(close):
+                    close()
 
     def _guarded(self, fn: Callable[..., None], *args: Any) -> None:
         if self._error is not None:
@@ -227,8 +248,20 @@ class Recorder:
             log.exception("recording failed; no more messages are written")
             self._error = f"recording: {exc}"
 
+    def _writer_write(self, topic: str, log_ns: int, publish_ns: int, data: bytes) -> None:
+        if self._files:
+            self._writer.write(topic, log_ns, publish_ns, data)
+        else:
+            self._writer.counts[topic] += 1
+            self._writer.messages += 1
+        for tap in self._taps:
+            try:
+                tap(topic, log_ns, data)
+            except Exception:  # a live viewer's trouble never stops the recording
+                log.exception("recording tap %r failed", tap)
+
     def _emit(self, topic: R.Topic, t_s: float, publish_ns: int, data: bytes) -> None:
-        self._writer.write(topic.name, self._clock.to_ns(t_s), publish_ns, data)
+        self._writer_write(topic.name, self._clock.to_ns(t_s), publish_ns, data)
 
     def _write_item(self, kind: str, publish_ns: int, payload: Any) -> None:
         if kind == "frame":
@@ -252,10 +285,10 @@ class Recorder:
         stamp = {"sec": stamp_ns // 1_000_000_000, "nsec": stamp_ns % 1_000_000_000}
         image_msg = {"timestamp": stamp, "frame_id": "camera", "format": "jpeg",
                      "data": base64.b64encode(jpeg).decode("ascii")}
-        self._writer.write(R.IMAGE.name, stamp_ns, publish_ns, json.dumps(image_msg).encode())
-        self._writer.write(R.ANNOTATIONS.name, stamp_ns, publish_ns,
+        self._writer_write(R.IMAGE.name, stamp_ns, publish_ns, json.dumps(image_msg).encode())
+        self._writer_write(R.ANNOTATIONS.name, stamp_ns, publish_ns,
                            json.dumps(_annotations(rec, stamp)).encode())
-        self._writer.write(R.FRAME.name, stamp_ns, publish_ns, rec.model_dump_json().encode())
+        self._writer_write(R.FRAME.name, stamp_ns, publish_ns, rec.model_dump_json().encode())
 
     def _write_period(self, publish_ns: int, p: PeriodItem) -> None:
         t = p.t_s
@@ -274,6 +307,35 @@ class Recorder:
         if p.telemetry is not None:
             tel = Telemetry.model_validate(p.telemetry)
             self._emit(R.TELEMETRY, t, publish_ns, tel.model_dump_json().encode())
+            if self._scene_due(t):
+                self._write_scene(t, publish_ns, tel)
+
+    def _scene_due(self, t_s: float) -> bool:
+        if t_s < self._scene_t_s or t_s - self._scene_t_s >= SCENE_INTERVAL_S:
+            self._scene_t_s = t_s
+            return True
+        return False
+
+    def _write_scene(self, t_s: float, publish_ns: int, tel: Telemetry) -> None:
+        """The boats' poses as frames (``/tf``: world -> usv, world -> target) and boxes (``/scene``)."""
+        ns = self._clock.to_ns(t_s)
+        stamp = {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+        poses = {name: pose for name, pose in (("usv", tel.usv), ("target", tel.target)) if pose is not None}
+        if not poses:
+            return
+        transforms = [{"timestamp": stamp, "parent_frame_id": "world", "child_frame_id": name,
+                       "translation": {"x": p.x_m, "y": p.y_m, "z": 0.0},
+                       "rotation": {"x": 0.0, "y": 0.0, "z": math.sin(p.psi_rad / 2), "w": math.cos(p.psi_rad / 2)}}
+                      for name, p in poses.items()]
+        self._writer_write(R.TF.name, ns, publish_ns, json.dumps({"transforms": transforms}).encode())
+        colors = {"usv": {"r": 1.0, "g": 0.6, "b": 0.1, "a": 1.0}, "target": {"r": 0.9, "g": 0.9, "b": 0.9, "a": 1.0}}
+        entities = [{"timestamp": stamp, "frame_id": name, "id": name, "lifetime": {"sec": 0, "nsec": 0},
+                     "frame_locked": True,
+                     "cubes": [{"pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.2},
+                                         "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                                "size": {"x": 1.5 if name == "usv" else 2.0, "y": 0.8, "z": 0.4},
+                                "color": colors[name]}]} for name in poses]
+        self._writer_write(R.SCENE.name, ns, publish_ns, json.dumps({"deletions": [], "entities": entities}).encode())
 
     def _poll(self) -> None:
         now_ns = time.time_ns()

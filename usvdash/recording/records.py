@@ -127,6 +127,8 @@ THRUST = Topic("/usvdash/thrust", "usvdash.Thrust", schemas.model_schema(ThrustR
 TELEMETRY = Topic("/usvdash/telemetry", "usvdash.Telemetry", schemas.model_schema(Telemetry))
 EVENTS = Topic("/usvdash/events", "usvdash.Event", schemas.model_schema(EventRecord))
 STATUS = Topic("/usvdash/status", "usvdash.Status", schemas.model_schema(Status))
+TF = Topic("/tf", "foxglove.FrameTransforms", schemas.FRAME_TRANSFORMS)
+SCENE = Topic("/scene", "foxglove.SceneUpdate", schemas.SCENE_UPDATE)
 
 TOPICS: tuple[Topic, ...] = (IMAGE, ANNOTATIONS, FRAME, NAV, SETPOINT, WRENCH, THRUST, TELEMETRY,
-                             EVENTS, STATUS)
+                             EVENTS, STATUS, TF, SCENE)

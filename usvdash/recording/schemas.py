@@ -74,6 +74,43 @@ IMAGE_ANNOTATIONS: dict[str, Any] = {
 
 LINE_LOOP = 2
 
+_VEC3 = {"type": "object", "title": "foxglove.Vector3",
+         "properties": {k: {"type": "number"} for k in ("x", "y", "z")}}
+_QUAT = {"type": "object", "title": "foxglove.Quaternion",
+         "properties": {k: {"type": "number"} for k in ("x", "y", "z", "w")}}
+
+FRAME_TRANSFORMS: dict[str, Any] = {
+    "title": "foxglove.FrameTransforms",
+    "description": "An array of FrameTransform messages",
+    "type": "object",
+    "properties": {"transforms": {"type": "array", "items": {
+        "type": "object", "title": "foxglove.FrameTransform",
+        "properties": {"timestamp": _TIME, "parent_frame_id": {"type": "string"},
+                       "child_frame_id": {"type": "string"}, "translation": _VEC3, "rotation": _QUAT}}}},
+}
+
+SCENE_UPDATE: dict[str, Any] = {
+    "title": "foxglove.SceneUpdate",
+    "description": "An update to the entities displayed in a 3D scene",
+    "type": "object",
+    "properties": {
+        "deletions": {"type": "array", "items": {"type": "object"}},
+        "entities": {"type": "array", "items": {
+            "type": "object", "title": "foxglove.SceneEntity",
+            "properties": {
+                "timestamp": _TIME, "frame_id": {"type": "string"}, "id": {"type": "string"},
+                "lifetime": {"type": "object", "properties": {"sec": {"type": "integer"},
+                                                              "nsec": {"type": "integer"}}},
+                "frame_locked": {"type": "boolean"},
+                "cubes": {"type": "array", "items": {
+                    "type": "object", "title": "foxglove.CubePrimitive",
+                    "properties": {"pose": {"type": "object", "title": "foxglove.Pose",
+                                            "properties": {"position": _VEC3, "orientation": _QUAT}},
+                                   "size": _VEC3, "color": _COLOR}}},
+            }}},
+    },
+}
+
 
 def model_schema(model: type[BaseModel]) -> dict[str, Any]:
     """``model``'s JSON schema with every ``$ref`` replaced by its definition."""

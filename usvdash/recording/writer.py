@@ -58,8 +58,7 @@ class RotatingWriter:
         metadata: dict[str, str] | None = None,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
+        self.folder = Path(folder)  # created with the first file
         self.prefix = prefix
         self.topics = tuple(topics)
         self.max_file_bytes, self.max_file_s = max_file_bytes, max_file_s
@@ -125,6 +124,7 @@ class RotatingWriter:
     def _rotate(self) -> None:
         self._finish()
         self._retain()
+        self.folder.mkdir(parents=True, exist_ok=True)
         self._index += 1
         stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
         path = self.folder / f"{self.prefix}-{stamp}-{self._index:03d}.mcap"

@@ -148,7 +148,7 @@ class LiveLoop:
         self._pick: Box | None = None  # the operator's pick, until a frame initialises the tracker
 
     def start_recording(self, kind: str, folder: Path | None = None, *, files: bool = True,
-                        taps: Sequence[Tap] = ()) -> Recorder:
+                        taps: Sequence[Tap] = (), blocking: bool = False) -> Recorder:
         """Record this loop to MCAP (``settings.recording``) until ``stop()``; returns the recorder.
 
         ``files=False`` writes no file, only feeds ``taps`` (the Foxglove live server).
@@ -156,7 +156,7 @@ class LiveLoop:
         if self.recorder is None:
             self.recorder = Recorder(
                 self.settings.recording, kind=kind, now_s=self.backend.now_s, folder=folder,
-                files=files, taps=taps,
+                files=files, taps=taps, blocking=blocking,
                 metadata={"settings": self.settings.model_dump_json(), "simulated": str(self.simulated)},
                 status=self.status, events=lambda: self.supervisor.events,
                 jpeg_quality=self.settings.api.jpeg_quality,
@@ -222,7 +222,9 @@ class LiveLoop:
         out = self.control.step(nav, setpoint, self.health(now_s), dt_s)
         self._last_control = out
         self.backend.advance(out.thrust, dt_s)
-        telemetry = self._publish_telemetry(out, nav) if self.publish else None
+        telemetry = self._telemetry(out, nav) if self.publish or self.recorder is not None else None
+        if self.publish and telemetry is not None:
+            self.bus.publish("telemetry", telemetry)
         if self.recorder is not None:
             self.recorder.period(PeriodItem(
                 t_s=now_s, nav=nav, setpoint=setpoint,
@@ -495,7 +497,7 @@ class LiveLoop:
         self.bus.publish("frame_meta", meta)
         return message
 
-    def _publish_telemetry(self, out: ControlOutput, nav: NavState | None) -> dict[str, Any]:
+    def _telemetry(self, out: ControlOutput, nav: NavState | None) -> dict[str, Any]:
         latest = self._latest
         g = latest.guidance if latest is not None else None
         poses = self._sim().poses() if self.simulated else None
@@ -515,7 +517,6 @@ class LiveLoop:
             usv=Pose(**usv) if usv else None,
             target=Pose(**poses["target"]) if poses else None,
         ).model_dump()
-        self.bus.publish("telemetry", telemetry)
         return telemetry
 
 

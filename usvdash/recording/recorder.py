@@ -126,6 +126,8 @@ class Recorder:
         files: write MCAP files (False: only the taps get the messages, e.g. ``serve --foxglove --no-record``).
         taps: also called with every message ``(topic, log_time_ns, data)`` on the recorder's thread
             (the Foxglove live server); closed with the recorder when they have ``close()``.
+        blocking: a full queue makes the loop wait instead of dropping (trials, which run on the
+            simulator's clock and must keep every frame; never for a live loop).
     """
 
     def __init__(
@@ -141,6 +143,7 @@ class Recorder:
         folder: Path | None = None,
         files: bool = True,
         taps: Sequence[Tap] = (),
+        blocking: bool = False,
     ) -> None:
         self.settings = settings
         self._queue: queue.Queue[tuple[str, int, Any]] = queue.Queue(maxsize=settings.queue_size)
@@ -154,6 +157,7 @@ class Recorder:
             flush_interval_s=settings.flush_interval_s, metadata={"kind": kind, **(metadata or {})},
         )
         self._files = files
+        self._blocking = blocking
         self._taps = tuple(taps)
         self._scene_t_s = -float("inf")
         self._counts = _Counts()
@@ -189,7 +193,10 @@ class Recorder:
                 self._counts.dropped[kind] += 1
             return
         try:
-            self._queue.put_nowait((kind, time.time_ns(), payload))
+            if self._blocking:
+                self._queue.put((kind, time.time_ns(), payload))
+            else:
+                self._queue.put_nowait((kind, time.time_ns(), payload))
         except queue.Full:
             with self._lock:
                 self._counts.dropped[kind] += 1

@@ -39,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="range RMS is taken after this time (s)")
     parser.add_argument("--speed-law", choices=["standoff", "paper"], default=None,
                         help="override pipeline.guidance.speed_law")
+    parser.add_argument("--no-record", action="store_true",
+                        help="do not record the runs (default: one MCAP per run in OUT/recordings/)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     settings = load_settings(getattr(args, "config", None))
     if args.speed_law:
         settings = with_override(settings, "pipeline.guidance.speed_law", args.speed_law)
+    if getattr(args, "no_record", False):
+        settings = with_override(settings, "recording.enabled", False)
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     if not args.lock_s >= 0:

@@ -42,8 +42,12 @@ VIS_CODES = {"visible": 0, "partly_out_of_view": 1, "too_small": 2, "out_of_view
 OPERATOR = "trial-operator"
 
 
-def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
-    """One closed-loop run; returns its time series (control rate ``ctl_*``, camera rate ``cam_*``)."""
+def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None) -> dict[str, np.ndarray]:
+    """One closed-loop run; returns its time series (control rate ``ctl_*``, camera rate ``cam_*``).
+
+    With ``record_dir`` the run is also recorded there as MCAP (``usvdash-trial-<key>-*.mcap``),
+    every frame and period (the loop waits for the recorder rather than drop).
+    """
     from usvdash.live import LiveLoop, build_backend
     from usvdash.pipeline.trackers.switching import SwitchableTracker
 
@@ -57,6 +61,8 @@ def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
         tracker = SwitchableTracker(spec.tracker, **params)
     s = s.model_copy(update={"control": s.control.model_copy(update={"controller": spec.controller})})
     loop = LiveLoop(s, backend=backend, clock=backend.now_s, tracker=tracker, publish=False)
+    if record_dir is not None:
+        loop.start_recording(f"trial-{spec.key}", folder=record_dir, blocking=True)
     first_box = backend.truth_box()
     if first_box is None:
         raise ConfigError(f"trial {spec.key}: the target is not in view at t = 0")
@@ -102,6 +108,8 @@ def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
         for key, value in zip(ctl, row, strict=True):
             ctl[key][k] = value
     loop.backend.close()
+    if loop.recorder is not None:
+        loop.recorder.close()
     series = {f"ctl_{k}": v for k, v in ctl.items()}
     series.update({f"cam_{k}": np.asarray(v, dtype=float) for k, v in cam.items()})
     series["meta_standoff_m"] = np.asarray(s.pipeline.guidance.standoff_m)
@@ -116,7 +124,8 @@ def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
 def _run_to_file(spec: TrialSpec, settings: Settings, path: Path) -> str | None:
     """Worker: run and save; returns None, or the traceback text of a failed run."""
     try:
-        series = run_one(spec, settings)
+        record_dir = path.parent.parent / "recordings" if settings.recording.enabled else None
+        series = run_one(spec, settings, record_dir)
         tmp = path.with_suffix(".tmp.npz")
         arrays: dict[str, Any] = dict(series)  # numpy's stub reads ** as its allow_pickle flag
         np.savez_compressed(tmp, **arrays)

@@ -152,3 +152,32 @@ def test_log_times_keep_increasing_when_the_loop_clock_restarts(tmp_path: Path) 
     times = [m.log_time_ns for m in iter_messages(rec.files[0], [R.THRUST.name])]
     assert len(times) == 7
     assert all(b > a for a, b in zip(times, times[1:], strict=False))
+
+
+def _leaves(node: object) -> list[str]:
+    if isinstance(node, str):
+        return [node]
+    assert isinstance(node, dict)
+    return _leaves(node["first"]) + _leaves(node["second"])
+
+
+def test_the_foxglove_layout_shows_only_recorded_topics_and_fields() -> None:
+    from usvdash.payloads import Telemetry
+
+    layout = json.loads((Path(__file__).resolve().parents[2] / "docs/foxglove/usvdash-layout.json").read_text())
+    panels = layout["configById"]
+    assert sorted(_leaves(layout["layout"])) == sorted(panels)
+    topics = {t.name for t in R.TOPICS}
+    fields = {R.TELEMETRY.name: set(Telemetry.model_fields), R.THRUST.name: set(R.ThrustRecord.model_fields),
+              R.WRENCH.name: set(R.WrenchRecord.model_fields)}
+    assert panels["Image!video"]["imageMode"]["imageTopic"] == R.IMAGE.name
+    assert set(panels["Image!video"]["imageMode"]["annotations"]) == {R.ANNOTATIONS.name}
+    for key, cfg in panels.items():
+        if key.startswith("Plot!"):
+            for path in cfg["paths"]:
+                topic, field = path["value"].split(".", 1)
+                assert topic in fields and field in fields[topic], path["value"]
+        if key.startswith("RawMessages!"):
+            assert cfg["topicPath"] in topics
+        if key.startswith("3D!"):
+            assert set(cfg["topics"]) <= topics

@@ -128,3 +128,37 @@ def test_export_writes_otb_sequences_and_bench_reads_a_recording(nanotrack_recor
                  "--workers", "0", "--no-progress"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert "nanotrack" in json.dumps(summary)
+
+
+def test_the_live_loop_runs_another_tracker_on_a_played_recording_open_loop(tmp_path: Path) -> None:
+    import time
+
+    from usvdash.recording.rerun_live import OPEN_LOOP, ReplayLoop
+    from usvdash.recording.rerun import recording_settings
+
+    path = record_sim_run(tmp_path, "csrt", 4.0, pick=False)
+    rec = open_recording(path)
+    settings = recording_settings(rec).model_copy()
+    loop = ReplayLoop(settings, rec, speed=1.0)
+    loop.start()
+    try:
+        deadline = time.monotonic() + 20
+        while loop.frame_size() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        latest = loop._latest
+        assert latest is not None and latest.truth_box is not None
+        loop.select_target("op", latest.truth_box)
+        while not loop.perception.target_selected and time.monotonic() < deadline:
+            time.sleep(0.02)
+        seq0 = latest.seq
+        while (loop._latest is None or loop._latest.seq < seq0 + 10) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        status = loop.status()
+        assert OPEN_LOOP in (status["fault"] or "")
+        assert status["track_state"] in ("tracking", "doubtful")
+        assert loop.replay_state()["mode"] == "rerun"
+        state = loop.replay_control(seek_s=0.5, playing=False)
+        assert abs(state["t_s"] - 0.5) < 1e-6 and state["playing"] is False
+        assert not loop.perception.target_selected  # a seek forgets the target
+    finally:
+        loop.stop()

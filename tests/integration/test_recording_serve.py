@@ -137,6 +137,7 @@ def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path) -> Non
     # usvdash's reader (on the mcap library's stream reader) stops at the torn tail
     messages = list(iter_messages(files[0]))
     last_ns = max(m.publish_time_ns for m in messages)
+    print(f"SIGKILL: the newest message read back is {(kill_ns - last_ns) / 1e9:.3f} s older than the kill")
     assert kill_ns - last_ns <= 1_000_000_000, f"lost {(kill_ns - last_ns) / 1e9:.2f} s"
     topics = {m.topic for m in messages}
     assert {R.IMAGE.name, R.FRAME.name, R.NAV.name, R.THRUST.name, R.TELEMETRY.name} <= topics

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import uvicorn
 
@@ -20,6 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", type=int, help="port (default: api.port = 8000)")
     parser.add_argument("--speed", type=float, default=1.0, help="playback speed, 0.05-20 (default 1)")
     parser.add_argument("--paused", action="store_true", help="start paused at the beginning")
+    parser.add_argument("--tracker", help="re-run this tracker on the recording through the live loop"
+                        " (pick the target on the page; open loop: the boat moves as recorded)")
+    parser.add_argument("--controller", help="with --tracker: the controller (default: the recording's)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,17 +36,33 @@ def run(args: argparse.Namespace) -> int:
     if not recording.frames:
         raise ConfigError(f"recording '{path}' has no camera frames")
     settings = load_settings(args.config)
-    for dotted, value in (("api.host", args.host), ("api.port", args.port)):
+    if args.tracker or args.controller:
+        from usvdash.recording.rerun import recording_settings
+
+        settings = recording_settings(recording)  # guidance and supervisor as they were
+        settings = with_override(settings, "recording.enabled", False)
+        settings = with_override(settings, "api.enable_viser", False)
+    for dotted, value in (("api.host", args.host), ("api.port", args.port),
+                          ("pipeline.tracker", args.tracker), ("control.controller", args.controller)):
         if value is not None:
             settings = with_override(settings, dotted, value)
     player_args = {"speed": args.speed, "playing": not args.paused}
     ReplayPlayer(recording, **player_args)  # checks the speed before the server starts
+    make_loop: Callable[[], Any] = lambda: ReplayPlayer(recording, **player_args)  # noqa: E731
+    if args.tracker or args.controller:
+        from usvdash.recording.rerun_live import ReplayLoop
+
+        def make_loop() -> Any:
+            loop = ReplayLoop(settings, recording, speed=args.speed)
+            if args.paused:
+                loop.replay_control(playing=False)
+            return loop
     auth = _authenticator(settings)
     api = settings.api
     state = "complete" if recording.complete else "cut short (read up to its last whole chunk)"
     print(f"usvdash: replaying {path} ({recording.duration_s:.1f} s, {len(recording.frames)} frames, {state})")
     print(f"usvdash: dashboard at http://{api.host}:{api.port}/ (log in with a token above)", flush=True)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    app = create_app(settings, auth, make_loop=lambda: ReplayPlayer(recording, **player_args))
+    app = create_app(settings, auth, make_loop=make_loop)
     uvicorn.run(app, host=api.host, port=api.port, log_level="warning", ws_per_message_deflate=False)
     return 0

@@ -20,6 +20,9 @@ NAV_SOURCES.register("sim", PluginSpec(
 NAV_SOURCES.register("scripted", PluginSpec(
     "usvdash.pipeline.nav.scripted", "ScriptedNav", "a constant state or a table of samples",
 ))
+NAV_SOURCES.register("recording", PluginSpec(
+    "usvdash.recording.replay", "RecordingNav", "an MCAP recording's navigation, played back",
+))
 NAV_SOURCES.register("replay", PluginSpec(
     "usvdash.pipeline.nav.scripted", "ReplayNav", "a logged telemetry CSV played back",
 ))

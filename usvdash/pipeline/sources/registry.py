@@ -23,6 +23,9 @@ SOURCES.register("video", PluginSpec(
 SOURCES.register("images", PluginSpec(
     "usvdash.pipeline.sources.images", "ImageFolderSource", "a folder of images at a set fps",
 ))
+SOURCES.register("recording", PluginSpec(
+    "usvdash.recording.replay", "RecordingFrames", "an MCAP recording's frames, played on the wall clock",
+))
 SOURCES.register("camera", PluginSpec(
     "usvdash.pipeline.sources.camera", "CameraSource",
     "a live camera: device index, RTSP/HTTP URL, or a file played in real time",

@@ -39,8 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="range RMS is taken after this time (s)")
     parser.add_argument("--speed-law", choices=["standoff", "paper"], default=None,
                         help="override pipeline.guidance.speed_law")
-    parser.add_argument("--no-record", action="store_true",
-                        help="do not record the runs (default: one MCAP per run in OUT/recordings/)")
+    parser.add_argument("--record", action="store_true",
+                        help="record every run as MCAP in OUT/recordings/ (off by default: it makes a run"
+                             " several times slower, since a trial keeps every frame; docs/recording.md)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,8 +55,8 @@ def run(args: argparse.Namespace) -> int:
     settings = load_settings(getattr(args, "config", None))
     if args.speed_law:
         settings = with_override(settings, "pipeline.guidance.speed_law", args.speed_law)
-    if getattr(args, "no_record", False):
-        settings = with_override(settings, "recording.enabled", False)
+    # serve records by default, a trial only when asked (recording.enabled is the serve default)
+    settings = with_override(settings, "recording.enabled", bool(getattr(args, "record", False)))
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     if not args.lock_s >= 0:

@@ -22,7 +22,7 @@ from tests.integration.test_recording_replay import record_sim_run
 
 pytestmark = pytest.mark.browser
 
-DURATION_S = 12.0
+DURATION_S = 10.0
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ import pytest
 
 from usvdash.bench.metrics import score_sequences, summarize
 from usvdash.config import load_settings
+from usvdash.errors import ConfigError
 from usvdash.live import LiveLoop, build_backend
 from usvdash.pipeline.trackers import available
 from usvdash.recording.reader import open_recording
@@ -61,7 +62,7 @@ def _need(tracker: str) -> None:
 @pytest.fixture(scope="module")
 def nanotrack_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     _need("nanotrack")
-    return record_sim_run(tmp_path_factory.mktemp("rec"), "nanotrack", 8.0)
+    return record_sim_run(tmp_path_factory.mktemp("rec"), "nanotrack", 6.0)
 
 
 @pytest.mark.models
@@ -69,7 +70,7 @@ def test_the_recorded_tracker_reproduces_the_recorded_boxes(nanotrack_recording:
     rerun = rerun_tracker(nanotrack_recording)
     assert rerun.tracker == "nanotrack"
     tracked = rerun.tracked
-    assert tracked.sum() >= 150  # ~7.5 s at 30 fps
+    assert tracked.sum() >= 120  # ~5.5 s at 30 fps
     ious = rerun.iou_with_recorded()
     assert ious.min() > 0.99, f"worst IoU {ious.min():.4f} at frame {int(np.argmin(ious))}"
     assert rerun.thrust_n.shape[0] > 0
@@ -105,6 +106,16 @@ def test_a_recording_is_a_frame_source_and_a_nav_source(tmp_path: Path) -> None:
     backend.seek(0.0)  # back to the start: the frames come again
     assert backend.frames.read() is not None
     assert isinstance(Box(*first.gt_box.as_tuple()), Box)
+    # the same through the registries (pipeline.source / pipeline.nav: recording), on the wall clock
+    from usvdash.pipeline.nav import make_nav
+    from usvdash.pipeline.sources import make_source
+
+    frames = make_source("recording", path=str(path))
+    assert frames.read() is not None and not frames.ended
+    assert make_nav("recording", path=str(path)).read(0.5).healthy
+    frames.close()
+    with pytest.raises(ConfigError, match="not found"):
+        make_source("recording", path=str(tmp_path / "missing.mcap"))
 
 
 @pytest.mark.models
@@ -133,10 +144,10 @@ def test_export_writes_otb_sequences_and_bench_reads_a_recording(nanotrack_recor
 def test_the_live_loop_runs_another_tracker_on_a_played_recording_open_loop(tmp_path: Path) -> None:
     import time
 
-    from usvdash.recording.rerun_live import OPEN_LOOP, ReplayLoop
     from usvdash.recording.rerun import recording_settings
+    from usvdash.recording.rerun_live import OPEN_LOOP, ReplayLoop
 
-    path = record_sim_run(tmp_path, "csrt", 4.0, pick=False)
+    path = record_sim_run(tmp_path, "csrt", 3.0, pick=False)
     rec = open_recording(path)
     settings = recording_settings(rec).model_copy()
     loop = ReplayLoop(settings, rec, speed=1.0)

@@ -54,10 +54,11 @@ def test_a_30_s_serve_run_reads_back_with_every_topic(tmp_path: Path, monkeypatc
             status = c.get("/api/status").json()
             assert status["recording"]["messages"] > 0
             assert status["recording"]["error"] is None
-        published = {R.IMAGE.name: loop.bus.version("video"), R.TELEMETRY.name: loop.bus.version("telemetry")}
     finally:
         with pytest.raises(StopIteration):
             next(gen)  # stops uvicorn, the loop and the recorder (the file is finished)
+    # what the loop published on its bus over the whole run (the loop has stopped)
+    published = {R.IMAGE.name: loop.bus.version("video"), R.TELEMETRY.name: loop.bus.version("telemetry")}
     stats = loop.recorder.stats()
     files = sorted(tmp_path.glob("*.mcap"))
     assert len(files) == 1

@@ -115,6 +115,7 @@ function startDashboard(r) {
   });
   alarm = new Alarm($('alarm'), stats);
   const plots = new Plots(stats);
+  stats.plots = plots;  // the replay timeline refills the plots after a seek (js/replay.js)
 
   // ?ack=1: the server adapts this viewer's video to its link from the acks (docs/api.md).
   const videoSocket = new ReconnectingSocket('/ws/video?ack=1', {
@@ -133,6 +134,7 @@ function startDashboard(r) {
       try { msg = JSON.parse(d); } catch { return; }
       if (msg.type !== 'telemetry') return;
       stats.telemetryCount += 1;
+      stats.lastTelemetryT = msg.t_s;
       plots.push(msg);
       if (msg.status) onStatus(msg.status);
     },

@@ -11,8 +11,9 @@ import contextlib
 import logging
 import os
 import sys
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -20,7 +21,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from usvdash import __version__
-from usvdash.api import routes, sockets, vizproxy
+from usvdash.api import replay, routes, sockets, vizproxy
 from usvdash.api.auth import Authenticator
 from usvdash.api.connections import Connections, end_client
 from usvdash.api.errors import validation_error
@@ -59,16 +60,35 @@ async def _end_sessions(app: FastAPI) -> None:
             await end_client(app, principal.client_id, "session expired")
 
 
-def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.0) -> FastAPI:
-    """Build the app. The loop is created and started in the lifespan, not here."""
+def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.0,
+               make_loop: Callable[[], Any] | None = None) -> FastAPI:
+    """Build the app. The loop is created and started in the lifespan, not here.
+
+    Args:
+        make_loop: builds what the API drives instead of a ``LiveLoop`` (``usvdash replay``: a
+            ``ReplayPlayer``); it is not recorded and has no 3D scene.
+    """
     api = settings.api
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        loop = LiveLoop(settings, sim_speed=sim_speed)
+        loop: Any
+        if make_loop is not None:
+            loop = make_loop()
+        else:
+            loop = LiveLoop(settings, sim_speed=sim_speed)
+            rec = settings.recording
+            if rec.enabled or rec.foxglove:
+                taps: list[Any] = []
+                if rec.foxglove:
+                    from usvdash.recording.foxglove_live import FoxgloveLive
+
+                    taps.append(FoxgloveLive(rec.foxglove_port))
+                    app.state.foxglove = taps[-1]
+                loop.start_recording("serve", files=rec.enabled, taps=taps)
         app.state.loop = loop
         app.state.scene = None
-        if api.enable_viser:
+        if api.enable_viser and make_loop is None:
             from usvdash.viz.scene import Scene3D
 
             cam = settings.sim.camera
@@ -107,6 +127,7 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
     app.add_middleware(BodyLimitMiddleware, max_bytes=api.max_body_bytes)
     app.add_middleware(HostCheckMiddleware, allowed=allowed_host_names(api.host, api.allowed_hosts))
     app.add_exception_handler(RequestValidationError, validation_error)
+    app.include_router(replay.router)
 
     @app.exception_handler(ConfigError)
     async def _config_error(request: Request, exc: ConfigError) -> JSONResponse:

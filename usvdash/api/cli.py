@@ -32,6 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sim-speed", type=float, default=1.0,
                         help="simulated seconds per wall-clock second (tests use > 1)")
     parser.add_argument("--no-viser", action="store_true", help="do not start the 3D scene")
+    parser.add_argument("--no-record", action="store_true",
+                        help="do not record this run (default: MCAP files in recording.folder)")
+    parser.add_argument("--record-dir", help="folder for the recordings (default: recording.folder)")
+    parser.add_argument("--foxglove", nargs="?", type=int, const=-1, default=None, metavar="PORT",
+                        help="also serve the recorded topics live to Foxglove on ws://127.0.0.1:PORT"
+                             " (default port: recording.foxglove_port = 8765; no authentication: use an SSH tunnel)")
     parser.add_argument("--ssl-certfile", help="TLS certificate (needed to bind beyond loopback safely)")
     parser.add_argument("--ssl-keyfile", help="TLS private key")
 
@@ -47,6 +53,14 @@ def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
             settings = with_override(settings, dotted, value)
     if args.no_viser:
         settings = with_override(settings, "api.enable_viser", False)
+    if getattr(args, "no_record", False):
+        settings = with_override(settings, "recording.enabled", False)
+    if getattr(args, "record_dir", None):
+        settings = with_override(settings, "recording.folder", args.record_dir)
+    if getattr(args, "foxglove", None) is not None:
+        settings = with_override(settings, "recording.foxglove", True)
+        if args.foxglove >= 0:
+            settings = with_override(settings, "recording.foxglove_port", args.foxglove)
     return settings
 
 
@@ -114,6 +128,12 @@ def run(args: argparse.Namespace) -> int:
     sock = bind(api.host, api.port)
     port = sock.getsockname()[1]
     auth = _authenticator(settings)
+    rec = settings.recording
+    print(f"usvdash: recording to {rec.folder}/ (MCAP; --no-record to switch off)" if rec.enabled
+          else "usvdash: not recording (--no-record)")
+    if rec.foxglove:
+        print(f"usvdash: Foxglove live view at ws://127.0.0.1:{rec.foxglove_port} (no authentication; from"
+              f" another machine: ssh -L {rec.foxglove_port}:127.0.0.1:{rec.foxglove_port} HOST)")
     scheme = "https" if tls else "http"
     print(f"usvdash: dashboard at {scheme}://{api.host}:{port}/ (log in with a token above); "
           f"API schema at /openapi.json", flush=True)

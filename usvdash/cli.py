@@ -22,6 +22,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "trial": ("usvdash.trials.cli", "closed-loop controller/tracker trials in the simulator"),
     "models": ("usvdash.pipeline.trackers.models_cli", "list, fetch and verify tracker model files"),
     "sheet": ("usvdash.sim.sheet_cli", "render a contact sheet of the simulator's conditions"),
+    "fake-autopilot": ("usvdash.fakeap.cli",
+                       "a fake ArduPilot boat on loopback: MAVLink + MJPEG camera (tests, demos)"),
 }
 
 

@@ -203,7 +203,7 @@ class PipelineSettings(_Section):
         None, description="camera calibration file (YAML/JSON: camera_matrix, dist_coeffs,"
         " image_size) for a non-simulated source"
     )
-    nav: str = Field("sim", description="navigation source: sim, scripted, replay")
+    nav: str = Field("sim", description="navigation source: sim, scripted, replay, mavlink")
     nav_params: dict[str, Any] = Field(default_factory=dict)
     tracker: str = "nanotrack"
     tracker_params: dict[str, Any] = Field(default_factory=dict)

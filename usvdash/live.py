@@ -28,6 +28,7 @@ from typing import Any
 from usvdash.config import Settings
 from usvdash.control import Mixer, available_controllers, make_controller
 from usvdash.control.actuators import make_actuator
+from usvdash.control.actuators.registry import ACTUATORS
 from usvdash.control.base import Controller
 from usvdash.control.loop import ControlLoop, ControlOutput
 from usvdash.control.supervisor import Supervisor, TrackingHealth
@@ -77,7 +78,10 @@ def build_backend(settings: Settings, *, seed: int | None = None, render: bool =
             params["intrinsics"] = intrinsics
         frames = make_source(p.source, **params)
     nav = make_nav(p.nav, **p.nav_params) if p.nav != SIM else None
-    actuator = make_actuator(c.actuator, **c.actuator_params) if c.actuator != SIM else None
+    actuator = None
+    if c.actuator != SIM:
+        injected = {"vehicle": settings.vehicle} if "vehicle" in ACTUATORS.spec(c.actuator).injected else {}
+        actuator = make_actuator(c.actuator, **c.actuator_params, **injected)
     if SIM in (p.source, p.nav, c.actuator):
         from usvdash.sim.backend import SimBackend
 

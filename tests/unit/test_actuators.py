@@ -201,11 +201,15 @@ def test_can_unopenable_interface_is_a_config_error() -> None:
 
 def test_mavlink_rc_override_over_real_udp() -> None:
     """A GCS-style link to a stand-in autopilot: a pymavlink socket on 127.0.0.1."""
-    mavutil = pytest.importorskip("pymavlink.mavutil")
+    pytest.importorskip("pymavlink.mavutil")
+    from usvdash.mavlink.link import mavutil as mavlink2
+
+    mavutil = mavlink2()  # MAVLink 2 framing, as the actuator's link speaks
     autopilot = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="ardupilotmega")
     port = autopilot.port.getsockname()[1]
     act = make_actuator(
-        "mavlink", connection=f"udpout:127.0.0.1:{port}", max_thrust_n=50.0, expiry_s=0.3
+        "mavlink", connection=f"udpout:127.0.0.1:{port}", max_thrust_n=50.0, expiry_s=0.3,
+        manage_modes=False,
     )
     assert isinstance(act, MavlinkActuator)
 

@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parents[2]
     ({"pipeline.tracker": "vittrack", "pipeline.tracker_params": {"tracking_score_threshold": 3.0}},
      r"pipeline\.tracker_params: tracker 'vittrack': tracking_score_threshold must be in \[0, 1\]"),
     ({"pipeline.source": "webcam"},
-     r"pipeline\.source: source 'webcam' unknown; choose one of: camera, images, sim, video"),
+     r"pipeline\.source: source 'webcam' unknown; choose one of: camera, images, mjpeg, sim, video"),
     ({"pipeline.source": "video"}, r"pipeline\.source_params: source 'video' needs parameter 'path'$"),
     ({"pipeline.source": "video", "pipeline.source_params": {"pth": "a.mp4"}},
      r"pipeline\.source_params: source 'video' has no parameter 'pth'; choose from: path, hfov_deg,"),

@@ -15,8 +15,8 @@ from usvdash.types import DvlReading, ImuReading, LidarReading, NavState
 
 
 def test_registry_lists_and_refuses_with_the_choices() -> None:
-    assert nav_names() == ["replay", "scripted", "sim"]
-    with pytest.raises(UnknownNameError, match="choose one of: replay, scripted, sim"):
+    assert nav_names() == ["mavlink", "replay", "scripted", "sim"]
+    with pytest.raises(UnknownNameError, match="choose one of: mavlink, replay, scripted, sim"):
         make_nav("gps")
     with pytest.raises(ConfigError, match="has no parameter 'heading'"):
         make_nav("scripted", heading=1.0)

@@ -48,7 +48,7 @@ def test_every_plug_point_is_on_the_one_registry() -> None:
     assert {"tracker", "controller", "source", "actuator"} <= set(REGISTRIES)
     assert REGISTRIES["tracker"].names()[:7] == ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "oracle"]
     assert REGISTRIES["controller"].names() == ["pid", "smc", "lqr"]
-    assert sorted(REGISTRIES["source"].names()) == ["camera", "images", "sim", "video"]
+    assert sorted(REGISTRIES["source"].names()) == ["camera", "images", "mjpeg", "sim", "video"]
     assert sorted(REGISTRIES["actuator"].names()) == ["can", "mavlink", "sim"]
 
 

@@ -58,7 +58,7 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_registry_lists_and_rejects_unknown() -> None:
-    assert source_names() == ["camera", "images", "sim", "video"]
+    assert source_names() == ["camera", "images", "mjpeg", "sim", "video"]
     with pytest.raises(UnknownNameError, match="source 'webcam' unknown; choose one of: camera"):
         make_source("webcam")
     with pytest.raises(ConfigError, match="'video' has no parameter 'pth'; choose from: path"):

@@ -18,7 +18,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from usvdash.control.actuators.registry import Actuator
+from usvdash.control.actuators.registry import Actuator, FollowsSupervisor
 from usvdash.control.base import Controller
 from usvdash.control.mixer import Mixer
 from usvdash.control.supervisor import GateDecision, Supervisor, TrackingHealth
@@ -96,6 +96,7 @@ class ControlLoop:
         with self._send_lock:
             decision = self.supervisor.step(auto, health, self.mixer)
             self._send(decision.thrust)
+            self._follow(decision.mode)
         return ControlOutput(self.last, wrench, decision, saturated, self.faults)
 
     def estop(self, client_id: str | None) -> None:
@@ -103,6 +104,7 @@ class ControlLoop:
         with self._send_lock:
             self.supervisor.estop(client_id)
             self._stop_actuator()
+            self._follow("estop")
 
     @property
     def faults(self) -> tuple[str, ...]:
@@ -150,6 +152,21 @@ class ControlLoop:
             log.exception("actuator send failed")
             self._faults["actuator"] = f"actuator: {exc}"
             self._stop_actuator()
+
+    def _follow(self, gate_mode: str) -> None:
+        """An autopilot follows the supervisor's mode (HOLD, disarm on e-stop); its fault is shown."""
+        if not isinstance(self.actuator, FollowsSupervisor):
+            return
+        try:
+            self.actuator.follow_supervisor(gate_mode)
+            fault = self.actuator.fault
+        except Exception as exc:
+            log.exception("actuator mode follow failed")
+            fault = f"{exc}"
+        if fault:
+            self._faults["autopilot"] = fault
+        else:
+            self._faults.pop("autopilot", None)
 
     def _stop_actuator(self) -> None:
         self.last = Thrust.zero()

@@ -21,6 +21,20 @@ class Actuator(Protocol):
     def stop(self) -> None: ...
 
 
+@runtime_checkable
+class FollowsSupervisor(Protocol):
+    """An actuator with its own modes (an autopilot): told each period what the supervisor decided.
+
+    The control loop calls ``follow_supervisor(gate_mode)`` after every gate decision and shows
+    ``fault`` (a refused mode change, say) on the page.
+    """
+
+    def follow_supervisor(self, gate_mode: str) -> None: ...
+
+    @property
+    def fault(self) -> str | None: ...
+
+
 ACTUATORS: Registry[Actuator] = Registry("actuator")
 """Each family's constructor keywords are its parameters (``control.actuator_params``)."""
 ACTUATORS.register("sim", PluginSpec(
@@ -34,8 +48,8 @@ ACTUATORS.register("can", PluginSpec(
 ))
 ACTUATORS.register("mavlink", PluginSpec(
     "usvdash.control.actuators.mavlink", "MavlinkActuator",
-    "an ArduPilot skid-steer boat via RC overrides over MAVLink (needs pymavlink)",
-    needs=("pymavlink",),
+    "an ArduPilot skid-steer boat over MAVLink: guided velocity targets or RC overrides",
+    needs=("pymavlink",), injected=("vehicle",),
 ))
 
 

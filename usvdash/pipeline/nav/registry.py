@@ -23,6 +23,11 @@ NAV_SOURCES.register("scripted", PluginSpec(
 NAV_SOURCES.register("replay", PluginSpec(
     "usvdash.pipeline.nav.scripted", "ReplayNav", "a logged telemetry CSV played back",
 ))
+NAV_SOURCES.register("mavlink", PluginSpec(
+    "usvdash.pipeline.nav.mavlink", "MavlinkNav",
+    "an ArduPilot autopilot over MAVLink (attitude, velocity, position, rangefinder)",
+    needs=("pymavlink",),
+))
 
 
 def nav_names() -> list[str]:

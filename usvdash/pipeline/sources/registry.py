@@ -27,6 +27,9 @@ SOURCES.register("camera", PluginSpec(
     "usvdash.pipeline.sources.camera", "CameraSource",
     "a live camera: device index, RTSP/HTTP URL, or a file played in real time",
 ))
+SOURCES.register("mjpeg", PluginSpec(
+    "usvdash.pipeline.sources.mjpeg", "MjpegSource", "an MJPEG stream over HTTP, newest frame only",
+))
 
 
 def source_names() -> list[str]:

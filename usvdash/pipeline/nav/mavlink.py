@@ -1,0 +1,238 @@
+"""Navigation from an ArduPilot autopilot over MAVLink: attitude, speed, position and ranges.
+
+Messages (REFERENCE.md 6) and what they give, converted once in ``usvdash.mavlink.frames``:
+
+| message | fields | NavState |
+|---|---|---|
+| ``ATTITUDE`` | roll, pitch, yaw (NED), yawspeed | ``psi_rad``, ``r_rad_s``, roll, pitch (``attitude``) |
+| ``LOCAL_POSITION_NED`` | x, y (N, E), vx, vy | ``x_m``, ``y_m`` (``position``); surge ``u_m_s`` (``speed``) |
+| ``GLOBAL_POSITION_INT`` | lat, lon, vx, vy | the same when no local position comes (from the first fix) |
+| ``VFR_HUD`` | groundspeed | ``sog_m_s``; ``u_m_s`` when no velocity comes |
+| ``DISTANCE_SENSOR`` | current_distance (cm), orientation 0 (forward) | ``range_m`` ahead (``range``) |
+| ``OBSTACLE_DISTANCE`` | 72 sectors (cm) clockwise from ``angle_offset`` | ``obstacles`` (range, bearing > 0 left) |
+| ``HEARTBEAT`` | custom_mode, base_mode | ``autopilot`` (mode, armed) |
+
+It asks the autopilot for each stream (``MAV_CMD_SET_MESSAGE_INTERVAL``, retried until
+acknowledged) and ages every group on arrival (monotonic). ``fault`` is set, and the control
+loop gives no autonomous thrust, when attitude or speed is older than ``stale_after_s`` or the
+autopilot's heartbeat older than ``heartbeat_timeout_s``.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+
+from usvdash.errors import ConfigError
+from usvdash.mavlink import frames
+from usvdash.mavlink.link import CommandTimeout, MavlinkLink, open_link
+from usvdash.mavlink.rover import is_armed, mode_name
+from usvdash.types import NavField, NavState
+
+DEFAULT_RATES_HZ: dict[str, float] = {
+    "ATTITUDE": 50.0, "LOCAL_POSITION_NED": 20.0, "GLOBAL_POSITION_INT": 5.0, "VFR_HUD": 10.0,
+    "DISTANCE_SENSOR": 20.0, "OBSTACLE_DISTANCE": 10.0, "HEARTBEAT": 1.0,
+}
+NO_OBSTACLE_CM = 65535  # OBSTACLE_DISTANCE: UINT16_MAX means "no information" in a sector
+
+
+@dataclass(frozen=True)
+class AutopilotState:
+    """What the autopilot's last ``HEARTBEAT`` said, and how old it is."""
+
+    mode: str
+    armed: bool
+    age_s: float
+
+
+class MavlinkNav:
+    """``NavSource`` on an ArduPilot link.
+
+    Args:
+        connection: pymavlink connection string; give the actuator the same one to share it.
+        stale_after_s: attitude or speed older than this is a fault (no autonomy).
+        range_stale_s: a range return older than this is dropped (``range_m`` None).
+        heartbeat_timeout_s: the autopilot's heartbeat older than this is a fault.
+        rates_hz: stream rates to ask for, by message name (defaults in ``DEFAULT_RATES_HZ``).
+        target_system, target_component: the autopilot's ids.
+        source_system, source_component: ours (a ground station, 255/190).
+        baud: serial connections only.
+    """
+
+    def __init__(
+        self,
+        connection: str = "udpout:127.0.0.1:14550",
+        *,
+        stale_after_s: float = 0.3,
+        range_stale_s: float = 0.5,
+        heartbeat_timeout_s: float = 3.0,
+        rates_hz: dict[str, float] | None = None,
+        target_system: int = 1,
+        target_component: int = 1,
+        source_system: int = 255,
+        source_component: int = 190,
+        baud: int = 115200,
+    ) -> None:
+        for field, value in (("stale_after_s", stale_after_s), ("range_stale_s", range_stale_s),
+                             ("heartbeat_timeout_s", heartbeat_timeout_s)):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"nav mavlink.{field} must be > 0, got {value!r}")
+        rates = dict(DEFAULT_RATES_HZ)
+        for name, hz in (rates_hz or {}).items():
+            if name not in DEFAULT_RATES_HZ:
+                raise ConfigError(f"nav mavlink.rates_hz: unknown message '{name}'; choose from: "
+                                  + ", ".join(DEFAULT_RATES_HZ))
+            if not (isinstance(hz, int | float) and hz > 0):
+                raise ConfigError(f"nav mavlink.rates_hz.{name} must be > 0, got {hz!r}")
+            rates[name] = float(hz)
+        self.stale_after_s = float(stale_after_s)
+        self.range_stale_s = float(range_stale_s)
+        self.heartbeat_timeout_s = float(heartbeat_timeout_s)
+        self.rates_hz = rates
+        self.link: MavlinkLink = open_link(
+            connection, source_system=source_system, source_component=source_component,
+            target_system=target_system, target_component=target_component, baud=baud,
+        )
+        self._origin: tuple[float, float] | None = None
+        self.streams_acknowledged: set[str] = set()
+        self.streams_refused: set[str] = set()
+        self._stop = threading.Event()
+        self._requester = threading.Thread(target=self._request_streams, name="mavlink-streams",
+                                           daemon=True)
+        self._requester.start()
+
+    # ------------------------------------------------------------------ NavSource
+    def read(self, now_s: float) -> NavState:
+        now = time.monotonic()
+        link = self.link
+        ages: list[tuple[NavField, float]] = []
+        psi = r = roll = pitch = 0.0
+        att = link.latest("ATTITUDE")
+        if att is not None:
+            msg, t = att
+            psi = frames.yaw_ned_to_psi(msg.yaw)
+            r = frames.rate_frd_to_flu(msg.yawspeed)
+            roll, pitch = frames.attitude_ned_to_flu(msg.roll, msg.pitch)
+            ages.append(("attitude", now - t))
+        x_m, y_m, vel, pos_age = self._position(now)
+        if x_m is not None:
+            ages.append(("position", pos_age))
+        u = 0.0
+        speed_age: float | None = None
+        sog: float | None = None
+        if vel is not None:
+            (vx, vy), speed_age = vel
+            u = frames.surge_from_enu(vx, vy, psi)
+            sog = math.hypot(vx, vy)
+        hud = link.latest("VFR_HUD")
+        if hud is not None:
+            sog = float(hud[0].groundspeed)
+            if speed_age is None or speed_age > self.stale_after_s:
+                u, speed_age = sog, now - hud[1]
+        if speed_age is not None:
+            ages.append(("speed", speed_age))
+        range_m = self._range(now)
+        if range_m is not None:
+            ages.append(("range", now - link.latest("DISTANCE_SENSOR")[1]))  # type: ignore[index]
+        return NavState(
+            t_s=now_s, psi_rad=psi, r_rad_s=r, roll_rad=roll, pitch_rad=pitch, u_m_s=u,
+            sog_m_s=sog, x_m=x_m, y_m=y_m, range_m=range_m,
+            range_bearing_rad=0.0 if range_m is not None else None,
+            obstacles=self._obstacles(now), ages_s=tuple(ages), fault=self._fault(now, ages),
+        )
+
+    def close(self) -> None:
+        if self._stop.is_set():
+            return
+        self._stop.set()
+        self._requester.join(timeout=2.0)
+        self.link.close()
+
+    @property
+    def autopilot(self) -> AutopilotState | None:
+        """Mode and arming from the autopilot's last heartbeat (None before the first)."""
+        hb = self.link.latest("HEARTBEAT")
+        if hb is None:
+            return None
+        msg, t = hb
+        return AutopilotState(mode_name(msg.custom_mode), is_armed(msg.base_mode),
+                              time.monotonic() - t)
+
+    # ------------------------------------------------------------------ pieces
+    def _position(self, now: float) -> tuple[float | None, float | None,
+                                             tuple[tuple[float, float], float] | None, float]:
+        """(x_m, y_m, ((vx, vy) ENU, age), position age), from the freshest of local and global."""
+        local = self.link.latest("LOCAL_POSITION_NED")
+        if local is not None and now - local[1] <= self.stale_after_s * 3:
+            m, t = local
+            x, y, _ = frames.ned_to_enu(m.x, m.y, m.z)
+            vx, vy, _ = frames.ned_to_enu(m.vx, m.vy, m.vz)
+            return x, y, ((vx, vy), now - t), now - t
+        glob = self.link.latest("GLOBAL_POSITION_INT")
+        if glob is None:
+            return None, None, None, 0.0
+        m, t = glob
+        lat, lon = m.lat * 1e-7, m.lon * 1e-7
+        if self._origin is None:
+            self._origin = (lat, lon)
+        x, y = frames.latlon_to_local_enu(lat, lon, *self._origin)
+        vx, vy, _ = frames.ned_to_enu(m.vx * 0.01, m.vy * 0.01, m.vz * 0.01)
+        return x, y, ((vx, vy), now - t), now - t
+
+    def _range(self, now: float) -> float | None:
+        got = self.link.latest("DISTANCE_SENSOR")
+        if got is None or now - got[1] > self.range_stale_s:
+            return None
+        m = got[0]
+        if int(m.orientation) != 0:  # MAV_SENSOR_ROTATION_NONE: forward
+            return None
+        if not (m.min_distance <= m.current_distance < m.max_distance):
+            return None  # out of range: nothing ahead
+        return float(m.current_distance) * 0.01
+
+    def _obstacles(self, now: float) -> tuple[tuple[float, float], ...]:
+        got = self.link.latest("OBSTACLE_DISTANCE")
+        if got is None or now - got[1] > self.range_stale_s:
+            return ()
+        m = got[0]
+        step_deg = float(m.increment_f) if m.increment_f > 0 else float(m.increment)
+        out = []
+        for i, d_cm in enumerate(m.distances):
+            if d_cm >= NO_OBSTACLE_CM or not (m.min_distance <= d_cm <= m.max_distance):
+                continue
+            bearing_frd = math.radians(float(m.angle_offset) + i * step_deg)
+            out.append((float(d_cm) * 0.01, frames.bearing_frd_to_flu(bearing_frd)))
+        return tuple(out)
+
+    def _fault(self, now: float, ages: list[tuple[NavField, float]]) -> str | None:
+        got = dict(ages)
+        problems = []
+        for group, message in (("attitude", "ATTITUDE"), ("speed", "velocity")):
+            age = got.get(group)  # type: ignore[call-overload]
+            if age is None:
+                problems.append(f"no {message} from the autopilot yet")
+            elif age > self.stale_after_s:
+                problems.append(f"no {message} for {age:.2f} s")
+        hb_age = self.link.age_s("HEARTBEAT", now)
+        if hb_age is not None and hb_age > self.heartbeat_timeout_s:
+            problems.append(f"no autopilot heartbeat for {hb_age:.1f} s")
+        return ("mavlink: " + "; ".join(problems)) if problems else None
+
+    def _request_streams(self) -> None:
+        """Ask for every stream until each is acknowledged (the autopilot may not be up yet)."""
+        ids = {name: getattr(self.link.mavlink, f"MAVLINK_MSG_ID_{name}") for name in self.rates_hz}
+        while not self._stop.is_set() and len(self.streams_acknowledged) < len(ids):
+            for name, msg_id in ids.items():
+                if name in self.streams_acknowledged or self._stop.is_set():
+                    continue
+                try:
+                    result = self.link.request_interval(msg_id, self.rates_hz[name], timeout_s=0.8)
+                except CommandTimeout:
+                    continue
+                self.streams_acknowledged.add(name)  # refused or not: asking again will not help
+                if not result.accepted:
+                    self.streams_refused.add(name)
+            self._stop.wait(0.5)
+

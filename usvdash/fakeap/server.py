@@ -180,7 +180,10 @@ class FakeAutopilot:
                 thrust = self.control.thrust(self.ap, self.world.usv, now)
                 self.world.step(thrust, dt_s)
                 self._record(now, thrust)
-            self._stream(now)
+            try:
+                self._stream(now)
+            except Exception:  # one bad message must not stop the boat's telemetry
+                log.exception("fake autopilot: telemetry failed")
             next_s += period
             delay = next_s - time.monotonic()
             if delay > 0:
@@ -309,7 +312,7 @@ class FakeAutopilot:
                                int(vxn * 100), int(vye * 100), 0, int(yaw_deg * 100) % 36000)
             else:
                 thrust = w.applied_thrust
-                throttle = int(max(-100, min(100, 100 * (thrust.left_n + thrust.right_n) / 100.0)))
+                throttle = int(min(100, abs(thrust.left_n + thrust.right_n)))  # % of 2 x 50 N, unsigned
                 self.link.send("vfr_hud", math.hypot(ve, vn), math.hypot(ve, vn), int(yaw_deg),
                                throttle, 0.0, 0.0)
         elif name == "DISTANCE_SENSOR":

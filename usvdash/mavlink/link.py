@@ -147,6 +147,11 @@ class MavlinkLink:
             self._listeners.append(callback)
         return callback
 
+    def remove_listener(self, callback: Callable[[Message], None]) -> None:
+        with self._lock:
+            if callback in self._listeners:
+                self._listeners.remove(callback)
+
     # ------------------------------------------------------------------ writing
     def send(self, name: str, *args: Any, **kwargs: Any) -> None:
         """``conn.mav.<name>_send(*args)``, one writer at a time; failures counted, not raised."""

@@ -9,8 +9,11 @@ shows it, each acknowledged within ``ack_timeout_s``:
 | supervisor | autopilot |
 |---|---|
 | ``estop`` | HOLD, then disarmed |
-| ``auto``, ``coast``, ``manual`` (driving) | ``drive_mode`` (GUIDED; MANUAL for RC overrides), armed |
-| anything else (``hold``, ``stale``, ``idle``: lost operator link, not armed) | HOLD |
+| ``auto``, ``coast``, ``manual``, ``stale`` | ``drive_mode`` (GUIDED; MANUAL for RC overrides), armed |
+| ``hold`` (a latched supervisor hold), ``idle`` (lost operator link, not armed) | HOLD |
+
+A stale frame gives zero thrust at once (zero targets: the boat stops) but keeps the drive mode,
+so a camera hiccup of a few frames does not cost two mode changes over a slow radio.
 
 A refusal (``COMMAND_ACK`` other than ACCEPTED) or a missing acknowledgement becomes ``fault``
 ("autopilot refused GUIDED: MAV_RESULT_DENIED"), shown on the page; the same request is tried
@@ -29,7 +32,7 @@ from usvdash.mavlink.rover import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODES, is_a
 
 log = logging.getLogger(__name__)
 
-DRIVING = ("auto", "coast", "manual")
+DRIVING = ("auto", "coast", "manual", "stale")
 
 
 @dataclass(frozen=True)
@@ -134,6 +137,9 @@ class AutopilotModes:
         now = time.monotonic()
         if self._settled.get(key, 0.0) > now or self._blocked.get(key, 0.0) > now:
             return
+        group = key.split(":")[0]
+        for other in [k for k in self._settled if k.startswith(group) and k != key]:
+            del self._settled[other]  # asking for something else: the old answer no longer holds
         try:
             result = self.link.command(command, *params, timeout_s=self.ack_timeout_s)
         except CommandTimeout as exc:

@@ -44,10 +44,10 @@ DriveMode = Literal["guided", "rc_override"]
 
 def steady_rate(force: float, lin: float, quad: float) -> float:
     """The ``x`` with ``lin x + quad |x| x = force`` (the speed a force holds against drag)."""
-    if quad <= 0.0:
-        return force / lin if lin > 0 else 0.0
-    mag = (-lin + math.sqrt(lin * lin + 4.0 * quad * abs(force))) / (2.0 * quad)
-    return math.copysign(mag, force)
+    den = lin + math.sqrt(lin * lin + 4.0 * max(quad, 0.0) * abs(force))
+    if den <= 0.0:
+        return 0.0  # no drag at all: no steady speed to give
+    return 2.0 * force / den  # the quadratic's root in the form that does not cancel
 
 
 class MavlinkActuator:

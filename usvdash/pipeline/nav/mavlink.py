@@ -24,6 +24,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass
+from typing import Any
 
 from usvdash.errors import ConfigError
 from usvdash.mavlink import frames
@@ -96,6 +97,8 @@ class MavlinkNav:
             target_system=target_system, target_component=target_component, baud=baud,
         )
         self._origin: tuple[float, float] | None = None
+        self._forward: tuple[Any, float] | None = None  # the newest forward DISTANCE_SENSOR
+        self.link.add_listener(self._on_message)
         self.streams_acknowledged: set[str] = set()
         self.streams_refused: set[str] = set()
         self._stop = threading.Event()
@@ -133,9 +136,11 @@ class MavlinkNav:
                 u, speed_age = sog, now - hud[1]
         if speed_age is not None:
             ages.append(("speed", speed_age))
-        range_m = self._range(now)
-        if range_m is not None:
-            ages.append(("range", now - link.latest("DISTANCE_SENSOR")[1]))  # type: ignore[index]
+        ranged = self._range(now)
+        range_m = None
+        if ranged is not None:
+            range_m = ranged[0]
+            ages.append(("range", ranged[1]))
         return NavState(
             t_s=now_s, psi_rad=psi, r_rad_s=r, roll_rad=roll, pitch_rad=pitch, u_m_s=u,
             sog_m_s=sog, x_m=x_m, y_m=y_m, range_m=range_m,
@@ -148,6 +153,7 @@ class MavlinkNav:
             return
         self._stop.set()
         self._requester.join(timeout=2.0)
+        self.link.remove_listener(self._on_message)
         self.link.close()
 
     @property
@@ -181,16 +187,20 @@ class MavlinkNav:
         vx, vy, _ = frames.ned_to_enu(m.vx * 0.01, m.vy * 0.01, m.vz * 0.01)
         return x, y, ((vx, vy), now - t), now - t
 
-    def _range(self, now: float) -> float | None:
-        got = self.link.latest("DISTANCE_SENSOR")
+    def _on_message(self, msg: Any) -> None:
+        """Keep the forward rangefinder's reading apart from others (down, rear) on the same id."""
+        if msg.get_type() == "DISTANCE_SENSOR" and int(msg.orientation) == 0:  # ROTATION_NONE
+            self._forward = (msg, time.monotonic())
+
+    def _range(self, now: float) -> tuple[float, float] | None:
+        """(range_m, age_s) of the forward rangefinder, or None (old, out of range, none)."""
+        got = self._forward
         if got is None or now - got[1] > self.range_stale_s:
             return None
         m = got[0]
-        if int(m.orientation) != 0:  # MAV_SENSOR_ROTATION_NONE: forward
-            return None
         if not (m.min_distance <= m.current_distance < m.max_distance):
             return None  # out of range: nothing ahead
-        return float(m.current_distance) * 0.01
+        return float(m.current_distance) * 0.01, now - got[1]
 
     def _obstacles(self, now: float) -> tuple[tuple[float, float], ...]:
         got = self.link.latest("OBSTACLE_DISTANCE")

@@ -1,0 +1,134 @@
+"""The ``mavlink`` navigation source against a pymavlink peer on 127.0.0.1."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from usvdash.errors import ConfigError
+from usvdash.pipeline.nav import make_nav
+from usvdash.pipeline.nav.mavlink import MavlinkNav
+
+from .mavlink_peer import Peer
+
+
+@pytest.fixture
+def peer() -> Iterator[Peer]:
+    p = Peer()
+    yield p
+    p.close()
+
+
+def test_asks_for_each_stream_and_converts_every_message(peer: Peer) -> None:
+    nav = make_nav("mavlink", connection=peer.url)
+    assert isinstance(nav, MavlinkNav)
+    try:
+        peer.wait_known()
+        deadline = time.monotonic() + 5
+        while len(nav.streams_acknowledged) < 7 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert nav.streams_acknowledged == {"ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
+                                            "VFR_HUD", "DISTANCE_SENSOR", "OBSTACLE_DISTANCE",
+                                            "HEARTBEAT"}
+        mav = peer.mavlink
+        asks = {int(m.param1): m.param2 for m in peer.messages("COMMAND_LONG")
+                if m.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL}
+        assert asks[mav.MAVLINK_MSG_ID_ATTITUDE] == pytest.approx(1e6 / 50)  # microseconds
+
+        before = nav.read(0.0)
+        assert before.fault is not None and "no ATTITUDE from the autopilot yet" in before.fault
+        assert not before.healthy and before.age_s("attitude") is None
+
+        # heading north (yaw 0), turning to starboard, port-up roll, nose-up pitch
+        peer.send("attitude", 0, 0.1, 0.05, 0.0, 0.0, 0.0, 0.2)
+        peer.send("local_position_ned", 0, 10.0, 5.0, 0.0, 1.5, 0.2, 0.0)  # 10 m N, 5 m E; going N
+        peer.send("vfr_hud", 1.5, 1.51, 0, 30, 0.0, 0.0)
+        peer.send("distance_sensor", 0, 20, 3000, 850, 0, 0, 0, 0)  # forward: 8.5 m
+        peer.send("distance_sensor", 0, 20, 3000, 200, 0, 1, 4, 0)  # rear-facing: ignored
+        sectors = [65535] * 72
+        sectors[6] = 1234  # 6 x 5 deg = 30 deg clockwise of the bow (starboard)
+        peer.send("obstacle_distance", 0, 0, sectors, 5, 20, 3000, 5.0, 0.0, mav.MAV_FRAME_BODY_FRD)
+        peer.send("heartbeat", mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 128 | 1,
+                  15, mav.MAV_STATE_ACTIVE)
+        deadline = time.monotonic() + 3
+        state = nav.read(1.0)
+        while time.monotonic() < deadline and (state.range_m is None or not state.obstacles
+                                               or nav.autopilot is None or state.fault):
+            time.sleep(0.01)
+            state = nav.read(1.0)
+        assert state.fault is None and state.healthy
+        assert state.t_s == 1.0
+        assert state.psi_rad == pytest.approx(math.pi / 2)  # north
+        assert state.r_rad_s == pytest.approx(-0.2)  # starboard turn: negative here
+        assert state.roll_rad == pytest.approx(0.1) and state.pitch_rad == pytest.approx(-0.05)
+        assert (state.x_m, state.y_m) == (pytest.approx(5.0), pytest.approx(10.0))  # east, north
+        assert state.u_m_s == pytest.approx(1.5)  # moving along the heading
+        assert state.sog_m_s == pytest.approx(1.51)
+        assert state.range_m == pytest.approx(8.5) and state.range_bearing_rad == 0.0
+        assert state.obstacles == (pytest.approx((12.34, -math.radians(30.0))),)
+        assert {g for g, _ in state.ages_s} == {"attitude", "position", "speed", "range"}
+        assert nav.autopilot is not None
+        assert (nav.autopilot.mode, nav.autopilot.armed) == ("GUIDED", True)
+
+        # ages grow while nothing comes; past stale_after_s the source reports a fault
+        a1 = state.age_s("attitude")
+        time.sleep(0.4)
+        later = nav.read(2.0)
+        assert later.age_s("attitude") is not None and a1 is not None
+        assert later.age_s("attitude") > a1 + 0.3  # type: ignore[operator]
+        assert later.fault is not None and "no ATTITUDE for" in later.fault
+        assert not later.healthy
+        assert later.range_m is not None  # range_stale_s is 0.5 s: still there
+        time.sleep(0.2)
+        assert nav.read(2.5).range_m is None  # an old range return is dropped
+        # fresh attitude and velocity again: healthy again
+        peer.send("attitude", 0, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0)  # east
+        peer.send("local_position_ned", 0, 10.0, 5.0, 0.0, 0.0, 1.0, 0.0)  # going east
+        deadline = time.monotonic() + 2
+        while time.monotonic() < deadline and nav.read(3.0).fault is not None:
+            time.sleep(0.01)
+        again = nav.read(3.0)
+        assert again.fault is None and again.psi_rad == pytest.approx(0.0, abs=1e-6)
+        assert again.u_m_s == pytest.approx(1.0)
+    finally:
+        nav.close()
+        nav.close()
+
+
+def test_global_position_when_no_local_one_and_a_lost_heartbeat(peer: Peer) -> None:
+    nav = MavlinkNav(peer.url, heartbeat_timeout_s=0.3)
+    try:
+        peer.wait_known()
+        mav = peer.mavlink
+        peer.send("heartbeat", mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 4,
+                  mav.MAV_STATE_ACTIVE)
+        lat0, lon0 = 47.0, 8.0
+        peer.send("global_position_int", 0, int(lat0 * 1e7), int(lon0 * 1e7), 0, 0, 0, 0, 0, 0)
+        time.sleep(0.1)
+        # 10 m north, moving east at 2 m/s (vy is east, cm/s)
+        peer.send("global_position_int", 0, int((lat0 + math.degrees(10 / 6378137.0)) * 1e7),
+                  int(lon0 * 1e7), 0, 0, 0, 200, 0, 9000)
+        peer.send("attitude", 0, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0)  # heading east
+        deadline = time.monotonic() + 2
+        state = nav.read(0.0)
+        while time.monotonic() < deadline and (state.y_m is None or state.y_m < 9):
+            time.sleep(0.01)
+            state = nav.read(0.0)
+        assert state.x_m == pytest.approx(0.0, abs=0.02) and state.y_m == pytest.approx(10.0, abs=0.02)
+        assert state.u_m_s == pytest.approx(2.0)
+        assert nav.autopilot is not None and nav.autopilot.mode == "HOLD" and not nav.autopilot.armed
+        time.sleep(0.4)
+        stale = nav.read(1.0)
+        assert stale.fault is not None and "no autopilot heartbeat for" in stale.fault
+    finally:
+        nav.close()
+
+
+def test_parameters_are_checked() -> None:
+    with pytest.raises(ConfigError, match="nav mavlink.stale_after_s must be > 0, got -1"):
+        MavlinkNav("udpout:127.0.0.1:9", stale_after_s=-1)
+    with pytest.raises(ConfigError, match="unknown message 'GPS_RAW'; choose from: ATTITUDE"):
+        MavlinkNav("udpout:127.0.0.1:9", rates_hz={"GPS_RAW": 5.0})

@@ -135,7 +135,7 @@ def test_follow_and_link_faults_with_loss_and_latency(no_world_here: list[int]) 
                     # e-stop disarms the autopilot
                     ws.send(json.dumps({"type": "estop"}))
                     wait_for("disarmed by the e-stop", lambda: not fake.truth()["armed"], 5)
-                    assert fake.truth()["mode"] == "HOLD"
+                    wait_for("HOLD after the e-stop", lambda: fake.truth()["mode"] == "HOLD", 5)
 
                     # the autopilot refuses GUIDED: the status the page shows says so
                     fake.control(refuse_modes=["GUIDED"], loss=0.0, latency_s=0.0)

@@ -15,6 +15,7 @@ import argparse
 import json
 import threading
 import time
+from typing import Any
 
 from usvdash.config import load_settings
 from usvdash.control.supervisor import SupervisorError
@@ -78,7 +79,8 @@ def main() -> None:
                     time.sleep(0.2)
             time.sleep(a.duration_s)
             log = fake.log()
-            figures = follow_figures(log, standoff_m=settings.pipeline.guidance.standoff_m)
+            figures: dict[str, Any] = dict(
+                follow_figures(log, standoff_m=settings.pipeline.guidance.standoff_m))
             figures.update(loss=a.loss, latency_ms=a.latency_ms, scenario=a.scenario, sea=a.sea,
                            tracker=a.tracker, controller=a.controller, losses=loop.supervisor.losses,
                            holds=loop.supervisor.holds, link=fake.truth()["link"],

@@ -237,6 +237,12 @@ class ApiSettings(_Section):
     jpeg_quality: int = Field(80, ge=10, le=100)
     viser_port: int = Field(0, ge=0, le=65535, description="127.0.0.1 only; 0 = any free port")
     enable_viser: bool = True
+    gcs_connection: str | None = Field(
+        None, description="speak MAVLink as a camera to a ground station here (pymavlink"
+        " connection, e.g. udpout:127.0.0.1:14550): QGroundControl's video tracking picks targets"
+    )
+    gcs_status_hz: float = Field(10.0, ge=10.0, le=50.0, description="CAMERA_TRACKING_IMAGE_STATUS rate")
+    gcs_system_id: int = Field(1, ge=1, le=255, description="the boat's MAVLink system id")
 
 
 # ---------------------------------------------------------------- safety (the supervisor)

@@ -39,6 +39,7 @@ from usvdash.pipeline.encode import encode_video_message
 from usvdash.pipeline.guidance import Guidance
 from usvdash.pipeline.nav import make_nav
 from usvdash.pipeline.perception import Perceived, Perception
+from usvdash.pipeline.proposal import propose_box
 from usvdash.pipeline.rates import RateMeter
 from usvdash.pipeline.sources import make_source
 from usvdash.pipeline.telemetry import TelemetryBus
@@ -138,6 +139,7 @@ class LiveLoop:
         self.camera_hz = RateMeter()
         self.loop_hz = RateMeter()
         self._latest: Perceived | None = None
+        self._latest_image: Any = None  # the newest frame's pixels (a clicked point's proposal)
         self._last_control: ControlOutput | None = None
         self._faults: dict[str, str] = {}
         self._stop = threading.Event()
@@ -157,6 +159,7 @@ class LiveLoop:
         if frame is None:
             return None
         stamp_s = self.backend.now_s()  # capture time on the loop's clock (frame age starts here)
+        self._latest_image = frame.image
         shown_wall_s = time.time()  # glass-to-glass latency starts here
         self.camera_hz.tick(time.monotonic())
         nav = self.backend.nav.read(stamp_s)
@@ -261,6 +264,23 @@ class LiveLoop:
     def select_target(self, client_id: str, box: Box) -> None:
         self._steer(client_id, "pick the target")
         self.perception.select_target(box)
+
+    def select_point(self, client_id: str, x_px: float, y_px: float, radius_px: float) -> Box:
+        """Track what lies at a clicked pixel: a box proposed around it on the newest frame."""
+        self._steer(client_id, "pick the target")
+        image = self._latest_image
+        if image is None:
+            raise ConfigError("no frame yet to pick a point on")
+        box = propose_box(image, x_px, y_px, radius_px)
+        self.perception.select_target(box)
+        return box
+
+    def tracked_box(self) -> Box | None:
+        """The tracker's box on the newest frame (None: no target, or no box this frame)."""
+        latest = self._latest
+        if latest is None or not self.perception.target_selected or latest.track is None:
+            return None
+        return latest.track.box
 
     def clear_target(self, client_id: str) -> None:
         self._steer(client_id, "clear the target")

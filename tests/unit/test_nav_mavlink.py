@@ -64,11 +64,12 @@ def test_asks_for_each_stream_and_converts_every_message(peer: Peer) -> None:
         assert state.psi_rad == pytest.approx(math.pi / 2)  # north
         assert state.r_rad_s == pytest.approx(-0.2)  # starboard turn: negative here
         assert state.roll_rad == pytest.approx(0.1) and state.pitch_rad == pytest.approx(-0.05)
-        assert (state.x_m, state.y_m) == (pytest.approx(5.0), pytest.approx(10.0))  # east, north
+        assert state.x_m == pytest.approx(5.0) and state.y_m == pytest.approx(10.0)  # east, north
         assert state.u_m_s == pytest.approx(1.5)  # moving along the heading
         assert state.sog_m_s == pytest.approx(1.51)
         assert state.range_m == pytest.approx(8.5) and state.range_bearing_rad == 0.0
-        assert state.obstacles == (pytest.approx((12.34, -math.radians(30.0))),)
+        assert len(state.obstacles) == 1
+        assert state.obstacles[0] == pytest.approx((12.34, -math.radians(30.0)))
         assert {g for g, _ in state.ages_s} == {"attitude", "position", "speed", "range"}
         assert nav.autopilot is not None
         assert (nav.autopilot.mode, nav.autopilot.armed) == ("GUIDED", True)

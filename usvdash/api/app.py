@@ -46,9 +46,18 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
             app.state.scene = Scene3D(loop.bus, port=settings.api.viser_port, hfov_deg=cam.hfov_deg,
                                       aspect=cam.width_px / cam.height_px)
         loop.start()
+        gcs = None
+        if settings.api.gcs_connection:
+            from usvdash.gcs.camera import GcsCamera
+
+            gcs = GcsCamera(loop, settings.api.gcs_connection, system_id=settings.api.gcs_system_id,
+                            status_hz=settings.api.gcs_status_hz)
+        app.state.gcs = gcs
         try:
             yield
         finally:
+            if gcs is not None:
+                gcs.close()
             loop.stop()
             if app.state.scene is not None:
                 app.state.scene.close()

@@ -28,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sim-speed", type=float, default=1.0,
                         help="simulated seconds per wall-clock second (tests use > 1)")
     parser.add_argument("--no-viser", action="store_true", help="do not start the 3D scene")
+    parser.add_argument("--gcs", metavar="CONNECTION",
+                        help="be a MAVLink camera for a ground station (QGroundControl's video"
+                             " tracking), e.g. udpout:127.0.0.1:14550 (api.gcs_connection)")
     parser.add_argument("--ssl-certfile", help="TLS certificate (needed to bind beyond loopback safely)")
     parser.add_argument("--ssl-keyfile", help="TLS private key")
 
@@ -36,7 +39,7 @@ def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
     for dotted, value in (
         ("api.host", args.host), ("api.port", args.port), ("sim.target.scenario", args.scenario),
         ("sim.sea.state", args.sea), ("pipeline.tracker", args.tracker),
-        ("control.controller", args.controller),
+        ("control.controller", args.controller), ("api.gcs_connection", getattr(args, "gcs", None)),
     ):
         if value is not None:
             settings = with_override(settings, dotted, value)

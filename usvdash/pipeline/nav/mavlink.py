@@ -6,7 +6,7 @@ Messages (REFERENCE.md 6) and what they give, converted once in ``usvdash.mavlin
 |---|---|---|
 | ``ATTITUDE`` | roll, pitch, yaw (NED), yawspeed | ``psi_rad``, ``r_rad_s``, roll, pitch (``attitude``) |
 | ``LOCAL_POSITION_NED`` | x, y (N, E), vx, vy | ``x_m``, ``y_m`` (``position``); surge ``u_m_s`` (``speed``) |
-| ``GLOBAL_POSITION_INT`` | lat, lon, vx, vy | the same when no local position comes (from the first fix) |
+| ``GLOBAL_POSITION_INT`` | lat, lon, vx, vy | the same without local position (from the first fix) |
 | ``VFR_HUD`` | groundspeed | ``sog_m_s``; ``u_m_s`` when no velocity comes |
 | ``DISTANCE_SENSOR`` | current_distance (cm), orientation 0 (forward) | ``range_m`` ahead (``range``) |
 | ``OBSTACLE_DISTANCE`` | 72 sectors (cm) clockwise from ``angle_offset`` | ``obstacles`` (range, bearing > 0 left) |
@@ -181,16 +181,18 @@ class MavlinkNav:
             return None, None, None, 0.0
         m, t = glob
         lat, lon = m.lat * 1e-7, m.lon * 1e-7
-        if self._origin is None:
-            self._origin = (lat, lon)
-        x, y = frames.latlon_to_local_enu(lat, lon, *self._origin)
+        origin = self._origin or (lat, lon)
+        x, y = frames.latlon_to_local_enu(lat, lon, *origin)
         vx, vy, _ = frames.ned_to_enu(m.vx * 0.01, m.vy * 0.01, m.vz * 0.01)
         return x, y, ((vx, vy), now - t), now - t
 
     def _on_message(self, msg: Any) -> None:
         """Keep the forward rangefinder's reading apart from others (down, rear) on the same id."""
-        if msg.get_type() == "DISTANCE_SENSOR" and int(msg.orientation) == 0:  # ROTATION_NONE
+        kind = msg.get_type()
+        if kind == "DISTANCE_SENSOR" and int(msg.orientation) == 0:  # ROTATION_NONE
             self._forward = (msg, time.monotonic())
+        elif kind == "GLOBAL_POSITION_INT" and self._origin is None:
+            self._origin = (msg.lat * 1e-7, msg.lon * 1e-7)  # the local frame starts at the first fix
 
     def _range(self, now: float) -> tuple[float, float] | None:
         """(range_m, age_s) of the forward rangefinder, or None (old, out of range, none)."""

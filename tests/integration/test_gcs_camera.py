@@ -1,0 +1,137 @@
+"""usvdash as a MAVLink camera: a pymavlink ground station picks the boat (TRACK_RECTANGLE/POINT).
+
+The dashboard runs on the simulator (its ground truth scores the boxes) with
+``api.gcs_connection`` pointed at the test's ground station, a pymavlink socket on 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+from usvdash.mavlink.link import mavutil
+from usvdash.types import Box
+
+from .conftest import LiveServer, _serve
+
+
+class Station:
+    """The ground station: system 255, listening where the camera sends."""
+
+    def __init__(self) -> None:
+        mu = mavutil()
+        self.mav = mu.mavlink
+        self.conn: Any = mu.mavlink_connection("udpin:127.0.0.1:0", source_system=255,
+                                               source_component=190, dialect="ardupilotmega")
+
+    @property
+    def port(self) -> int:
+        return int(self.conn.port.getsockname()[1])
+
+    def recv(self, kind: str, pred: Callable[[Any], bool] = lambda m: True,
+             timeout_s: float = 5.0) -> Any:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            msg = self.conn.recv_match(type=kind, blocking=True, timeout=0.1)
+            if msg is not None and pred(msg):
+                return msg
+        pytest.fail(f"no {kind} within {timeout_s} s")
+
+    def command(self, command: int, *params: float) -> int:
+        values = [float(p) for p in params] + [0.0] * (7 - len(params))
+        for _ in range(3):
+            self.conn.mav.command_long_send(1, 100, command, 0, *values)
+            deadline = time.monotonic() + 1.0
+            while time.monotonic() < deadline:
+                ack = self.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.1)
+                if ack is not None and ack.command == command:
+                    return int(ack.result)
+        pytest.fail(f"no COMMAND_ACK for command {command}")
+
+
+@pytest.fixture
+def station() -> Iterator[Station]:
+    s = Station()
+    yield s
+    s.conn.close()
+
+
+def status_box(msg: Any, width: int, height: int) -> Box:
+    return Box.from_normalized(msg.rec_top_x, msg.rec_top_y, msg.rec_bottom_x, msg.rec_bottom_y,
+                               width, height)
+
+
+@pytest.mark.timeout(120)
+def test_track_rectangle_point_and_stop_from_a_ground_station(station: Station) -> None:
+    gen = _serve(1.0, **{"api.gcs_connection": f"udpout:127.0.0.1:{station.port}",
+                         "pipeline.tracker": "csrt", "sim.camera.width_px": 320,
+                         "sim.camera.height_px": 240})
+    server: LiveServer = next(gen)
+    mav = station.mav
+    try:
+        hb = station.recv("HEARTBEAT", lambda m: m.get_srcComponent() == 100)
+        assert hb.type == mav.MAV_TYPE_CAMERA and hb.get_srcSystem() == 1
+        assert station.command(mav.MAV_CMD_REQUEST_MESSAGE, 259) == mav.MAV_RESULT_ACCEPTED
+        info = station.recv("CAMERA_INFORMATION")
+        assert info.flags & mav.CAMERA_CAP_FLAGS_HAS_TRACKING_RECTANGLE
+        assert info.flags & mav.CAMERA_CAP_FLAGS_HAS_TRACKING_POINT
+        idle = station.recv("CAMERA_TRACKING_IMAGE_STATUS")
+        assert idle.tracking_status == 0 and math.isnan(idle.rec_top_x)
+
+        deadline = time.monotonic() + 20
+        while server.loop.frame_size() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        width, height = server.loop.frame_size()
+        truth = server.loop.truth()
+        x, y, w, h = truth["box"]
+        result = station.command(mav.MAV_CMD_CAMERA_TRACK_RECTANGLE, x / width, y / height,
+                                 (x + w) / width, (y + h) / height)
+        assert result == mav.MAV_RESULT_ACCEPTED
+        # tracking status with the tracked rectangle on the true box
+        ious: list[float] = []
+        t0, n = time.monotonic(), 0
+        while time.monotonic() - t0 < 3.0:
+            msg = station.recv("CAMERA_TRACKING_IMAGE_STATUS")
+            n += 1
+            if msg.tracking_status == 1:
+                assert msg.tracking_mode == 2 and msg.target_data & 4
+                true = Box(*server.loop.truth()["box"])
+                ious.append(status_box(msg, width, height).iou(true))
+        rate_hz = n / (time.monotonic() - t0)
+        print(f"tracking status: {rate_hz:.1f} Hz, IoU median {sorted(ious)[len(ious) // 2]:.2f}")
+        assert server.app.state.gcs.status_hz >= 10.0
+        assert n >= 0.8 * 10.0 * 3.0  # the camera sends at 10 Hz (a loaded machine may slip)
+        assert ious and sorted(ious)[len(ious) // 2] > 0.5
+
+        # STOP_TRACKING ends them
+        assert station.command(mav.MAV_CMD_CAMERA_STOP_TRACKING) == mav.MAV_RESULT_ACCEPTED
+        station.recv("CAMERA_TRACKING_IMAGE_STATUS", lambda m: m.tracking_status == 0)
+        assert not server.loop.perception.target_selected
+
+        # TRACK_POINT on the boat: a box on the boat
+        x, y, w, h = server.loop.truth()["box"]
+        result = station.command(mav.MAV_CMD_CAMERA_TRACK_POINT, (x + w / 2) / width,
+                                 (y + h / 2) / height, 0.1)
+        assert result == mav.MAV_RESULT_ACCEPTED
+        msg = station.recv("CAMERA_TRACKING_IMAGE_STATUS", lambda m: m.tracking_status == 1)
+        assert msg.tracking_mode == 1
+        box = status_box(msg, width, height)
+        true = Box(*server.loop.truth()["box"])
+        cx, cy = box.center
+        assert true.x - 2 <= cx <= true.x + true.w + 2 and true.y - 2 <= cy <= true.y + true.h + 2
+        assert box.iou(true) > 0.5, (box, true)
+
+        # a box with a side under 4 px, and values outside 0..1, are refused
+        assert station.command(mav.MAV_CMD_CAMERA_TRACK_RECTANGLE, 0.5, 0.5, 0.505, 0.505) \
+            == mav.MAV_RESULT_DENIED
+        assert station.command(mav.MAV_CMD_CAMERA_TRACK_POINT, 1.5, 0.5, 0.1) == mav.MAV_RESULT_DENIED
+        # another operator holds the lease: the station is refused like the page would be
+        server.loop.acquire_lease("someone-else")
+        assert station.command(mav.MAV_CMD_CAMERA_TRACK_RECTANGLE, x / width, y / height,
+                               (x + w) / width, (y + h) / height) == mav.MAV_RESULT_DENIED
+    finally:
+        next(gen, None)

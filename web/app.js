@@ -92,6 +92,15 @@ function startDashboard(r) {
       }
       refreshStatus();
     },
+    onPoint: async (point) => {  // a click: the server proposes a box around the pixel
+      try {
+        await api('POST', '/api/target/point', point);
+        showMessage('target picked at the click: the tracker takes over', 'info');
+      } catch (err) {
+        showMessage(`${err.message} (${err.status || 'network'})`);
+      }
+      refreshStatus();
+    },
     onTooSmall: () => showMessage('box under 1% of the frame ignored: drag a larger box', 'info'),
   });
   const plots = new Plots(stats);

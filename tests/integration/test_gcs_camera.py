@@ -16,7 +16,7 @@ import pytest
 from usvdash.mavlink.link import mavutil
 from usvdash.types import Box
 
-from .conftest import LiveServer, _serve
+from .conftest import OPERATOR, LiveServer, _serve
 
 
 class Station:
@@ -129,6 +129,13 @@ def test_track_rectangle_point_and_stop_from_a_ground_station(station: Station) 
         assert station.command(mav.MAV_CMD_CAMERA_TRACK_RECTANGLE, 0.5, 0.5, 0.505, 0.505) \
             == mav.MAV_RESULT_DENIED
         assert station.command(mav.MAV_CMD_CAMERA_TRACK_POINT, 1.5, 0.5, 0.1) == mav.MAV_RESULT_DENIED
+        # the page's click does the same through the API
+        x, y, w, h = server.loop.truth()["box"]
+        with server.client(OPERATOR) as op:
+            r = op.post("/api/target/point", json={"x": (x + w / 2) / width, "y": (y + h / 2) / height})
+            assert r.status_code == 200, r.text
+            assert Box(*r.json()["box"]).iou(Box(x, y, w, h)) > 0.5
+            assert op.post("/api/target/point", json={"x": 1.2, "y": 0.5}).status_code == 422
         # another operator holds the lease: the station is refused like the page would be
         server.loop.acquire_lease("someone-else")
         assert station.command(mav.MAV_CMD_CAMERA_TRACK_RECTANGLE, x / width, y / height,

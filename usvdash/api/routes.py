@@ -16,6 +16,7 @@ from usvdash.api.schemas import (
     ResetRequest,
     SelectionRequest,
     SimResetRequest,
+    TargetPointRequest,
     TargetRequest,
 )
 from usvdash.control import available_controllers
@@ -115,6 +116,20 @@ def set_target(body: TargetRequest, loop: LoopDep, who: Operator) -> dict[str, A
     box = Box.from_normalized(body.x0, body.y0, body.x1, body.y1, *size)
     try:
         loop.select_target(who.client_id, box)
+    except SupervisorError as exc:
+        raise _conflict(exc) from None
+    return {"box": list(box.as_tuple())}
+
+
+@router.post("/target/point")
+def set_target_point(body: TargetPointRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
+    """Track what lies at a clicked pixel: the box is proposed around it on the newest frame."""
+    size = loop.frame_size()
+    if size is None:
+        raise HTTPException(409, "no camera frame yet: wait for the video before picking a target")
+    width, height = size
+    try:
+        box = loop.select_point(who.client_id, body.x * width, body.y * height, body.radius * width)
     except SupervisorError as exc:
         raise _conflict(exc) from None
     return {"box": list(box.as_tuple())}

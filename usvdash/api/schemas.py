@@ -30,6 +30,14 @@ MIN_TARGET_AREA_FRACTION = 0.001
 2 m boat at 15-30 m covers only 0.1-0.4% of a 60-degree frame: a 1% box would be mostly sea."""
 
 
+class TargetPointRequest(_In):
+    """A click in normalized image coordinates (0..1, top-left origin), like TRACK_POINT."""
+
+    x: float = Field(ge=0, le=1)
+    y: float = Field(ge=0, le=1)
+    radius: float = Field(0.08, gt=0, le=0.5, description="search radius, a fraction of the width")
+
+
 class TargetRequest(_In):
     """A drag rectangle in normalized image coordinates (0..1, top-left origin)."""
 

@@ -1,8 +1,8 @@
 """A box around a clicked pixel: what a point click (QGC's TRACK_POINT, the page's click) tracks.
 
 Inside a square window around the click (side ``2 * radius_px``), each pixel's colour distance
-to the window's border (the background: sea or sky, its median colour) is thresholded by Otsu's
-method; the connected blob under the click, or the nearest one, gives the box. With no blob
+to the background of its own row (the window's left and right edge pixels of that row: sea or
+sky, so a horizon across the window stays background) is thresholded by Otsu's method (at half its level, so a boat's faint hull joins its cabin); the connected blob under the click, or the nearest one, gives the box. With no blob
 (a click on open water) the window itself is the box, so the tracker still starts somewhere.
 """
 
@@ -30,13 +30,17 @@ def propose_box(image: np.ndarray, x_px: float, y_px: float, radius_px: float) -
     fallback = Box(float(x0), float(y0), float(x1 - x0), float(y1 - y0))
     if window.shape[0] < 3 or window.shape[1] < 3:
         return fallback
-    border = np.concatenate([window[0], window[-1], window[:, 0], window[:, -1]])
-    background = np.median(border, axis=0)
-    distance = np.linalg.norm(window - background, axis=2)
+    left = window[:, :2].mean(axis=1, keepdims=True)  # per row: (rows, 1, 3)
+    right = window[:, -2:].mean(axis=1, keepdims=True)
+    distance = np.minimum(np.linalg.norm(window - left, axis=2), np.linalg.norm(window - right, axis=2))
     if float(distance.max()) < 10.0:  # nothing stands out of the background
         return fallback
     scaled = np.clip(distance * (255.0 / float(distance.max())), 0, 255).astype(np.uint8)
-    _, mask = cv2.threshold(scaled, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    otsu, _ = cv2.threshold(scaled, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    # Otsu splits the boat's most distinct part (a cabin) from the rest; half of its level keeps
+    # the fainter hull too, above a floor that keeps the sea's own ripples out.
+    level = max(0.5 * otsu, 12.0 * 255.0 / float(distance.max()))
+    mask = np.where(scaled > level, 255, 0).astype(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     count, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if count <= 1:

@@ -12,6 +12,7 @@ const STATE_COLOURS = {
   none: '#9aa0a8',
 };
 const DRAG_COLOUR = '#3ecf5b';
+const CLICK_FRAC = 0.01;  // a press and release this close together is a click: track the point
 const MIN_AREA_FRAC = 0.001;  // as the server (api/schemas.py): small boats at range are < 1 %
 const LATENCY_CAP = 2000;
 
@@ -33,12 +34,13 @@ export function dragToBox(a, b) {
 }
 
 export class VideoView {
-  constructor(canvas, stats, { canPick, onPick, onTooSmall }) {
+  constructor(canvas, stats, { canPick, onPick, onTooSmall, onPoint }) {
     this.canvas = canvas;
     this.ctx = canvas.getContext('2d');
     this.stats = stats;
     this.canPick = canPick;
     this.onPick = onPick;
+    this.onPoint = onPoint;
     this.onTooSmall = onTooSmall;
     this.shown = null;        // {bitmap, meta} on screen
     this.pending = null;      // newest decoded, not yet drawn
@@ -199,9 +201,12 @@ export class VideoView {
     const end = (ev) => {
       if (!this.drag) return;
       this.drag.b = this.normalized(ev);
-      const box = dragToBox(this.drag.a, this.drag.b);
+      const { a, b } = this.drag;
+      const box = dragToBox(a, b);
       this.drag = null;
       this.dirty = true;
+      const click = Math.abs(b.x - a.x) < CLICK_FRAC && Math.abs(b.y - a.y) < CLICK_FRAC;
+      if (box === null && click && this.onPoint) { this.onPoint({ x: b.x, y: b.y }); return; }
       if (box === null) { this.onTooSmall(); return; }
       this.picked = { box, until_ms: performance.now() + 1000 };
       this.onPick(box);

@@ -2,8 +2,10 @@
 
 Inside a square window around the click (side ``2 * radius_px``), each pixel's colour distance
 to the background of its own row (the window's left and right edge pixels of that row: sea or
-sky, so a horizon across the window stays background) is thresholded by Otsu's method (at half its level, so a boat's faint hull joins its cabin); the connected blob under the click, or the nearest one, gives the box. With no blob
-(a click on open water) the window itself is the box, so the tracker still starts somewhere.
+sky, so a horizon across the window stays background) is thresholded at half Otsu's level (so a
+boat's faint hull joins its cabin); the connected blob under the click, or the nearest one,
+gives the box. With no blob (a click on open water) the window itself is the box, so the
+tracker still starts somewhere.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ def propose_box(image: np.ndarray, x_px: float, y_px: float, radius_px: float) -
     # Otsu splits the boat's most distinct part (a cabin) from the rest; half of its level keeps
     # the fainter hull too, above a floor that keeps the sea's own ripples out.
     level = max(0.5 * otsu, 12.0 * 255.0 / float(distance.max()))
-    mask = np.where(scaled > level, 255, 0).astype(np.uint8)
+    mask: np.ndarray = np.where(scaled > level, 255, 0).astype(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
     count, labels, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if count <= 1:

@@ -32,7 +32,7 @@ def main() -> None:
     p.add_argument("--latency-ms", type=float, default=0.0)
     p.add_argument("--duration-s", type=float, default=90.0)
     p.add_argument("--seed", type=int, default=3)
-    p.add_argument("--tracker", default="csrt")
+    p.add_argument("--tracker", default="nanotrack")
     p.add_argument("--controller", default="lqr")
     p.add_argument("--series", action="store_true", help="also print range and mode at 1 Hz")
     p.add_argument("--max-frame-age-s", type=float, default=1.0,

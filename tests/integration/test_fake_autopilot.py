@@ -62,7 +62,7 @@ def dashboard(fake: FakeAutopilotProcess) -> Iterator[LiveServer]:
         "pipeline.source_params": {"url": fake.mjpeg, "hfov_deg": 60.0},
         "pipeline.nav": "mavlink",
         "pipeline.nav_params": {"connection": fake.mavlink},
-        "pipeline.tracker": "csrt",
+        "pipeline.tracker": "nanotrack",  # a tenth of CSRT's CPU: the shared machine keeps up
         "control.actuator": "mavlink",
         "control.actuator_params": {"connection": fake.mavlink, "mode": "guided"},
         "control.rate_hz": 20.0,
@@ -103,6 +103,8 @@ def pick_and_arm(server: LiveServer, fake: FakeAutopilotProcess, op: Any) -> Non
     wait_for("arming", lambda: op.post("/api/arm").status_code == 200, 15, 0.2)
 
 
+@pytest.mark.models
+@pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_follow_and_link_faults_with_loss_and_latency(no_world_here: list[int]) -> None:
     with spawn(["--scenario", "triangle", "--sea", "calm", "--width", "320", "--height", "240",

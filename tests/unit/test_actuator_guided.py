@@ -81,6 +81,10 @@ def test_modes_and_arming_follow_the_supervisor_with_acks() -> None:
     mav = peer.mavlink
     try:
         peer.wait_known()
+        peer.mode = "MANUAL"  # someone steers by RC: starting usvdash leaves that alone
+        act.follow_supervisor("idle")
+        time.sleep(0.5)
+        assert peer.mode == "MANUAL" and not peer.messages("COMMAND_LONG")
         act.follow_supervisor("auto")
         until(lambda: peer.mode == "GUIDED" and peer.armed)
         modes = [m for m in peer.messages("COMMAND_LONG") if m.command == mav.MAV_CMD_DO_SET_MODE]

@@ -15,6 +15,10 @@ shows it, each acknowledged within ``ack_timeout_s``:
 A stale frame gives zero thrust at once (zero targets: the boat stops) but keeps the drive mode,
 so a camera hiccup of a few frames does not cost two mode changes over a slow radio.
 
+Until usvdash first drives (autonomy armed or teleop), it leaves the autopilot's mode alone, so
+starting the dashboard does not take a boat out of the hands of someone steering it by RC; the
+e-stop acts at any time.
+
 A refusal (``COMMAND_ACK`` other than ACCEPTED) or a missing acknowledgement becomes ``fault``
 ("autopilot refused GUIDED: MAV_RESULT_DENIED"), shown on the page; the same request is tried
 again after ``retry_s``. The fault clears once the heartbeat shows what was asked.
@@ -73,6 +77,7 @@ class AutopilotModes:
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._fault: str | None = None
+        self.engaged = False  # usvdash has driven once: from now on its HOLD is commanded too
         self._settled: dict[str, float] = {}  # "mode:GUIDED" / "armed:True" -> until (monotonic)
         self._blocked: dict[str, float] = {}  # the same keys, after a refusal -> retry at
         self.events: list[tuple[float, str]] = []
@@ -83,6 +88,8 @@ class AutopilotModes:
         """What the supervisor decided this period (cheap: the thread does the talking)."""
         wanted = wanted_for(gate_mode, self.drive_mode)
         with self._lock:
+            if wanted.armed is not None:  # driving or e-stop
+                self.engaged = True
             changed = wanted != self._wanted
             self._wanted = wanted
         if changed:
@@ -122,6 +129,9 @@ class AutopilotModes:
         msg = hb[0]
         mode, armed = mode_name(msg.custom_mode), is_armed(msg.base_mode)
         wanted = self.wanted
+        with self._lock:
+            if not self.engaged:
+                return
         mav = self.link.mavlink
         if wanted.armed is False and armed:  # e-stop: disarm first, the mode can follow
             self._ask(f"armed:{False}", "disarm", mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)

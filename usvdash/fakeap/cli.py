@@ -9,6 +9,7 @@ import signal
 import threading
 
 from usvdash.config import load_settings, with_override
+from usvdash.errors import ConfigError
 
 SUPPORTED_MODES = ("MANUAL", "HOLD", "GUIDED")  # usvdash.fakeap.boat's (not imported: it is heavy)
 
@@ -42,9 +43,9 @@ def run(args: argparse.Namespace) -> int:
         if value is not None:
             settings = with_override(settings, dotted, value)
     if not 0.0 <= args.loss < 1.0:
-        raise SystemExit(f"--loss must be in [0, 1), got {args.loss}")
+        raise ConfigError(f"--loss must be in [0, 1), got {args.loss}")
     if args.latency_ms < 0:
-        raise SystemExit(f"--latency-ms must be >= 0, got {args.latency_ms}")
+        raise ConfigError(f"--latency-ms must be >= 0, got {args.latency_ms}")
     from usvdash.fakeap.http import make_http_server
     from usvdash.fakeap.server import FakeAutopilot, FakeOptions
 

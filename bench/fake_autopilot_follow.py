@@ -35,9 +35,8 @@ def main() -> None:
     p.add_argument("--tracker", default="nanotrack")
     p.add_argument("--controller", default="lqr")
     p.add_argument("--series", action="store_true", help="also print range and mode at 1 Hz")
-    p.add_argument("--max-frame-age-s", type=float, default=1.0,
-                   help="safety.max_frame_age_s (default 0.5 s; 1.0 here: video over HTTP on a"
-                        " loaded machine stalls for more than 0.5 s now and then)")
+    p.add_argument("--max-frame-age-s", type=float, default=0.5,
+                   help="safety.max_frame_age_s (the supervisor's default 0.5 s)")
     a = p.parse_args()
     with spawn(["--scenario", a.scenario, "--sea", a.sea, "--width", "320", "--height", "240",
                 "--fps", "15", "--loss", str(a.loss), "--latency-ms", str(a.latency_ms),

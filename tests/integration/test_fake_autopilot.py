@@ -66,9 +66,6 @@ def dashboard(fake: FakeAutopilotProcess) -> Iterator[LiveServer]:
         "control.actuator": "mavlink",
         "control.actuator_params": {"connection": fake.mavlink, "mode": "guided"},
         "control.rate_hz": 20.0,
-        # Video over HTTP from a child process on a shared 2-core machine stalls for more than
-        # the default 0.5 s now and then; a real camera link is sized the same way.
-        "safety.max_frame_age_s": 1.0,
     })
 
 

@@ -24,6 +24,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sheet": ("usvdash.sim.sheet_cli", "render a contact sheet of the simulator's conditions"),
     "replay": ("usvdash.api.replay_cli", "play an MCAP recording in the dashboard (timeline, pause, seek)"),
     "export": ("usvdash.recording.export_cli", "write a recording's frames and boxes as an OTB sequence"),
+    "fake-autopilot": ("usvdash.fakeap.cli",
+                       "a fake ArduPilot boat on loopback: MAVLink + MJPEG camera (tests, demos)"),
 }
 
 

@@ -32,6 +32,7 @@ import numpy as np
 from usvdash.config import Settings
 from usvdash.control import Mixer, available_controllers, make_controller
 from usvdash.control.actuators import make_actuator
+from usvdash.control.actuators.registry import ACTUATORS
 from usvdash.control.base import Controller
 from usvdash.control.loop import ControlLoop, ControlOutput
 from usvdash.control.supervisor import Supervisor, TrackingHealth
@@ -42,6 +43,7 @@ from usvdash.pipeline.encode import encode_jpeg, encode_video_message, pack_vide
 from usvdash.pipeline.guidance import Guidance
 from usvdash.pipeline.nav import make_nav
 from usvdash.pipeline.perception import Perceived, Perception
+from usvdash.pipeline.proposal import propose_box
 from usvdash.pipeline.rates import RateMeter
 from usvdash.pipeline.sources import make_source
 from usvdash.pipeline.telemetry import TelemetryBus
@@ -84,7 +86,10 @@ def build_backend(settings: Settings, *, seed: int | None = None, render: bool =
             params["intrinsics"] = intrinsics
         frames = make_source(p.source, **params)
     nav = make_nav(p.nav, **p.nav_params) if p.nav != SIM else None
-    actuator = make_actuator(c.actuator, **c.actuator_params) if c.actuator != SIM else None
+    actuator = None
+    if c.actuator != SIM:
+        injected = {"vehicle": settings.vehicle} if "vehicle" in ACTUATORS.spec(c.actuator).injected else {}
+        actuator = make_actuator(c.actuator, **c.actuator_params, **injected)
     if SIM in (p.source, p.nav, c.actuator):
         from usvdash.sim.backend import SimBackend
 
@@ -142,6 +147,7 @@ class LiveLoop:
         self.loop_hz = RateMeter()
         self._latest: Perceived | None = None
         self.track_quality = TrackQualityMonitor()
+        self._latest_image: Any = None  # the newest frame's pixels (a clicked point's proposal)
         self._last_control: ControlOutput | None = None
         self._faults: dict[str, str] = {}
         self._stop = threading.Event()
@@ -179,6 +185,7 @@ class LiveLoop:
         if frame is None:
             return None
         stamp_s = self.backend.now_s()  # capture time on the loop's clock (frame age starts here)
+        self._latest_image = frame.image
         shown_wall_s = time.time()  # glass-to-glass latency starts here
         self.camera_hz.tick(time.monotonic())
         nav = self.backend.nav.read(stamp_s)
@@ -309,6 +316,23 @@ class LiveLoop:
         self._pick = box
         self.perception.select_target(box)
         self._record(client_id, "select_target", {"box": list(box.as_tuple())})
+
+    def select_point(self, client_id: str, x_px: float, y_px: float, radius_px: float) -> Box:
+        """Track what lies at a clicked pixel: a box proposed around it on the newest frame."""
+        self._steer(client_id, "pick the target")
+        image = self._latest_image
+        if image is None:
+            raise ConfigError("no frame yet to pick a point on")
+        box = propose_box(image, x_px, y_px, radius_px)
+        self.perception.select_target(box)
+        return box
+
+    def tracked_box(self) -> Box | None:
+        """The tracker's box on the newest frame (None: no target, or no box this frame)."""
+        latest = self._latest
+        if latest is None or not self.perception.target_selected or latest.track is None:
+            return None
+        return latest.track.box
 
     def clear_target(self, client_id: str) -> None:
         self._steer(client_id, "clear the target")

@@ -95,10 +95,19 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
             app.state.scene = Scene3D(loop.bus, port=api.viser_port, hfov_deg=cam.hfov_deg,
                                       aspect=cam.width_px / cam.height_px)
         loop.start()
+        gcs = None
+        if settings.api.gcs_connection:
+            from usvdash.gcs.camera import GcsCamera
+
+            gcs = GcsCamera(loop, settings.api.gcs_connection, system_id=settings.api.gcs_system_id,
+                            status_hz=settings.api.gcs_status_hz)
+        app.state.gcs = gcs
         sweeper = asyncio.create_task(_end_sessions(app))
         try:
             yield
         finally:
+            if gcs is not None:
+                gcs.close()
             sweeper.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await sweeper

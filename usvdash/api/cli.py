@@ -38,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--foxglove", nargs="?", type=int, const=-1, default=None, metavar="PORT",
                         help="also serve the recorded topics live to Foxglove on ws://127.0.0.1:PORT"
                              " (default port: recording.foxglove_port = 8765; no authentication: use an SSH tunnel)")
+    parser.add_argument("--gcs", metavar="CONNECTION",
+                        help="be a MAVLink camera for a ground station (QGroundControl's video"
+                             " tracking), e.g. udpout:127.0.0.1:14550 (api.gcs_connection)")
     parser.add_argument("--ssl-certfile", help="TLS certificate (needed to bind beyond loopback safely)")
     parser.add_argument("--ssl-keyfile", help="TLS private key")
 
@@ -48,6 +51,7 @@ def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
     for dotted, value in (
         ("api.host", args.host), ("api.port", args.port), ("sim.target.scenario", args.scenario),
         ("pipeline.tracker", args.tracker), ("control.controller", args.controller),
+        ("api.gcs_connection", getattr(args, "gcs", None)),
     ):
         if value is not None:
             settings = with_override(settings, dotted, value)

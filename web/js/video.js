@@ -18,6 +18,7 @@ const KEY_STEP_FRAC = 0.01;       // arrow: 1 % of the frame per press (Shift: 5
 const KEY_SIZE_STEP = 1.15;       // + / -: 15 % larger or smaller
 const KEY_DEFAULT_SIZE = { w: 0.12, h: 0.08 };
 const DRAG_COLOUR = '#3ecf5b';
+const CLICK_FRAC = 0.01;  // a press and release this close together is a click: track the point
 const MIN_AREA_FRAC = 0.001;  // as the server (api/schemas.py): small boats at range are < 1 %
 const LATENCY_CAP = 2000;
 
@@ -45,12 +46,13 @@ export function dragToBox(a, b) {
 }
 
 export class VideoView {
-  constructor(canvas, stats, { canPick, onPick, onTooSmall, onMeta = () => {} }) {
+  constructor(canvas, stats, { canPick, onPick, onTooSmall, onPoint, onMeta = () => {} }) {
     this.canvas = canvas;
     this.ctx = canvas.getContext('2d');
     this.stats = stats;
     this.canPick = canPick;
     this.onPick = onPick;
+    this.onPoint = onPoint;
     this.onTooSmall = onTooSmall;
     this.onMeta = onMeta;     // called with each shown frame's metadata
     this.shown = null;        // {bitmap, meta} on screen
@@ -225,9 +227,12 @@ export class VideoView {
     const end = (ev) => {
       if (!this.drag) return;
       this.drag.b = this.normalized(ev);
-      const box = dragToBox(this.drag.a, this.drag.b);
+      const { a, b } = this.drag;
+      const box = dragToBox(a, b);
       this.drag = null;
       this.dirty = true;
+      const click = Math.abs(b.x - a.x) < CLICK_FRAC && Math.abs(b.y - a.y) < CLICK_FRAC;
+      if (box === null && click && this.onPoint) { this.onPoint({ x: b.x, y: b.y }); return; }
       if (box === null) { this.onTooSmall(); return; }
       this.picked = { box, until_ms: performance.now() + 1000 };
       this.onPick(box);

@@ -31,7 +31,7 @@ def test_cache_folder(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
 @pytest.mark.models
 def test_registry_matches_the_shared_files() -> None:
     for spec in models.MODEL_FILES.values():
-        assert spec.url.startswith("https://") and spec.licence == "Apache-2.0"
+        assert spec.url.startswith("https://") and spec.licence in ("Apache-2.0", "MIT")
         assert models.sha256_of(SHARED / spec.name) in spec.sha256
         assert models.status(spec.name) is None
 

@@ -20,6 +20,7 @@ from usvdash.errors import ModelFileCorrupt, ModelFileMissing, check_choice
 FETCH_HINT = "run: usvdash models fetch"
 _SIAMTRACKERS = "https://raw.githubusercontent.com/HonglinChu/SiamTrackers/master/NanoTrack/models"
 _OPENCV_ZOO_LFS = "https://media.githubusercontent.com/media/opencv/opencv_zoo/main/models"
+_LIGHTFC = "https://raw.githubusercontent.com/EDOGing/LightFC_Deploy/f57c00f8/LightFC_web"
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,21 @@ MODEL_FILES: dict[str, ModelFile] = {
                 "ac1418b43519a5118dba03e1db181b5ca83f3a61b76582841ce8a725d8bfa249",
             ),
             714726, "Apache-2.0",
+        ),
+        ModelFile(
+            "lightfc_backbone_fp32.onnx", "LightFC template branch, fp32 (lightfc)",
+            f"{_LIGHTFC}/lightfc_ep0400_backbone.onnx",
+            ("a4b1b0c25f089338e25c3a826160d7c3573c18b75078681c70947c00705ec2f0",), 2171782, "MIT",
+        ),
+        ModelFile(
+            "lightfc_backbone_w8a8.onnx", "LightFC template branch, W8A8-quantised",
+            f"{_LIGHTFC}/quantized/lightfc_w8a8_backbone_opset12.onnx",
+            ("cffb8ff5c7d1e3cbbb8e3ea220faaa5b58fc68b3d666d4ea1582921e28b835ab",), 700149, "MIT",
+        ),
+        ModelFile(
+            "lightfc_tracking_w8a8.onnx", "LightFC search branch + fusion + head, W8A8-quantised (lightfc)",
+            f"{_LIGHTFC}/quantized/lightfc_w8a8_tracking_opset12.onnx",
+            ("52eb198f1bed52644bb6efda8396a646bfcc321ccfa86e949e50f0317e9e209c",), 3396344, "MIT",
         ),
     )
 }

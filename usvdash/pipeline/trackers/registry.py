@@ -52,6 +52,12 @@ BUILTIN: dict[str, PluginSpec] = {
         params=_FAMILY + "nanotrack3:NanoTrack3Params",
         needs=("nanotrack_v3_backbone.onnx", "nanotrack_v3_head.onnx"),
     ),
+    "lightfc": PluginSpec(
+        _FAMILY + "lightfc", "make_lightfc",
+        "LightFC: light fully convolutional tracker on onnxruntime; the most accurate on real water",
+        params=_FAMILY + "lightfc:LightFcParams",
+        needs=("lightfc_backbone_fp32.onnx", "lightfc_tracking_w8a8.onnx"),
+    ),
     "oracle": PluginSpec(
         _FAMILY + "oracle", "make_oracle",
         "Ground truth from the simulator (controller trials); ignores the pixels",

@@ -36,15 +36,37 @@ TrackerFactory = Callable[[str], Tracker]
 """``name -> fresh tracker``; the default builds it from usvdash's tracker registry."""
 
 
+def parse_tracker_spec(spec: str) -> tuple[str, dict[str, Any]]:
+    """``name`` or ``name@key=value,key=value`` -> (name, params); values are YAML scalars.
+
+    The whole spec names the result folder, so ``nanotrack3@reacquire=false`` and ``nanotrack3``
+    are two entries of the same table.
+    """
+    import yaml
+
+    name, _, rest = spec.partition("@")
+    params: dict[str, Any] = {}
+    for item in filter(None, rest.split(",")):
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--tracker {spec!r}: parameter {item!r} must be key=value (name@key=value,...)")
+        params[key.strip()] = yaml.safe_load(value)
+    return name, params
+
+
 def registry_factory(name: str) -> Tracker:
-    """A tracker from ``usvdash.pipeline.trackers.make_tracker`` (imported in the worker)."""
+    """A tracker from ``usvdash.pipeline.trackers.make_tracker`` (imported in the worker).
+
+    ``name`` may carry parameters: ``nanotrack3@reacquire=false`` (``parse_tracker_spec``).
+    """
     from usvdash.pipeline.trackers import make_tracker
 
-    return make_tracker(name)
+    tracker, params = parse_tracker_spec(name)
+    return make_tracker(tracker, **params)
 
 
 def check_tracker_names(names: Sequence[str]) -> None:
-    """Unknown names fail before any work starts (UnknownNameError lists the choices)."""
+    """Unknown names (and parameters) fail before any work starts (UnknownNameError lists the choices)."""
     try:
         from usvdash.pipeline.trackers import available
     except ImportError:
@@ -52,8 +74,13 @@ def check_tracker_names(names: Sequence[str]) -> None:
     from usvdash.errors import check_choice
 
     choices = available()
-    for name in names:
+    for spec in names:
+        name, params = parse_tracker_spec(spec)
         check_choice("tracker", name, choices)
+        if params and not (isinstance(choices, dict) and choices.get(name)):
+            from usvdash.pipeline.trackers.registry import TRACKERS
+
+            TRACKERS.validate(name, params)
         reason = choices.get(name) if isinstance(choices, dict) else None
         if reason:
             raise ConfigError(f"tracker '{name}' is not usable here: {reason}")

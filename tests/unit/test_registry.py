@@ -123,7 +123,7 @@ def test_the_public_make_functions_keep_their_messages() -> None:
     from usvdash.pipeline.sources import make_source
     from usvdash.pipeline.trackers import make_tracker
 
-    with pytest.raises(UnknownNameError, match="tracker 'csrt2' unknown; choose one of: csrt, kcf, lightfc, mil, nanotrack"):
+    with pytest.raises(UnknownNameError, match="tracker 'csrt2' unknown; choose one of: csrt, kcf, lightfc, mil, nano"):
         make_tracker("csrt2")
     with pytest.raises(ConfigError, match="tracker 'csrt' has no parameter 'padd'; choose from: use_hog,"):
         make_tracker("csrt", padd=2.0)

@@ -172,6 +172,16 @@ class LossDetector:
         """Not lost, but the last frame was bad (low score or similarity): the loss is pending."""
         return not self.lost and self._bad > 0
 
+    @property
+    def verdict(self) -> str:
+        """``tracking``, ``doubtful`` (a bad frame, the loss is pending) or ``lost``: for the supervisor."""
+        return "lost" if self.lost else ("doubtful" if self._bad > 0 else "tracking")
+
+    @property
+    def frames_since_good(self) -> int:
+        """Frames since the last accepted box (0 on a good frame)."""
+        return self._frames_since_good
+
     def predicted_box(self) -> Box | None:
         """Where the target should be now: the last good box moved at constant velocity."""
         b = self.last_good_box

@@ -21,10 +21,13 @@ the best cell's logit margin ``m = cls[1] - cls[0]`` relative to the target's us
 detector accepts, started on the init frame. Measured on boat1: ``m`` ~10-15 on the boat,
 ~4-6 when it is hidden.
 
-Re-acquisition: while the shared loss detector says lost, the search is repeated on a
-``reacquire_grid x reacquire_grid`` set of crops around the predicted position (at the template's
-scale, so the features match) without the cosine window; the best cell whose score reaches
-``reacquire_min_score`` re-centres the track.
+Re-acquisition (``reacquire.py``): while the shared loss detector says lost, the normal windowed
+search goes on and its result is what ``update`` reports, as with ``reacquire=False``. Besides, the
+search is repeated on a ``reacquire_grid x reacquire_grid`` set of crops around the predicted
+position (at the last good box's scale, so the features match) without the cosine window; the most
+confident cell is a candidate, and the track re-centres on it only once ``Reacquirer.verify`` has
+accepted it (confidence, motion gate, appearance against the first and last confirmed boxes,
+agreement over ``verify.confirm_frames`` frames).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ import numpy as np
 from usvdash.pipeline.trackers.base import build_params, check_box, check_frame
 from usvdash.pipeline.trackers.loss import LossDetector, LossParams
 from usvdash.pipeline.trackers.models import model_path
+from usvdash.pipeline.trackers.reacquire import ReacquireParams, Reacquirer
 from usvdash.types import Box, TrackResult
 
 BACKBONE = "nanotrack_v3_backbone.onnx"
@@ -64,7 +68,8 @@ class NanoTrack3Params:
     threads: int = 2
     reacquire: bool = True
     reacquire_grid: int = 3
-    reacquire_min_score: float = 0.75
+    verify: ReacquireParams = ReacquireParams()
+    """The tests a re-acquisition candidate passes before the track moves to it."""
     margin_lr: float = 0.1
     loss: LossParams = LossParams(min_score=0.6)
 
@@ -73,7 +78,9 @@ class NanoTrack3Params:
             raise ValueError(f"engine must be 'onnxruntime' or 'opencv', got {self.engine!r}")
         if isinstance(self.loss, dict):
             object.__setattr__(self, "loss", LossParams(**self.loss))
-        for name in ("context_amount", "window_influence", "lr", "margin_lr", "reacquire_min_score"):
+        if isinstance(self.verify, dict):
+            object.__setattr__(self, "verify", ReacquireParams(**self.verify))
+        for name in ("context_amount", "window_influence", "lr", "margin_lr"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if self.reacquire_grid < 1 or self.threads < 1:
@@ -170,6 +177,9 @@ class NanoTrack3:
         self._margin_ref = 1.0
         self._shape: tuple[int, ...] | None = None
         self.loss = LossDetector(p.loss)
+        self.reacquirer = Reacquirer(p.verify)
+        self.reacquired = 0
+        """How many times a verified candidate moved the track."""
 
     def init(self, frame: np.ndarray, box: Box) -> None:
         frame = check_frame(frame)
@@ -186,6 +196,7 @@ class NanoTrack3:
                              p.exemplar_size / s_z, windowed=True)
         self._margin_ref = max(float(first.margin[first.best]), 1e-3)
         self.loss.reset(box, frame)
+        self.reacquirer.reset(frame, box)
 
     def update(self, frame: np.ndarray) -> TrackResult:
         if self._shape is None:
@@ -197,15 +208,15 @@ class NanoTrack3:
         s_z = self._context_side()
         scale_z = p.exemplar_size / s_z
         s_x = s_z * p.instance_size / p.exemplar_size
+        found = self._search(frame, self._center, s_x, scale_z, windowed=True)
+        result = self._commit(frame, found, scale_z)
         if self.loss.lost and p.reacquire:
-            found = self._reacquire(frame, s_x, scale_z)
-        else:
-            found = self._search(frame, self._center, s_x, scale_z, windowed=True)
-        result = TrackResult(None, 0.0, False) if found is None else self._commit(frame, found, scale_z)
+            result = self._reacquire(frame, result) or result
         self.loss.update(result, frame)
-        if found is not None and not self.loss.lost and self.loss.last_good_box is result.box:
+        if not self.loss.lost and self.loss.last_good_box is result.box and result.box is not None:
             m = float(found.margin[found.best])
             self._margin_ref += p.margin_lr * (m - self._margin_ref)
+            self.reacquirer.confirm(frame, result.box)
         return result
 
     def _context_side(self) -> float:
@@ -260,18 +271,31 @@ class NanoTrack3:
         box = Box(float(cx - w / 2), float(cy - h / 2), float(w), float(h))
         return TrackResult(box, self._confidence(found), True)
 
-    def _reacquire(self, frame: np.ndarray, s_x: float, scale_z: float) -> _Search | None:
-        """Search a grid of crops around the predicted position; the most confident cell wins."""
+    def _reacquire(self, frame: np.ndarray, track: TrackResult) -> TrackResult | None:
+        """Search a grid of crops around the predicted position; move only to a verified candidate."""
         p = self.params
-        predicted = self.loss.predicted_box()
-        base = np.array(predicted.center) if predicted is not None else self._center
+        good, predicted = self.loss.last_good_box, self.loss.predicted_box()
+        if good is None or predicted is None or track.box is None:
+            return None
+        size = np.array([good.w, good.h], dtype=np.float64)
+        pad = p.context_amount * float(np.sum(size))
+        s_z = math.sqrt((size[0] + pad) * (size[1] + pad))
+        scale_z, s_x = p.exemplar_size / s_z, s_z * p.instance_size / p.exemplar_size
+        base = np.array(predicted.center)
         steps = (np.arange(p.reacquire_grid) - (p.reacquire_grid - 1) / 2.0) * 0.5 * s_x
-        candidates = [
-            self._search(frame, base + np.array([dx, dy]), s_x, scale_z, windowed=False)
-            for dy in steps for dx in steps
-        ]
-        best = max(candidates, key=self._confidence)
-        return best if self._confidence(best) >= p.reacquire_min_score else None
+        best = max(
+            (self._search(frame, base + np.array([dx, dy]), s_x, scale_z, windowed=False)
+             for dy in steps for dx in steps),
+            key=self._confidence,
+        )
+        cx, cy = best.pred[:2, best.best] / scale_z + best.center
+        candidate = Box(float(cx - size[0] / 2), float(cy - size[1] / 2), float(size[0]), float(size[1]))
+        if not self.reacquirer.verify(frame, candidate, self._confidence(best), track.box, track.score,
+                                      predicted, self.loss.frames_since_good):
+            return None
+        self._center, self._size = np.array([cx, cy]), size
+        self.reacquired += 1
+        return TrackResult(candidate, self._confidence(best), True)
 
 
 def make_nanotrack3(**params: Any) -> NanoTrack3:

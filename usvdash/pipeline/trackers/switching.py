@@ -60,6 +60,11 @@ class SwitchableTracker:
         """The loss detector saw a bad frame and may declare the target lost soon."""
         return self._loss.doubtful
 
+    @property
+    def verdict(self) -> str:
+        """``tracking``, ``doubtful`` or ``lost`` (the shared loss detector's, for the supervisor)."""
+        return self._loss.verdict
+
     def init(self, frame: np.ndarray, box: Box) -> None:
         """Start on a new target; a pending switch is applied first."""
         with self._lock:

@@ -46,8 +46,8 @@ NOT_A_VALUE = object()
 
 def test_every_plug_point_is_on_the_one_registry() -> None:
     assert {"tracker", "controller", "source", "actuator"} <= set(REGISTRIES)
-    assert REGISTRIES["tracker"].names()[:8] == [
-        "mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "oracle",
+    assert REGISTRIES["tracker"].names()[:9] == [
+        "mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "fusion", "oracle",
     ]
     assert REGISTRIES["controller"].names() == ["pid", "smc", "lqr"]
     assert sorted(REGISTRIES["source"].names()) == ["camera", "images", "sim", "video"]
@@ -123,7 +123,7 @@ def test_the_public_make_functions_keep_their_messages() -> None:
     from usvdash.pipeline.sources import make_source
     from usvdash.pipeline.trackers import make_tracker
 
-    with pytest.raises(UnknownNameError, match="tracker 'csrt2' unknown; choose one of: csrt, kcf, lightfc, mil, nano"):
+    with pytest.raises(UnknownNameError, match="tracker 'csrt2' unknown; choose one of: csrt, fusion, kcf, lightfc"):
         make_tracker("csrt2")
     with pytest.raises(ConfigError, match="tracker 'csrt' has no parameter 'padd'; choose from: use_hog,"):
         make_tracker("csrt", padd=2.0)

@@ -14,10 +14,11 @@ from usvdash.errors import ConfigError, ModelFileCorrupt, ModelFileMissing, Unkn
 from usvdash.pipeline.trackers import available, make_tracker
 from usvdash.pipeline.trackers.registry import BUILTIN, describe
 
-NAMES = ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "oracle"]
+NAMES = ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "fusion", "oracle"]
 PARAMS_CLASSES = {
     "mil": "MilParams", "kcf": "KcfParams", "csrt": "CsrtParams", "nanotrack": "NanoTrackParams",
     "vittrack": "VitTrackParams", "nanotrack3": "NanoTrack3Params", "lightfc": "LightFcParams",
+    "fusion": "FusionParams",
     "oracle": "OracleParams",
 }
 
@@ -70,7 +71,7 @@ def test_missing_models_give_reason_and_fix(tmp_path: Path, monkeypatch: pytest.
     monkeypatch.setenv("USVDASH_MODEL_DIR", str(tmp_path))
     state = available()
     assert state["csrt"] is None and state["oracle"] is None
-    for name in ("nanotrack", "vittrack", "nanotrack3", "lightfc"):
+    for name in ("nanotrack", "vittrack", "nanotrack3", "lightfc", "fusion"):
         assert "missing" in (state[name] or "") and "usvdash models fetch" in (state[name] or "")
     with pytest.raises(ModelFileMissing, match="vittrack.onnx missing.*run: usvdash models fetch"):
         make_tracker("vittrack")

@@ -36,7 +36,9 @@ def _make(name: str, gt: np.ndarray, counter: list[int]) -> Tracker:
 
 
 @pytest.mark.models
-@pytest.mark.parametrize("name", ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "oracle"])
+@pytest.mark.parametrize(
+    "name", ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "fusion", "oracle"]
+)
 def test_runs_50_frames_of_boat1(name: str, boat1: tuple[list[np.ndarray], np.ndarray]) -> None:
     frames, gt = boat1[0][:50], boat1[1][:50]
     if name in CLASSIC:  # 4-10x slower than the deep ones: run them at 640 x 360 to keep CI short

@@ -73,6 +73,12 @@ def _report(results_root: Path, seqs: list[Sequence], trackers: list[str] | None
     evaluation = evaluate(results_root, seqs, trackers, absent=args.absent, with_got10k=args.got10k)
     names = [t.name for t in evaluation.trackers] + list(evaluation.dropped_trackers)
     paths = write_report(evaluation, Path(args.out), _failures(results_root, names, seqs))
+    from usvdash.bench import reliability
+
+    section = reliability.write(results_root, seqs, [t.name for t in evaluation.trackers], Path(args.out))
+    if section:
+        with paths["markdown"].open("a") as fh:
+            fh.write("\n" + section)
     print(markdown_table(evaluation))
     print(f"report: {paths['markdown']} ({paths['html'].name}, summary.json, plots)")
     return 0

@@ -32,6 +32,10 @@ def time_file(results_root: Path, tracker: str, seq: str) -> Path:
     return results_root / tracker / f"{seq}_time.txt"
 
 
+def score_file(results_root: Path, tracker: str, seq: str) -> Path:
+    return results_root / tracker / f"{seq}_score.txt"
+
+
 def failed_file(results_root: Path, tracker: str, seq: str) -> Path:
     return results_root / tracker / f"{seq}.failed.txt"
 
@@ -43,10 +47,15 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def write_result(results_root: Path, tracker: str, seq: str, boxes: np.ndarray, times_s: np.ndarray) -> None:
-    """Write boxes and per-frame times; the box file goes last (it marks the sequence finished)."""
+def write_result(
+    results_root: Path, tracker: str, seq: str, boxes: np.ndarray, times_s: np.ndarray,
+    scores: np.ndarray | None = None,
+) -> None:
+    """Write boxes, per-frame times (and scores); the box file goes last (it marks the sequence finished)."""
     lines = "\n".join(",".join(f"{v:.3f}" for v in row) for row in np.asarray(boxes, dtype=np.float64))
     _write_atomic(time_file(results_root, tracker, seq), "\n".join(f"{t:.6f}" for t in times_s) + "\n")
+    if scores is not None:
+        _write_atomic(score_file(results_root, tracker, seq), "\n".join(f"{v:.5f}" for v in scores) + "\n")
     _write_atomic(box_file(results_root, tracker, seq), lines + "\n")
     failed_file(results_root, tracker, seq).unlink(missing_ok=True)
 

@@ -96,6 +96,8 @@ class SequenceOutcome:
     times_s: np.ndarray | None = None
     error: str | None = None
     lost_frames: int = 0
+    scores: np.ndarray | None = None
+    """``(N,)`` the tracker's score per frame (1 on frame 0; ``NO_SCORE`` -1 when it has none)."""
 
 
 def track_sequence(tracker_name: str, seq: Seq, factory: TrackerFactory = registry_factory) -> SequenceOutcome:
@@ -109,6 +111,7 @@ def track_sequence(tracker_name: str, seq: Seq, factory: TrackerFactory = regist
         cv2.setRNGSeed(0)
         boxes = np.zeros((len(seq), 4))
         times = np.zeros(len(seq))
+        scores = np.ones(len(seq))
         x, y, w, h = (float(v) for v in seq.gt[0])
         if not (w > 0 and h > 0):
             raise ValueError(f"{seq.name}: first ground-truth box {seq.gt[0].tolist()} has no size")
@@ -123,13 +126,14 @@ def track_sequence(tracker_name: str, seq: Seq, factory: TrackerFactory = regist
                 tracker.init(frame, Box(x, y, w, h))
                 result_box: Box | None = Box(x, y, w, h)
             else:
-                result_box = tracker.update(frame).box
+                result = tracker.update(frame)
+                result_box, scores[i] = result.box, result.score
             times[i] = time.perf_counter() - t0
             if result_box is not None and result_box.is_finite():
                 boxes[i] = result_box.as_tuple()
             else:
                 lost += 1  # written as 0,0,0,0: the metrics reuse the previous box (pytracking)
-        return SequenceOutcome(tracker_name, seq.name, boxes, times, None, lost)
+        return SequenceOutcome(tracker_name, seq.name, boxes, times, None, lost, scores)
     except Exception:  # noqa: BLE001 - recorded per sequence, the run goes on
         return SequenceOutcome(tracker_name, seq.name, error=traceback.format_exc())
 
@@ -209,7 +213,7 @@ def run_benchmark(
         if outcome.error is not None or outcome.boxes is None or outcome.times_s is None:
             report.failed[key] = rf.write_failure(results_root, *key, outcome.error or "no result")
         else:
-            rf.write_result(results_root, *key, outcome.boxes, outcome.times_s)
+            rf.write_result(results_root, *key, outcome.boxes, outcome.times_s, outcome.scores)
             report.done.append(key)
         bar.set_postfix_str(f"{outcome.tracker}/{outcome.sequence}", refresh=False)
         bar.update(1)

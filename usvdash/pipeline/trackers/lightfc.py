@@ -2,8 +2,9 @@
 
 Two graphs: the template branch (``lightfc_backbone_fp32.onnx``: 1x3x128x128 -> 1x96x8x8, run once at
 init) and the tracking graph (template features + 1x3x256x256 search crop -> ``score_map`` 1x1x16x16,
-``size_map`` 1x2x16x16, ``offset_map`` 1x2x16x16), W8A8-quantised, or its float32 rewrite
-(``lightfc_graph.py``). The decode follows the deploy repository's own code:
+``size_map`` 1x2x16x16, ``offset_map`` 1x2x16x16), W8A8-quantised; by default with its
+conv-activation chains fused, or rewritten in float32 (``lightfc_graph.py``). The decode follows the
+deploy repository's own code:
 
 - Crops: a square of side ``ceil(sqrt(w h) * factor)`` around the box centre (factor 2 for the
   template, 4 for the search region), resized to 128 or 256 by one affine warp, zero padding;
@@ -54,14 +55,15 @@ class LightFcParams:
     """The box is clipped to the frame minus this margin."""
     min_score: float = 0.0
     """``ok`` is False when the score map's maximum is below this."""
-    graph: Literal["w8a8", "float32"] = "w8a8"
-    """w8a8: the published quantised tracking graph (fastest on CPUs with int8 dot products);
-    float32: its dequantised rewrite, built in memory with the ``onnx`` package (extra ``lightfc``)."""
+    graph: Literal["fused", "w8a8", "float32"] = "fused"
+    """fused: the published W8A8 graph with its conv-activation chains folded (fastest here);
+    w8a8: the published graph as is; float32: its dequantised rewrite. The rewrites are built in
+    memory with the ``onnx`` package (lightfc_graph.py)."""
     threads: int = 2
 
     def __post_init__(self) -> None:
-        if self.graph not in ("w8a8", "float32"):
-            raise ValueError(f"graph must be 'w8a8' or 'float32', got {self.graph!r}")
+        if self.graph not in ("fused", "w8a8", "float32"):
+            raise ValueError(f"graph must be 'fused', 'w8a8' or 'float32', got {self.graph!r}")
         if not (self.template_factor > 0 and self.search_factor > 0):
             raise ValueError(
                 f"template_factor and search_factor must be > 0, got {self.template_factor}, {self.search_factor}"
@@ -111,10 +113,11 @@ class LightFc:
         self.params = p = params
         self._backbone = session(str(model_path(BACKBONE)), p.threads)
         tracking_path = str(model_path(TRACKING))
-        if p.graph == "float32":
-            from usvdash.pipeline.trackers.lightfc_graph import float32_tracking_graph
+        if p.graph != "w8a8":
+            from usvdash.pipeline.trackers.lightfc_graph import float32_tracking_graph, fused_tracking_graph
 
-            self._tracking = session(float32_tracking_graph(tracking_path), p.threads)
+            build = fused_tracking_graph if p.graph == "fused" else float32_tracking_graph
+            self._tracking = session(build(tracking_path), p.threads)
         else:
             self._tracking = session(tracking_path, p.threads)
         hann = np.hanning(18)[1:-1]  # 16 points, none zero (torch.hann_window(16, periodic=False) has 0 ends)
@@ -186,5 +189,5 @@ def _clip(box: Box, shape: tuple[int, ...], margin_px: float) -> Box:
 
 
 def make_lightfc(**params: Any) -> LightFc:
-    """LightFC on onnxruntime (W8A8 tracking graph, or its float32 rewrite); params: LightFcParams."""
+    """LightFC on onnxruntime (W8A8 tracking graph, activation-fused by default); params: LightFcParams."""
     return LightFc(build_params(LightFcParams, params, "lightfc"))

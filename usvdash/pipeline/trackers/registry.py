@@ -58,6 +58,14 @@ BUILTIN: dict[str, PluginSpec] = {
         params=_FAMILY + "lightfc:LightFcParams",
         needs=("lightfc_backbone_fp32.onnx", "lightfc_tracking_w8a8.onnx"),
     ),
+    "fusion": PluginSpec(
+        _FAMILY + "fusion", "make_fusion",
+        "Fusion of two or more trackers (default nanotrack3 + lightfc), arbitrated per frame by "
+        "calibrated confidence and agreement",
+        params=_FAMILY + "fusion:FusionParams",
+        needs=("nanotrack_v3_backbone.onnx", "nanotrack_v3_head.onnx",
+               "lightfc_backbone_fp32.onnx", "lightfc_tracking_w8a8.onnx"),
+    ),
     "oracle": PluginSpec(
         _FAMILY + "oracle", "make_oracle",
         "Ground truth from the simulator (controller trials); ignores the pixels",
@@ -81,7 +89,9 @@ def make_tracker(name: str, **params: Any) -> Tracker:
         name: a registry name (``available()`` lists them).
         **params: fields of the family's frozen params dataclass (e.g. ``CsrtParams``).
     Returns:
-        An uninitialised Tracker: call ``init(frame, box)`` first.
+        An uninitialised Tracker: call ``init(frame, box)`` first. Built-in families with a
+        calibration table (``calibration.TABLES``) come wrapped in ``Calibrated``: their ``score``
+        is P(IoU > 0.5), the raw one is ``raw_score``.
     Raises:
         UnknownNameError listing the names; ConfigError naming unknown params (or a plug-in
         that cannot be imported);
@@ -91,7 +101,14 @@ def make_tracker(name: str, **params: Any) -> Tracker:
     if spec.origin == "built-in":
         for file_name in spec.needs:
             models.model_path(file_name)  # raises with the fix before any import of the family
-    return TRACKERS.make(name, **params)
+    tracker = TRACKERS.make(name, **params)
+    if spec.origin != "built-in":
+        return tracker
+    from usvdash.pipeline.trackers.calibration import calibrated
+
+    # The score's meaning depends on the engine (cv2.TrackerNano vs usvdash's own decode).
+    key = f"{name}@engine={params['engine']}" if "engine" in params else name
+    return calibrated(key, tracker)
 
 
 def available() -> dict[str, str | None]:

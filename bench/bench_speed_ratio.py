@@ -1,6 +1,6 @@
 """Tracker speed as a ratio to cv2.TrackerNano, measured in lockstep on a shared CPU (JSON out).
 
-    python3 bench/bench_speed_ratio.py [--trackers lightfc,lightfc@threads=1,nanotrack3] [--frames 150]
+    python3 bench/bench_speed_ratio.py [--trackers lightfc lightfc@threads=2 nanotrack3] [--frames 150]
                                        [--repeat 3] [--sequence PATH] [--size 1280x720]
 
 Every tracker (and ``nanotrack``, the reference) is initialised on frame 0 of the sequence; then, frame by
@@ -47,7 +47,8 @@ def one_repeat(specs: list[str], frames: list[np.ndarray], box: Box) -> dict[str
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trackers", default="lightfc,lightfc@threads=1,lightfc@graph=float32,nanotrack3")
+    ap.add_argument("--trackers", nargs="+", default=["lightfc", "lightfc@graph=w8a8", "nanotrack3"],
+                    help="tracker specs (name@key=value,...), space-separated")
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--sequence", type=Path, default=DEFAULT_SEQUENCE)
@@ -61,7 +62,7 @@ def main() -> None:
     frames = [cv2.resize(f, (width, height), interpolation=cv2.INTER_AREA) for f in frames]
     x, y, w, h = gt[0]
     box = Box(float(x * sx), float(y * sy), float(w * sx), float(h * sy))
-    specs = [REFERENCE] + [s for s in args.trackers.split(",") if s and s != REFERENCE]
+    specs = [REFERENCE] + [s for s in args.trackers if s != REFERENCE]
     load_before = os.getloadavg()[0]
     runs = [one_repeat(specs, frames, box) for _ in range(args.repeat)]
     out = {

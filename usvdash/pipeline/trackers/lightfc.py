@@ -59,7 +59,9 @@ class LightFcParams:
     """fused: the published W8A8 graph with its conv-activation chains folded (fastest here);
     w8a8: the published graph as is; float32: its dequantised rewrite. The rewrites are built in
     memory with the ``onnx`` package (lightfc_graph.py)."""
-    threads: int = 2
+    threads: int = 1
+    """onnxruntime intra-op threads. 1 measured faster than 2 on the shared 2-core machine
+    (bench/bench_speed_ratio.py); try 2 on an idle multi-core one."""
 
     def __post_init__(self) -> None:
         if self.graph not in ("fused", "w8a8", "float32"):

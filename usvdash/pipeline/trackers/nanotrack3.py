@@ -23,8 +23,8 @@ detector accepts, started on the init frame. Measured on boat1: ``m`` ~10-15 on 
 
 Re-acquisition (``reacquire.py``): while the shared loss detector says lost, the normal windowed
 search goes on and its result is what ``update`` reports, as with ``reacquire=False``. Besides, the
-search is repeated on a ``reacquire_grid x reacquire_grid`` set of crops around the predicted
-position (at the last good box's scale, so the features match) without the cosine window; the most
+search is repeated (every ``reacquire_every``-th frame) on a ``reacquire_grid x reacquire_grid``
+set of crops around the predicted position (at the last good box's scale, so the features match) without the cosine window; the most
 confident cell is a candidate, and the track re-centres on it only once ``Reacquirer.verify`` has
 accepted it (confidence, motion gate, appearance against the first and last confirmed boxes,
 agreement over ``verify.confirm_frames`` frames).
@@ -68,6 +68,8 @@ class NanoTrack3Params:
     threads: int = 2
     reacquire: bool = True
     reacquire_grid: int = 3
+    reacquire_every: int = 2
+    """While lost, the grid search runs on every n-th frame (it costs ``reacquire_grid ** 2`` searches)."""
     verify: ReacquireParams = ReacquireParams()
     """The tests a re-acquisition candidate passes before the track moves to it."""
     margin_lr: float = 0.1
@@ -83,8 +85,11 @@ class NanoTrack3Params:
         for name in ("context_amount", "window_influence", "lr", "margin_lr"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
-        if self.reacquire_grid < 1 or self.threads < 1:
-            raise ValueError("reacquire_grid and threads must be >= 1")
+        if self.reacquire_grid < 1 or self.threads < 1 or self.reacquire_every < 1:
+            raise ValueError(
+                f"reacquire_grid, reacquire_every and threads must be >= 1, "
+                f"got {self.reacquire_grid}, {self.reacquire_every}, {self.threads}"
+            )
 
 
 def crop(image: np.ndarray, center: np.ndarray, side_px: float, out_px: int, fill: np.ndarray) -> np.ndarray:
@@ -210,7 +215,7 @@ class NanoTrack3:
         s_x = s_z * p.instance_size / p.exemplar_size
         found = self._search(frame, self._center, s_x, scale_z, windowed=True)
         result = self._commit(frame, found, scale_z)
-        if self.loss.lost and p.reacquire:
+        if self.loss.lost and p.reacquire and self.loss.frames_since_good % p.reacquire_every == 0:
             result = self._reacquire(frame, result) or result
         self.loss.update(result, frame)
         if not self.loss.lost and self.loss.last_good_box is result.box and result.box is not None:
@@ -291,7 +296,7 @@ class NanoTrack3:
         cx, cy = best.pred[:2, best.best] / scale_z + best.center
         candidate = Box(float(cx - size[0] / 2), float(cy - size[1] / 2), float(size[0]), float(size[1]))
         if not self.reacquirer.verify(frame, candidate, self._confidence(best), track.box, track.score,
-                                      predicted, self.loss.frames_since_good):
+                                      predicted, self.loss.frames_since_good, gap_frames=p.reacquire_every):
             return None
         self._center, self._size = np.array([cx, cy]), size
         self.reacquired += 1

@@ -14,7 +14,7 @@ consecutive frames:
 4. appearance: ``max(ncc(P_c, P_first), ncc(P_c, P_last)) >= min_appearance``, the zero-mean
    normalised cross-correlation of 32 x 32 grey patches of the candidate and of the first and the
    last confirmed boxes;
-5. agreement: the candidate of consecutive frames moves by at most ``max_step`` sides per frame.
+5. agreement: consecutive candidates move by at most ``max_step`` sides per frame between checks.
 
 A false "lost" therefore costs nothing: the normal search keeps tracking, and a candidate on the
 target overlaps the track (test 2) and is ignored.
@@ -103,9 +103,12 @@ class Reacquirer:
 
     def verify(
         self, frame: np.ndarray, candidate: Box, score_c: float, track: Box, score_t: float,
-        predicted: Box, frames_lost: int,
+        predicted: Box, frames_lost: int, *, gap_frames: int = 1,
     ) -> bool:
-        """Account for this frame's candidate; True when it has passed on ``confirm_frames`` frames."""
+        """Account for this frame's candidate; True when it has passed ``confirm_frames`` checks in a row.
+
+        ``gap_frames``: frames since the previous check (the agreement step scales with it).
+        """
         p = self.params
         side = math.sqrt(max(predicted.area, 1e-9))
         (cx, cy), (px, py) = candidate.center, predicted.center
@@ -121,7 +124,7 @@ class Reacquirer:
             reason = "does not look like the target"
         elif self._pending:
             (qx, qy) = self._pending[-1].center
-            if math.hypot(cx - qx, cy - qy) > p.max_step * side:
+            if math.hypot(cx - qx, cy - qy) > p.max_step * side * gap_frames:
                 self._pending = []  # a new candidate starts its own count
         self.last_reason = reason
         if reason:

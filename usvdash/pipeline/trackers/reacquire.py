@@ -37,9 +37,9 @@ PATCH_PX = 32
 class ReacquireParams:
     """The tests a re-acquisition candidate passes before the track moves (module docstring)."""
 
-    min_score: float = 0.75
+    min_score: float = 0.6
     min_margin: float = 0.2
-    max_overlap: float = 0.3
+    max_overlap: float = 0.5
     gate: float = 1.0
     gate_growth: float = 0.02
     gate_max: float = 3.0

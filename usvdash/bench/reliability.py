@@ -83,7 +83,7 @@ def write(results_root: Path, seqs: Sequence[Seq], trackers: Sequence[str], out_
     ax.set_ylabel("fraction of frames with IoU > 0.5")
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="lower right")
     ax.set_title("Score reliability")
     fig.savefig(out_dir / "reliability.png", dpi=110, bbox_inches="tight")
     lines = ["## Score reliability", "", "| Tracker | ECE | frames |", "|---|---|---|"]

@@ -41,6 +41,7 @@ from usvdash.pipeline.perception import Perceived, Perception
 from usvdash.pipeline.rates import RateMeter
 from usvdash.pipeline.sources import make_source
 from usvdash.pipeline.telemetry import TelemetryBus
+from usvdash.pipeline.track_quality import TrackQualityMonitor
 from usvdash.pipeline.trackers import available as trackers_available
 from usvdash.pipeline.trackers.switching import SwitchableTracker
 from usvdash.types import Box, CameraIntrinsics, NavState, Setpoint
@@ -134,6 +135,7 @@ class LiveLoop:
         self.camera_hz = RateMeter()
         self.loop_hz = RateMeter()
         self._latest: Perceived | None = None
+        self.track_quality = TrackQualityMonitor()
         self._last_control: ControlOutput | None = None
         self._faults: dict[str, str] = {}
         self._stop = threading.Event()
@@ -356,9 +358,7 @@ class LiveLoop:
     def status(self) -> dict[str, Any]:
         """The loop's state (``payloads.Status``) as JSON-ready values."""
         latest = self._latest
-        sup = self.supervisor
-        last = self._last_control
-        age = sup.link_age_s
+        sup = self.supervisor.snapshot()  # one consistent read of the supervisor
         thrust = self.control.last  # what was last sent (zeroed at once by an e-stop)
         faults = self.faults
         return Status(
@@ -371,25 +371,26 @@ class LiveLoop:
             track_reason=latest.reason if latest is not None else None,
             target_selected=self.perception.target_selected,
             lease_holder=sup.lease_holder,
-            link_age_s=None if age is None else round(age, 3),
+            link_age_s=None if sup.link_age_s is None else round(sup.link_age_s, 3),
             loop_hz=round(self.loop_hz.hz / self.sim_speed, 2),
             camera_hz=round(self.camera_hz.hz / self.sim_speed, 2),
             tracker_ms=round(latest.tracker_ms, 2) if latest is not None else 0.0,
             t_s=round(self.backend.now_s(), 3),
             thrust=ThrustPayload(left_n=thrust.left_n, right_n=thrust.right_n),
-            reason=last.decision.reason if last is not None else "",
+            reason=sup.reason,
             fault="; ".join(faults) if faults else None,
             holds=sup.holds,
             losses=sup.losses,
             simulated=self.simulated,
             sim_speed=self.sim_speed,
-            events=sup.events[-20:],
+            events=self.supervisor.events[-20:],
         ).model_dump()
 
     # ------------------------------------------------------------------ publishing
     def _publish_frame(self, image: Any, out: Perceived, shown_wall_s: float) -> None:
         track, g = out.track, out.guidance
         width, height = out.frame_size
+        quality = self.track_quality.judge(track, (height, width), out.verdict, out.reason)
         meta = VideoMeta(
             seq=out.seq,
             t_wall_s=shown_wall_s,
@@ -399,8 +400,8 @@ class LiveLoop:
             box=list(track.box.as_tuple()) if track and track.box else None,
             track_state=out.verdict,
             track_reason=out.reason,
-            track_quality=out.verdict,
-            track_quality_reason=out.reason,
+            track_quality=quality.state,
+            track_quality_reason=quality.reason,
             score=None if track is None else _finite_or_none(track.score),
             range_m=g.range_m,
             pixel_error_px=list(g.pixel_error_px) if g.pixel_error_px else None,

@@ -54,7 +54,8 @@ class VideoMeta(_Payload):
     track_state: TrackState
     track_reason: str | None
     track_quality: TrackState
-    """The same verdict the supervisor gates on (one meaning of confidence everywhere)."""
+    """The supervisor's verdict (``track_state``), made worse where the box is implausible or its
+    confidence low (``usvdash.pipeline.track_quality``): the page warns on it, never shows better."""
     track_quality_reason: str | None
     score: float | None
     range_m: float | None

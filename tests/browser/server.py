@@ -61,21 +61,27 @@ class Server:
         return self.log_path.read_text(errors="replace")[-n_chars:]
 
     def settle(self) -> None:
-        """Back to a known state between tests: no e-stop, disarmed, no target."""
+        """Back to a known state between tests: nobody holds control (a closed tab's lease is taken
+        over and given back), no e-stop, disarmed, no target."""
+        self.operator.post("/api/lease", json={"take_over": True})
         self.operator.post("/api/reset", json={"confirm": True})
         self.operator.post("/api/disarm")
         self.operator.delete("/api/target")
+        self.operator.delete("/api/lease")
 
 
 def start_server(tmp_dir: Path, sim_speed: float, extra_args: list[str] | None = None,
-                 port: int | None = None) -> Server:
+                 port: int | None = None, *, viser: bool = False) -> Server:
+    """``viser=True`` also starts the 3D scene (on a free port of its own)."""
     port = port or free_port()
     env = dict(os.environ)
+    if viser:
+        env["USVDASH_API__VISER_PORT"] = str(free_port())
     env["USVDASH_API__OPERATOR_TOKENS"] = f'["{OPERATOR_TOKEN}"]'
     env["USVDASH_API__VIEWER_TOKENS"] = f'["{VIEWER_TOKEN}"]'
     log_path = tmp_dir / f"serve-{port}-{time.monotonic_ns()}.log"
     cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port),
-           "--sim-speed", str(sim_speed), "--no-viser", *(extra_args or [])]
+           "--sim-speed", str(sim_speed), *([] if viser else ["--no-viser"]), *(extra_args or [])]
     log_file = log_path.open("wb")
     proc = subprocess.Popen(cmd, env=env, stdout=log_file, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
@@ -120,7 +126,8 @@ class ScenePool:
     Otherwise it is replaced by a new world (the boat 15 m ahead). Each start costs ~4 s."""
 
     def __init__(self, tmp_dir: Path) -> None:
-        self.tmp_dir, self.current, self.starts = tmp_dir, None, 0
+        self.tmp_dir, self.starts = tmp_dir, 0
+        self.current: Server | None = None
 
     def get(self, *, need_boat: bool, sim_speed: float = 1.0) -> Server:
         srv = self.current

@@ -7,15 +7,16 @@ or viewer. Every test gets a settled server (disarmed, no e-stop, no target) fro
 
 from __future__ import annotations
 
+import itertools
 import statistics
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
 
-from tests.browser.server import OPERATOR_TOKEN, VIEWER_TOKEN, ScenePool, Server, start_server, stop_server
 from tests.browser.pages import (
     lock_on_target,
     on_target,
@@ -25,14 +26,15 @@ from tests.browser.pages import (
     thrust_n,
     wait_for,
 )
+from tests.browser.server import OPERATOR_TOKEN, VIEWER_TOKEN, ScenePool, Server, start_server, stop_server
+from tests.browser.shots import readme_shot, shot
 from usvdash.config import load_settings
 
 pytestmark = pytest.mark.browser
 
-SCREENSHOT = Path(__file__).resolve().parents[2] / "docs" / "img" / "dashboard.png"
 
 
-def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Server) -> None:
+def test_estop_zeroes_thrust_within_one_control_period(browser: Any, boat_server: Server) -> None:
     srv = boat_server
     period_s = 1.0 / load_settings().control.rate_hz  # in sim time
     page = open_dashboard(browser, srv, OPERATOR_TOKEN)
@@ -40,6 +42,13 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
         lock_on_target(page, srv)
         take_control_and_arm(page, srv)
         wait_for("thrust while armed", lambda: thrust_n(srv.status()) > 0.5, 5)
+        # While armed: Arm is off and says why; Disarm and E-STOP are on.
+        arm = page.locator("#arm-btn")
+        page.wait_for_function("() => document.getElementById('arm-btn').disabled", timeout=3000)
+        assert arm.get_attribute("title") == "already armed"
+        assert page.locator("#disarm-btn").is_enabled() and page.locator("#estop-btn").is_enabled()
+        assert page.locator("#reset-btn").is_disabled()
+        shot(page, "arm_disabled_while_armed")
         # Sample the status as fast as HTTP allows from before the click to 1 s after it.
         samples: list[dict] = []
         stop = threading.Event()
@@ -73,12 +82,17 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
         zero = next(s for s in samples if s["estop"] and thrust_n(s) == 0.0)
         print(f"E-STOP: first zero-thrust sample {zero['t_s'] - latched_t_s:+.3f} s (sim) after the latch was "
               f"first seen; period {period_s:.3f} s; {len(samples)} samples, median gap "
-              f"{statistics.median(b['t_s'] - a['t_s'] for a, b in zip(samples, samples[1:])) * 1000:.0f} ms")
+              f"{statistics.median(b['t_s'] - a['t_s'] for a, b in itertools.pairwise(samples)) * 1000:.0f} ms")
         assert all(s["estop"] and s["mode"] == "estop" for s in late)
-        page.wait_for_function("document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
-        # Latched: arming again is refused with the reason shown in the message line.
-        page.click("#arm-btn")
-        page.wait_for_function("document.getElementById('message').textContent.includes('409')", timeout=3000)
+        page.wait_for_function("() => document.getElementById('status-mode').textContent === 'e-stop'", timeout=3000)
+        # Latched: Arm is off with the reason as its title, Reset E-STOP is on; the server refuses too.
+        page.wait_for_function("() => document.getElementById('arm-btn').title.startsWith('E-STOP is latched')",
+                               timeout=3000)
+        assert arm.is_disabled() and page.locator("#reset-btn").is_enabled()
+        assert page.locator("#disarm-btn").is_disabled()  # the e-stop disarmed the boat
+        shot(page, "arm_disabled_while_estopped")
+        r = srv.operator.post("/api/arm")
+        assert r.status_code == 409 and "stop" in r.json()["detail"].lower(), r.text
         assert srv.status()["estop"]
         page.click("#reset-btn")  # confirm() is accepted by the dialog handler
         wait_for("the latch cleared", lambda: not srv.status()["estop"], 3)
@@ -87,7 +101,7 @@ def test_estop_zeroes_thrust_within_one_control_period(browser, boat_server: Ser
         page.context.close()
 
 
-def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, boat_server: Server) -> None:
+def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser: Any, boat_server: Server) -> None:
     srv = boat_server
     page = open_dashboard(browser, srv, OPERATOR_TOKEN)
     context = page.context
@@ -105,7 +119,7 @@ def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser, bo
         context.close()
 
 
-def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, boat_server: Server) -> None:
+def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser: Any, boat_server: Server) -> None:
     srv = boat_server
     page = open_dashboard(browser, srv, OPERATOR_TOKEN)
     try:
@@ -134,19 +148,18 @@ def test_switching_tracker_and_controller_while_armed_keeps_the_lock(browser, bo
         page.context.close()
 
 
-def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> None:
+def test_login_shows_live_video_plots_and_status(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
         assert page.locator("#role").inner_text().lower() == "operator"
+        # Video, plots and telemetry keep coming: counts grow, newer frames replace older ones
+        # (how fast depends on the machine, so no rate is asserted here; bench/ measures rates).
         first = stats(page)
-        time.sleep(2.0)
-        later = stats(page)
-        fps = (later["framesShown"] - first["framesShown"]) / 2.0
-        assert fps >= 5, f"only {fps:.1f} frames/s shown"
-        assert later["lastSeq"] > first["lastSeq"]
-        plot_hz = (later["plotUpdates"] - first["plotUpdates"]) / 2.0
-        assert plot_hz >= 10, f"plots redrawn at {plot_hz:.1f} Hz, goal >= 10"
-        assert later["telemetryCount"] > first["telemetryCount"]
+        page.wait_for_function(
+            """(f) => { const s = window.__usvdash;
+                 return s.framesShown >= f.framesShown + 10 && s.lastSeq > f.lastSeq
+                   && s.plotUpdates >= f.plotUpdates + 5 && s.telemetryCount >= f.telemetryCount + 5; }""",
+            arg=first, timeout=20_000)
         assert page.locator("#status-mode").inner_text() == "idle"
         # Both selects are filled from the API and show what the server runs.
         status = settled.status()
@@ -156,11 +169,11 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
             "#tracker-select option", "os => os.map(o => ({name: o.value, disabled: o.disabled, title: o.title}))")
         listed = settled.operator.get("/api/trackers").json()
         assert [o["name"] for o in options] == [t["name"] for t in listed] and len(listed) >= 2
-        for opt, t in zip(options, listed):  # not-ready trackers: disabled, the reason as tooltip
+        for opt, t in zip(options, listed, strict=True):  # not-ready trackers: disabled, the reason as tooltip
             assert opt["disabled"] == (not t["ready"]), (opt, t)
             if not t["ready"]:
                 assert opt["title"] == t["reason"]
-        # A click-sized drag (under 1 % of the frame) is ignored: no request, a message instead.
+        # A click-sized drag (under 0.1 % of the frame) is ignored: no request, a message instead.
         requests: list[str] = []
         page.on("request", lambda r: requests.append(r.url) if "/api/target" in r.url else None)
         bb = page.locator("#video").bounding_box()
@@ -168,7 +181,7 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
         page.mouse.down()
         page.mouse.move(bb["x"] + 110, bb["y"] + 105)
         page.mouse.up()
-        page.wait_for_function("document.getElementById('message').textContent.includes('1%')", timeout=3000)
+        page.wait_for_function("() => document.getElementById('message').textContent.includes('0.1%')", timeout=3000)
         assert requests == []
         # The sim environment panel is filled from the server and changes it live.
         env0 = settled.operator.get("/api/sim/environment").json()
@@ -184,7 +197,7 @@ def test_login_shows_live_video_plots_and_status(browser, settled: Server) -> No
         page.context.close()
 
 
-def test_viewer_sees_video_but_cannot_arm(browser, settled: Server) -> None:
+def test_viewer_sees_video_but_cannot_arm(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, VIEWER_TOKEN)
     try:
         assert page.locator("#role").inner_text().lower() == "viewer"
@@ -203,7 +216,7 @@ def test_viewer_sees_video_but_cannot_arm(browser, settled: Server) -> None:
         page.context.close()
 
 
-def test_restart_scenario_button_sends_the_world_back_to_its_start(browser, settled: Server) -> None:
+def test_restart_scenario_button_sends_the_world_back_to_its_start(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
         wait_for("some sim time", lambda: settled.status()["t_s"] > 1.0, 10)
@@ -213,7 +226,7 @@ def test_restart_scenario_button_sends_the_world_back_to_its_start(browser, sett
         assert resp.value.status == 200
         after = settled.status()
         assert after["t_s"] < before and after["mode"] == "idle" and not after["target_selected"]
-        page.wait_for_function("document.getElementById('message').textContent.includes('restarted')",
+        page.wait_for_function("() => document.getElementById('message').textContent.includes('restarted')",
                                timeout=3000)
         shown = stats(page)["framesShown"]
         page.wait_for_timeout(800)
@@ -222,7 +235,7 @@ def test_restart_scenario_button_sends_the_world_back_to_its_start(browser, sett
         page.context.close()
 
 
-def test_keyboard_teleop_is_a_deadman(browser, settled: Server) -> None:
+def test_keyboard_teleop_is_a_deadman(browser: Any, settled: Server) -> None:
     page = open_dashboard(browser, settled, OPERATOR_TOKEN)
     try:
         page.click("#lease-btn")
@@ -242,14 +255,16 @@ def test_keyboard_teleop_is_a_deadman(browser, settled: Server) -> None:
         assert stop_s <= 0.45, f"thrust still on {stop_s:.2f} s after release"
         page.wait_for_timeout(300)
         after = stats(page)
-        assert after["manualSent"] - before["manualSent"] <= 1, "manual messages kept coming after release"
+        # Behaviour, not timing: after the one stop command no manual message followed it (the ones
+        # sent while the key-up was on its way from the test to the page do not count).
         assert after["stopsSent"] - before["stopsSent"] == 1, "expected exactly one stop command on release"
+        assert after["manualSent"] == after["manualAtLastStop"], "manual messages kept coming after release"
         assert after["heartbeatsSent"] > before["heartbeatsSent"], "no heartbeats after release"
     finally:
         page.context.close()
 
 
-def test_page_modules_decode_pick_and_gamepad_rules(browser, settled: Server) -> None:
+def test_page_modules_decode_pick_and_gamepad_rules(browser: Any, settled: Server) -> None:
     server = settled
     """The pure rules inside the page's modules, run in chromium on the files the server serves."""
     page = browser.new_page()
@@ -285,7 +300,7 @@ def test_page_modules_decode_pick_and_gamepad_rules(browser, settled: Server) ->
     assert out["left"] == pytest.approx({"surge": 0.0, "yaw": 0.5})  # stick left = positive yaw
 
 
-def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: ScenePool, tmp_path: Path) -> None:
+def test_page_survives_a_server_restart(browser: Any, settled: Server, scene_pool: ScenePool, tmp_path: Path) -> None:
     """Links go down and retry; sessions live in server memory, so the page asks to log in again."""
     first = settled
     scene_pool.current = None  # this test stops it; the pool adopts the second one
@@ -294,7 +309,7 @@ def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: Sc
     second = None
     try:
         stop_server(first)
-        page.wait_for_function("['video', 'telemetry', 'control'].every("
+        page.wait_for_function("() => ['video', 'telemetry', 'control'].every("
                                "n => document.getElementById('link-' + n).dataset.state !== 'up')", timeout=5000)
         assert page.locator("#dashboard").is_visible()  # no crash, no blank page while the server is away
         second = start_server(tmp_path, 1.0, port=port)
@@ -302,15 +317,15 @@ def test_page_survives_a_server_restart(browser, settled: Server, scene_pool: Sc
         assert "log in again" in page.locator("#message").inner_text()
         page.fill("#token-input", OPERATOR_TOKEN)
         page.click("#login-btn")
-        page.wait_for_function("window.__usvdash.framesShown >= 5", timeout=15_000)
-        page.wait_for_function("document.getElementById('link-control').dataset.state === 'up'", timeout=5000)
+        page.wait_for_function("() => window.__usvdash.framesShown >= 5", timeout=15_000)
+        page.wait_for_function("() => document.getElementById('link-control').dataset.state === 'up'", timeout=5000)
     finally:
         page.context.close()
         if second is not None:
             scene_pool.adopt(second)
 
 
-def test_drag_lock_arm_closes_to_standoff(browser, fast_server: Server) -> None:
+def test_drag_lock_arm_closes_to_standoff(browser: Any, fast_server: Server) -> None:
     srv = fast_server
     standoff_m = load_settings().pipeline.guidance.standoff_m
     page = open_dashboard(browser, srv, OPERATOR_TOKEN)
@@ -339,9 +354,8 @@ def test_drag_lock_arm_closes_to_standoff(browser, fast_server: Server) -> None:
             held.append(srv.truth()["range_m"])
             time.sleep(0.1)
         assert standoff_m - 2.5 <= min(held) and max(held) <= standoff_m + 3.0, (min(held), max(held))
-        SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SCREENSHOT))
-        assert SCREENSHOT.stat().st_size > 50_000
+        assert shot(page, "closed_loop_at_standoff").stat().st_size > 50_000
+        readme_shot(page)
         assert page.locator("#status-mode").inner_text() in ("auto", "lost")
         assert truth["range_m"] < start_range_m - 2.0
     finally:

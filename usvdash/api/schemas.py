@@ -1,4 +1,9 @@
-"""Request and response models: one per direction, unknown fields refused."""
+"""Request and response models: one per direction, unknown fields refused, types strict.
+
+Strict means no coercion: ``"yes"`` or ``1`` is not a bool, ``"0.5"`` is not a number, and
+NaN/Infinity (or ``1e400``, which JSON parsing turns into infinity) are refused as numbers.
+An int is still accepted where a float is expected.
+"""
 
 from __future__ import annotations
 
@@ -9,15 +14,26 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 
 class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class LoginRequest(_In):
     token: str = Field(min_length=1, max_length=256)
+    name: str | None = Field(None, max_length=40, description="shown to everyone as the control holder")
+
+    @field_validator("name")
+    @classmethod
+    def _printable_name(cls, v: str | None) -> str | None:
+        if v is None or not v.strip():
+            return None
+        if not v.isprintable():
+            raise ValueError("name must be printable text")
+        return v.strip()
 
 
 class LoginResponse(BaseModel):
     role: Literal["viewer", "operator"]
+    name: str | None = None
 
 
 class SelectionRequest(_In):
@@ -62,8 +78,13 @@ class EnvironmentRequest(_In):
     wind_m_s: tuple[float, float] | None = None
     gust_sigma_m_s: float | None = Field(None, ge=0, le=10)
     visibility: Literal["clear", "haze", "fog", "dust"] | None = None
-    visibility_m: float | None = Field(None, gt=0, le=100000)
+    visibility_m: float | None = Field(None, ge=1, le=100000)
     severity: float | None = Field(None, ge=0, le=10)
+
+    @field_validator("wind_m_s", mode="before")
+    @classmethod
+    def _wind_pair(cls, v: object) -> object:
+        return tuple(v) if isinstance(v, list) else v  # JSON has arrays, not tuples
 
     @field_validator("wind_m_s")
     @classmethod

@@ -30,7 +30,8 @@ from usvdash.types import Box
 
 def run(spec: str, seq: object) -> dict[str, np.ndarray]:
     tracker = registry_factory(spec)
-    gt, visible = seq.gt, seq.visible  # type: ignore[attr-defined]
+    gt = seq.gt  # type: ignore[attr-defined]
+    visible = seq.visible if seq.visible is not None else np.ones(len(gt), bool)  # type: ignore[attr-defined]
     frames: list[np.ndarray] = []
     for path in seq.frames:  # type: ignore[attr-defined]
         image = cv2.imread(str(path))

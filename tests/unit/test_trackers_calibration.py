@@ -7,7 +7,7 @@ import pytest
 
 from usvdash.pipeline.trackers import make_tracker
 from usvdash.pipeline.trackers.base import NO_SCORE
-from usvdash.pipeline.trackers.calibration import TABLES, Calibrated, apply, isotonic_fit
+from usvdash.pipeline.trackers.calibration import TABLES, Calibrated, apply, calibrated, isotonic_fit
 
 
 def test_isotonic_fit_is_monotone_and_matches_hit_rates() -> None:
@@ -33,7 +33,9 @@ def test_no_score_stays_no_score() -> None:
 
 
 @pytest.mark.models
-def test_make_tracker_wraps_scored_families_only() -> None:
-    assert isinstance(make_tracker("nanotrack3"), Calibrated)
-    assert not isinstance(make_tracker("csrt"), Calibrated)
-    assert not isinstance(make_tracker("nanotrack", engine="onnxruntime"), Calibrated)  # no table yet
+def test_calibrated_wraps_scored_families_only() -> None:
+    assert not isinstance(make_tracker("nanotrack3"), Calibrated)  # raw by default
+    assert isinstance(calibrated("nanotrack3", make_tracker("nanotrack3")), Calibrated)
+    assert not isinstance(calibrated("csrt", make_tracker("csrt")), Calibrated)
+    tracker = make_tracker("nanotrack", engine="onnxruntime")
+    assert not isinstance(calibrated("nanotrack", tracker, {"engine": "onnxruntime"}), Calibrated)  # no table

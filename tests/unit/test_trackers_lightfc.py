@@ -10,7 +10,6 @@ import pytest
 
 from usvdash.errors import ConfigError
 from usvdash.pipeline.trackers import make_tracker
-from usvdash.pipeline.trackers.calibration import Calibrated
 from usvdash.pipeline.trackers.lightfc import LightFc, crop_blob
 from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames
 from usvdash.types import Box
@@ -27,7 +26,7 @@ def wakeboard7(sequences_dir: Path) -> tuple[list[np.ndarray], np.ndarray]:
 def test_follows_a_small_target_on_real_frames(wakeboard7: tuple[list[np.ndarray], np.ndarray]) -> None:
     frames, gt = wakeboard7
     tracker = make_tracker("lightfc")
-    assert isinstance(tracker, Calibrated) and isinstance(tracker.tracker, LightFc)
+    assert isinstance(tracker, LightFc)
     tracker.init(frames[0], Box(*gt[0]))
     ious = []
     for frame, truth in zip(frames[1:], gt[1:], strict=True):
@@ -41,7 +40,7 @@ def test_score_drops_when_the_target_is_painted_over(wakeboard7: tuple[list[np.n
     frames, gt = wakeboard7
     tracker = make_tracker("lightfc")
     tracker.init(frames[0], Box(*gt[0]))
-    seen = [tracker.update(f).score for f in frames[1:10]]  # calibrated: P(IoU > 0.5)
+    seen = [tracker.update(f).score for f in frames[1:10]]
     hidden = []
     for frame, truth in zip(frames[10:16], gt[10:16], strict=True):
         x, y, w, h = (int(v) for v in truth)
@@ -57,7 +56,7 @@ def test_rewritten_graphs_decode_like_the_published_one(graph: str, sequences_di
     twice (max |d score| ~0.02), the float32 one drops activation rounding (~0.03-0.07); so the
     check is on what the tracker uses, the decoded box, and on the maps' mean difference."""
     w8a8, f32 = make_tracker("lightfc", graph="w8a8"), make_tracker("lightfc", graph=graph)
-    assert isinstance(w8a8, Calibrated) and isinstance(f32, Calibrated)
+    assert isinstance(w8a8, LightFc) and isinstance(f32, LightFc)
     for name in ("boat1", "wakeboard4", "Crossing"):
         paths, gt = load_otb(sequences_dir / name)
         frames = list(read_frames([paths[0], paths[5]]))
@@ -66,8 +65,8 @@ def test_rewritten_graphs_decode_like_the_published_one(graph: str, sequences_di
         a, b = w8a8.update(frames[1]), f32.update(frames[1])
         assert a.box is not None and b.box is not None
         assert a.box.iou(b.box) > 0.85, (name, a.box, b.box)
-        assert abs(w8a8.raw_score - f32.raw_score) < 0.08
-        maps_a, maps_b = w8a8.tracker.last_maps, f32.tracker.last_maps  # type: ignore[attr-defined]
+        assert abs(a.score - b.score) < 0.08
+        maps_a, maps_b = w8a8.last_maps, f32.last_maps
         assert maps_a is not None and maps_b is not None
         assert float(np.abs(maps_a[0] - maps_b[0]).mean()) < 0.01
 

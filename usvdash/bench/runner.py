@@ -57,11 +57,16 @@ def parse_tracker_spec(spec: str) -> tuple[str, dict[str, Any]]:
 def registry_factory(name: str) -> Tracker:
     """A tracker from ``usvdash.pipeline.trackers.make_tracker`` (imported in the worker).
 
-    ``name`` may carry parameters: ``nanotrack3@reacquire=false`` (``parse_tracker_spec``).
+    ``name`` may carry parameters: ``nanotrack3@reacquire=false`` (``parse_tracker_spec``);
+    ``calibrated=true`` wraps the tracker in ``calibration.Calibrated``.
     """
     from usvdash.pipeline.trackers import make_tracker
 
     tracker, params = parse_tracker_spec(name)
+    if params.pop("calibrated", False):  # the score mapped to P(IoU > 0.5), calibration.py
+        from usvdash.pipeline.trackers.calibration import calibrated
+
+        return calibrated(tracker, make_tracker(tracker, **params), params)
     return make_tracker(tracker, **params)
 
 
@@ -76,6 +81,7 @@ def check_tracker_names(names: Sequence[str]) -> None:
     choices = available()
     for spec in names:
         name, params = parse_tracker_spec(spec)
+        params.pop("calibrated", None)
         check_choice("tracker", name, choices)
         if params and not (isinstance(choices, dict) and choices.get(name)):
             from usvdash.pipeline.trackers.registry import TRACKERS

@@ -4,8 +4,12 @@ The map is fitted offline on synthetic sequences with ground truth, hidden stret
 (``bench/fit_calibration.py``), by the pool-adjacent-violators algorithm: the non-decreasing step
 function ``f`` minimising ``sum_i (f(s_i) - y_i)^2`` with ``y_i = [IoU_i > 0.5]``. It is stored as
 knots (block-mean raw score, block hit rate) and applied by linear interpolation between knots,
-constant outside them. ``make_tracker`` wraps every family that has a table in ``Calibrated``;
+constant outside them. ``calibrated(name, tracker)`` wraps a tracker whose family has a table in
+``Calibrated`` (``fusion`` does so for its members, the bench with ``name@calibrated=true``);
 trackers without a confidence keep ``NO_SCORE``. The raw score stays readable as ``raw_score``.
+``make_tracker`` does not wrap by default: on the real-water dev set the synthetic tables turned
+frames the trackers had right into false losses for the shared loss detector (nanotrack 0 -> 9.6 %,
+vittrack 0.3 -> 3.5 %, lightfc 0.2 -> 45 %), see docs/trackers.md.
 """
 
 from __future__ import annotations
@@ -87,7 +91,13 @@ class Calibrated:
         return getattr(self.tracker, name)
 
 
-def calibrated(name: str, tracker: Tracker) -> Tracker:
-    """``tracker`` wrapped in ``Calibrated`` when ``name`` has a table, else unchanged."""
-    table = TABLES.get(name)
+def calibrated(name: str, tracker: Tracker, params: dict[str, Any] | None = None) -> Tracker:
+    """``tracker`` wrapped in ``Calibrated`` when ``name`` (with its ``params``) has a table, else unchanged.
+
+    The score's meaning depends on the engine (cv2.TrackerNano vs usvdash's own decode), so
+    ``nanotrack`` with ``engine`` set is looked up as ``nanotrack@engine=...``.
+    """
+    params = params or {}
+    key = f"{name}@engine={params['engine']}" if "engine" in params else name
+    table = TABLES.get(key)
     return Calibrated(tracker, table) if table is not None else tracker

@@ -89,9 +89,9 @@ def make_tracker(name: str, **params: Any) -> Tracker:
         name: a registry name (``available()`` lists them).
         **params: fields of the family's frozen params dataclass (e.g. ``CsrtParams``).
     Returns:
-        An uninitialised Tracker: call ``init(frame, box)`` first. Built-in families with a
-        calibration table (``calibration.TABLES``) come wrapped in ``Calibrated``: their ``score``
-        is P(IoU > 0.5), the raw one is ``raw_score``.
+        An uninitialised Tracker: call ``init(frame, box)`` first. Its ``score`` is the family's
+        raw one; ``calibration.calibrated(name, tracker)`` maps it to P(IoU > 0.5) (not by default:
+        the synthetic tables raise false losses on real water, docs/trackers.md).
     Raises:
         UnknownNameError listing the names; ConfigError naming unknown params (or a plug-in
         that cannot be imported);
@@ -101,14 +101,7 @@ def make_tracker(name: str, **params: Any) -> Tracker:
     if spec.origin == "built-in":
         for file_name in spec.needs:
             models.model_path(file_name)  # raises with the fix before any import of the family
-    tracker = TRACKERS.make(name, **params)
-    if spec.origin != "built-in":
-        return tracker
-    from usvdash.pipeline.trackers.calibration import calibrated
-
-    # The score's meaning depends on the engine (cv2.TrackerNano vs usvdash's own decode).
-    key = f"{name}@engine={params['engine']}" if "engine" in params else name
-    return calibrated(key, tracker)
+    return TRACKERS.make(name, **params)
 
 
 def available() -> dict[str, str | None]:

@@ -25,9 +25,9 @@ Re-acquisition (``reacquire.py``): while the shared loss detector says lost, the
 search goes on and its result is what ``update`` reports, as with ``reacquire=False``. Besides, the
 search is repeated (every ``reacquire_every``-th frame) on a ``reacquire_grid x reacquire_grid``
 set of crops around the predicted position (at the last good box's scale, so the features match)
-without the cosine window; the most confident cell is a candidate, and the track re-centres on it only once ``Reacquirer.verify`` has
-accepted it (confidence, motion gate, appearance against the first and last confirmed boxes,
-agreement over ``verify.confirm_frames`` frames).
+without the cosine window; the most confident cell is a candidate, and the track re-centres on it
+only once ``Reacquirer.verify`` has accepted it (confidence, motion gate, appearance against the
+first and last confirmed boxes, agreement over ``verify.confirm_frames`` checks).
 """
 
 from __future__ import annotations

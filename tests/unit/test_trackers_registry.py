@@ -14,10 +14,12 @@ from usvdash.errors import ConfigError, ModelFileCorrupt, ModelFileMissing, Unkn
 from usvdash.pipeline.trackers import available, make_tracker
 from usvdash.pipeline.trackers.registry import BUILTIN, describe
 
-NAMES = ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "oracle"]
+NAMES = ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "fusion", "oracle"]
 PARAMS_CLASSES = {
     "mil": "MilParams", "kcf": "KcfParams", "csrt": "CsrtParams", "nanotrack": "NanoTrackParams",
-    "vittrack": "VitTrackParams", "nanotrack3": "NanoTrack3Params", "oracle": "OracleParams",
+    "vittrack": "VitTrackParams", "nanotrack3": "NanoTrack3Params", "lightfc": "LightFcParams",
+    "fusion": "FusionParams",
+    "oracle": "OracleParams",
 }
 
 
@@ -71,7 +73,8 @@ def test_missing_models_give_reason_and_fix(tmp_path: Path, monkeypatch: pytest.
     state = available()
     assert state["csrt"] is None and state["oracle"] is None
     assert state["nanotrack"] is None and state["vittrack"] is None  # the packaged copies
-    assert "missing" in (state["nanotrack3"] or "") and "usvdash models fetch" in (state["nanotrack3"] or "")
+    for name in ("nanotrack3", "lightfc", "fusion"):
+        assert "missing" in (state[name] or "") and "usvdash models fetch" in (state[name] or "")
     with pytest.raises(ModelFileMissing, match="nanotrack_v3_backbone.onnx missing.*run: usvdash models fetch"):
         make_tracker("nanotrack3")
 

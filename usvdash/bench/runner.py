@@ -36,15 +36,42 @@ TrackerFactory = Callable[[str], Tracker]
 """``name -> fresh tracker``; the default builds it from usvdash's tracker registry."""
 
 
+def parse_tracker_spec(spec: str) -> tuple[str, dict[str, Any]]:
+    """``name`` or ``name@key=value,key=value`` -> (name, params); values are YAML scalars.
+
+    The whole spec names the result folder, so ``nanotrack3@reacquire=false`` and ``nanotrack3``
+    are two entries of the same table.
+    """
+    import yaml
+
+    name, _, rest = spec.partition("@")
+    params: dict[str, Any] = {}
+    for item in filter(None, rest.split(",")):
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--tracker {spec!r}: parameter {item!r} must be key=value (name@key=value,...)")
+        params[key.strip()] = yaml.safe_load(value)
+    return name, params
+
+
 def registry_factory(name: str) -> Tracker:
-    """A tracker from ``usvdash.pipeline.trackers.make_tracker`` (imported in the worker)."""
+    """A tracker from ``usvdash.pipeline.trackers.make_tracker`` (imported in the worker).
+
+    ``name`` may carry parameters: ``nanotrack3@reacquire=false`` (``parse_tracker_spec``);
+    ``calibrated=true`` wraps the tracker in ``calibration.Calibrated``.
+    """
     from usvdash.pipeline.trackers import make_tracker
 
-    return make_tracker(name)
+    tracker, params = parse_tracker_spec(name)
+    if params.pop("calibrated", False):  # the score mapped to P(IoU > 0.5), calibration.py
+        from usvdash.pipeline.trackers.calibration import calibrated
+
+        return calibrated(tracker, make_tracker(tracker, **params), params)
+    return make_tracker(tracker, **params)
 
 
 def check_tracker_names(names: Sequence[str]) -> None:
-    """Unknown names fail before any work starts (UnknownNameError lists the choices)."""
+    """Unknown names (and parameters) fail before any work starts (UnknownNameError lists the choices)."""
     try:
         from usvdash.pipeline.trackers import available
     except ImportError:
@@ -52,8 +79,14 @@ def check_tracker_names(names: Sequence[str]) -> None:
     from usvdash.errors import check_choice
 
     choices = available()
-    for name in names:
+    for spec in names:
+        name, params = parse_tracker_spec(spec)
+        params.pop("calibrated", None)
         check_choice("tracker", name, choices)
+        if params and not (isinstance(choices, dict) and choices.get(name)):
+            from usvdash.pipeline.trackers.registry import TRACKERS
+
+            TRACKERS.validate(name, params)
         reason = choices.get(name) if isinstance(choices, dict) else None
         if reason:
             raise ConfigError(f"tracker '{name}' is not usable here: {reason}")
@@ -69,6 +102,8 @@ class SequenceOutcome:
     times_s: np.ndarray | None = None
     error: str | None = None
     lost_frames: int = 0
+    scores: np.ndarray | None = None
+    """``(N,)`` the tracker's score per frame (1 on frame 0; ``NO_SCORE`` -1 when it has none)."""
 
 
 def track_sequence(tracker_name: str, seq: Seq, factory: TrackerFactory = registry_factory) -> SequenceOutcome:
@@ -82,6 +117,7 @@ def track_sequence(tracker_name: str, seq: Seq, factory: TrackerFactory = regist
         cv2.setRNGSeed(0)
         boxes = np.zeros((len(seq), 4))
         times = np.zeros(len(seq))
+        scores = np.ones(len(seq))
         x, y, w, h = (float(v) for v in seq.gt[0])
         if not (w > 0 and h > 0):
             raise ValueError(f"{seq.name}: first ground-truth box {seq.gt[0].tolist()} has no size")
@@ -96,13 +132,14 @@ def track_sequence(tracker_name: str, seq: Seq, factory: TrackerFactory = regist
                 tracker.init(frame, Box(x, y, w, h))
                 result_box: Box | None = Box(x, y, w, h)
             else:
-                result_box = tracker.update(frame).box
+                result = tracker.update(frame)
+                result_box, scores[i] = result.box, result.score
             times[i] = time.perf_counter() - t0
             if result_box is not None and result_box.is_finite():
                 boxes[i] = result_box.as_tuple()
             else:
                 lost += 1  # written as 0,0,0,0: the metrics reuse the previous box (pytracking)
-        return SequenceOutcome(tracker_name, seq.name, boxes, times, None, lost)
+        return SequenceOutcome(tracker_name, seq.name, boxes, times, None, lost, scores)
     except Exception:  # noqa: BLE001 - recorded per sequence, the run goes on
         return SequenceOutcome(tracker_name, seq.name, error=traceback.format_exc())
 
@@ -182,7 +219,7 @@ def run_benchmark(
         if outcome.error is not None or outcome.boxes is None or outcome.times_s is None:
             report.failed[key] = rf.write_failure(results_root, *key, outcome.error or "no result")
         else:
-            rf.write_result(results_root, *key, outcome.boxes, outcome.times_s)
+            rf.write_result(results_root, *key, outcome.boxes, outcome.times_s, outcome.scores)
             report.done.append(key)
         bar.set_postfix_str(f"{outcome.tracker}/{outcome.sequence}", refresh=False)
         bar.update(1)

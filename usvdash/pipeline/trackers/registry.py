@@ -52,6 +52,20 @@ BUILTIN: dict[str, PluginSpec] = {
         params=_FAMILY + "nanotrack3:NanoTrack3Params",
         needs=("nanotrack_v3_backbone.onnx", "nanotrack_v3_head.onnx"),
     ),
+    "lightfc": PluginSpec(
+        _FAMILY + "lightfc", "make_lightfc",
+        "LightFC: light fully convolutional tracker on onnxruntime; the most accurate on real water",
+        params=_FAMILY + "lightfc:LightFcParams",
+        needs=("lightfc_backbone_fp32.onnx", "lightfc_tracking_w8a8.onnx"),
+    ),
+    "fusion": PluginSpec(
+        _FAMILY + "fusion", "make_fusion",
+        "Fusion of two or more trackers (default nanotrack3 + lightfc), arbitrated per frame by "
+        "calibrated confidence and agreement",
+        params=_FAMILY + "fusion:FusionParams",
+        needs=("nanotrack_v3_backbone.onnx", "nanotrack_v3_head.onnx",
+               "lightfc_backbone_fp32.onnx", "lightfc_tracking_w8a8.onnx"),
+    ),
     "oracle": PluginSpec(
         _FAMILY + "oracle", "make_oracle",
         "Ground truth from the simulator (controller trials); ignores the pixels",
@@ -75,7 +89,9 @@ def make_tracker(name: str, **params: Any) -> Tracker:
         name: a registry name (``available()`` lists them).
         **params: fields of the family's frozen params dataclass (e.g. ``CsrtParams``).
     Returns:
-        An uninitialised Tracker: call ``init(frame, box)`` first.
+        An uninitialised Tracker: call ``init(frame, box)`` first. Its ``score`` is the family's
+        raw one; ``calibration.calibrated(name, tracker)`` maps it to P(IoU > 0.5) (not by default:
+        the synthetic tables raise false losses on real water, docs/trackers.md).
     Raises:
         UnknownNameError listing the names; ConfigError naming unknown params (or a plug-in
         that cannot be imported);

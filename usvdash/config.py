@@ -288,6 +288,10 @@ class RecordingSettings(_Section):
     status_interval_s: float = Field(1.0, gt=0, allow_inf_nan=False, description="s; how often the status is kept")
     foxglove: bool = Field(False, description="serve the recorded topics live to Foxglove (WebSocket, 127.0.0.1)")
     foxglove_port: int = Field(8765, ge=0, le=65535, description="the Foxglove server's port (0: any free one)")
+    images: bool = Field(
+        True, description="record the camera frames; False keeps boxes, navigation, setpoints, thrust,"
+        " commands and events only (trials, unless `trial --record`)",
+    )
     track_recorded_frames: bool = Field(
         True, description="while recording, the tracker works on the recorded JPEG (decoded), so a"
         " replay gives it the same pixels and reproduces its boxes; costs one JPEG decode per frame",

@@ -191,7 +191,8 @@ class LiveLoop:
         nav = self.backend.nav.read(stamp_s)
         pick = self._pick
         jpeg = None
-        if self.recorder is not None and self.settings.recording.track_recorded_frames:
+        rec = self.settings.recording
+        if self.recorder is not None and rec.images and rec.track_recorded_frames:
             # the tracker sees the pixels the file keeps, so a replay reproduces its boxes
             jpeg = encode_jpeg(frame.image, self.settings.api.jpeg_quality)
             decoded = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
@@ -210,8 +211,9 @@ class LiveLoop:
         if pick is not None and out.track is not None and out.track.box == pick:
             init_box, self._pick = list(pick.as_tuple()), None
         if self.recorder is not None:
+            keep = None if message is not None or jpeg or not rec.images else frame.image
             self.recorder.frame(self._frame_record(out, shown_wall_s, init_box), video_message=message,
-                                jpeg=jpeg, image=None if message is not None or jpeg else frame.image)
+                                jpeg=jpeg, image=keep)
         return out
 
     def control_once(self, dt_s: float) -> ControlOutput:

@@ -280,6 +280,10 @@ class Recorder:
 
     def _write_frame(self, publish_ns: int, rec: FrameRecord, message: bytes | None, jpeg: bytes | None,
                      image: np.ndarray | None) -> None:
+        stamp_ns = self._clock.to_ns(rec.t_s)
+        if not self.settings.images:  # boxes and verdicts only
+            self._writer_write(R.FRAME.name, stamp_ns, publish_ns, rec.model_dump_json().encode())
+            return
         if message is not None:
             jpeg = decode_video_message(message)[1]
         elif jpeg is None:
@@ -288,7 +292,6 @@ class Recorder:
             if not ok:
                 raise ValueError(f"JPEG encoding of frame {rec.seq} failed")
             jpeg = buf.tobytes()
-        stamp_ns = self._clock.to_ns(rec.t_s)
         stamp = {"sec": stamp_ns // 1_000_000_000, "nsec": stamp_ns % 1_000_000_000}
         image_msg = {"timestamp": stamp, "frame_id": "camera", "format": "jpeg",
                      "data": base64.b64encode(jpeg).decode("ascii")}

@@ -40,8 +40,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed-law", choices=["standoff", "paper"], default=None,
                         help="override pipeline.guidance.speed_law")
     parser.add_argument("--record", action="store_true",
-                        help="record every run as MCAP in OUT/recordings/ (off by default: it makes a run"
-                             " several times slower, since a trial keeps every frame; docs/recording.md)")
+                        help="record the camera frames too (every run is recorded as MCAP in OUT/recordings/:"
+                             " boxes, navigation, setpoints, thrust, events; frames make a run several times"
+                             " slower, since a trial keeps every one; docs/recording.md)")
+    parser.add_argument("--no-record", action="store_true", help="record nothing")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,8 +57,10 @@ def run(args: argparse.Namespace) -> int:
     settings = load_settings(getattr(args, "config", None))
     if args.speed_law:
         settings = with_override(settings, "pipeline.guidance.speed_law", args.speed_law)
-    # serve records by default, a trial only when asked (recording.enabled is the serve default)
-    settings = with_override(settings, "recording.enabled", bool(getattr(args, "record", False)))
+    # every run is recorded; its frames only when asked (a trial keeps every frame, which is slow)
+    if getattr(args, "no_record", False):
+        settings = with_override(settings, "recording.enabled", False)
+    settings = with_override(settings, "recording.images", bool(getattr(args, "record", False)))
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     if not args.lock_s >= 0:

@@ -67,7 +67,8 @@ class Box:
         iy = max(0.0, min(self.y + self.h, other.y + other.h) - max(self.y, other.y))
         inter = ix * iy
         union = self.area + other.area - inter
-        return inter / union if union > 0 else 0.0
+        # rounding of (y + h) - y can make inter exceed the area by an ulp: clamp to [0, 1]
+        return min(1.0, inter / union) if union > 0 else 0.0
 
 
 @dataclass(frozen=True)

@@ -258,13 +258,18 @@ def test_resender_survives_write_errors_and_expires() -> None:
             raise OSError("link down")
         written.append(command)
 
-    resender = CommandResender(flaky_write, 0, rate_hz=100.0, expiry_s=0.1, name="test-resend")
+    resender = CommandResender(flaky_write, 0, rate_hz=100.0, expiry_s=0.3, name="test-resend")
     try:
         resender.set(7)
-        time.sleep(0.08)
         assert resender.current() == 7
-        time.sleep(0.12)  # past expiry
+        deadline = time.monotonic() + 5.0  # bounded; a busy machine only makes it slower
+        while (resender.write_errors < 2 or 7 not in written) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        while resender.current() != 0 and time.monotonic() < deadline:  # expiry
+            time.sleep(0.01)
         assert resender.current() == 0
+        while written[-1] != 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
     finally:
         resender.close()
     assert resender.write_errors >= 2  # errors were counted, and the thread kept going:

@@ -268,12 +268,13 @@ def test_resender_survives_write_errors_and_expires() -> None:
         while resender.current() != 0 and time.monotonic() < deadline:  # expiry
             time.sleep(0.01)
         assert resender.current() == 0
-        while written[-1] != 0 and time.monotonic() < deadline:
+        while [w for w in written if w != -1][-1] != 0 and time.monotonic() < deadline:
             time.sleep(0.01)
     finally:
         resender.close()
     assert resender.write_errors >= 2  # errors were counted, and the thread kept going:
-    assert 7 in written and written[-1] == 0  # it sent the command, then zero after expiry
+    sent = [w for w in written if w != -1]  # -1 marks a write that failed
+    assert 7 in sent and sent[-1] == 0  # it sent the command, then zero after expiry
     n = len(written)
     resender.stop_now()
     resender.close()

@@ -32,6 +32,11 @@ class ThrusterSettings(_Section):
     max_n: float = Field(50.0, gt=0, description="most forward thrust per side")
     lag_s: float = Field(0.15, ge=0, description="first-order lag time constant")
     deadband_n: float = Field(0.5, ge=0, description="commands smaller than this give no thrust")
+    asymmetry: float = Field(
+        0.0, ge=-0.5, le=0.5, description="thrust mismatch a: the right side gives (1 + a) times"
+        " its command, the left (1 - a) times (a true property of a simulated boat; the"
+        " controllers do not use it, their integral action absorbs it)",
+    )
 
 
 class VehicleSettings(_Section):
@@ -54,6 +59,11 @@ class VehicleSettings(_Section):
     sway_drag_quad_n_s2_m2: float = Field(30.0, ge=0)
     yaw_drag_lin_n_m_s: float = Field(8.6, ge=0)
     yaw_drag_quad_n_m_s2: float = Field(86.0, ge=0)
+    yaw_sway_coupling_kg: float = Field(
+        0.0, ge=0, description="destabilising sway-yaw coupling c (a Munk-type moment"
+        " N = -c u v, N m); the hull is straight-line unstable above"
+        " u = sqrt(d_v d_r / (m c)) (docs/control.md)",
+    )
     cruise_speed_m_s: float = Field(1.5, gt=0)
     windage_front_m2: float = Field(0.3, ge=0, description="frontal area above water")
     windage_side_m2: float = Field(0.6, ge=0, description="lateral area above water")

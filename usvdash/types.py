@@ -114,6 +114,8 @@ class VehicleState:
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
     t_s: float = 0.0
+    u_water_m_s: float | None = None
+    """Surge through the water when the navigation gives it (drag feed-forward); None: unknown."""
 
     def is_finite(self) -> bool:
         return all(
@@ -176,10 +178,11 @@ class ImuReading:
 
 @dataclass(frozen=True)
 class DvlReading:
-    """Surge speed over ground from the DVL."""
+    """Surge speed over ground from the DVL (bottom track), and through the water (water track)."""
 
     u_m_s: float
     t_s: float = 0.0
+    u_water_m_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -219,7 +222,9 @@ class NavState:
 
     Attitude (heading ``psi_rad`` CCW from east, yaw rate, roll, pitch) from an IMU or autopilot;
     ``u_m_s`` surge through the water (DVL, or speed over ground when nothing better exists),
-    ``sog_m_s`` speed over ground when known; ``x_m``/``y_m`` position when known; the range
+    ``sog_m_s`` speed over ground when known; ``stw_m_s`` surge through the water when a
+    water-track DVL or a log gives it (controllers use it for the drag feed-forward);
+    ``x_m``/``y_m`` position when known; the range
     sensor's target return (``range_m`` and its body bearing, > 0 left) and other returns
     ``obstacles`` as ``(range_m, bearing_rad)``. ``ages_s`` gives each group's age in seconds
     (missing = never received); ``fault`` is None while the source is healthy.
@@ -232,6 +237,7 @@ class NavState:
     pitch_rad: float = 0.0
     u_m_s: float = 0.0
     sog_m_s: float | None = None
+    stw_m_s: float | None = None
     x_m: float | None = None
     y_m: float | None = None
     range_m: float | None = None
@@ -256,6 +262,7 @@ class NavState:
         return VehicleState(
             x_m=self.x_m or 0.0, y_m=self.y_m or 0.0, psi_rad=self.psi_rad, u_m_s=self.u_m_s,
             r_rad_s=self.r_rad_s, roll_rad=self.roll_rad, pitch_rad=self.pitch_rad, t_s=self.t_s,
+            u_water_m_s=self.stw_m_s,
         )
 
     @classmethod
@@ -268,6 +275,6 @@ class NavState:
         return cls(
             t_s=imu.t_s if t_s is None else t_s, psi_rad=imu.yaw_rad, r_rad_s=imu.yaw_rate_rad_s,
             roll_rad=imu.roll_rad, pitch_rad=imu.pitch_rad, u_m_s=dvl.u_m_s,
-            range_m=lidar.range_m, range_bearing_rad=lidar.bearing_rad,
+            stw_m_s=dvl.u_water_m_s, range_m=lidar.range_m, range_bearing_rad=lidar.bearing_rad,
             obstacles=lidar.obstacles, ages_s=fresh,
         )

@@ -110,7 +110,7 @@ def test_anti_windup_after_long_saturation(name: str) -> None:
 
 
 def test_pid_derivative_on_measurement_no_setpoint_kick() -> None:
-    ctrl = make_controller("pid", ki_psi_n_rad_s=0.0)
+    ctrl = make_controller("pid", ki_psi_n_rad_s=0.0, rd_ff=0.0)  # without the setpoint-rate feed-forward
     assert isinstance(ctrl, PidController)
     state = VehicleState(psi_rad=0.0, r_rad_s=0.0)
     before = ctrl.step(state, Setpoint(0.0, 0.0), 0.02)

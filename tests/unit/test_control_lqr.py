@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import control
@@ -21,7 +22,7 @@ def make_lqr(**params: Any) -> LqrController:
 
 @pytest.mark.parametrize("gains", [LqrGains(), LqrGains(psi_max_rad=0.3, u0_m_s=0.5, t2_max_n=40.0)])
 def test_gain_equals_python_control_lqr(gains: LqrGains) -> None:
-    ctrl = make_lqr(**gains.__dict__)
+    ctrl = make_lqr(**{k: v for k, v in gains.__dict__.items() if math.isfinite(v)})  # zones: off
     a, b, q, r = design_matrices(ctrl.plant, ctrl.gains)
     k_ref, _, _ = control.lqr(a, b, q, r)
     np.testing.assert_allclose(ctrl.k, k_ref, rtol=1e-8, atol=1e-8 * np.abs(k_ref).max())

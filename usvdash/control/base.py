@@ -20,9 +20,10 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from usvdash.config import ThrusterSettings, VehicleSettings
+from usvdash.control.design import nomoto
 from usvdash.control.mixer import Mixer
 from usvdash.errors import ConfigError
-from usvdash.types import Setpoint, VehicleState, Wrench
+from usvdash.types import Setpoint, VehicleState, Wrench, wrap_angle
 
 ZERO_WRENCH = Wrench(0.0, 0.0)
 
@@ -53,9 +54,21 @@ class Plant:
     d_u2: float
     d_r1: float
     d_r2: float
+    d_r1_eff: float = math.nan
+    """Linear yaw damping at cruise with the sway-yaw coupling (``l / K`` of the Nomoto model)."""
+    i_eff_kg_m2: float = math.nan
+    """Yaw inertia of the Nomoto model (``l T / K``); ``i_kg_m2`` without coupling."""
+    cruise_m_s: float = 1.5
+
+    def __post_init__(self) -> None:
+        if math.isnan(self.d_r1_eff):
+            object.__setattr__(self, "d_r1_eff", self.d_r1)
+        if math.isnan(self.i_eff_kg_m2):
+            object.__setattr__(self, "i_eff_kg_m2", self.i_kg_m2)
 
     @classmethod
     def from_settings(cls, v: VehicleSettings) -> Plant:
+        nm = nomoto(v, v.cruise_speed_m_s)
         return cls(
             m_kg=v.mass_kg + v.added_mass_surge_kg,
             i_kg_m2=v.izz_kg_m2 + v.added_mass_yaw_kg_m2,
@@ -64,6 +77,9 @@ class Plant:
             d_u2=v.surge_drag_quad_n_s2_m2,
             d_r1=v.yaw_drag_lin_n_m_s,
             d_r2=v.yaw_drag_quad_n_m_s2,
+            d_r1_eff=nm.damping_n_s_rad * v.thruster_arm_m,
+            i_eff_kg_m2=nm.inertia_n_s2_rad * v.thruster_arm_m,
+            cruise_m_s=v.cruise_speed_m_s,
         )
 
     def surge_drag_n(self, u_m_s: float) -> float:
@@ -71,7 +87,20 @@ class Plant:
         return self.d_u1 * u_m_s + self.d_u2 * abs(u_m_s) * u_m_s
 
     def yaw_drag_n_m(self, r_rad_s: float) -> float:
-        return self.d_r1 * r_rad_s + self.d_r2 * abs(r_rad_s) * r_rad_s
+        """``d_r1_eff r + d_r2 |r| r``: the yaw moment that holds rate ``r`` at cruise."""
+        return self.d_r1_eff * r_rad_s + self.d_r2 * abs(r_rad_s) * r_rad_s
+
+    def feedforward_speed_m_s(self, state: VehicleState, u_d_m_s: float) -> float:
+        """The speed through the water the drag feed-forward is taken at, for a set ``u_d``.
+
+        ``u_m_s`` (the navigation's surge) may be over ground; when the navigation also gives
+        the surge through the water ``u_w``, the along-bow current ``u - u_w`` is taken off:
+        ``u_d - (u - u_w)``. Without it, ``u_d``.
+        """
+        u_w = state.u_water_m_s
+        if u_w is None or not math.isfinite(u_w):
+            return u_d_m_s
+        return u_d_m_s - (state.u_m_s - u_w)
 
 
 def check_gains(controller: str, gains_cls: type, overrides: dict[str, Any]) -> Any:
@@ -109,6 +138,11 @@ class BaseController:
     name: ClassVar[str] = "base"
     gains_cls: ClassVar[type]
 
+    @staticmethod
+    def derive(vehicle: VehicleSettings, thrusters: ThrusterSettings) -> dict[str, float]:
+        """Default gains derived from the vehicle (``usvdash.control.design``); none here."""
+        return {}
+
     def __init__(
         self,
         *,
@@ -116,9 +150,14 @@ class BaseController:
         thrusters: ThrusterSettings | None = None,
         **gains: Any,
     ) -> None:
-        self.gains = check_gains(self.name, self.gains_cls, gains)
-        self.plant = Plant.from_settings(vehicle or VehicleSettings())
-        self.mixer = Mixer.from_settings(thrusters or ThrusterSettings())
+        vehicle = vehicle or VehicleSettings()
+        thrusters = thrusters or vehicle.thrusters
+        derived = self.derive(vehicle, thrusters)
+        self.derived_gains = derived
+        """The gains the design rules gave for this vehicle (user gains override them)."""
+        self.gains = check_gains(self.name, self.gains_cls, {**derived, **gains})
+        self.plant = Plant.from_settings(vehicle)
+        self.mixer = Mixer.from_settings(thrusters)
         self.fault: str | None = None
         self.reset()
 
@@ -172,6 +211,49 @@ def _first_bad(state: VehicleState, setpoint: Setpoint, dt_s: float) -> str | No
     if not (math.isfinite(dt_s) and dt_s > 0):
         return f"dt_s must be finite and > 0, got {dt_s}; zero thrust"
     return None
+
+
+class SetpointRate:
+    """The setpoint heading's rate, ``r_d += dt / (tau + dt) (wrap(psi_d[k] - psi_d[k-1]) / dt - r_d)``."""
+
+    def __init__(self, tau_s: float, limit_rad_s: float = 0.5) -> None:
+        self.tau_s, self.limit_rad_s = tau_s, limit_rad_s
+        self.reset()
+
+    def reset(self, r_d_rad_s: float = 0.0, psi_d_rad: float | None = None) -> None:
+        self.r_d_rad_s = max(-self.limit_rad_s, min(self.limit_rad_s, r_d_rad_s))
+        self._prev = psi_d_rad
+
+    def update(self, psi_d_rad: float, dt_s: float) -> float:
+        if self._prev is not None:
+            rate = wrap_angle(psi_d_rad - self._prev) / dt_s
+            a = dt_s / (self.tau_s + dt_s)
+            r_d = self.r_d_rad_s + a * (rate - self.r_d_rad_s)
+            self.r_d_rad_s = max(-self.limit_rad_s, min(self.limit_rad_s, r_d))
+        self._prev = psi_d_rad
+        return self.r_d_rad_s
+
+
+def decaying(e: float, e_dot: float, tau_s: float) -> bool:
+    """True while the error shrinks by itself faster than time constant ``tau_s``.
+
+    ``e e' < -e^2 / tau`` (a transient the proportional and derivative action are already
+    closing): conditional integration holds the integrator then, so a step does not charge it;
+    at a steady offset (``e' = 0``, a constant disturbance or a constant lag on a ramp) it always
+    integrates, so no steady error can remain, however large.
+    """
+    return e * e_dot < -e * e / tau_s
+
+
+def transient(e: float, e_dot: float, tau_s: float) -> bool:
+    """True while the error changes faster than time constant ``tau_s``: ``|e'| tau > |e|``.
+
+    Conditional integration holds the integrator then: a step the proportional and derivative
+    action are closing, or a turn of the target that opens the error, does not charge it; at a
+    steady offset (``e' = 0``, a constant disturbance, or a constant lag on a ramp) it always
+    integrates, so no steady error can remain, however large.
+    """
+    return abs(e_dot) * tau_s > abs(e)
 
 
 def sat(x: float) -> float:

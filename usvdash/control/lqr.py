@@ -2,35 +2,45 @@
 
 The paper's linear model, ``x = [u, psi, r]``, ``w = [T1, T2]``, linearised about ``u0``:
 
-    A = [[-d_u / m, 0, 0], [0, 0, 1], [0, 0, -d_r1 / I]],    B = [[1 / m, 0], [0, 0], [0, l / I]]
-    d_u = d_u1 + 2 d_u2 u0  (the slope of the surge drag at u0)
+    A = [[-d_u / m, 0, 0], [0, 0, 1], [0, 0, -D / J]],    B = [[1 / m, 0], [0, 0], [0, 1 / J]]
+    d_u = d_u1 + 2 d_u2 u0  (the slope of the surge drag at u0, the cruise speed by default)
+
+with the Nomoto model's ``J = I_eff / l`` and ``D = d_eff / l`` (``usvdash.control.design``;
+``l / I`` and ``d_r1 / I`` without sway-yaw coupling).
 
 ``u`` has no restoring term, so we regulate the error state and add integrators (REFERENCE.md 4):
 
     x_e = [u - u_d, wrap(psi - psi_d), r, z_u, z_psi],   z_u' = u - u_d,   z_psi' = wrap(psi - psi_d)
     A_a = [[A, 0], [C, 0]],  C = [[1, 0, 0], [0, 1, 0]],   B_a = [[B], [0]]
 
-Bryson weights ``Q = diag(1 / x_max^2)``, ``R = diag(1 / w_max^2)``; ``P`` solves
+Bryson weights ``Q = diag(1 / x_max^2)``, ``R = diag(1 / w_max^2)``, the input maxima from the
+thruster limits by default (``T1_max = 2 max_n``, ``T2_max = max_n - min_n``); ``P`` solves
 ``A_a' P + P A_a - P B_a R^-1 B_a' P + Q = 0`` (scipy.linalg.solve_continuous_are) and
 ``K = R^-1 B_a' P``. The law is
 
-    w = [D_u(u_d), 0] - K x_e
+    w = [D_u(u_d), d_r2 |r| r / l] - K x_e
 
-with the nonlinear drag at the set speed as feed-forward. The integrators are frozen while the
-mixer clips a channel in the direction that would charge them further (anti-windup), and run
-only inside an error zone (``|e_psi| <= z_zone_psi_rad``, ``|e_u| <= z_zone_u_m_s``: integral
-separation, so a large initial turn does not charge an integral that then overshoots).
+with the nonlinear drag at the speed through the water as feed-forward (``D_u(u_d - (u - u_w))``
+when the navigation gives ``u_w``). The integrators are frozen while the mixer clips a channel in
+the direction that would charge them further (conditional integration); an optional zone
+(``z_zone_*``, off by default) also stops them outside a band around the setpoint. The heading
+integrator also holds while the error decays by itself faster than ``z_hold_tau_s``
+(``e e' < -e^2 / tau``, ``e' = r - r_d``; ``usvdash.control.base.transient``), so a step does not
+charge it, and the quadratic yaw drag the linear model leaves out is fed forward.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 import scipy.linalg
 
-from usvdash.control.base import BaseController, Plant
+from usvdash.config import ThrusterSettings, VehicleSettings
+from usvdash.control.base import BaseController, Plant, SetpointRate, decaying
+from usvdash.control.design import lqr_defaults
 from usvdash.types import Setpoint, VehicleState, Wrench, wrap_angle
 
 
@@ -45,15 +55,21 @@ class LqrGains:
     z_psi_max_rad_s: float = 3.0
     t1_max_n: float = 100.0
     t2_max_n: float = 75.0
-    u0_m_s: float = 1.0
-    z_zone_psi_rad: float = 0.2
-    z_zone_u_m_s: float = 0.3
+    u0_m_s: float = 1.5
+    z_zone_psi_rad: float = math.inf
+    z_zone_u_m_s: float = math.inf
+    z_hold_tau_s: float = 4.3
+    tau_rd_s: float = 0.5
+    quad_yaw_ff: float = 1.0
+    rd_ff: float = 1.0
 
     POSITIVE: ClassVar[tuple[str, ...]] = (
         "u_max_m_s", "psi_max_rad", "r_max_rad_s", "z_u_max_m", "z_psi_max_rad_s",
-        "t1_max_n", "t2_max_n",
+        "t1_max_n", "t2_max_n", "z_hold_tau_s", "tau_rd_s",
     )
-    NON_NEGATIVE: ClassVar[tuple[str, ...]] = ("u0_m_s", "z_zone_psi_rad", "z_zone_u_m_s")
+    NON_NEGATIVE: ClassVar[tuple[str, ...]] = (
+        "u0_m_s", "z_zone_psi_rad", "z_zone_u_m_s", "quad_yaw_ff", "rd_ff",
+    )
 
 
 def design_matrices(
@@ -61,10 +77,11 @@ def design_matrices(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(A_a, B_a, Q, R)`` of the augmented error system (5 states, 2 inputs)."""
     d_u = plant.d_u1 + 2.0 * plant.d_u2 * gains.u0_m_s
+    i_eff = plant.i_eff_kg_m2
     a = np.array(
-        [[-d_u / plant.m_kg, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -plant.d_r1 / plant.i_kg_m2]]
+        [[-d_u / plant.m_kg, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -plant.d_r1_eff / i_eff]]
     )
-    b = np.array([[1.0 / plant.m_kg, 0.0], [0.0, 0.0], [0.0, plant.arm_m / plant.i_kg_m2]])
+    b = np.array([[1.0 / plant.m_kg, 0.0], [0.0, 0.0], [0.0, plant.arm_m / i_eff]])
     c = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     a_aug = np.block([[a, np.zeros((3, 2))], [c, np.zeros((2, 2))]])
     b_aug = np.vstack([b, np.zeros((2, 2))])
@@ -87,6 +104,10 @@ class LqrController(BaseController):
     name = "lqr"
     gains_cls = LqrGains
 
+    @staticmethod
+    def derive(vehicle: VehicleSettings, thrusters: ThrusterSettings) -> dict[str, float]:
+        return lqr_defaults(vehicle, thrusters)
+
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)  # type: ignore[arg-type]
         self.k = lqr_gain(*design_matrices(self.plant, self.gains))
@@ -97,12 +118,18 @@ class LqrController(BaseController):
         super().reset()
         self._z_u = 0.0
         self._z_psi = 0.0
+        self._rate = SetpointRate(self.gains.tau_rd_s)
 
     def bumpless(self, state: VehicleState, setpoint: Setpoint, wrench: Wrench) -> None:
         """Solve ``K_z z = w_ff - K_x x - wrench`` for the two integrator states."""
         e = self._errors(state, setpoint)
         k = self.k
-        target = np.array([self.plant.surge_drag_n(setpoint.u_m_s), 0.0]) - k[:, :3] @ e
+        ff1 = self.plant.surge_drag_n(self.plant.feedforward_speed_m_s(state, setpoint.u_m_s))
+        self._rate.reset(state.r_rad_s, setpoint.psi_rad)
+        r_d = self.gains.rd_ff * self._rate.r_d_rad_s
+        e[2] -= r_d
+        t2_ff = self._quad_yaw_n(state.r_rad_s) + self._turn_n(self._rate.r_d_rad_s)
+        target = np.array([ff1, t2_ff]) - k[:, :3] @ e
         rhs = target - np.array([wrench.t1_n, wrench.t2_n])
         z, *_ = np.linalg.lstsq(k[:, 3:], rhs, rcond=None)
         self._z_u, self._z_psi = float(z[0]), float(z[1])
@@ -115,17 +142,32 @@ class LqrController(BaseController):
             state.r_rad_s,
         ])
 
-    def _law(self, e_u: float, e_psi: float, r: float, ff1: float) -> tuple[float, float]:
+    def _quad_yaw_n(self, r: float) -> float:
+        """``d_r2 |r| r / l``: the quadratic yaw drag the linear model leaves out, fed forward."""
+        p = self.plant
+        return self.gains.quad_yaw_ff * p.d_r2 * abs(r) * r / p.arm_m
+
+    def _law(
+        self, e_u: float, e_psi: float, r: float, ff1: float, r_d: float = 0.0
+    ) -> tuple[float, float]:
         (k10, k11, k12, k13, k14), (k20, k21, k22, k23, k24) = self._k
-        t1 = ff1 - (k10 * e_u + k11 * e_psi + k12 * r + k13 * self._z_u + k14 * self._z_psi)
-        t2 = -(k20 * e_u + k21 * e_psi + k22 * r + k23 * self._z_u + k24 * self._z_psi)
+        r_d = self.gains.rd_ff * r_d
+        t1 = ff1 - (
+            k10 * e_u + k11 * e_psi + k12 * (r - r_d) + k13 * self._z_u + k14 * self._z_psi)
+        t2 = self._quad_yaw_n(r) + self._turn_n(r_d) - (
+            k20 * e_u + k21 * e_psi + k22 * (r - r_d) + k23 * self._z_u + k24 * self._z_psi)
         return t1, t2
+
+    def _turn_n(self, r_d: float) -> float:
+        """``rd_ff D r_d``: the linear yaw drag of a steady turn at the setpoint's rate."""
+        return self.gains.rd_ff * self.plant.d_r1_eff / self.plant.arm_m * r_d
 
     def _step(self, state: VehicleState, setpoint: Setpoint, dt_s: float) -> Wrench:
         e_u = state.u_m_s - setpoint.u_m_s
         e_psi = wrap_angle(state.psi_rad - setpoint.psi_rad)
-        ff1 = self.plant.surge_drag_n(setpoint.u_m_s)
-        d1, d2 = self._law(e_u, e_psi, state.r_rad_s, ff1)
+        r_d = self._rate.update(setpoint.psi_rad, dt_s)
+        ff1 = self.plant.surge_drag_n(self.plant.feedforward_speed_m_s(state, setpoint.u_m_s))
+        d1, d2 = self._law(e_u, e_psi, state.r_rad_s, ff1, r_d)
         got1, got2 = self.mixer.achievable(d1, d2)
         # Integrating a positive error lowers the output; freeze when the output is clipped low.
         g = self.gains
@@ -134,7 +176,8 @@ class LqrController(BaseController):
         ):
             self._z_u += e_u * dt_s
         if abs(e_psi) <= g.z_zone_psi_rad and not (
-            d2 != got2 and e_psi * (d2 - got2) < 0
+            (d2 != got2 and e_psi * (d2 - got2) < 0)
+            or decaying(e_psi, state.r_rad_s - r_d, g.z_hold_tau_s)
         ):
             self._z_psi += e_psi * dt_s
-        return Wrench(*self._law(e_u, e_psi, state.r_rad_s, ff1))
+        return Wrench(*self._law(e_u, e_psi, state.r_rad_s, ff1, r_d))

@@ -18,13 +18,26 @@ gives ``s s' <= -(k_psi - |delta| / I) |s|`` outside the layer ``|s| <= phi_psi`
 reached when ``k_psi > |delta|_max / I``. Wind and waves on this boat give ``|delta| <~ 5 N m``
 (REFERENCE.md 3), i.e. ``~0.4 rad/s^2``; the default ``k_psi`` has margin above that.
 
-Surge: ``s_u = u - u_d``, ``T1 = D_u(u) - m k_u sat(s_u / phi_u)`` (first-order surface).
-Inside the layers the law is a stiff linear one, so a constant disturbance leaves a small bias
-``|s| <= phi |delta| / (I k)`` (no integral action, by design of the law).
+Inside the layer the law alone is a stiff linear one, ``s' = -(k / phi) s + delta / I``, so a
+constant disturbance (a thrust mismatch, wind) would leave a bias ``s = phi delta / (I k)``. An
+integral of the surface removes it (conditional integration, after Seshagiri & Khalil 2005,
+"Robust output feedback regulation of minimum-phase nonlinear systems using conditional
+integrators", Automatica 41):
+
+    T2 += -I ki_psi w,   w' = s   only inside the layer (|s| < phi_psi) and not while the mixer
+                                  clips T2 in the direction that would charge w further
+
+so in the layer ``s'' + (k / phi) s' + ki s = 0``: with ``ki <= (k / phi)^2 / 4`` it does not
+ring, and outside the layer (the reaching phase of a large step) ``w`` is frozen.
+
+Surge: ``s_u = u - u_d``, ``T1 = D_u(u_w) - m k_u sat(s_u / phi_u) - m ki_u w_u``, ``w_u' = s_u``
+(same rule), ``D_u`` taken at the surge through the water ``u_w`` when the navigation gives it.
+``D_r`` uses the Nomoto model's linear yaw damping (with sway-yaw coupling: ``d_eff``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -43,11 +56,13 @@ class SmcGains:
     phi_u_m_s: float = 0.3
     tau_rd_s: float = 0.5
     rd_max_rad_s: float = 0.5
+    ki_psi_1_s2: float = 2.9
+    ki_u_1_s2: float = 1.4
 
     POSITIVE: ClassVar[tuple[str, ...]] = (
         "lambda_1_s", "k_psi_rad_s2", "phi_psi_rad_s", "k_u_m_s2", "phi_u_m_s", "tau_rd_s",
     )
-    NON_NEGATIVE: ClassVar[tuple[str, ...]] = ("rd_max_rad_s",)
+    NON_NEGATIVE: ClassVar[tuple[str, ...]] = ("rd_max_rad_s", "ki_psi_1_s2", "ki_u_1_s2")
 
 
 class SmcController(BaseController):
@@ -60,9 +75,11 @@ class SmcController(BaseController):
         super().reset()
         self._psi_d_prev: float | None = None
         self._r_d = 0.0
+        self._w_psi = 0.0
+        self._w_u = 0.0
 
     def bumpless(self, state: VehicleState, setpoint: Setpoint, wrench: Wrench) -> None:
-        """The law is memoryless apart from ``r_d``: start it from the current yaw rate."""
+        """Start ``r_d`` from the current yaw rate; the surface integrals start at zero."""
         self._psi_d_prev = setpoint.psi_rad
         self._r_d = max(-self.gains.rd_max_rad_s, min(self.gains.rd_max_rad_s, state.r_rad_s))
 
@@ -76,11 +93,22 @@ class SmcController(BaseController):
         self._psi_d_prev = setpoint.psi_rad
         e_psi = wrap_angle(state.psi_rad - setpoint.psi_rad)
         s = (r - self._r_d) + g.lambda_1_s * e_psi
-        t2 = (
+        base2 = (
             p.yaw_drag_n_m(r)
             - p.i_kg_m2 * g.lambda_1_s * (r - self._r_d)
             - p.i_kg_m2 * g.k_psi_rad_s2 * sat(s / g.phi_psi_rad_s)
         ) / p.arm_m
         s_u = state.u_m_s - setpoint.u_m_s
-        t1 = p.surge_drag_n(state.u_m_s) - p.m_kg * g.k_u_m_s2 * sat(s_u / g.phi_u_m_s)
-        return Wrench(t1, t2)
+        u_w = state.u_water_m_s
+        u_ff = state.u_m_s if u_w is None or not math.isfinite(u_w) else u_w
+        base1 = p.surge_drag_n(u_ff) - p.m_kg * g.k_u_m_s2 * sat(s_u / g.phi_u_m_s)
+        k2 = p.i_kg_m2 * g.ki_psi_1_s2 / p.arm_m
+        k1 = p.m_kg * g.ki_u_1_s2
+        d1, d2 = base1 - k1 * self._w_u, base2 - k2 * self._w_psi
+        got1, got2 = self.mixer.achievable(d1, d2)
+        # Charging w with s > 0 lowers the output: freeze when the output is clipped low.
+        if not (d2 != got2 and s * (d2 - got2) < 0):
+            self._w_psi += g.phi_psi_rad_s * sat(s / g.phi_psi_rad_s) * dt_s
+        if not (d1 != got1 and s_u * (d1 - got1) < 0):
+            self._w_u += g.phi_u_m_s * sat(s_u / g.phi_u_m_s) * dt_s
+        return Wrench(base1 - k1 * self._w_u, base2 - k2 * self._w_psi)

@@ -9,10 +9,13 @@ relative to the water; the current is added in the kinematics (irrotational curr
 
     (m + m11) u' = T_L + T_R - (d_u u + d_uu |u| u) + m v r + X_ext
     (m + m22) v' =           - (d_v v + d_vv |v| v) - m u r + Y_ext
-    (Izz + m66) r' = l (T_R - T_L) - (d_r r + d_rr |r| r)   + N_ext
+    (Izz + m66) r' = l (T_R - T_L) - (d_r r + d_rr |r| r) - c u v + N_ext
     x' = u cos(psi) - v sin(psi) + Vc_x,   y' = u sin(psi) + v cos(psi) + Vc_y,   psi' = r
 
-so ``T_R > T_L`` gives a positive (left, CCW) yaw rate. Plain floats on purpose: the step
+so ``T_R > T_L`` gives a positive (left, CCW) yaw rate. ``c`` (``yaw_sway_coupling_kg``, 0 for
+the reference boat) is a Munk-type moment: a boat turning left skids right (``v < 0``) and the
+moment turns it further, so the straight line is unstable when ``m c u^2 > d_v d_r``
+(linearised sway-yaw subsystem, Fossen 2011 ch. 7). Plain floats on purpose: the step
 runs ~100 times per simulated second and NumPy's per-call overhead would dominate.
 """
 
@@ -42,6 +45,7 @@ class HullParams:
     dvv: float
     dr: float
     drr: float
+    nuv: float = 0.0
 
     @classmethod
     def from_settings(cls, v: VehicleSettings) -> HullParams:
@@ -57,6 +61,7 @@ class HullParams:
             dvv=v.sway_drag_quad_n_s2_m2,
             dr=v.yaw_drag_lin_n_m_s,
             drr=v.yaw_drag_quad_n_m_s2,
+            nuv=v.yaw_sway_coupling_kg,
         )
 
     def surge_drag_n(self, u_m_s: float) -> float:
@@ -87,7 +92,8 @@ def derivative(
     m = hull.mass_kg
     du = (t_left_n + t_right_n - hull.du * u - hull.duu * abs(u) * u + m * v * r + ext[0]) / hull.m_surge_kg
     dv = (-hull.dv * v - hull.dvv * abs(v) * v - m * u * r + ext[1]) / hull.m_sway_kg
-    dr = (hull.arm_m * (t_right_n - t_left_n) - hull.dr * r - hull.drr * abs(r) * r + ext[2]) / hull.i_yaw_kg_m2
+    dr = (hull.arm_m * (t_right_n - t_left_n) - hull.dr * r - hull.drr * abs(r) * r
+          - hull.nuv * u * v + ext[2]) / hull.i_yaw_kg_m2
     return (u * c - v * sn + current[0], u * sn + v * c + current[1], r, du, dv, dr)
 
 
@@ -119,6 +125,9 @@ def rk4_step(
 class ThrusterModel:
     """Per-side thruster: dead-band, then limits ``[min_n, max_n]``, then a first-order lag.
 
+    A thrust mismatch ``asymmetry = a`` scales what each side delivers: the right ``(1 + a)``,
+    the left ``(1 - a)`` times the lagged thrust (``applied``).
+
     The lag is discretised exactly, ``T += (1 - exp(-dt/tau)) (T_cmd - T)``: a convex blend of
     two values inside the limits, so the applied thrust can never leave them.
     """
@@ -126,6 +135,8 @@ class ThrusterModel:
     def __init__(self, settings: ThrusterSettings) -> None:
         self.min_n, self.max_n = settings.min_n, settings.max_n
         self.deadband_n, self.lag_s = settings.deadband_n, settings.lag_s
+        self.gain_left = 1.0 - settings.asymmetry
+        self.gain_right = 1.0 + settings.asymmetry
         self.left_n = 0.0
         self.right_n = 0.0
         self._alpha_dt = -1.0
@@ -152,6 +163,8 @@ class ThrusterModel:
         # Guard against rounding a hair outside the limits.
         self.left_n = min(self.max_n, max(self.min_n, self.left_n))
         self.right_n = min(self.max_n, max(self.min_n, self.right_n))
+        if self.gain_left != 1.0 or self.gain_right != 1.0:
+            return self.gain_left * self.left_n, self.gain_right * self.right_n
         return self.left_n, self.right_n
 
     def reset(self) -> None:

@@ -62,11 +62,13 @@ class Imu:
 
 
 class Dvl:
-    """Surge speed over ground (water-relative surge plus the current's along-bow part) + noise."""
+    """Surge speed over ground (water-relative surge plus the current's along-bow part) + noise,
+    and the water track (surge through the water, the same noise draw)."""
 
     def __init__(self, s: DvlSettings, rng: np.random.Generator) -> None:
         self.s, self.rng = s, rng
 
     def read(self, usv: VehicleState, current_m_s: tuple[float, float]) -> DvlReading:
         along = current_m_s[0] * math.cos(usv.psi_rad) + current_m_s[1] * math.sin(usv.psi_rad)
-        return DvlReading(usv.u_m_s + along + self.s.noise_m_s * float(self.rng.standard_normal()), usv.t_s)
+        noise = self.s.noise_m_s * float(self.rng.standard_normal())
+        return DvlReading(usv.u_m_s + along + noise, usv.t_s, usv.u_m_s + noise)

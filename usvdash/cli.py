@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "dataset": ("usvdash.sim.dataset_cli", "write a synthetic maritime tracking data set"),
     "bench": ("usvdash.bench.cli", "benchmark trackers on data sets (AUC, OP50, OP75, ...)"),
     "trial": ("usvdash.trials.cli", "closed-loop controller/tracker trials in the simulator"),
+    "identify": ("usvdash.identify.cli", "identify the boat's model (zig-zag + speed step) and derive gains"),
     "models": ("usvdash.pipeline.trackers.models_cli", "list, fetch and verify tracker model files"),
     "sheet": ("usvdash.sim.sheet_cli", "render a contact sheet of the simulator's conditions"),
 }

@@ -24,11 +24,11 @@ NAMES = ["pid", "smc", "lqr"]
 
 def closed_loop(
     name: str, setpoint: Setpoint | Callable[[float], Setpoint], *, duration_s: float = 15.0, moment_n_m: float = 0.0,
-    force_n: float = 0.0, psi0: float = 0.0,
+    force_n: float = 0.0, psi0: float = 0.0, gains: dict[str, float] | None = None,
 ) -> list[VehicleState]:
     """Control at 50 Hz on the nonlinear plant (semi-implicit Euler at 5 ms), through the mixer."""
     p = Plant.from_settings(VehicleSettings())
-    ctrl, mixer = make_controller(name), Mixer()
+    ctrl, mixer = make_controller(name, **(gains or {})), Mixer()
     u = r = 0.0
     psi = psi0
     out = []
@@ -69,15 +69,23 @@ def test_integral_action_removes_disturbance_bias(name: str) -> None:
     assert abs(np.mean([s.u_m_s - 1.0 for s in tail])) < 0.02
 
 
-def test_smc_bias_stays_inside_boundary_layer_bound() -> None:
-    """Without integral action SMC keeps a small bias: |s| <= phi |delta| / (I k)."""
-    run = closed_loop("smc", Setpoint(0.5, 1.0), duration_s=30.0, moment_n_m=3.0)
+def test_smc_bias_stays_inside_boundary_layer_bound_without_integral() -> None:
+    """Without its surface integral SMC keeps a small bias: |s| <= phi |delta| / (I k)."""
+    run = closed_loop("smc", Setpoint(0.5, 1.0), duration_s=30.0, moment_n_m=3.0,
+                      gains={"ki_psi_1_s2": 0.0})
     ctrl = make_controller("smc")
     assert isinstance(ctrl, SmcController)
     g, p = ctrl.gains, ctrl.plant
     bound_rad = g.phi_psi_rad_s * 3.0 / (p.i_kg_m2 * g.k_psi_rad_s2) / g.lambda_1_s
     bias = abs(np.mean([wrapped(s.psi_rad - 0.5) for s in run[-100:]]))
     assert 0.0 < bias <= bound_rad * 1.05
+
+
+def test_smc_surface_integral_removes_the_bias() -> None:
+    run = closed_loop("smc", Setpoint(0.5, 1.0), duration_s=40.0, moment_n_m=3.0, force_n=-8.0)
+    tail = run[-100:]
+    assert abs(np.mean([wrapped(s.psi_rad - 0.5) for s in tail])) < 0.005
+    assert abs(np.mean([s.u_m_s - 1.0 for s in tail])) < 0.02
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -214,10 +214,14 @@ def _first_bad(state: VehicleState, setpoint: Setpoint, dt_s: float) -> str | No
 
 
 class SetpointRate:
-    """The setpoint heading's rate, ``r_d += dt / (tau + dt) (wrap(psi_d[k] - psi_d[k-1]) / dt - r_d)``."""
+    """The setpoint heading's rate, ``r_d += dt / (tau + dt) (wrap(psi_d[k] - psi_d[k-1]) / dt - r_d)``.
 
-    def __init__(self, tau_s: float, limit_rad_s: float = 0.5) -> None:
-        self.tau_s, self.limit_rad_s = tau_s, limit_rad_s
+    ``|r_d| <= limit``. An increment larger than ``jump_rad`` in one step is a new setpoint (an
+    operator's step, a new target), not a rate: it counts as zero, so a step gives no kick.
+    """
+
+    def __init__(self, tau_s: float, limit_rad_s: float = 0.5, jump_rad: float = 0.1) -> None:
+        self.tau_s, self.limit_rad_s, self.jump_rad = tau_s, limit_rad_s, jump_rad
         self.reset()
 
     def reset(self, r_d_rad_s: float = 0.0, psi_d_rad: float | None = None) -> None:

@@ -16,10 +16,13 @@ The thrust budget at cruise: ``T1c = D_u(U)`` holds the speed, and yaw-first mix
 
 Design rules (docs/control.md, "Gains from the model"):
 
-- PID, pole placement on Nomoto (Fossen 2011, eq. 12.125-12.127): ``kp = J wn^2``,
-  ``kd = 2 zeta wn J - D``, ``ki = kp wn / 10``; ``wn = min(wn_max, sqrt(T2_avail / (J e_ref)))``
-  so that an ``e_ref`` (0.5 rad) step does not saturate the yaw channel. Surge PI on
-  ``m u' + d_lin (u - U) = T1 - D_u(U)``: ``kp_u = 2 zeta_u w_u m - d_lin``, ``ki_u = m w_u^2``.
+- PID, pole placement on Nomoto (as Fossen 2011, section 12.2.6, but all three poles placed):
+  ``J s^3 + (D + kd) s^2 + kp s + ki = J (s + wn)^3``, so ``kp = 3 J wn^2``, ``kd = 3 J wn - D``,
+  ``ki = J wn^3``, with ``wn = min(wn_max, sqrt(T2_avail / (3 J e_ref)))``: an ``e_ref``
+  (0.2 rad) error takes the whole yaw budget (a larger step saturates briefly; the conditional
+  integration holds the integrator meanwhile). Surge PI on ``m u' + d_lin (u - U) = T1 - D_u(U)``:
+  ``kp_u = 2 w_u m - d_lin``, ``ki_u = m w_u^2``, ``w_u = 1 rad/s``. The integrators hold while
+  the error decays faster than ``6 / wn`` (``usvdash.control.base.decaying``).
 - LQR: Bryson's input weights from the thruster limits, ``T1_max = 2 max_n``,
   ``T2_max = max_n - min_n``, linearised at the cruise speed; the Nomoto ``J, D`` in ``A, B``.
 - SMC: model-based by construction (its equivalent control uses ``I``, ``l`` and the drag with
@@ -33,8 +36,8 @@ from dataclasses import dataclass
 
 from usvdash.config import ThrusterSettings, VehicleSettings
 
-E_REF_RAD = 0.5
-"""Heading step the PID's proportional action may take without saturating the yaw channel."""
+E_REF_RAD = 0.2
+"""Heading error at which the PID's proportional action takes the whole yaw budget."""
 WN_MAX_RAD_S = 1.4
 """Upper bound of the heading bandwidth (thruster lag and the 50 Hz loop leave margin below it)."""
 
@@ -91,22 +94,30 @@ def yaw_budget_n(v: VehicleSettings, thrusters: ThrusterSettings) -> float:
     return max(avail, 0.2 * (hi - lo))
 
 
+def heading_bandwidth_rad_s(v: VehicleSettings, thrusters: ThrusterSettings) -> float:
+    """``wn = min(wn_max, sqrt(T2_avail / (3 J e_ref)))``: an ``e_ref`` step does not saturate."""
+    j = nomoto(v, v.cruise_speed_m_s).inertia_n_s2_rad
+    return min(WN_MAX_RAD_S, math.sqrt(yaw_budget_n(v, thrusters) / (3.0 * j * E_REF_RAD)))
+
+
 def pid_defaults(v: VehicleSettings, thrusters: ThrusterSettings) -> dict[str, float]:
-    """PID gains by pole placement on the Nomoto model (module docstring)."""
+    """PID gains by pole placement on the Nomoto model: a triple pole at ``-wn``.
+
+    ``J s^3 + (D + kd) s^2 + kp s + ki = J (s + wn)^3`` gives ``kp = 3 J wn^2``,
+    ``kd = 3 J wn - D``, ``ki = J wn^3``.
+    """
     nm = nomoto(v, v.cruise_speed_m_s)
     j, d = nm.inertia_n_s2_rad, nm.damping_n_s_rad
-    t2 = yaw_budget_n(v, thrusters)
-    wn = min(WN_MAX_RAD_S, math.sqrt(t2 / (j * E_REF_RAD)))
-    zeta = 1.0
-    kp = j * wn * wn
-    kd = max(2.0 * zeta * wn * j - d, 0.0)
+    wn = heading_bandwidth_rad_s(v, thrusters)
+    kp = 3.0 * j * wn * wn
+    kd = max(3.0 * j * wn - d, 0.0)
     m = v.mass_kg + v.added_mass_surge_kg
     u0 = v.cruise_speed_m_s
     d_lin = v.surge_drag_lin_n_s_m + 2.0 * v.surge_drag_quad_n_s2_m2 * u0
     w_u = 1.0
     kp_u = max(2.0 * w_u * m - d_lin, 0.2 * m * w_u)
     return {
-        "kp_psi_n_rad": kp, "kd_psi_n_s_rad": kd, "ki_psi_n_rad_s": kp * wn / 10.0,
+        "kp_psi_n_rad": kp, "kd_psi_n_s_rad": kd, "ki_psi_n_rad_s": j * wn**3,
         "i_hold_tau_s": 6.0 / wn,
         "i_psi_max_n": 0.5 * (thrusters.max_n - thrusters.min_n),
         "kp_u_n_s_m": kp_u, "ki_u_n_m": m * w_u * w_u, "i_u_max_n": 0.4 * 2.0 * thrusters.max_n,
@@ -115,8 +126,7 @@ def pid_defaults(v: VehicleSettings, thrusters: ThrusterSettings) -> dict[str, f
 
 def lqr_defaults(v: VehicleSettings, thrusters: ThrusterSettings) -> dict[str, float]:
     """Bryson input weights from the thruster limits, linearised at the cruise speed."""
-    wn = min(WN_MAX_RAD_S, math.sqrt(yaw_budget_n(v, thrusters)
-                                     / (nomoto(v, v.cruise_speed_m_s).inertia_n_s2_rad * E_REF_RAD)))
+    wn = heading_bandwidth_rad_s(v, thrusters)
     return {
         "z_hold_tau_s": 6.0 / wn,
         "t1_max_n": 2.0 * thrusters.max_n,

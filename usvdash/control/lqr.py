@@ -18,7 +18,7 @@ thruster limits by default (``T1_max = 2 max_n``, ``T2_max = max_n - min_n``); `
 ``A_a' P + P A_a - P B_a R^-1 B_a' P + Q = 0`` (scipy.linalg.solve_continuous_are) and
 ``K = R^-1 B_a' P``. The law is
 
-    w = [D_u(u_d), d_r2 |r| r / l] - K x_e
+    w = [D_u(u_d), quad_yaw_ff d_r2 |r| r / l + rd_ff D r_d] - K x_e     (x_e with r - r_d)
 
 with the nonlinear drag at the speed through the water as feed-forward (``D_u(u_d - (u - u_w))``
 when the navigation gives ``u_w``). The integrators are frozen while the mixer clips a channel in
@@ -26,7 +26,8 @@ the direction that would charge them further (conditional integration); an optio
 (``z_zone_*``, off by default) also stops them outside a band around the setpoint. The heading
 integrator also holds while the error decays by itself faster than ``z_hold_tau_s``
 (``e e' < -e^2 / tau``, ``e' = r - r_d``; ``usvdash.control.base.transient``), so a step does not
-charge it, and the quadratic yaw drag the linear model leaves out is fed forward.
+charge it. ``quad_yaw_ff`` (off by default: with the thruster lag it
+costs overshoot) feeds the quadratic yaw drag forward; ``rd_ff`` the turn at the setpoint's rate.
 """
 
 from __future__ import annotations
@@ -58,9 +59,10 @@ class LqrGains:
     u0_m_s: float = 1.5
     z_zone_psi_rad: float = math.inf
     z_zone_u_m_s: float = math.inf
-    z_hold_tau_s: float = 4.3
+    z_hold_tau_s: float = 4.29
     tau_rd_s: float = 0.5
-    quad_yaw_ff: float = 1.0
+    rd_max_rad_s: float = 0.5
+    quad_yaw_ff: float = 0.0
     rd_ff: float = 1.0
 
     POSITIVE: ClassVar[tuple[str, ...]] = (
@@ -68,7 +70,7 @@ class LqrGains:
         "t1_max_n", "t2_max_n", "z_hold_tau_s", "tau_rd_s",
     )
     NON_NEGATIVE: ClassVar[tuple[str, ...]] = (
-        "u0_m_s", "z_zone_psi_rad", "z_zone_u_m_s", "quad_yaw_ff", "rd_ff",
+        "u0_m_s", "z_zone_psi_rad", "z_zone_u_m_s", "quad_yaw_ff", "rd_ff", "rd_max_rad_s",
     )
 
 
@@ -118,7 +120,7 @@ class LqrController(BaseController):
         super().reset()
         self._z_u = 0.0
         self._z_psi = 0.0
-        self._rate = SetpointRate(self.gains.tau_rd_s)
+        self._rate = SetpointRate(self.gains.tau_rd_s, self.gains.rd_max_rad_s)
 
     def bumpless(self, state: VehicleState, setpoint: Setpoint, wrench: Wrench) -> None:
         """Solve ``K_z z = w_ff - K_x x - wrench`` for the two integrator states."""

@@ -4,7 +4,7 @@ Heading (``e_psi = wrap(psi_d - psi)``, wrapped to (-pi, pi] before it is used):
 
     r_f[k]  = r_f[k-1] + dt / (tau_d + dt) (r[k] - r_f[k-1])         first-order filter on the gyro
     T2      = kp_psi e_psi + I_psi - kd_psi r_f                        derivative on measurement
-              + d_r2 |r_f| r_f / l                                     the quadratic yaw drag, fed forward
+              + quad_yaw_ff d_r2 |r_f| r_f / l                         quadratic yaw drag (off by default)
               + rd_ff (kd_psi + D) r_d                                 a turn at the setpoint's rate r_d
     I_psi  += ki_psi e_psi dt   not while T2 saturates in the direction e_psi pushes, nor while
                                 the error decays by itself, e e' < -e^2 / i_hold_tau_s, with
@@ -40,9 +40,9 @@ from usvdash.types import Setpoint, VehicleState, Wrench, wrap_angle
 class PidGains:
     """Gains in newtons of thrust per unit of error (T2 for heading, T1 for surge)."""
 
-    kp_psi_n_rad: float = 58.0
-    ki_psi_n_rad_s: float = 8.12
-    kd_psi_n_s_rad: float = 61.4
+    kp_psi_n_rad: float = 174.0
+    ki_psi_n_rad_s: float = 81.2
+    kd_psi_n_s_rad: float = 102.8
     tau_d_s: float = 0.05
     i_psi_max_n: float = 37.5
     kp_u_n_s_m: float = 50.5
@@ -51,15 +51,17 @@ class PidGains:
     i_zone_psi_rad: float = math.inf
     i_zone_u_m_s: float = math.inf
     feedforward: float = 1.0
-    i_hold_tau_s: float = 4.3
+    i_hold_tau_s: float = 4.29
     tau_rd_s: float = 0.5
+    rd_max_rad_s: float = 0.5
     rd_ff: float = 1.0
+    quad_yaw_ff: float = 0.0
 
     POSITIVE: ClassVar[tuple[str, ...]] = ("i_hold_tau_s", "tau_rd_s")
     NON_NEGATIVE: ClassVar[tuple[str, ...]] = (
         "kp_psi_n_rad", "ki_psi_n_rad_s", "kd_psi_n_s_rad", "tau_d_s", "i_psi_max_n",
         "kp_u_n_s_m", "ki_u_n_m", "i_u_max_n", "feedforward", "i_zone_psi_rad", "i_zone_u_m_s",
-        "rd_ff",
+        "rd_ff", "rd_max_rad_s", "quad_yaw_ff",
     )
 
 
@@ -78,7 +80,7 @@ class PidController(BaseController):
         self._i_psi = 0.0
         self._i_u = 0.0
         self._r_f: float | None = None
-        self._rate = SetpointRate(self.gains.tau_rd_s)
+        self._rate = SetpointRate(self.gains.tau_rd_s, self.gains.rd_max_rad_s)
 
     def bumpless(self, state: VehicleState, setpoint: Setpoint, wrench: Wrench) -> None:
         """Set the integrators so the first output equals ``wrench`` (within their limits)."""
@@ -87,7 +89,7 @@ class PidController(BaseController):
         self._r_f = state.r_rad_s
         self._rate.reset(state.r_rad_s, setpoint.psi_rad)
         p2 = (g.kp_psi_n_rad * e_psi - g.kd_psi_n_s_rad * state.r_rad_s
-              + g.feedforward * self._quad_yaw_n(state.r_rad_s)
+              + g.quad_yaw_ff * self._quad_yaw_n(state.r_rad_s)
               + g.rd_ff * self._turn_n(self._rate.r_d_rad_s))
         ff = self.plant.surge_drag_n(self.plant.feedforward_speed_m_s(state, setpoint.u_m_s))
         p1 = g.feedforward * ff + g.kp_u_n_s_m * (setpoint.u_m_s - state.u_m_s)
@@ -104,7 +106,7 @@ class PidController(BaseController):
             self._r_f += dt_s / (g.tau_d_s + dt_s) * (state.r_rad_s - self._r_f)
         r_d = self._rate.update(setpoint.psi_rad, dt_s)
         p2 = (g.kp_psi_n_rad * e_psi - g.kd_psi_n_s_rad * self._r_f
-              + g.feedforward * self._quad_yaw_n(self._r_f) + g.rd_ff * self._turn_n(r_d))
+              + g.quad_yaw_ff * self._quad_yaw_n(self._r_f) + g.rd_ff * self._turn_n(r_d))
         ff = self.plant.surge_drag_n(self.plant.feedforward_speed_m_s(state, setpoint.u_m_s))
         p1 = g.feedforward * ff + g.kp_u_n_s_m * e_u
         d1, d2 = p1 + self._i_u, p2 + self._i_psi

@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="parallel processes (1 = in this process)")
     parser.add_argument("--lock-s", type=float, default=20.0,
                         help="range RMS is taken after this time (s)")
+    parser.add_argument("--vehicles", default=None, metavar="family:N:SEED",
+                        help="run every condition on N sampled boats of a family (scaled mass,"
+                             " inertia, drag, thrust, asymmetry, sway-yaw coupling, current)")
     parser.add_argument("--speed-law", choices=["standoff", "paper"], default=None,
                         help="override pipeline.guidance.speed_law")
 
@@ -59,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     specs = build_specs(
         scenarios=_names(args.scenario), seas=_names(args.sea), controllers=_names(args.controller),
         trackers=_names(args.tracker), seeds=args.seeds, duration_s=args.duration_s,
+        vehicles=args.vehicles,
     )
     from usvdash.control import make_controller
 

@@ -27,16 +27,19 @@ class TrialSpec:
     tracker: str
     seed: int
     duration_s: float
+    family: tuple[int, int] | None = None
+    """``(index, family_seed)`` of a boat of ``--vehicles family:N:SEED``; None: the settings' boat."""
 
     @property
     def key(self) -> str:
         """File-name stem, unique per spec."""
+        boat = "" if self.family is None else f"_f{self.family[1]}b{self.family[0]:03d}"
         return (f"{self.scenario}_{self.sea}_{self.controller}_{self.tracker}_s{self.seed}"
-                f"_{self.duration_s:g}s")
+                f"_{self.duration_s:g}s{boat}")
 
     @property
     def group(self) -> tuple[str, str, str, str]:
-        """What the mean +- std is taken over seeds of."""
+        """What the mean +- std is taken over seeds (and the boats of a family) of."""
         return (self.scenario, self.sea, self.controller, self.tracker)
 
 
@@ -55,7 +58,16 @@ def sim_settings_for(settings: Settings, spec: TrialSpec) -> Settings:
         "seed": spec.seed,
         "target": sim.target.model_copy(update={"scenario": spec.scenario}),
     })
-    return settings.model_copy(update={"sim": sim})
+    if spec.family is None:
+        return settings.model_copy(update={"sim": sim})
+    from usvdash.trials.family import model_of, sample_boat
+
+    boat = sample_boat(*spec.family)
+    sim = sim.model_copy(update={
+        "vehicle": boat.vehicle,
+        "sea": sim.sea.model_copy(update={"current_m_s": boat.current_m_s}),
+    })
+    return settings.model_copy(update={"sim": sim, "vehicle": model_of(boat)})
 
 
 def build_specs(
@@ -66,8 +78,13 @@ def build_specs(
     trackers: Sequence[str],
     seeds: int,
     duration_s: float,
+    vehicles: str | None = None,
 ) -> list[TrialSpec]:
-    """The full grid, every name checked against its registry first (UnknownNameError lists them)."""
+    """The full grid, every name checked against its registry first (UnknownNameError lists them).
+
+    ``vehicles``: ``"family:N:SEED"`` runs every condition on each of the N boats of that family
+    (``usvdash.trials.family``; the controllers are given each boat's true model).
+    """
     from usvdash.control import available_controllers
     from usvdash.pipeline.trackers import available
 
@@ -92,9 +109,15 @@ def build_specs(
             raise UnknownNameError("tracker", name, ready)
         if ready[name] is not None:
             raise ConfigError(f"tracker '{name}' is not ready: {ready[name]}")
+    boats: list[tuple[int, int] | None] = [None]
+    if vehicles:
+        from usvdash.trials.family import parse_vehicles
+
+        n, family_seed = parse_vehicles(vehicles)
+        boats = [(i, family_seed) for i in range(n)]
     return [
-        TrialSpec(sc, sea, ctrl, trk, seed, float(duration_s))
-        for sc, sea, ctrl, trk, seed in itertools.product(
-            scenarios, seas, controllers, trackers, range(seeds)
+        TrialSpec(sc, sea, ctrl, trk, seed, float(duration_s), boat)
+        for sc, sea, ctrl, trk, seed, boat in itertools.product(
+            scenarios, seas, controllers, trackers, range(seeds), boats
         )
     ]

@@ -1,0 +1,1 @@
+"""System identification: manoeuvres, least-squares fits, identified vehicle settings."""

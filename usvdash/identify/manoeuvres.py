@@ -1,0 +1,60 @@
+"""The identification manoeuvres, open loop on the thrusters, bounded in time and thrust:
+
+- speed step: ``T2 = 0`` and ``T1`` at 25%, 70%, then 45% of full forward thrust, 20 s each;
+- zig-zag 10/10: 15 s straight at the cruise thrust (from the speed step's fit), then
+  ``T2 = +-delta`` (half of ``max_n``, within the limits), reversed each time the heading passes
+  +-10 deg from the initial heading, for 60 s.
+
+Both run in the simulator through the world backend (``usvdash.trials.manoeuvre.open_loop``);
+the series they return are what ``usvdash.identify.fit`` fits (and what a telemetry log gives).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from usvdash.config import Settings
+from usvdash.trials.manoeuvre import open_loop
+from usvdash.types import Thrust, wrap_angle
+
+ZIGZAG_DEG = 10.0
+
+
+def speed_step(settings: Settings, *, seed: int = 0, leg_s: float = 20.0) -> dict[str, np.ndarray]:
+    full = 2.0 * settings.vehicle.thrusters.max_n
+    levels = (0.25, 0.7, 0.45)
+
+    def thrust(t_s: float, nav: Any) -> Thrust:
+        side = 0.5 * full * levels[min(int(t_s // leg_s), len(levels) - 1)]
+        return Thrust(side, side)
+
+    return open_loop(settings, thrust, leg_s * len(levels), seed=seed)
+
+
+def zigzag(settings: Settings, *, seed: int = 0, approach_s: float = 15.0,
+           duration_s: float = 60.0, t1_n: float | None = None) -> dict[str, np.ndarray]:
+    """``t1_n``: the total thrust (default ``max_n``; ``identify_in_sim`` gives the cruise drag
+    from the speed step's fit, so K and T are found at the cruise speed)."""
+    lim = settings.vehicle.thrusters
+    t1 = lim.max_n if t1_n is None else min(max(t1_n, 0.2 * lim.max_n), 1.6 * lim.max_n)
+    delta = min(0.5 * lim.max_n, 2.0 * lim.max_n - t1, t1 - 2.0 * lim.min_n)
+    state = {"psi0": None, "sign": 1.0}
+    bound = math.radians(ZIGZAG_DEG)
+
+    def thrust(t_s: float, nav: Any) -> Thrust:
+        if t_s < approach_s:
+            return Thrust(0.5 * t1, 0.5 * t1)
+        if state["psi0"] is None:
+            state["psi0"] = nav.psi_rad
+        dpsi = wrap_angle(nav.psi_rad - state["psi0"])
+        if state["sign"] > 0 and dpsi >= bound:
+            state["sign"] = -1.0
+        elif state["sign"] < 0 and dpsi <= -bound:
+            state["sign"] = 1.0
+        t2 = state["sign"] * delta
+        return Thrust(0.5 * (t1 - t2), 0.5 * (t1 + t2))
+
+    return open_loop(settings, thrust, approach_s + duration_s, seed=seed)

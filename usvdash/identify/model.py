@@ -1,0 +1,73 @@
+"""From the fits to vehicle settings the controllers derive their gains from (and back to truth).
+
+The fits see the surge inertia ``m = mass + m11``, the Nomoto ``K, T, n`` and the asymmetry;
+what the settings split further (rigid vs added mass, sway) is kept from the prior settings,
+scaled the same way (``m11 / mass`` and ``m66 / Izz`` as in the prior). With ``J = T / K`` and
+``D = 1 / K`` (newtons of ``T2``):
+
+    I_eff = l J,   d_eff = l D,   d_r2 = n d_eff
+
+A hull with ``d_eff < 0`` (straight-line unstable) is written as a positive yaw damping
+``d_r = |d_eff|`` plus the sway-yaw coupling that gives ``d_eff`` at the zig-zag speed ``U``:
+``c = (d_r - d_eff) d_v / (m U^2)`` (``usvdash.control.design.nomoto``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from usvdash.config import VehicleSettings
+from usvdash.control.design import nomoto
+from usvdash.identify.fit import SurgeFit, YawFit
+
+
+@dataclass(frozen=True)
+class Identified:
+    surge: SurgeFit
+    yaw: YawFit
+    speed_m_s: float
+    """Mean surge speed of the zig-zag (where K and T hold)."""
+
+
+def identified_vehicle(fit: Identified, prior: VehicleSettings) -> VehicleSettings:
+    """``prior`` with the identified surge, yaw and asymmetry parameters written in."""
+    m = fit.surge.m_kg.value
+    ratio_m = prior.added_mass_surge_kg / prior.mass_kg
+    mass = m / (1.0 + ratio_m)
+    l_m = prior.thruster_arm_m
+    k, t = fit.yaw.k_rad_s_n.value, fit.yaw.t_s.value
+    i_eff, d_eff = l_m * t / k, l_m / k
+    d_r2 = max(0.0, fit.yaw.n_s_rad.value * d_eff)
+    u = max(fit.speed_m_s, 0.1)
+    if d_eff >= 0:
+        d_r, c, i_total = d_eff, 0.0, i_eff
+    else:
+        d_r = -d_eff
+        d_v, m22 = prior.sway_drag_lin_n_s_m, mass + prior.added_mass_sway_kg * mass / prior.mass_kg
+        c = (d_r - d_eff) * d_v / (mass * u * u)
+        i_total = max(i_eff - mass * c * u * u * m22 / d_v**2, 0.2 * i_eff)
+    ratio_i = prior.added_mass_yaw_kg_m2 / prior.izz_kg_m2
+    izz = i_total / (1.0 + ratio_i)
+    thr = prior.thrusters.model_copy(update={"asymmetry": max(-0.5, min(0.5, fit.yaw.asymmetry.value))})
+    out = prior.model_copy(update={
+        "mass_kg": mass, "added_mass_surge_kg": m - mass,
+        "added_mass_sway_kg": prior.added_mass_sway_kg * mass / prior.mass_kg,
+        "izz_kg_m2": izz, "added_mass_yaw_kg_m2": i_total - izz,
+        "surge_drag_lin_n_s_m": fit.surge.d1_n_s_m.value,
+        "surge_drag_quad_n_s2_m2": fit.surge.d2_n_s2_m2.value,
+        "yaw_drag_lin_n_m_s": d_r, "yaw_drag_quad_n_m_s2": d_r2, "yaw_sway_coupling_kg": c,
+        "thrusters": thr,
+    })
+    return VehicleSettings.model_validate(out.model_dump())
+
+
+def true_parameters(v: VehicleSettings, speed_m_s: float) -> dict[str, float]:
+    """What a perfect fit would give for the true boat ``v`` at the zig-zag speed."""
+    nm = nomoto(v, speed_m_s)
+    d_eff = nm.damping_n_s_rad * v.thruster_arm_m
+    return {
+        "m_kg": v.mass_kg + v.added_mass_surge_kg,
+        "d1_n_s_m": v.surge_drag_lin_n_s_m, "d2_n_s2_m2": v.surge_drag_quad_n_s2_m2,
+        "k_rad_s_n": nm.k_rad_s_n, "t_s": nm.t_s, "n_s_rad": v.yaw_drag_quad_n_m_s2 / d_eff,
+        "k_over_t_rad_s2_n": nm.k_rad_s_n / nm.t_s, "asymmetry": v.thrusters.asymmetry,
+    }

@@ -1,0 +1,61 @@
+"""One identification: the manoeuvres (simulator) or a log, the fits, the identified vehicle."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from usvdash.config import Settings
+from usvdash.identify.fit import fit_surge, fit_yaw, lagged
+from usvdash.identify.manoeuvres import speed_step, zigzag
+from usvdash.identify.model import Identified
+
+LOG_COLUMNS = ("t_s", "psi_rad", "r_rad_s", "u_m_s", "thrust_left_n", "thrust_right_n")
+"""A telemetry log: one row per control period, these columns (``u_water_m_s`` optional)."""
+
+
+def identify_series(step: dict[str, np.ndarray], zz: dict[str, np.ndarray], lag_s: float,
+                    approach_s: float = 15.0) -> Identified:
+    """Fit surge (speed step) and yaw (zig-zag after ``approach_s``, plus the step)."""
+    for d in (step, zz):
+        d["left"] = lagged(d["t"], d["left"], lag_s)
+        d["right"] = lagged(d["t"], d["right"], lag_s)
+    u = step["u_water"] if np.all(np.isfinite(step["u_water"])) else step["u"]
+    surge = fit_surge(step["t"], step["left"] + step["right"], u)
+    m = zz["t"] >= approach_s
+    segs = [(zz["t"][m], (zz["left"] + zz["right"])[m], (zz["right"] - zz["left"])[m], zz["r"][m]),
+            (step["t"], step["left"] + step["right"], step["right"] - step["left"], step["r"])]
+    yaw = fit_yaw(segs)
+    uz = zz["u_water"][m] if np.all(np.isfinite(zz["u_water"][m])) else zz["u"][m]
+    return Identified(surge, yaw, float(np.mean(uz)))
+
+
+def identify_in_sim(settings: Settings, *, seed: int = 0) -> tuple[Identified, dict[str, dict[str, np.ndarray]]]:
+    """Run the speed step and the zig-zag 10/10 on ``settings.simulated_vehicle`` and fit."""
+    step = speed_step(settings, seed=seed)
+    lag = settings.vehicle.thrusters.lag_s
+    u = step["u_water"] if np.all(np.isfinite(step["u_water"])) else step["u"]
+    surge = fit_surge(step["t"], lagged(step["t"], step["left"] + step["right"], lag), u)
+    cruise = settings.vehicle.cruise_speed_m_s
+    t1 = surge.d1_n_s_m.value * cruise + surge.d2_n_s2_m2.value * cruise * cruise
+    zz = zigzag(settings, seed=seed + 1, t1_n=t1)
+    raw = {"speed_step": {k: v.copy() for k, v in step.items()},
+           "zigzag": {k: v.copy() for k, v in zz.items()}}
+    return identify_series(step, zz, settings.vehicle.thrusters.lag_s), raw
+
+
+def read_log(path: Path) -> dict[str, np.ndarray]:
+    """A telemetry CSV (``LOG_COLUMNS``) as the series the fits take."""
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"log '{path}' has no rows")
+    missing = [c for c in LOG_COLUMNS if c not in rows[0]]
+    if missing:
+        raise ValueError(f"log '{path}' lacks column(s) {', '.join(missing)}; needs {', '.join(LOG_COLUMNS)}")
+    col = {c: np.array([float(r[c]) for r in rows]) for c in LOG_COLUMNS}
+    water = np.array([float(r.get("u_water_m_s") or "nan") for r in rows])
+    return {"t": col["t_s"], "psi": col["psi_rad"], "r": col["r_rad_s"], "u": col["u_m_s"],
+            "u_water": water, "left": col["thrust_left_n"], "right": col["thrust_right_n"]}

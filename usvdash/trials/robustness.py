@@ -1,0 +1,123 @@
+"""Robustness over a family of boats: a 30 deg heading step at cruise speed in current, per controller.
+
+    python -m usvdash.trials.robustness --boats 200 --seed 0 [--workers 2] [--out robust.json]
+
+Each boat of ``family:N:SEED`` (``usvdash.trials.family``) is given to the controllers as it
+truly is (derived gains: the model is the true vehicle, less the thrust asymmetry, which no model
+knows), holds heading 0 at its cruise speed for 20 s in its current, then is asked for +30 deg.
+Measured on the true heading from the step on (30 s): IAE, the 2% settling time, overshoot, the
+final error (mean of the last 3 s). A boat passes when it settles within 15 s with overshoot
+<= 10%. Prints (and writes) the table: share passing, median IAE, worst |final error|.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import json
+import math
+import statistics
+import sys
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from usvdash.config import VehicleSettings
+from usvdash.trials.family import FamilyBoat, model_of, sample_family
+from usvdash.trials.manoeuvre import calm_settings, heading_step
+
+CONTROLLERS = ("pid", "smc", "lqr")
+
+
+def identified_model(boat: FamilyBoat) -> tuple[VehicleSettings, dict[str, float]]:
+    """The boat as ``usvdash identify`` sees it: zig-zag + speed step, fitted on a prior that
+    knows only the thrusters' data sheet (limits, lag) and the cruise speed."""
+    from usvdash.identify.model import identified_vehicle, true_parameters
+    from usvdash.identify.run import identify_in_sim
+
+    true = model_of(boat)
+    prior = VehicleSettings(thrusters=true.thrusters, cruise_speed_m_s=true.cruise_speed_m_s)
+    fit, _ = identify_in_sim(calm_settings(boat.vehicle, prior, boat.current_m_s, seed=boat.index),
+                             seed=boat.index)
+    vehicle = identified_vehicle(fit, prior)
+    truth = true_parameters(boat.vehicle, fit.speed_m_s)
+    est = {"m_kg": fit.surge.m_kg.value, "d1_n_s_m": fit.surge.d1_n_s_m.value,
+           "d2_n_s2_m2": fit.surge.d2_n_s2_m2.value, "k_rad_s_n": fit.yaw.k_rad_s_n.value,
+           "t_s": fit.yaw.t_s.value, "n_s_rad": fit.yaw.n_s_rad.value,
+           "k_over_t_rad_s2_n": fit.yaw.k_rad_s_n.value / fit.yaw.t_s.value}
+    errors = {k: (v - truth[k]) / abs(truth[k]) * 100.0 for k, v in est.items() if truth[k]}
+    model = vehicle.model_copy(update={
+        "thrusters": vehicle.thrusters.model_copy(update={"asymmetry": 0.0})})
+    return model, errors
+
+
+def run_boat(boat: FamilyBoat, identified: bool = False) -> dict[str, Any]:
+    """Every controller's heading step on one boat (model: the truth, or identified)."""
+    errors = None
+    model = model_of(boat)
+    if identified:
+        model, errors = identified_model(boat)
+    settings = calm_settings(boat.vehicle, model, boat.current_m_s, seed=boat.index)
+    out: dict[str, Any] = {"boat": boat.index, "unstable": boat.unstable,
+                           "asymmetry": boat.vehicle.thrusters.asymmetry,
+                           "ident_error_pct": errors}
+    for name in CONTROLLERS:
+        r = heading_step(settings, name, seed=boat.index)
+        out[name] = {"iae_rad_s": r.iae_rad_s, "settling_s": r.settling_s,
+                     "overshoot_pct": r.overshoot_pct, "final_error_rad": r.final_error_rad,
+                     "ok": r.ok}
+    return out
+
+
+def table(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Per controller: share passing (%), median IAE, worst |final error| (deg), and counts."""
+    result = {}
+    for name in CONTROLLERS:
+        rs = [r[name] for r in rows]
+        finals = [abs(x["final_error_rad"]) for x in rs]
+        result[name] = {
+            "boats": len(rs),
+            "pass_pct": 100.0 * sum(x["ok"] for x in rs) / len(rs),
+            "median_iae_rad_s": statistics.median(x["iae_rad_s"] for x in rs),
+            "worst_final_error_deg": math.degrees(max(finals)),
+            "pass_pct_unstable": (100.0 * sum(r[name]["ok"] for r in rows if r["unstable"])
+                                  / max(1, sum(r["unstable"] for r in rows))),
+        }
+    return result
+
+
+def markdown(summary: dict[str, dict[str, float]], label: str) -> str:
+    lines = [f"| controller ({label}) | settle 2% <= 15 s, overshoot <= 10% | median IAE (rad s) |"
+             " worst final error (deg) | pass, unstable hulls |", "|---|---|---|---|---|"]
+    for name, s in summary.items():
+        lines.append(f"| {name} | {s['pass_pct']:.1f}% of {s['boats']} | {s['median_iae_rad_s']:.3f} |"
+                     f" {s['worst_final_error_deg']:.3f} | {s['pass_pct_unstable']:.0f}% |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--boats", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--identified", action="store_true",
+                   help="identify each boat first (usvdash identify) and derive the gains from that")
+    p.add_argument("--out", default=None, help="write the per-boat rows and the table (JSON)")
+    args = p.parse_args(argv)
+    boats = sample_family(args.boats, args.seed)
+    job = partial(run_boat, identified=args.identified)
+    if args.workers > 1:
+        with cf.ProcessPoolExecutor(args.workers) as pool:
+            rows = list(pool.map(job, boats, chunksize=4))
+    else:
+        rows = [job(b) for b in boats]
+    summary = table(rows)
+    print(markdown(summary, "identified, then derived" if args.identified else "derived gains"))
+    if args.out:
+        Path(args.out).write_text(json.dumps({"family": f"family:{args.boats}:{args.seed}",
+                                              "summary": summary, "rows": rows}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -24,11 +24,11 @@ NAMES = ["pid", "smc", "lqr"]
 
 def closed_loop(
     name: str, setpoint: Setpoint | Callable[[float], Setpoint], *, duration_s: float = 15.0, moment_n_m: float = 0.0,
-    force_n: float = 0.0, psi0: float = 0.0, gains: dict[str, float] | None = None,
+    force_n: float = 0.0, psi0: float = 0.0, gains: dict[str, Any] | None = None,
 ) -> list[VehicleState]:
     """Control at 50 Hz on the nonlinear plant (semi-implicit Euler at 5 ms), through the mixer."""
     p = Plant.from_settings(VehicleSettings())
-    ctrl, mixer = make_controller(name, **(gains or {})), Mixer()
+    ctrl, mixer = make_controller(name, **dict(gains or {})), Mixer()
     u = r = 0.0
     psi = psi0
     out = []

@@ -78,13 +78,17 @@ def _ci(res: object, n_obs: int) -> np.ndarray:
 
 
 def _simulate_surge(p: np.ndarray, t: np.ndarray, t1: np.ndarray, u0: float) -> np.ndarray:
-    m, d1, d2 = p
-    u = np.empty_like(t)
-    u[0] = u0
-    for k in range(t.size - 1):
-        uk = u[k]
-        u[k + 1] = uk + (t[k + 1] - t[k]) * (t1[k] - d1 * uk - d2 * abs(uk) * uk) / m
-    return u
+    m, d1, d2 = (float(x) for x in p)
+    tt, f1 = t.tolist(), t1.tolist()
+    out = [float(u0)]
+    uk = float(u0)
+    for k in range(len(tt) - 1):
+        uk = uk + (tt[k + 1] - tt[k]) * (f1[k] - d1 * uk - d2 * abs(uk) * uk) / m
+        if not -1e6 < uk < 1e6:
+            out.extend([1e6] * (len(tt) - 1 - k))
+            break
+        out.append(uk)
+    return np.asarray(out)
 
 
 def fit_surge(t_s: np.ndarray, t1_n: np.ndarray, u_m_s: np.ndarray) -> SurgeFit:
@@ -92,24 +96,30 @@ def fit_surge(t_s: np.ndarray, t1_n: np.ndarray, u_m_s: np.ndarray) -> SurgeFit:
     u0 = float(u_m_s[0])
 
     def resid(p: np.ndarray) -> np.ndarray:
-        return _simulate_surge(p, t_s, t1_n, u0) - u_m_s
+        with np.errstate(all="ignore"):
+            out = _simulate_surge(p, t_s, t1_n, u0) - u_m_s
+        return np.nan_to_num(out, nan=1e3, posinf=1e3, neginf=-1e3)
 
     res = least_squares(resid, x0=[40.0, 15.0, 5.0], bounds=([1.0, 0.0, 0.0], [1e4, 1e4, 1e4]),
                         x_scale="jac")
     ci = _ci(res, t_s.size)
-    return SurgeFit(*(Estimate(float(v), float(c)) for v, c in zip(res.x, ci, strict=True)),
-                    rms_m_s=float(np.sqrt(np.mean(res.fun**2))))
+    m, d1, d2 = (Estimate(float(v), float(c)) for v, c in zip(res.x, ci, strict=True))
+    return SurgeFit(m, d1, d2, rms_m_s=float(np.sqrt(np.mean(res.fun**2))))
 
 
 def _simulate_yaw(p: np.ndarray, t: np.ndarray, t1: np.ndarray, t2: np.ndarray,
                   r0: float) -> np.ndarray:
-    b, alpha, beta, a = p
-    r = np.empty_like(t)
-    r[0] = r0
-    for j in range(t.size - 1):
-        rj = r[j]
-        r[j + 1] = rj + (t[j + 1] - t[j]) * (b * (t2[j] + a * t1[j]) - alpha * rj - beta * abs(rj) * rj)
-    return r
+    b, alpha, beta, a = (float(x) for x in p)
+    tt, f1, f2 = t.tolist(), t1.tolist(), t2.tolist()
+    out = [float(r0)]
+    rj = float(r0)
+    for j in range(len(tt) - 1):
+        rj = rj + (tt[j + 1] - tt[j]) * (b * (f2[j] + a * f1[j]) - alpha * rj - beta * abs(rj) * rj)
+        if not -1e6 < rj < 1e6:  # diverged: the rest is as bad
+            out.extend([1e6] * (len(tt) - 1 - j))
+            break
+        out.append(rj)
+    return np.asarray(out)
 
 
 def fit_yaw(segments: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]) -> YawFit:
@@ -121,8 +131,10 @@ def fit_yaw(segments: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     """
 
     def resid(p: np.ndarray) -> np.ndarray:
-        return np.concatenate([_simulate_yaw(p, t, t1, t2, float(r[0])) - r
-                               for t, t1, t2, r in segments])
+        with np.errstate(all="ignore"):  # a diverging trial point: a large, finite residual
+            out = np.concatenate([_simulate_yaw(p, t, t1, t2, float(r[0])) - r
+                                  for t, t1, t2, r in segments])
+        return np.nan_to_num(out, nan=1e3, posinf=1e3, neginf=-1e3)
 
     res = None
     for x0 in ([0.03, 0.7, 7.0, 0.0], [0.03, 0.1, 1.0, 0.0], [0.03, -0.3, 10.0, 0.0]):

@@ -41,20 +41,21 @@ def zigzag(settings: Settings, *, seed: int = 0, approach_s: float = 15.0,
     lim = settings.vehicle.thrusters
     t1 = lim.max_n if t1_n is None else min(max(t1_n, 0.2 * lim.max_n), 1.6 * lim.max_n)
     delta = min(0.5 * lim.max_n, 2.0 * lim.max_n - t1, t1 - 2.0 * lim.min_n)
-    state = {"psi0": None, "sign": 1.0}
+    psi0: list[float] = []
+    sign = [1.0]
     bound = math.radians(ZIGZAG_DEG)
 
     def thrust(t_s: float, nav: Any) -> Thrust:
         if t_s < approach_s:
             return Thrust(0.5 * t1, 0.5 * t1)
-        if state["psi0"] is None:
-            state["psi0"] = nav.psi_rad
-        dpsi = wrap_angle(nav.psi_rad - state["psi0"])
-        if state["sign"] > 0 and dpsi >= bound:
-            state["sign"] = -1.0
-        elif state["sign"] < 0 and dpsi <= -bound:
-            state["sign"] = 1.0
-        t2 = state["sign"] * delta
+        if not psi0:
+            psi0.append(nav.psi_rad)
+        dpsi = wrap_angle(nav.psi_rad - psi0[0])
+        if sign[0] > 0 and dpsi >= bound:
+            sign[0] = -1.0
+        elif sign[0] < 0 and dpsi <= -bound:
+            sign[0] = 1.0
+        t2 = sign[0] * delta
         return Thrust(0.5 * (t1 - t2), 0.5 * (t1 + t2))
 
     return open_loop(settings, thrust, approach_s + duration_s, seed=seed)

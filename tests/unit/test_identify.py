@@ -1,0 +1,53 @@
+"""Identification: least squares on noise-free model data recovers the parameters exactly, and
+the simulator's zig-zag + speed step (sensor noise on) recovers a family boat within 10%."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from usvdash.config import VehicleSettings
+from usvdash.identify.fit import _simulate_surge, _simulate_yaw, fit_surge, fit_yaw
+from usvdash.identify.model import identified_vehicle, true_parameters
+from usvdash.identify.run import identify_in_sim
+from usvdash.trials.family import sample_boat
+from usvdash.trials.manoeuvre import calm_settings
+
+
+def test_surge_fit_recovers_model_data() -> None:
+    t = np.arange(0.0, 60.0, 0.02)
+    t1 = np.where(t < 20, 25.0, np.where(t < 40, 70.0, 45.0))
+    u = _simulate_surge(np.array([42.0, 16.7, 5.6]), t, t1, 0.0)
+    fit = fit_surge(t, t1, u + np.random.default_rng(0).normal(0, 0.01, t.size))
+    assert fit.m_kg.value == pytest.approx(42.0, rel=0.02)
+    assert fit.d1_n_s_m.value == pytest.approx(16.7, rel=0.05)
+    assert fit.d2_n_s2_m2.value == pytest.approx(5.6, rel=0.05)
+    assert 0 < fit.d1_n_s_m.ci95 < 2.0
+
+
+def test_yaw_fit_recovers_model_data_and_asymmetry() -> None:
+    t = np.arange(0.0, 40.0, 0.02)
+    t2 = 20.0 * np.sign(np.sin(2 * np.pi * t / 8.0))
+    t1 = np.full(t.size, 40.0)
+    b, alpha, beta, a = 0.034, 0.73, 7.3, 0.05
+    r = _simulate_yaw(np.array([b, alpha, beta, a]), t, t1, t2, 0.0)
+    fit = fit_yaw([(t, t1, t2, r + np.random.default_rng(1).normal(0, 0.002, t.size))])
+    assert fit.k_rad_s_n.value == pytest.approx(b / alpha, rel=0.05)
+    assert fit.t_s.value == pytest.approx(1 / alpha, rel=0.05)
+    assert fit.asymmetry.value == pytest.approx(a, abs=0.01)
+
+
+def test_simulated_boat_is_identified_within_ten_percent() -> None:
+    """Family boat 1 of seed 0 (a stable hull), sensor noise on, one zig-zag and one step."""
+    boat = sample_boat(1, 0)
+    prior = VehicleSettings(thrusters=boat.vehicle.thrusters.model_copy(update={"asymmetry": 0.0}),
+                            cruise_speed_m_s=boat.vehicle.cruise_speed_m_s)
+    fit, _ = identify_in_sim(calm_settings(boat.vehicle, prior, boat.current_m_s))
+    true = true_parameters(boat.vehicle, fit.speed_m_s)
+    got = {"d1_n_s_m": fit.surge.d1_n_s_m.value, "d2_n_s2_m2": fit.surge.d2_n_s2_m2.value,
+           "k_rad_s_n": fit.yaw.k_rad_s_n.value, "t_s": fit.yaw.t_s.value}
+    for name, value in got.items():
+        assert value == pytest.approx(true[name], rel=0.10), name
+    assert fit.yaw.asymmetry.value == pytest.approx(boat.vehicle.thrusters.asymmetry, abs=0.01)
+    v = identified_vehicle(fit, prior)
+    assert v.surge_drag_lin_n_s_m == pytest.approx(fit.surge.d1_n_s_m.value)

@@ -51,3 +51,22 @@ def test_simulated_boat_is_identified_within_ten_percent() -> None:
     assert fit.yaw.asymmetry.value == pytest.approx(boat.vehicle.thrusters.asymmetry, abs=0.01)
     v = identified_vehicle(fit, prior)
     assert v.surge_drag_lin_n_s_m == pytest.approx(fit.surge.d1_n_s_m.value)
+
+
+def test_identify_command_writes_loadable_settings(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from usvdash.cli import main
+    from usvdash.config import load_settings
+
+    out = tmp_path / "ident"
+    assert main(["identify", "--vehicles", "family:5:0", "--boat", "1", "--out", str(out)]) == 0
+    s = load_settings(out / "identified.yaml")
+    true = sample_boat(1, 0).vehicle
+    assert s.vehicle.surge_drag_lin_n_s_m == pytest.approx(true.surge_drag_lin_n_s_m, rel=0.1)
+    assert set(s.control.gains) == {"pid", "smc", "lqr"}
+    assert (out / "fit.png").stat().st_size > 0 and (out / "fit.json").is_file()
+
+
+def test_identify_command_refuses_half_a_log_pair(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from usvdash.cli import main
+
+    assert main(["identify", "--log-step", str(tmp_path / "a.csv"), "--out", str(tmp_path)]) == 2

@@ -87,3 +87,16 @@ def test_imu_bias_and_noise() -> None:
     rates = [world.imu().yaw_rate_rad_s for _ in range(500)]
     assert np.mean(rates) == pytest.approx(0.01, abs=2e-4)
     assert np.std(rates) == pytest.approx(0.001, rel=0.15)
+
+
+def test_dvl_water_track_is_surge_through_the_water() -> None:
+    """Bottom track adds the along-bow current; water track does not (same noise draw)."""
+    import numpy as np
+
+    from usvdash.config import DvlSettings
+    from usvdash.sim.sensors import Dvl
+    from usvdash.types import VehicleState
+
+    dvl = Dvl(DvlSettings(noise_m_s=0.0), np.random.default_rng(0))
+    reading = dvl.read(VehicleState(psi_rad=0.0, u_m_s=1.2), (0.3, 0.0))
+    assert reading.u_m_s == 1.5 and reading.u_water_m_s == 1.2

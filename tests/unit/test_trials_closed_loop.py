@@ -50,10 +50,12 @@ def test_storm_finishes_without_losing_the_target_over_2_s(controller: str) -> N
     assert m["range_rms_m"] <= 0.55
     assert m["min_distance_m"] >= 6.3
     assert np.all(np.isfinite(series["ctl_left"])) and np.all(np.isfinite(series["ctl_right"]))
-    # The storm is real: wind and waves push the heading off more than in calm water (SMC's
-    # thrust variation is about the same in both: its switching term dominates either way).
+    # The storm is real: waves move the image (pixel error) and wind costs thrust. (The heading
+    # error no longer tells: with integral action and the turn feed-forward the LQR holds the
+    # heading about as well in the storm as in calm water.)
     calm = compute_metrics(oracle_run("triangle", "calm", controller))
-    assert m["heading_iae_rad_s"] > 1.05 * calm["heading_iae_rad_s"]
+    assert m["pixel_iae_px_s"] > 1.3 * calm["pixel_iae_px_s"]
+    assert m["energy_n_s"] > 1.05 * calm["energy_n_s"]
 
 
 def test_same_seed_same_run() -> None:

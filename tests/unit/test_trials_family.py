@@ -48,3 +48,20 @@ def test_trial_specs_run_each_condition_on_each_boat() -> None:
     assert s.simulated_vehicle == boat.vehicle
     assert s.vehicle == model_of(boat)
     assert s.sim.sea.current_m_s == boat.current_m_s
+
+
+def test_trials_on_dask_give_the_same_files_as_one_process(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    from usvdash.config import Settings
+    from usvdash.trials.runner import load_run, run_all
+
+    specs = build_specs(scenarios=["line"], seas=["calm"], controllers=["pid", "smc"],
+                        trackers=["oracle"], seeds=1, duration_s=3.0, vehicles="family:1:0")
+    assert run_all(specs, Settings(), tmp_path / "one") == {}
+    assert run_all(specs, Settings(), tmp_path / "dask", workers=2, scheduler="local") == {}
+    for sp in specs:
+        a, b = load_run(tmp_path / "one", sp), load_run(tmp_path / "dask", sp)
+        assert a.keys() == b.keys()
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)

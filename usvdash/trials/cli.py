@@ -2,6 +2,7 @@
 
     usvdash trial --scenario line,triangle --sea calm,storm --controller pid,smc,lqr \
         --tracker oracle --seeds 3 --out out/trial [--duration-s 120] [--workers 2]
+        [--scheduler tcp://HOST:PORT | --scheduler local] [--vehicles family:N:SEED]
 
 Writes ``runs/*.npz`` (one per run; existing ones are reused), ``metrics.json``, ``metrics.csv``,
 the figures (PNG) and ``report.md`` under ``--out``.
@@ -37,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="parallel processes (1 = in this process)")
     parser.add_argument("--lock-s", type=float, default=20.0,
                         help="range RMS is taken after this time (s)")
+    parser.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT|local",
+                        help="run on Dask: an existing scheduler, or 'local' for a LocalCluster of"
+                             " --workers processes (results are the same as in one process)")
     parser.add_argument("--vehicles", default=None, metavar="family:N:SEED",
                         help="run every condition on N sampled boats of a family (scaled mass,"
                              " inertia, drag, thrust, asymmetry, sway-yaw coupling, current)")
@@ -76,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"{spec.key}{' FAILED' if err else ''}", refresh=False)
             bar.update(1)
 
-        failures = run_all(specs, settings, out, workers=args.workers, on_done=done)
+        failures = run_all(specs, settings, out, workers=args.workers, on_done=done,
+                           scheduler=args.scheduler)
     wall_s = time.perf_counter() - t0
     doc = write_report(specs, out, standoff_m=settings.pipeline.guidance.standoff_m,
                        failures=failures, opts=MetricOptions(lock_s=args.lock_s), wall_s=wall_s)

@@ -126,6 +126,21 @@ def _run_to_file(spec: TrialSpec, settings: Settings, path: Path) -> str | None:
         return traceback.format_exc()
 
 
+def _run_remote(spec: TrialSpec, settings: Settings) -> tuple[dict[str, np.ndarray] | None, str | None]:
+    """Dask worker: the run's series (the client writes them: a remote worker shares no folder)."""
+    try:
+        return run_one(spec, settings), None
+    except Exception:  # recorded by the client like a local failure
+        return None, traceback.format_exc()
+
+
+def _save(series: dict[str, np.ndarray], path: Path) -> None:
+    tmp = path.with_suffix(".tmp.npz")
+    arrays: dict[str, Any] = dict(series)
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(path)
+
+
 def run_all(
     specs: Sequence[TrialSpec],
     settings: Settings,
@@ -133,11 +148,14 @@ def run_all(
     *,
     workers: int = 1,
     on_done: Callable[[TrialSpec, str | None], Any] | None = None,
+    scheduler: str | None = None,
 ) -> dict[str, str]:
     """Run every spec not yet on disk under ``out_dir/runs``; returns ``{key: traceback}`` of failures.
 
-    ``workers > 1`` uses a process pool (one run per process at a time); failures are written to
-    ``runs/<key>.error.txt`` and do not stop the others.
+    ``workers > 1`` uses a process pool (one run per process at a time); ``scheduler`` runs on Dask
+    instead: ``tcp://HOST:PORT`` of an existing scheduler, or ``local`` for a LocalCluster of
+    ``workers`` processes. Every run is seeded, so the files are the same whichever way they ran.
+    Failures are written to ``runs/<key>.error.txt`` and do not stop the others.
     """
     runs = out_dir / "runs"
     runs.mkdir(parents=True, exist_ok=True)
@@ -154,6 +172,22 @@ def run_all(
         if on_done:
             on_done(sp, err)
 
+    if scheduler and todo:
+        from distributed import as_completed
+
+        from usvdash.bench.runner import dask_client
+
+        address = None if scheduler == "local" else scheduler
+        with dask_client(max(1, workers), address, True) as client:
+            futures = {client.submit(_run_remote, sp, settings, pure=False,
+                                     key=f"trial-{sp.key}"): sp for sp in todo}
+            for fut in as_completed(futures):
+                sp = futures[fut]
+                series, err = fut.result()
+                if series is not None:
+                    _save(series, runs / f"{sp.key}.npz")
+                finish(sp, err)
+        return failures
     if workers <= 1 or len(todo) <= 1:
         for sp in todo:
             finish(sp, _run_to_file(sp, settings, runs / f"{sp.key}.npz"))

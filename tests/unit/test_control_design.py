@@ -103,3 +103,12 @@ def test_foreign_boat_heading_step_settles_without_steady_error(name: str, asymm
     r = heading_step(calm_settings(true, model, (0.0, 0.3)), name)
     assert r.ok, f"{name}: settling {r.settling_s:.1f} s, overshoot {r.overshoot_pct:.1f}%"
     assert abs(r.final_error_rad) < math.radians(0.3)
+
+
+@given(st.floats(-3.0, 3.0), st.floats(0.1, 30.0))
+def test_conditional_integration_never_holds_at_a_steady_offset(e: float, tau_s: float) -> None:
+    """e' = 0 (a constant disturbance, however large): the integrator always runs."""
+    from usvdash.control.base import decaying
+
+    assert not decaying(e, 0.0, tau_s)
+    assert not decaying(e, e, tau_s)  # a growing error is never held either

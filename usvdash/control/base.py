@@ -249,17 +249,6 @@ def decaying(e: float, e_dot: float, tau_s: float) -> bool:
     return e * e_dot < -e * e / tau_s
 
 
-def transient(e: float, e_dot: float, tau_s: float) -> bool:
-    """True while the error changes faster than time constant ``tau_s``: ``|e'| tau > |e|``.
-
-    Conditional integration holds the integrator then: a step the proportional and derivative
-    action are closing, or a turn of the target that opens the error, does not charge it; at a
-    steady offset (``e' = 0``, a constant disturbance, or a constant lag on a ramp) it always
-    integrates, so no steady error can remain, however large.
-    """
-    return abs(e_dot) * tau_s > abs(e)
-
-
 def sat(x: float) -> float:
     """Saturation ``sat(x) = clip(x, -1, 1)`` (the boundary layer of the sliding mode law)."""
     return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)

@@ -25,7 +25,7 @@ when the navigation gives ``u_w``). The integrators are frozen while the mixer c
 the direction that would charge them further (conditional integration); an optional zone
 (``z_zone_*``, off by default) also stops them outside a band around the setpoint. The heading
 integrator also holds while the error decays by itself faster than ``z_hold_tau_s``
-(``e e' < -e^2 / tau``, ``e' = r - r_d``; ``usvdash.control.base.transient``), so a step does not
+(``e e' < -e^2 / tau``, ``e' = r - r_d``; ``usvdash.control.base.decaying``), so a step does not
 charge it. ``quad_yaw_ff`` (off by default: with the thruster lag it
 costs overshoot) feeds the quadratic yaw drag forward; ``rd_ff`` the turn at the setpoint's rate.
 """

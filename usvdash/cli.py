@@ -23,6 +23,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "identify": ("usvdash.identify.cli", "identify the boat's model (zig-zag + speed step) and derive gains"),
     "models": ("usvdash.pipeline.trackers.models_cli", "list, fetch and verify tracker model files"),
     "sheet": ("usvdash.sim.sheet_cli", "render a contact sheet of the simulator's conditions"),
+    "replay": ("usvdash.api.replay_cli", "play an MCAP recording in the dashboard (timeline, pause, seek)"),
+    "export": ("usvdash.recording.export_cli", "write a recording's frames and boxes as an OTB sequence"),
+    "fake-autopilot": ("usvdash.fakeap.cli",
+                       "a fake ArduPilot boat on loopback: MAVLink + MJPEG camera (tests, demos)"),
 }
 
 

@@ -101,7 +101,7 @@ class VisibilitySettings(_Section):
     """Haze/fog/dust (I = J t + A (1 - t), t = exp(-beta d)) and the sun that makes glint."""
 
     kind: VisibilityName = "clear"
-    visibility_m: float | None = Field(None, gt=0, description="None: the kind's default")
+    visibility_m: float | None = Field(None, ge=1, le=100_000, description="None: the kind's default")
     sun_azimuth_rad: float = Field(0.5, description="world azimuth of the sun (CCW from east)")
     sun_elevation_deg: float = Field(25.0, gt=0, lt=90)
     glint_gain: float = Field(0.5, ge=0, le=3, description="strength of sun glint on the sea")
@@ -213,7 +213,7 @@ class PipelineSettings(_Section):
         None, description="camera calibration file (YAML/JSON: camera_matrix, dist_coeffs,"
         " image_size) for a non-simulated source"
     )
-    nav: str = Field("sim", description="navigation source: sim, scripted, replay")
+    nav: str = Field("sim", description="navigation source: sim, scripted, replay, mavlink")
     nav_params: dict[str, Any] = Field(default_factory=dict)
     tracker: str = "nanotrack"
     tracker_params: dict[str, Any] = Field(default_factory=dict)
@@ -241,12 +241,71 @@ class ApiSettings(_Section):
     port: int = Field(8000, ge=0, le=65535)
     operator_tokens: list[str] = Field(default_factory=list)
     viewer_tokens: list[str] = Field(default_factory=list)
-    allowed_origins: list[str] = Field(default_factory=list, description="extra WebSocket origins")
+    allowed_origins: list[str] = Field(
+        default_factory=list,
+        description="extra page origins (scheme://host:port) allowed on sockets and state-changing routes",
+    )
+    allowed_hosts: list[str] = Field(
+        default_factory=list,
+        description="Host header names accepted besides the bound host, localhost, 127.0.0.1 and ::1",
+    )
+    trusted_proxies: list[str] = Field(
+        default_factory=list,
+        description="addresses whose X-Forwarded-For/-Proto are believed; empty = no proxy headers trusted",
+    )
+    max_body_bytes: int = Field(16384, gt=0, le=2**24, description="largest request body (413 above)")
+    session_idle_s: float = Field(1800.0, gt=0, description="a session unused this long ends")
+    session_max_s: float = Field(43200.0, gt=0, description="a session ends this long after log-in")
+    max_sessions: int = Field(1000, gt=0, description="oldest sessions are dropped above this")
+    auth_max_failures: int = Field(10, gt=0, description="wrong tokens per client per auth_window_s")
+    auth_window_s: float = Field(60.0, gt=0)
     max_message_bytes: int = Field(4096, gt=0)
     max_messages_per_s: float = Field(100.0, gt=0)
     jpeg_quality: int = Field(80, ge=10, le=100)
     viser_port: int = Field(0, ge=0, le=65535, description="127.0.0.1 only; 0 = any free port")
     enable_viser: bool = True
+    gcs_connection: str | None = Field(
+        None, description="speak MAVLink as a camera to a ground station here (pymavlink"
+        " connection, e.g. udpout:127.0.0.1:14550): QGroundControl's video tracking picks targets"
+    )
+    gcs_status_hz: float = Field(10.0, ge=10.0, le=50.0, description="CAMERA_TRACKING_IMAGE_STATUS rate")
+    gcs_system_id: int = Field(1, ge=1, le=255, description="the boat's MAVLink system id")
+
+
+# ---------------------------------------------------------------- recording (MCAP)
+class RecordingSettings(_Section):
+    """Every ``serve`` run is kept as MCAP files (docs/recording.md): rotated, with a retention limit."""
+
+    enabled: bool = Field(True, description="record serve runs; --no-record switches it off")
+    folder: str = Field("recordings", description="where the files go (relative: to the working directory)")
+    max_file_bytes: int = Field(
+        1 << 30, ge=1 << 20, description="bytes; a file this big is closed and a new one started"
+    )
+    max_file_s: float = Field(
+        600.0, gt=0, allow_inf_nan=False, description="s (wall clock); a file this old is rotated"
+    )
+    max_total_bytes: int = Field(
+        20 << 30, ge=1 << 20, description="bytes; the oldest recordings are deleted beyond this"
+    )
+    max_files: int = Field(200, ge=1, description="files kept in the folder at most (oldest go first)")
+    flush_interval_s: float = Field(
+        0.5, gt=0, le=1.0, allow_inf_nan=False,
+        description="s; a chunk is closed and flushed at least this often (SIGKILL loses at most this)",
+    )
+    queue_size: int = Field(
+        2048, ge=16, description="messages waiting for the writer; more are dropped and counted"
+    )
+    status_interval_s: float = Field(1.0, gt=0, allow_inf_nan=False, description="s; how often the status is kept")
+    foxglove: bool = Field(False, description="serve the recorded topics live to Foxglove (WebSocket, 127.0.0.1)")
+    foxglove_port: int = Field(8765, ge=0, le=65535, description="the Foxglove server's port (0: any free one)")
+    images: bool = Field(
+        True, description="record the camera frames; False keeps boxes, navigation, setpoints, thrust,"
+        " commands and events only (trials, unless `trial --record`)",
+    )
+    track_recorded_frames: bool = Field(
+        True, description="while recording, the tracker works on the recorded JPEG (decoded), so a"
+        " replay gives it the same pixels and reproduces its boxes; costs one JPEG decode per frame",
+    )
 
 
 # ---------------------------------------------------------------- safety (the supervisor)
@@ -305,7 +364,7 @@ class SafetySettings(_Section):
 
 
 class Settings(BaseSettings):
-    """All of usvdash's settings. Sections: vehicle, sim, pipeline, control, safety, api."""
+    """All of usvdash's settings. Sections: vehicle, sim, pipeline, control, safety, api, recording."""
 
     model_config = SettingsConfigDict(
         env_prefix="USVDASH_", env_nested_delimiter="__", extra="forbid", validate_assignment=True
@@ -317,6 +376,7 @@ class Settings(BaseSettings):
     control: ControlSettings = ControlSettings()
     api: ApiSettings = ApiSettings()
     safety: SafetySettings = SafetySettings()
+    recording: RecordingSettings = RecordingSettings()
 
     @classmethod
     def settings_customise_sources(

@@ -54,7 +54,8 @@ class VideoMeta(_Payload):
     track_state: TrackState
     track_reason: str | None
     track_quality: TrackState
-    """The same verdict the supervisor gates on (one meaning of confidence everywhere)."""
+    """The supervisor's verdict (``track_state``), made worse where the box is implausible or its
+    confidence low (``usvdash.pipeline.track_quality``): the page warns on it, never shows better."""
     track_quality_reason: str | None
     score: float | None
     range_m: float | None
@@ -78,6 +79,19 @@ class Telemetry(_Payload):
     usv: Pose | None
     target: Pose | None
     """The simulator's truth; None on a real boat."""
+
+
+class RecordingStatus(_Payload):
+    """What the MCAP recorder has written so far (``recording.Recorder.stats``)."""
+
+    path: str | None
+    """The file being written."""
+    files: int
+    messages: int
+    bytes: int
+    dropped: int
+    """Items the loop offered that the full queue refused (never the loop waiting)."""
+    error: str | None
 
 
 class Status(_Payload):
@@ -107,6 +121,8 @@ class Status(_Payload):
     sim_speed: float
     events: list[tuple[float, str]]
     """The supervisor's recent events, oldest first: ``(t_s, text)``."""
+    recording: RecordingStatus | None = None
+    """None: this run is not recorded."""
 
 
 # ---------------------------------------------------------------- TypeScript declarations
@@ -128,7 +144,7 @@ def _ts_type(annotation: Any) -> str:
     return {bool: "boolean", int: "number", float: "number", str: "string"}[annotation]
 
 
-MODELS: tuple[type[_Payload], ...] = (Pose, ThrustPayload, VideoMeta, Telemetry, Status)
+MODELS: tuple[type[_Payload], ...] = (Pose, ThrustPayload, VideoMeta, Telemetry, RecordingStatus, Status)
 
 
 def typescript() -> str:

@@ -24,16 +24,20 @@ def wait_for(what: str, check: Callable[[], Any], timeout_s: float, every_s: flo
     raise AssertionError(f"timed out after {timeout_s:.1f} s waiting for {what} (last: {last!r})")
 
 
-def open_dashboard(browser: Any, server: Server, token: str, *, viewport: tuple[int, int] = (1440, 900)) -> Any:
-    """A fresh browser context (own cookie jar) logged in with ``token``; frames already showing."""
+def open_dashboard(browser: Any, server: Server, token: str, *, viewport: tuple[int, int] = (1440, 900),
+                   name: str | None = None) -> Any:
+    """A fresh browser context (own cookie jar) logged in with ``token`` (and the display ``name``);
+    frames already showing."""
     context = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
     page = context.new_page()
     page.on("dialog", lambda d: d.accept())  # confirm() for take-over and reset
     page.goto(server.base_url + "/")
     page.fill("#token-input", token)
+    if name is not None:
+        page.fill("#name-input", name)
     page.click("#login-btn")
     page.wait_for_selector("#dashboard", state="visible", timeout=10_000)
-    page.wait_for_function("window.__usvdash && window.__usvdash.framesShown >= 5",
+    page.wait_for_function("() => window.__usvdash && window.__usvdash.framesShown >= 5",
                            timeout=FRAME_TIMEOUT_S * 1000)
     return page
 
@@ -43,6 +47,7 @@ def stats(page: Any) -> dict[str, Any]:
         return {framesShown: s.framesShown, lastSeq: s.lastSeq, lastMeta: s.lastMeta, status: s.status,
                 plotUpdates: s.plotUpdates, telemetryCount: s.telemetryCount, role: s.role,
                 heartbeatsSent: s.heartbeatsSent, manualSent: s.manualSent, stopsSent: s.stopsSent,
+                manualAtLastStop: s.manualAtLastStop,
                 latencies_ms: s.latencies_ms.slice(-200)}; }""")
 
 

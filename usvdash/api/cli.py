@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ipaddress
 import logging
+import socket
 import sys
 
 import uvicorn
 
 from usvdash.api.app import create_app
 from usvdash.api.auth import Authenticator
+from usvdash.api.server_options import uvicorn_options
 from usvdash.config import Settings, load_settings, with_override
 from usvdash.errors import ConfigError
+from usvdash.presets import sea_presets, with_sea_preset
 
 FALLBACK_TRACKER = "csrt"
 """Needs no model file: the dashboard still starts when the default tracker's files are missing."""
@@ -22,26 +26,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", help="bind address (default: api.host = 127.0.0.1)")
     parser.add_argument("--port", type=int, help="port (default: api.port = 8000)")
     parser.add_argument("--scenario", help="target scenario: line, triangle, circle, waypoints, evasive")
-    parser.add_argument("--sea", help="sea state: calm, moderate, rough")
+    parser.add_argument("--sea", help=f"sea preset (as for sim and trial): {', '.join(sea_presets())}")
     parser.add_argument("--tracker", help="initial tracker (default: pipeline.tracker = nanotrack)")
     parser.add_argument("--controller", help="initial controller (default: control.controller = lqr)")
     parser.add_argument("--sim-speed", type=float, default=1.0,
                         help="simulated seconds per wall-clock second (tests use > 1)")
     parser.add_argument("--no-viser", action="store_true", help="do not start the 3D scene")
+    parser.add_argument("--no-record", action="store_true",
+                        help="do not record this run (default: MCAP files in recording.folder)")
+    parser.add_argument("--record-dir", help="folder for the recordings (default: recording.folder)")
+    parser.add_argument("--foxglove", nargs="?", type=int, const=-1, default=None, metavar="PORT",
+                        help="also serve the recorded topics live to Foxglove on ws://127.0.0.1:PORT"
+                             " (default port: recording.foxglove_port = 8765; no authentication: use an SSH tunnel)")
+    parser.add_argument("--gcs", metavar="CONNECTION",
+                        help="be a MAVLink camera for a ground station (QGroundControl's video"
+                             " tracking), e.g. udpout:127.0.0.1:14550 (api.gcs_connection)")
     parser.add_argument("--ssl-certfile", help="TLS certificate (needed to bind beyond loopback safely)")
     parser.add_argument("--ssl-keyfile", help="TLS private key")
 
 
 def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
+    if args.sea is not None:
+        settings = with_sea_preset(settings, args.sea)
     for dotted, value in (
         ("api.host", args.host), ("api.port", args.port), ("sim.target.scenario", args.scenario),
-        ("sim.sea.state", args.sea), ("pipeline.tracker", args.tracker),
-        ("control.controller", args.controller),
+        ("pipeline.tracker", args.tracker), ("control.controller", args.controller),
+        ("api.gcs_connection", getattr(args, "gcs", None)),
     ):
         if value is not None:
             settings = with_override(settings, dotted, value)
     if args.no_viser:
         settings = with_override(settings, "api.enable_viser", False)
+    if getattr(args, "no_record", False):
+        settings = with_override(settings, "recording.enabled", False)
+    if getattr(args, "record_dir", None):
+        settings = with_override(settings, "recording.folder", args.record_dir)
+    if getattr(args, "foxglove", None) is not None:
+        settings = with_override(settings, "recording.foxglove", True)
+        if args.foxglove >= 0:
+            settings = with_override(settings, "recording.foxglove_port", args.foxglove)
     return settings
 
 
@@ -52,6 +75,22 @@ def _is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
+
+
+def bind(host: str, port: int) -> socket.socket:
+    """The listening socket, bound before any token is printed; ConfigError naming the field if not."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        raise ConfigError(f"api.port: cannot listen on {host}:{port} ({exc.strerror or exc}); "
+                          "stop the other server or pick another with --port") from None
+    sock.listen(128)
+    sock.set_inheritable(True)
+    return sock
 
 
 def _authenticator(settings: Settings) -> Authenticator:
@@ -90,14 +129,25 @@ def run(args: argparse.Namespace) -> int:
         print("!" * 78 + f"\nWARNING: binding {api.host} without TLS: tokens and video cross the network "
               "in clear text.\nUse --ssl-certfile/--ssl-keyfile or a TLS proxy in front.\n" + "!" * 78,
               file=sys.stderr)
+    sock = bind(api.host, api.port)
+    port = sock.getsockname()[1]
     auth = _authenticator(settings)
+    rec = settings.recording
+    print(f"usvdash: recording to {rec.folder}/ (MCAP; --no-record to switch off)" if rec.enabled
+          else "usvdash: not recording (--no-record)")
+    if rec.foxglove:
+        print(f"usvdash: Foxglove live view at ws://127.0.0.1:{rec.foxglove_port} (no authentication; from"
+              f" another machine: ssh -L {rec.foxglove_port}:127.0.0.1:{rec.foxglove_port} HOST)")
     scheme = "https" if tls else "http"
-    print(f"usvdash: dashboard at {scheme}://{api.host}:{api.port}/ (log in with a token above); "
-          f"API docs at /docs", flush=True)
+    print(f"usvdash: dashboard at {scheme}://{api.host}:{port}/ (log in with a token above); "
+          f"API schema at /openapi.json", flush=True)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)
     app = create_app(settings, auth, sim_speed=args.sim_speed)
-    uvicorn.run(app, host=api.host, port=api.port, log_level="warning", ws_per_message_deflate=False,
-                ws_max_size=max(api.max_message_bytes * 4, 65536),
-                ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
+    config = uvicorn.Config(app, host=api.host, port=port, log_level="warning", **uvicorn_options(settings),
+                            ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
+    # uvicorn re-raises the Ctrl-C it shut down on: that is a requested stop, not an error.
+    with sock, contextlib.suppress(KeyboardInterrupt):
+        uvicorn.Server(config).run(sockets=[sock])
+    print("usvdash: stopped", flush=True)
     return 0

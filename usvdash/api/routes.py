@@ -6,8 +6,9 @@ from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request, Response
 
-from usvdash.api.auth import SESSION_COOKIE
-from usvdash.api.deps import AuthDep, LoopDep, Operator, Viewer
+from usvdash.api.auth import DEVICE_COOKIE, DEVICE_LIFETIME_S, SESSION_COOKIE, Authenticator, Throttled
+from usvdash.api.connections import end_client
+from usvdash.api.deps import AuthDep, LoopDep, Operator, Viewer, throttled
 from usvdash.api.schemas import (
     EnvironmentRequest,
     LeaseRequest,
@@ -16,6 +17,7 @@ from usvdash.api.schemas import (
     ResetRequest,
     SelectionRequest,
     SimResetRequest,
+    TargetPointRequest,
     TargetRequest,
 )
 from usvdash.control import available_controllers
@@ -28,10 +30,12 @@ from usvdash.types import Box
 router = APIRouter(prefix="/api")
 
 
-def _status(loop: LoopDep, who: Viewer) -> dict[str, Any]:
+def _status(loop: LoopDep, who: Viewer, auth: Authenticator | None = None) -> dict[str, Any]:
     status = loop.status()
     status["role"] = who.role
     status["you_hold_lease"] = status["lease_holder"] == who.client_id
+    if auth is not None:
+        status["lease_holder_name"] = auth.display_name(status["lease_holder"])
     return status
 
 
@@ -40,35 +44,43 @@ def _conflict(exc: SupervisorError) -> HTTPException:
     return HTTPException(403 if exc.reason == "no_lease" else 409, str(exc))
 
 
-@router.post("/login", response_model=LoginResponse)
+@router.get("/health")
+def health(request: Request) -> dict[str, Any]:
+    """Liveness without a token: the server answers and its live loop runs."""
+    loop = getattr(request.app.state, "loop", None)
+    return {"ok": loop is not None, "version": request.app.version}
+
+
+@router.post("/login", response_model=LoginResponse, response_model_exclude_none=True)
 def login(body: LoginRequest, auth: AuthDep, request: Request, response: Response) -> LoginResponse:
-    throttle, address = request.app.state.login_throttle, request.client.host if request.client else "?"
-    if throttle.blocked(address):
-        raise HTTPException(429, "token: too many wrong tokens from this address; wait a minute")
-    result = auth.login(body.token)
+    try:
+        result = auth.login(request, body.token, body.name)
+    except Throttled as exc:
+        raise throttled(exc) from None
     if result is None:
-        throttle.failed(address)
         raise HTTPException(401, "token: unknown token")
-    session_id, principal = result
-    response.set_cookie(
-        SESSION_COOKIE, session_id, httponly=True, samesite="strict",
-        secure=request.url.scheme == "https",
-    )
-    return LoginResponse(role=principal.role)
+    session_id, principal, device = result
+    secure = request.url.scheme == "https"
+    response.set_cookie(SESSION_COOKIE, session_id, httponly=True, samesite="strict", secure=secure)
+    response.set_cookie(DEVICE_COOKIE, device, httponly=True, samesite="strict", secure=secure,
+                        max_age=int(DEVICE_LIFETIME_S))
+    return LoginResponse(role=principal.role, name=principal.name)
 
 
 @router.post("/logout")
-def logout(auth: AuthDep, request: Request, response: Response) -> dict[str, bool]:
+async def logout(auth: AuthDep, request: Request, response: Response) -> dict[str, bool]:
+    """End this session: its sockets close (4401) and its control lease, if held, is released."""
     session_id = request.cookies.get(SESSION_COOKIE)
-    if session_id:
-        auth.logout(session_id)
+    principal = auth.logout(session_id) if session_id else None
+    if principal is not None:
+        await end_client(request.app, principal.client_id, "logged out")
     response.delete_cookie(SESSION_COOKIE)
     return {"ok": True}
 
 
 @router.get("/status")
-def status(loop: LoopDep, who: Viewer) -> dict[str, Any]:
-    return _status(loop, who)
+def status(loop: LoopDep, who: Viewer, auth: AuthDep) -> dict[str, Any]:
+    return _status(loop, who, auth)
 
 
 @router.get("/trackers")
@@ -93,6 +105,8 @@ def controllers(who: Viewer) -> list[dict[str, str]]:
 
 @router.put("/selection")
 def selection(body: SelectionRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
+    """Switch; the answer shows the state the loop will be in. A switch takes effect between two
+    frames (tracker) or control periods (controller): until then its field is listed in ``pending``."""
     switches = (("tracker", body.tracker, loop.switch_tracker),
                 ("controller", body.controller, loop.switch_controller))
     for field, name, switch in switches:
@@ -104,7 +118,17 @@ def selection(body: SelectionRequest, loop: LoopDep, who: Operator) -> dict[str,
             raise _conflict(exc) from None
         except ConfigError as exc:
             raise HTTPException(422, f"{field}: {exc}") from None
-    return _status(loop, who)
+    status = _status(loop, who)
+    running = {"tracker": status["tracker"], "controller": status["controller"]}
+    pending = []
+    for field, name, _ in switches:
+        if name is not None:
+            status[field] = name
+            if running[field] != name:
+                pending.append(field)
+    status["running"] = running
+    status["pending"] = pending
+    return status
 
 
 @router.post("/target")
@@ -120,6 +144,20 @@ def set_target(body: TargetRequest, loop: LoopDep, who: Operator) -> dict[str, A
     return {"box": list(box.as_tuple())}
 
 
+@router.post("/target/point")
+def set_target_point(body: TargetPointRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
+    """Track what lies at a clicked pixel: the box is proposed around it on the newest frame."""
+    size = loop.frame_size()
+    if size is None:
+        raise HTTPException(409, "no camera frame yet: wait for the video before picking a target")
+    width, height = size
+    try:
+        box = loop.select_point(who.client_id, body.x * width, body.y * height, body.radius * width)
+    except SupervisorError as exc:
+        raise _conflict(exc) from None
+    return {"box": list(box.as_tuple())}
+
+
 @router.delete("/target")
 def clear_target(loop: LoopDep, who: Operator) -> dict[str, Any]:
     try:
@@ -130,18 +168,23 @@ def clear_target(loop: LoopDep, who: Operator) -> dict[str, Any]:
 
 
 @router.post("/lease")
-def take_lease(loop: LoopDep, who: Operator, body: LeaseRequest | None = None) -> dict[str, Any]:
+def take_lease(loop: LoopDep, who: Operator, auth: AuthDep,
+               body: LeaseRequest | None = None) -> dict[str, Any]:
     try:
         loop.acquire_lease(who.client_id, take_over=bool(body and body.take_over))
     except SupervisorError as exc:
-        raise _conflict(exc) from None
-    return _status(loop, who)
+        holder = loop.status()["lease_holder"]
+        conflict = _conflict(exc)
+        if holder:  # name the holder as people know them, not by their session id
+            conflict.detail = str(conflict.detail).replace(f"'{holder}'", f"'{auth.display_name(holder)}'")
+        raise conflict from None
+    return _status(loop, who, auth)
 
 
 @router.delete("/lease")
-def release_lease(loop: LoopDep, who: Operator) -> dict[str, Any]:
+def release_lease(loop: LoopDep, who: Operator, auth: AuthDep) -> dict[str, Any]:
     loop.release_lease(who.client_id)
-    return _status(loop, who)
+    return _status(loop, who, auth)
 
 
 @router.post("/arm")

@@ -1,4 +1,9 @@
-"""Request and response models: one per direction, unknown fields refused."""
+"""Request and response models: one per direction, unknown fields refused, types strict.
+
+Strict means no coercion: ``"yes"`` or ``1`` is not a bool, ``"0.5"`` is not a number, and
+NaN/Infinity (or ``1e400``, which JSON parsing turns into infinity) are refused as numbers.
+An int is still accepted where a float is expected.
+"""
 
 from __future__ import annotations
 
@@ -9,15 +14,26 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 
 class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class LoginRequest(_In):
     token: str = Field(min_length=1, max_length=256)
+    name: str | None = Field(None, max_length=40, description="shown to everyone as the control holder")
+
+    @field_validator("name")
+    @classmethod
+    def _printable_name(cls, v: str | None) -> str | None:
+        if v is None or not v.strip():
+            return None
+        if not v.isprintable():
+            raise ValueError("name must be printable text")
+        return v.strip()
 
 
 class LoginResponse(BaseModel):
     role: Literal["viewer", "operator"]
+    name: str | None = None
 
 
 class SelectionRequest(_In):
@@ -28,6 +44,14 @@ class SelectionRequest(_In):
 MIN_TARGET_AREA_FRACTION = 0.001
 """Drags under 0.1% of the frame are ignored (a click, not a pick). QGroundControl uses 1%, but a
 2 m boat at 15-30 m covers only 0.1-0.4% of a 60-degree frame: a 1% box would be mostly sea."""
+
+
+class TargetPointRequest(_In):
+    """A click in normalized image coordinates (0..1, top-left origin), like TRACK_POINT."""
+
+    x: float = Field(ge=0, le=1)
+    y: float = Field(ge=0, le=1)
+    radius: float = Field(0.08, gt=0, le=0.5, description="search radius, a fraction of the width")
 
 
 class TargetRequest(_In):
@@ -62,8 +86,13 @@ class EnvironmentRequest(_In):
     wind_m_s: tuple[float, float] | None = None
     gust_sigma_m_s: float | None = Field(None, ge=0, le=10)
     visibility: Literal["clear", "haze", "fog", "dust"] | None = None
-    visibility_m: float | None = Field(None, gt=0, le=100000)
+    visibility_m: float | None = Field(None, ge=1, le=100000)
     severity: float | None = Field(None, ge=0, le=10)
+
+    @field_validator("wind_m_s", mode="before")
+    @classmethod
+    def _wind_pair(cls, v: object) -> object:
+        return tuple(v) if isinstance(v, list) else v  # JSON has arrays, not tuples
 
     @field_validator("wind_m_s")
     @classmethod

@@ -23,7 +23,8 @@ from usvdash.errors import ConfigError
 
 def _scoring_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dataset", action="append", default=[], metavar="PATH",
-                   help="data set root (OTB, GOT-10k, LaSOT, UAV123, VOT or synthetic; repeatable)")
+                   help="data set root (OTB, GOT-10k, LaSOT, UAV123, VOT or synthetic), or an MCAP"
+                        " recording (its picks, exported as OTB under --out/recordings/); repeatable")
     p.add_argument("--layout", default="auto", choices=["auto", *READERS],
                    help="data set layout (default: detected)")
     p.add_argument("--out", metavar="DIR", help="output folder (report; for a run also results/)")
@@ -57,6 +58,13 @@ def _sequences(args: argparse.Namespace) -> list[Sequence]:
         raise ConfigError("--dataset PATH is needed (at least one)")
     seqs: list[Sequence] = []
     for path in args.dataset:
+        if str(path).endswith(".mcap"):  # a recording: its picks become OTB sequences under --out
+            from usvdash.recording.export import export_otb
+
+            folder = Path(args.out) / "recordings" / Path(path).stem
+            export_otb(Path(path), folder)
+            seqs += load_dataset(folder, "otb").sequences
+            continue
         seqs += load_dataset(path, args.layout).sequences
     return seqs
 
@@ -73,6 +81,12 @@ def _report(results_root: Path, seqs: list[Sequence], trackers: list[str] | None
     evaluation = evaluate(results_root, seqs, trackers, absent=args.absent, with_got10k=args.got10k)
     names = [t.name for t in evaluation.trackers] + list(evaluation.dropped_trackers)
     paths = write_report(evaluation, Path(args.out), _failures(results_root, names, seqs))
+    from usvdash.bench import reliability
+
+    section = reliability.write(results_root, seqs, [t.name for t in evaluation.trackers], Path(args.out))
+    if section:
+        with paths["markdown"].open("a") as fh:
+            fh.write("\n" + section)
     print(markdown_table(evaluation))
     print(f"report: {paths['markdown']} ({paths['html'].name}, summary.json, plots)")
     return 0

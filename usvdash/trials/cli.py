@@ -46,6 +46,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              " inertia, drag, thrust, asymmetry, sway-yaw coupling, current)")
     parser.add_argument("--speed-law", choices=["standoff", "paper"], default=None,
                         help="override pipeline.guidance.speed_law")
+    parser.add_argument("--record", action="store_true",
+                        help="record the camera frames too (every run is recorded as MCAP in OUT/recordings/:"
+                             " boxes, navigation, setpoints, thrust, events; frames make a run several times"
+                             " slower, since a trial keeps every one; docs/recording.md)")
+    parser.add_argument("--no-record", action="store_true", help="record nothing")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
     settings = load_settings(getattr(args, "config", None))
     if args.speed_law:
         settings = with_override(settings, "pipeline.guidance.speed_law", args.speed_law)
+    # every run is recorded; its frames only when asked (a trial keeps every frame, which is slow)
+    if getattr(args, "no_record", False):
+        settings = with_override(settings, "recording.enabled", False)
+    settings = with_override(settings, "recording.images", bool(getattr(args, "record", False)))
     if args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     if not args.lock_s >= 0:

@@ -42,8 +42,12 @@ VIS_CODES = {"visible": 0, "partly_out_of_view": 1, "too_small": 2, "out_of_view
 OPERATOR = "trial-operator"
 
 
-def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
-    """One closed-loop run; returns its time series (control rate ``ctl_*``, camera rate ``cam_*``)."""
+def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None) -> dict[str, np.ndarray]:
+    """One closed-loop run; returns its time series (control rate ``ctl_*``, camera rate ``cam_*``).
+
+    With ``record_dir`` the run is also recorded there as MCAP (``usvdash-trial-<key>-*.mcap``),
+    every frame and period (the loop waits for the recorder rather than drop).
+    """
     from usvdash.live import LiveLoop, build_backend
     from usvdash.pipeline.trackers.switching import SwitchableTracker
 
@@ -57,6 +61,8 @@ def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
         tracker = SwitchableTracker(spec.tracker, **params)
     s = s.model_copy(update={"control": s.control.model_copy(update={"controller": spec.controller})})
     loop = LiveLoop(s, backend=backend, clock=backend.now_s, tracker=tracker, publish=False)
+    if record_dir is not None:
+        loop.start_recording(f"trial-{spec.key}", folder=record_dir, blocking=True)
     first_box = backend.truth_box()
     if first_box is None:
         raise ConfigError(f"trial {spec.key}: the target is not in view at t = 0")
@@ -102,6 +108,8 @@ def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
         for key, value in zip(ctl, row, strict=True):
             ctl[key][k] = value
     loop.backend.close()
+    if loop.recorder is not None:
+        loop.recorder.close()
     series = {f"ctl_{k}": v for k, v in ctl.items()}
     series.update({f"cam_{k}": np.asarray(v, dtype=float) for k, v in cam.items()})
     series["meta_standoff_m"] = np.asarray(s.pipeline.guidance.standoff_m)
@@ -116,7 +124,8 @@ def run_one(spec: TrialSpec, settings: Settings) -> dict[str, np.ndarray]:
 def _run_to_file(spec: TrialSpec, settings: Settings, path: Path) -> str | None:
     """Worker: run and save; returns None, or the traceback text of a failed run."""
     try:
-        series = run_one(spec, settings)
+        record_dir = path.parent.parent / "recordings" if settings.recording.enabled else None
+        series = run_one(spec, settings, record_dir)
         tmp = path.with_suffix(".tmp.npz")
         arrays: dict[str, Any] = dict(series)  # numpy's stub reads ** as its allow_pickle flag
         np.savez_compressed(tmp, **arrays)
@@ -126,10 +135,12 @@ def _run_to_file(spec: TrialSpec, settings: Settings, path: Path) -> str | None:
         return traceback.format_exc()
 
 
-def _run_remote(spec: TrialSpec, settings: Settings) -> tuple[dict[str, np.ndarray] | None, str | None]:
+def _run_remote(
+    spec: TrialSpec, settings: Settings, record_dir: Path | None
+) -> tuple[dict[str, np.ndarray] | None, str | None]:
     """Dask worker: the run's series (the client writes them: a remote worker shares no folder)."""
     try:
-        return run_one(spec, settings), None
+        return run_one(spec, settings, record_dir), None
     except Exception:  # recorded by the client like a local failure
         return None, traceback.format_exc()
 
@@ -154,7 +165,8 @@ def run_all(
 
     ``workers > 1`` uses a process pool (one run per process at a time); ``scheduler`` runs on Dask
     instead: ``tcp://HOST:PORT`` of an existing scheduler, or ``local`` for a LocalCluster of
-    ``workers`` processes. Every run is seeded, so the files are the same whichever way they ran.
+    ``workers`` processes (a remote scheduler's workers share no folder: their runs are not
+    recorded). Every run is seeded, so the files are the same whichever way they ran.
     Failures are written to ``runs/<key>.error.txt`` and do not stop the others.
     """
     runs = out_dir / "runs"
@@ -178,8 +190,9 @@ def run_all(
         from usvdash.bench.runner import dask_client
 
         address = None if scheduler == "local" else scheduler
+        record_dir = out_dir / "recordings" if settings.recording.enabled and address is None else None
         with dask_client(max(1, workers), address, True) as client:
-            futures = {client.submit(_run_remote, sp, settings, pure=False,
+            futures = {client.submit(_run_remote, sp, settings, record_dir, pure=False,
                                      key=f"trial-{sp.key}"): sp for sp in todo}
             for fut in as_completed(futures):
                 sp = futures[fut]

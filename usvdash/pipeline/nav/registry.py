@@ -20,8 +20,16 @@ NAV_SOURCES.register("sim", PluginSpec(
 NAV_SOURCES.register("scripted", PluginSpec(
     "usvdash.pipeline.nav.scripted", "ScriptedNav", "a constant state or a table of samples",
 ))
+NAV_SOURCES.register("recording", PluginSpec(
+    "usvdash.recording.replay", "RecordingNav", "an MCAP recording's navigation, played back",
+))
 NAV_SOURCES.register("replay", PluginSpec(
     "usvdash.pipeline.nav.scripted", "ReplayNav", "a logged telemetry CSV played back",
+))
+NAV_SOURCES.register("mavlink", PluginSpec(
+    "usvdash.pipeline.nav.mavlink", "MavlinkNav",
+    "an ArduPilot autopilot over MAVLink (attitude, velocity, position, rangefinder)",
+    needs=("pymavlink",),
 ))
 
 

@@ -18,6 +18,7 @@ from usvdash.api.app import create_app
 from usvdash.api.auth import Authenticator
 from usvdash.api.server_options import uvicorn_options
 from usvdash.config import load_settings
+from usvdash.sim import world as sim_world
 
 OPERATOR = "op-secret-token"
 OPERATOR2 = "op2-secret-token"
@@ -83,3 +84,18 @@ def viz_server() -> Iterator[LiveServer]:
 def fast_server() -> Iterator[LiveServer]:
     """Sim time at 3x wall time, for closed-loop checks."""
     yield from _serve(sim_speed=3.0)
+
+
+@pytest.fixture
+def no_world_built(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[int]]:
+    """Counts every simulator ``World`` built in this process during the test, and expects none."""
+    built: list[int] = []
+    original = sim_world.World.__init__
+
+    def counting(self: sim_world.World, *a: Any, **kw: Any) -> None:
+        built.append(1)
+        original(self, *a, **kw)
+
+    monkeypatch.setattr(sim_world.World, "__init__", counting)
+    yield built
+    assert built == [], "a simulator World was built in the dashboard's process"

@@ -12,14 +12,12 @@ import math
 import threading
 import time
 from pathlib import Path
-from typing import Any
 
 import can
 import cv2
 import pytest
 from websockets.sync.client import connect
 
-import usvdash.sim.world as sim_world
 from usvdash.pipeline.guidance import pixel_bearing
 from usvdash.types import CameraIntrinsics
 
@@ -49,17 +47,9 @@ def clip_320(sequences_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> t
 
 
 def test_video_scripted_nav_and_can_with_no_simulator(
-    clip_320: tuple[Path, list[tuple[float, float, float, float]]], monkeypatch: pytest.MonkeyPatch
+    clip_320: tuple[Path, list[tuple[float, float, float, float]]], no_world_built: list[int]
 ) -> None:
     path, boxes = clip_320
-    built = []
-    original = sim_world.World.__init__
-
-    def counting(self: sim_world.World, *a: Any, **kw: Any) -> None:  # a World built anywhere is counted
-        built.append(1)
-        original(self, *a, **kw)
-
-    monkeypatch.setattr(sim_world.World, "__init__", counting)
     channel = "usvdash-devices-test"
     rx = can.Bus(channel=channel, interface="virtual")
     overrides = {
@@ -145,4 +135,3 @@ def test_video_scripted_nav_and_can_with_no_simulator(
     finally:
         server_gen.close()
         rx.shutdown()
-    assert built == [], "a simulator World was built for a device-only world"

@@ -23,7 +23,6 @@ from typing import Any
 import pytest
 from websockets.sync.client import connect
 
-import usvdash.sim.world as sim_world
 from usvdash.fakeap.client import FakeAutopilotProcess, follow_figures, spawn
 
 from .conftest import OPERATOR, LiveServer, _serve
@@ -40,20 +39,6 @@ def wait_for(what: str, check: Callable[[], Any], timeout_s: float, every_s: flo
             return got
         time.sleep(every_s)
     pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
-
-
-@pytest.fixture
-def no_world_here(monkeypatch: pytest.MonkeyPatch) -> Iterator[list[int]]:
-    built: list[int] = []
-    original = sim_world.World.__init__
-
-    def counting(self: sim_world.World, *a: Any, **kw: Any) -> None:
-        built.append(1)
-        original(self, *a, **kw)
-
-    monkeypatch.setattr(sim_world.World, "__init__", counting)
-    yield built
-    assert built == [], "a World was built in the dashboard's process"
 
 
 def dashboard(fake: FakeAutopilotProcess) -> Iterator[LiveServer]:
@@ -103,7 +88,7 @@ def pick_and_arm(server: LiveServer, fake: FakeAutopilotProcess, op: Any) -> Non
 @pytest.mark.models
 @pytest.mark.slow
 @pytest.mark.timeout(240)
-def test_follow_and_link_faults_with_loss_and_latency(no_world_here: list[int]) -> None:
+def test_follow_and_link_faults_with_loss_and_latency(no_world_built: list[int]) -> None:
     with spawn(["--scenario", "triangle", "--sea", "calm", "--width", "320", "--height", "240",
                 "--fps", "15", "--loss", "0.2", "--latency-ms", "100", "--seed", "3"]) as fake:
         gen = dashboard(fake)

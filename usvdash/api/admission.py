@@ -1,4 +1,5 @@
-"""The WebSocket handshake check shared by every socket: Origin, credentials, role, before accept().
+"""What every socket shares: the handshake check (Origin, credentials, role, before accept()) and
+the rule for incoming messages (JSON text only, size-capped).
 
 Closing before accept() refuses the handshake (the client sees HTTP 403). The Host header was
 already checked by ``HostCheckMiddleware``.
@@ -32,3 +33,19 @@ async def admit(ws: WebSocket, *, operator: bool = False, accept: bool = True,
     if accept:
         await ws.accept(subprotocol=subprotocol)
     return principal
+
+
+async def receive_text(ws: WebSocket, *, max_bytes: int, where: str) -> str | None:
+    """The next text message; None once the client left or was closed for a bad message:
+    a binary frame (1003) or one over ``max_bytes`` (1009)."""
+    message = await ws.receive()
+    if message["type"] == "websocket.disconnect":
+        return None
+    text = message.get("text")
+    if text is None:
+        await ws.close(code=1003, reason=f"binary frames are not accepted on {where}: send JSON text")
+        return None
+    if len(text.encode()) > max_bytes:
+        await ws.close(code=1009, reason=f"message over {max_bytes} bytes")
+        return None
+    return str(text)

@@ -17,7 +17,7 @@ from typing import Annotated
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from pydantic import Field, TypeAdapter, ValidationError
 
-from usvdash.api.admission import admit
+from usvdash.api.admission import admit, receive_text
 from usvdash.api.schemas import EstopMessage, HeartbeatMessage, ManualMessage
 from usvdash.api.video_socket import stream_video
 from usvdash.control.supervisor import SupervisorError
@@ -88,15 +88,8 @@ async def control(ws: WebSocket) -> None:
     try:
         with ws.app.state.connections.track(client, ws):
             while True:
-                message = await ws.receive()
-                if message["type"] == "websocket.disconnect":
-                    return
-                text = message.get("text")
+                text = await receive_text(ws, max_bytes=api.max_message_bytes, where="/ws/control")
                 if text is None:
-                    await ws.close(code=1003, reason="binary frames are not accepted: send JSON text")
-                    return
-                if len(text.encode()) > api.max_message_bytes:
-                    await ws.close(code=1009, reason=f"message over {api.max_message_bytes} bytes")
                     return
                 if not limiter.allow():
                     await ws.close(code=1008, reason=f"over {api.max_messages_per_s:g} messages per second")

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 from fastapi import WebSocket
 
+from usvdash.api.admission import receive_text
 from usvdash.api.video import VideoLadder, ViewerFlow
 from usvdash.pipeline.telemetry import TelemetryBus
 
@@ -89,15 +90,8 @@ async def _adaptive(ws: WebSocket, bus: TelemetryBus, ladder: VideoLadder, fanou
 
     async def read_acks() -> None:
         while True:
-            message = await ws.receive()
-            if message["type"] == "websocket.disconnect":
-                return
-            text = message.get("text")
+            text = await receive_text(ws, max_bytes=MAX_VIEWER_MESSAGE_BYTES, where="/ws/video")
             if text is None:
-                await ws.close(code=1003, reason="binary frames are not accepted on /ws/video")
-                return
-            if len(text) > MAX_VIEWER_MESSAGE_BYTES:
-                await ws.close(code=1009, reason=f"message over {MAX_VIEWER_MESSAGE_BYTES} bytes")
                 return
             seq = _ack_seq(text)
             if seq is not None:

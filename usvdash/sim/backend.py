@@ -98,15 +98,15 @@ class SimBackend:
     # ------------------------------------------------------------------ simulator controls (API)
     def truth(self) -> dict[str, Any]:
         """Ground truth for tests, trials and the 3D view: the target's box, range and poses."""
-        with self.lock:
-            box, visibility = self.world.ground_truth_box()
-            usv, target = self.world.usv, self.world.target
+        with self.lock:  # one instant for the box and the poses
+            box, visibility = self._ground_truth()
+            poses = self.poses()
+        usv, target = poses["usv"], poses["target"]
         return {
             "box": list(box.as_tuple()) if box else None,
             "visibility": visibility,
-            "range_m": float(math.hypot(target.x_m - usv.x_m, target.y_m - usv.y_m)),
-            "usv": {"x_m": usv.x_m, "y_m": usv.y_m, "psi_rad": usv.psi_rad, "u_m_s": usv.u_m_s},
-            "target": {"x_m": target.x_m, "y_m": target.y_m, "psi_rad": target.psi_rad},
+            "range_m": float(math.hypot(target["x_m"] - usv["x_m"], target["y_m"] - usv["y_m"])),
+            **poses,
         }
 
     def poses(self) -> dict[str, Any]:

@@ -213,7 +213,53 @@ class CameraFrame:
     pitch_rad: float = 0.0
 
 
-NavField = Literal["attitude", "speed", "position", "range"]
+@dataclass(frozen=True, eq=False)
+class LaserScan:
+    """One sweep of a planar LiDAR in the body frame (x forward, y left, z up).
+
+    Beam ``i`` points at ``angle_min_rad + i * angle_step_rad`` (> 0 left of the bow, like every
+    body bearing here) and ``ranges_m[i]`` is its return in metres; NaN means no return (open
+    water, a dropout, or beyond ``range_max_m``). ``t_s`` is the sweep's time on the loop's clock.
+    """
+
+    t_s: float
+    angle_min_rad: float
+    angle_step_rad: float
+    ranges_m: np.ndarray
+    range_min_m: float
+    range_max_m: float
+
+    def __post_init__(self) -> None:
+        r = np.asarray(self.ranges_m, dtype=np.float32)
+        if r.ndim != 1:
+            raise ValueError(f"LaserScan.ranges_m must be one-dimensional, got shape {r.shape}")
+        if not (math.isfinite(self.angle_step_rad) and self.angle_step_rad > 0):
+            raise ValueError(f"LaserScan.angle_step_rad must be > 0, got {self.angle_step_rad!r}")
+        r.setflags(write=False)
+        object.__setattr__(self, "ranges_m", r)
+
+    @property
+    def n_beams(self) -> int:
+        return int(self.ranges_m.shape[0])
+
+    def angles_rad(self) -> np.ndarray:
+        """The beam angles (rad, body frame, > 0 left)."""
+        return self.angle_min_rad + self.angle_step_rad * np.arange(self.n_beams, dtype=np.float64)
+
+    def valid(self) -> np.ndarray:
+        """Mask of beams with a return inside ``[range_min_m, range_max_m]``."""
+        r = self.ranges_m
+        with np.errstate(invalid="ignore"):
+            return np.isfinite(r) & (r >= self.range_min_m) & (r <= self.range_max_m)
+
+    def points_body(self) -> np.ndarray:
+        """The returns as an ``(n, 2)`` array of body-frame points (x forward, y left), metres."""
+        ok = self.valid()
+        a, r = self.angles_rad()[ok], self.ranges_m[ok].astype(np.float64)
+        return np.column_stack((r * np.cos(a), r * np.sin(a)))
+
+
+NavField = Literal["attitude", "speed", "position", "range", "scan"]
 """The groups of a ``NavState`` that carry their own age (each comes from its own sensor)."""
 
 
@@ -246,6 +292,8 @@ class NavState:
     obstacles: tuple[tuple[float, float], ...] = ()
     ages_s: tuple[tuple[NavField, float], ...] = ()
     fault: str | None = None
+    scan: LaserScan | None = None
+    """The newest LiDAR sweep (age under ``"scan"``); None where no scanning sensor exists."""
 
     def age_s(self, field: NavField) -> float | None:
         """Age of one group in seconds, None when it was never received."""

@@ -62,6 +62,51 @@ class VideoMeta(_Payload):
     pixel_error_px: list[float] | None
 
 
+ColregRule = Literal["head-on", "crossing-give-way", "crossing-stand-on", "overtaking", "overtaken"]
+
+
+class ScanView(_Payload):
+    """A LiDAR sweep for the page, thinned to at most a few hundred beams (the nearest return of
+    each group): ``ranges_cm[i]`` at ``angle_min_rad + i * angle_step_rad`` (body frame, > 0 left),
+    0 = no return."""
+
+    t_s: float
+    angle_min_rad: float
+    angle_step_rad: float
+    ranges_cm: list[int]
+
+
+class TrackView(_Payload):
+    """An obstacle track in the body frame (x forward, y left), its velocity over ground rotated
+    into the same axes."""
+
+    track_id: int
+    x_m: float
+    y_m: float
+    vx_m_s: float
+    vy_m_s: float
+    radius_m: float
+    moving: bool
+    is_target: bool
+    rule: ColregRule | None
+
+
+class AvoidanceView(_Payload):
+    """What avoidance saw and chose this period: headings relative to the bow (> 0 left)."""
+
+    active: bool
+    blocked: bool
+    rule: ColregRule | None
+    nearest_m: float | None
+    clearance_m: float
+    desired_rel_rad: float | None
+    """The heading guidance asked for, relative to the bow."""
+    chosen_rel_rad: float | None
+    """The heading avoidance gave the controller, relative to the bow."""
+    tracks: list[TrackView]
+    scan: ScanView | None
+
+
 class Telemetry(_Payload):
     """One control period, as the plots and the 3D view see it."""
 
@@ -79,6 +124,8 @@ class Telemetry(_Payload):
     usv: Pose | None
     target: Pose | None
     """The simulator's truth; None on a real boat."""
+    avoidance: AvoidanceView | None = None
+    """The LiDAR view and the avoidance decision; None without a scanning sensor."""
 
 
 class RecordingStatus(_Payload):
@@ -144,7 +191,8 @@ def _ts_type(annotation: Any) -> str:
     return {bool: "boolean", int: "number", float: "number", str: "string"}[annotation]
 
 
-MODELS: tuple[type[_Payload], ...] = (Pose, ThrustPayload, VideoMeta, Telemetry, RecordingStatus, Status)
+MODELS: tuple[type[_Payload], ...] = (Pose, ThrustPayload, VideoMeta, ScanView, TrackView, AvoidanceView,
+                                      Telemetry, RecordingStatus, Status)
 
 
 def typescript() -> str:

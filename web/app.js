@@ -10,6 +10,7 @@ import { Teleop } from './js/teleop.js';
 import { noteNames, renderQuality, renderStatus } from './js/status.js';
 import { Alarm } from './js/alarm.js';
 import { VizPanel } from './js/viz.js';
+import { RadarView, avoidanceText } from './js/radar.js';
 import { applyRole, bindControls, bindEnvironment, fillEnvironment, fillSelections, syncSelections } from './js/controls.js';
 
 const $ = (id) => document.getElementById(id);
@@ -125,6 +126,7 @@ function startDashboard(r) {
   alarm = new Alarm($('alarm'), stats);
   const plots = new Plots(stats);
   stats.plots = plots;  // the replay timeline refills the plots after a seek (js/replay.js)
+  const radar = new RadarView($('radar'), $('radar-caption'), stats);  // the replay timeline refills the plots after a seek (js/replay.js)
 
   // ?ack=1: the server adapts this viewer's video to its link from the acks (docs/api.md).
   const videoSocket = new ReconnectingSocket('/ws/video?ack=1', {
@@ -145,6 +147,10 @@ function startDashboard(r) {
       stats.telemetryCount += 1;
       stats.lastTelemetryT = msg.t_s;
       plots.push(msg);
+      radar.push(msg);
+      const avoid = document.getElementById('status-avoidance');
+      const words = avoidanceText(msg.avoidance);
+      if (avoid.textContent !== words) avoid.textContent = words;
       if (msg.status) onStatus(msg.status);
     },
     onState: (s) => setLink('telemetry', s), onAuthLost: authLost,

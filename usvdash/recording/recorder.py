@@ -36,7 +36,7 @@ from usvdash.recording import records as R
 from usvdash.recording.records import EventRecord, FrameRecord
 from usvdash.recording.schemas import LINE_LOOP
 from usvdash.recording.writer import RotatingWriter
-from usvdash.types import NavState, Setpoint, Thrust, Wrench
+from usvdash.types import LaserScan, NavState, Setpoint, Thrust, Wrench
 
 log = logging.getLogger(__name__)
 
@@ -160,6 +160,7 @@ class Recorder:
         self._blocking = blocking
         self._taps = tuple(taps)
         self._scene_t_s = -float("inf")
+        self._scan_t_s: float | None = None
         self._counts = _Counts()
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -304,6 +305,10 @@ class Recorder:
         t = p.t_s
         if p.nav is not None:
             self._emit(R.NAV, t, publish_ns, _nav_record(p.nav).model_dump_json().encode())
+            scan = p.nav.scan
+            if scan is not None and scan.t_s != self._scan_t_s:  # each sweep once
+                self._scan_t_s = scan.t_s
+                self._emit(R.SCAN, scan.t_s, publish_ns, _laser_scan(scan, self._clock.to_ns(scan.t_s)))
         if p.setpoint is not None:
             sp = R.SetpointRecord(t_s=t, psi_rad=p.setpoint.psi_rad, u_m_s=p.setpoint.u_m_s,
                                   frame_t_s=p.frame_t_s)
@@ -405,6 +410,22 @@ def _annotations(rec: FrameRecord, stamp: dict[str, int]) -> dict[str, Any]:
                        "outline_color": {"r": 0.2, "g": 0.5, "b": 1.0, "a": 0.8}, "outline_colors": [],
                        "fill_color": {"r": 0, "g": 0, "b": 0, "a": 0}, "thickness": 1.0})
     return {"circles": [], "points": points, "texts": texts}
+
+
+def _laser_scan(scan: LaserScan, stamp_ns: int) -> bytes:
+    """A sweep as ``foxglove.LaserScan`` in the USV's frame; a beam with no return has range 0 and
+    intensity 0 (JSON has no infinity), a return intensity 1, so a panel can colour by intensity."""
+    ok = scan.valid()
+    ranges = np.where(ok, scan.ranges_m, 0.0).astype(np.float64)
+    msg = {"timestamp": {"sec": stamp_ns // 1_000_000_000, "nsec": stamp_ns % 1_000_000_000},
+           "frame_id": "usv",
+           "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.3},
+                    "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+           "start_angle": scan.angle_min_rad,
+           "end_angle": scan.angle_min_rad + scan.angle_step_rad * max(0, scan.n_beams - 1),
+           "ranges": [round(float(r), 3) for r in ranges],
+           "intensities": ok.astype(np.float64).tolist()}
+    return json.dumps(msg).encode()
 
 
 def _nav_record(nav: NavState) -> R.NavRecord:

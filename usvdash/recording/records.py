@@ -129,6 +129,7 @@ EVENTS = Topic("/usvdash/events", "usvdash.Event", schemas.model_schema(EventRec
 STATUS = Topic("/usvdash/status", "usvdash.Status", schemas.model_schema(Status))
 TF = Topic("/tf", "foxglove.FrameTransforms", schemas.FRAME_TRANSFORMS)
 SCENE = Topic("/scene", "foxglove.SceneUpdate", schemas.SCENE_UPDATE)
+SCAN = Topic("/lidar/scan", "foxglove.LaserScan", schemas.LASER_SCAN)
 
 TOPICS: tuple[Topic, ...] = (IMAGE, ANNOTATIONS, FRAME, NAV, SETPOINT, WRENCH, THRUST, TELEMETRY,
-                             EVENTS, STATUS, TF, SCENE)
+                             EVENTS, STATUS, TF, SCENE, SCAN)

@@ -112,6 +112,24 @@ SCENE_UPDATE: dict[str, Any] = {
 }
 
 
+_POSE = {"type": "object", "title": "foxglove.Pose", "properties": {"position": _VEC3, "orientation": _QUAT}}
+
+LASER_SCAN: dict[str, Any] = {
+    "title": "foxglove.LaserScan",
+    "description": "A single scan from a planar laser range-finder",
+    "type": "object",
+    "properties": {
+        "timestamp": _TIME,
+        "frame_id": {"type": "string"},
+        "pose": _POSE,
+        "start_angle": {"type": "number"},
+        "end_angle": {"type": "number"},
+        "ranges": {"type": "array", "items": {"type": "number"}},
+        "intensities": {"type": "array", "items": {"type": "number"}},
+    },
+}
+
+
 def model_schema(model: type[BaseModel]) -> dict[str, Any]:
     """``model``'s JSON schema with every ``$ref`` replaced by its definition."""
     schema = model.model_json_schema()

@@ -1,4 +1,5 @@
-"""The 3D view: USV, target, their trails and the camera frustum, in a viser scene.
+"""The 3D view: USV, target, their trails, the camera frustum, the LiDAR returns and the obstacle
+tracks with the heading avoidance chose, in a viser scene.
 
 viser serves it on 127.0.0.1 only (it has no authentication); the API proxies it under /viz/.
 A daemon thread samples the telemetry bus at ``rate_hz``, so the scene never slows the loop.
@@ -52,6 +53,7 @@ class Scene3D:
         )
         self._trails: dict[str, deque[tuple[float, float, float]]] = {
             "usv": deque(maxlen=TRAIL_POINTS), "target": deque(maxlen=TRAIL_POINTS)}
+        self._shown_tracks = 0
         self._period_s = 1.0 / rate_hz
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="usvdash-viz", daemon=True)
@@ -81,6 +83,7 @@ class Scene3D:
             self._update(sample)
 
     def _update(self, sample: dict) -> None:
+        self._update_avoidance(sample)
         for key, handle, colour in (("usv", self._usv, (240, 160, 20)),
                                     ("target", self._target, (230, 230, 230))):
             pose = sample[key]
@@ -96,6 +99,41 @@ class Scene3D:
                 self._server.scene.add_line_segments(
                     f"/trail_{key}", segments, colors=colour, thickness=0.08
                 )
+
+    def _update_avoidance(self, sample: dict) -> None:
+        """Returns, tracks and the chosen heading, placed in the world from the USV's pose."""
+        view, usv = sample.get("avoidance"), sample.get("usv")
+        if not view or not usv:
+            return
+        scene = self._server.scene
+        c, s = math.cos(usv["psi_rad"]), math.sin(usv["psi_rad"])
+
+        def world(x_fwd: np.ndarray, y_left: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return usv["x_m"] + c * x_fwd - s * y_left, usv["y_m"] + s * x_fwd + c * y_left
+
+        scan = view.get("scan")
+        if scan and scan.get("ranges_cm"):
+            r = np.asarray(scan["ranges_cm"], dtype=np.float64) / 100.0
+            a = scan["angle_min_rad"] + scan["angle_step_rad"] * np.arange(r.size)
+            hit = r > 0
+            wx, wy = world(r[hit] * np.cos(a[hit]), r[hit] * np.sin(a[hit]))
+            pts = np.column_stack((wx, wy, np.full(wx.shape, 0.3))).astype(np.float32)
+            if len(pts):
+                scene.add_point_cloud("/scan", pts, colors=(95, 211, 243), point_size=0.15)
+        tracks = view.get("tracks") or []
+        for i in range(len(tracks), self._shown_tracks):
+            scene.remove_by_name(f"/tracks/{i}")
+        for i, t in enumerate(tracks):
+            wx, wy = world(np.asarray([t["x_m"]]), np.asarray([t["y_m"]]))
+            colour = (62, 207, 91) if t["is_target"] else (255, 159, 67) if t["moving"] else (138, 143, 152)
+            scene.add_icosphere(f"/tracks/{i}", radius=max(0.3, float(t["radius_m"])), color=colour,
+                                opacity=0.35, position=(float(wx[0]), float(wy[0]), 0.3))
+        self._shown_tracks = len(tracks)
+        chosen = view.get("chosen_rel_rad")
+        if chosen is not None:
+            ex, ey = world(np.asarray([6.0 * math.cos(chosen)]), np.asarray([6.0 * math.sin(chosen)]))
+            seg = np.asarray([[[usv["x_m"], usv["y_m"], 0.5], [ex[0], ey[0], 0.5]]], dtype=np.float32)
+            scene.add_line_segments("/chosen_heading", seg, colors=(242, 194, 48), thickness=0.15)
 
     def close(self) -> None:
         self._stop.set()

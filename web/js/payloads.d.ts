@@ -32,6 +32,40 @@ export interface VideoMeta {
   pixel_error_px: number[] | null;
 }
 
+/** A LiDAR sweep for the page, thinned to at most a few hundred beams (the nearest return of */
+export interface ScanView {
+  t_s: number;
+  angle_min_rad: number;
+  angle_step_rad: number;
+  ranges_cm: number[];
+}
+
+/** An obstacle track in the body frame (x forward, y left), its velocity over ground rotated */
+export interface TrackView {
+  track_id: number;
+  x_m: number;
+  y_m: number;
+  vx_m_s: number;
+  vy_m_s: number;
+  radius_m: number;
+  moving: boolean;
+  is_target: boolean;
+  rule: "head-on" | "crossing-give-way" | "crossing-stand-on" | "overtaking" | "overtaken" | null;
+}
+
+/** What avoidance saw and chose this period: headings relative to the bow (> 0 left). */
+export interface AvoidanceView {
+  active: boolean;
+  blocked: boolean;
+  rule: "head-on" | "crossing-give-way" | "crossing-stand-on" | "overtaking" | "overtaken" | null;
+  nearest_m: number | null;
+  clearance_m: number;
+  desired_rel_rad: number | null;
+  chosen_rel_rad: number | null;
+  tracks: TrackView[];
+  scan: ScanView | null;
+}
+
 /** One control period, as the plots and the 3D view see it. */
 export interface Telemetry {
   type: "telemetry";
@@ -46,6 +80,7 @@ export interface Telemetry {
   thrust_right_n: number;
   usv: Pose | null;
   target: Pose | null;
+  avoidance: AvoidanceView | null;
 }
 
 /** What the MCAP recorder has written so far (``recording.Recorder.stats``). */

@@ -8,10 +8,11 @@ setting is an error that names it instead of a silent new option.
 
 from __future__ import annotations
 
+import math
 import os
 from contextvars import ContextVar
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -126,6 +127,20 @@ class LidarSettings(_Section):
     bearing_noise_rad: float = Field(0.003, ge=0)
     dropout_prob: float = Field(0.02, ge=0, le=1)
     rate_hz: float = Field(30.0, gt=0)
+    beams: int = Field(720, ge=8, le=4096, description="beams of the planar scan over fov_deg")
+    scan_dropout_prob: float = Field(
+        0.02, ge=0, le=1, description="chance a beam that hits something returns nothing (spray, wet surfaces)"
+    )
+    spray_clutter_per_sweep: float = Field(
+        4.0, ge=0, le=100, description="mean spurious short returns per sweep at spray level 1 (a storm)"
+    )
+    spray_range_m: float = Field(1.5, gt=0, le=10, description="spray returns lie between range_min_m and this")
+
+    @model_validator(mode="after")
+    def _check_ranges(self) -> LidarSettings:
+        if not self.range_min_m < self.range_max_m:
+            raise ValueError(f"range_min_m must be < range_max_m ({self.range_max_m}), got {self.range_min_m}")
+        return self
 
 
 class ImuSettings(_Section):
@@ -139,7 +154,30 @@ class DvlSettings(_Section):
     noise_m_s: float = Field(0.01, ge=0)
 
 
-ScenarioName = Literal["line", "triangle", "circle", "waypoints", "evasive"]
+ScenarioName = Literal[
+    "line", "triangle", "circle", "waypoints", "evasive",
+    "gap", "slalom", "pier",
+    "crossing-starboard", "crossing-port", "head-on", "overtaking", "overtaken",
+]
+ColregRule = Literal["head-on", "crossing-give-way", "crossing-stand-on", "overtaking", "overtaken"]
+"""The USV's role in an encounter (COLREG rules 13-17)."""
+
+OBSTACLE_SCENARIOS: tuple[str, ...] = ("gap", "slalom", "pier")
+"""Scenarios whose target passes static obstacles the USV must go around (``usvdash.sim.scenes``)."""
+ENCOUNTER_RULES: dict[str, ColregRule] = {
+    "crossing-starboard": "crossing-give-way",
+    "crossing-port": "crossing-stand-on",
+    "head-on": "head-on",
+    "overtaking": "overtaking",
+    "overtaken": "overtaken",
+}
+"""Encounter scenarios (one other vessel) and the USV's expected COLREG role in each."""
+ENCOUNTER_SCENARIOS: tuple[str, ...] = tuple(ENCOUNTER_RULES)
+
+
+def expected_rule(scenario: str) -> ColregRule | None:
+    """The USV's COLREG role in an encounter scenario; None for any other scenario."""
+    return ENCOUNTER_RULES.get(scenario)
 
 
 class TargetSettings(_Section):
@@ -165,6 +203,61 @@ class TargetSettings(_Section):
     distractors: int = Field(0, ge=0, le=10)
 
 
+# ---------------------------------------------------------------- obstacles and other vessels
+class BuoyObstacle(_Section):
+    """A buoy: a circle on the water (the scan) and a small cylinder (the camera)."""
+
+    kind: Literal["buoy"] = "buoy"
+    x_m: float = Field(allow_inf_nan=False)
+    y_m: float = Field(allow_inf_nan=False)
+    radius_m: float = Field(0.4, gt=0, le=10)
+
+
+class MooredObstacle(_Section):
+    """A moored (still) boat: its hull rectangle; drawn with the boat mesh."""
+
+    kind: Literal["moored"] = "moored"
+    x_m: float = Field(allow_inf_nan=False)
+    y_m: float = Field(allow_inf_nan=False)
+    psi_rad: float = Field(0.0, allow_inf_nan=False, description="bow direction, CCW from east")
+    length_m: float = Field(4.0, gt=0, le=100)
+    beam_m: float = Field(1.6, gt=0, le=30)
+
+
+class PolylineObstacle(_Section):
+    """A pier, jetty or shoreline: each segment a box ``width_m`` wide (0: a thin wall)."""
+
+    kind: Literal["polyline"] = "polyline"
+    points_m: list[tuple[float, float]] = Field(min_length=2, description="world x, y of the vertices (m)")
+    width_m: float = Field(1.0, ge=0, le=50)
+    height_m: float = Field(1.0, gt=0, le=20, description="above the water, for the camera")
+
+    @model_validator(mode="after")
+    def _check_points(self) -> PolylineObstacle:
+        for i, (x, y) in enumerate(self.points_m):
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise ValueError(f"points_m[{i}] must be finite, got {(x, y)!r}")
+        for i, (a, b) in enumerate(zip(self.points_m, self.points_m[1:], strict=False)):
+            if math.hypot(b[0] - a[0], b[1] - a[1]) <= 1e-6:
+                raise ValueError(f"points_m[{i}] and points_m[{i + 1}] coincide at {a!r}")
+        return self
+
+
+ObstacleSettings = Annotated[BuoyObstacle | MooredObstacle | PolylineObstacle, Field(discriminator="kind")]
+"""One static obstacle, told apart by ``kind``: ``buoy``, ``moored`` or ``polyline``."""
+
+
+class VesselSettings(_Section):
+    """Another vessel under way on a straight course (encounters); it does not give way."""
+
+    x_m: float = Field(allow_inf_nan=False)
+    y_m: float = Field(allow_inf_nan=False)
+    psi_rad: float = Field(allow_inf_nan=False, description="course, CCW from east")
+    speed_m_s: float = Field(1.0, ge=0, le=20)
+    length_m: float = Field(4.0, gt=0, le=100)
+    beam_m: float = Field(1.6, gt=0, le=30)
+
+
 class SimSettings(_Section):
     seed: int = 0
     dt_s: float = Field(0.01, gt=0, le=0.01, description="RK4 step")
@@ -179,6 +272,12 @@ class SimSettings(_Section):
     imu: ImuSettings = ImuSettings()
     dvl: DvlSettings = DvlSettings()
     target: TargetSettings = TargetSettings()
+    obstacles: list[ObstacleSettings] = Field(
+        default_factory=list, description="static obstacles, added to those of the scenario"
+    )
+    vessels: list[VesselSettings] = Field(
+        default_factory=list, description="vessels on straight courses, added to those of the scenario"
+    )
 
 
 # ---------------------------------------------------------------- perception + guidance

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 import math
+import typing
 from typing import Any
 
 import numpy as np
 import pytest
 
-from usvdash.config import SimSettings, VehicleSettings, WindSettings
+from usvdash.config import ScenarioName, SimSettings, VehicleSettings, WindSettings
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.sim import PRESETS, SCENARIOS, SEA_STATES, VISIBILITIES, World, apply_preset
 from usvdash.sim.waves import WaveField, pm_spectrum
@@ -19,7 +20,9 @@ from usvdash.types import Thrust
 
 def test_public_tables() -> None:
     assert {"calm", "moderate", "storm", "fog", "rough"} <= set(PRESETS)
-    assert set(SCENARIOS) == {"line", "triangle", "circle", "waypoints", "evasive"}
+    assert set(SCENARIOS) == {"line", "triangle", "circle", "waypoints", "evasive", "gap", "slalom", "pier",
+                              "crossing-starboard", "crossing-port", "head-on", "overtaking", "overtaken"}
+    assert set(SCENARIOS) == set(typing.get_args(ScenarioName))
     assert set(SEA_STATES) == {"calm", "moderate", "rough"}
     assert set(VISIBILITIES) == {"clear", "haze", "fog", "dust"}
     assert (SEA_STATES["moderate"].gain, SEA_STATES["moderate"].period_s) == (0.5, 5.0)

@@ -79,6 +79,7 @@ class SimBackend:
         )
         self.nav: NavSource = nav or SimNav(world=self.world, lock=self.lock)
         self.actuator: Actuator = actuator or SimActuator(self.world)
+        self._obstacles = [o.as_dict() for o in self.world.obstacles]
 
     # ------------------------------------------------------------------ the loop's side
     def now_s(self) -> float:
@@ -97,7 +98,8 @@ class SimBackend:
 
     # ------------------------------------------------------------------ simulator controls (API)
     def truth(self) -> dict[str, Any]:
-        """Ground truth for tests, trials and the 3D view: the target's box, range and poses."""
+        """Ground truth for tests, trials and the 3D view: the target's box, range, poses, and
+        ``obstacles`` (see ``obstacles()``) when there are any."""
         with self.lock:  # one instant for the box and the poses
             box, visibility = self._ground_truth()
             poses = self.poses()
@@ -107,16 +109,29 @@ class SimBackend:
             "visibility": visibility,
             "range_m": float(math.hypot(target["x_m"] - usv["x_m"], target["y_m"] - usv["y_m"])),
             **poses,
+            **({"obstacles": self.obstacles()} if self._obstacles else {}),
         }
 
     def poses(self) -> dict[str, Any]:
-        """The USV's and the target's poses (cheap: no projection), for telemetry."""
+        """The USV's and the target's poses (cheap: no projection), for telemetry; with the other
+        vessels (``vessels``: pose, hull size, the USV's COLREG role or None) when there are any."""
         with self.lock:
             usv, target = self.world.usv, self.world.target
-        return {
+            vessels = [{"x_m": b.x_m, "y_m": b.y_m, "psi_rad": b.psi_rad, "u_m_s": b.u_m_s,
+                        "length_m": b.look.length_m, "beam_m": b.look.beam_m, "rule": rule}
+                       for b, rule in zip(self.world.vessels, self.world.vessel_rules, strict=True)]
+        out: dict[str, Any] = {
             "usv": {"x_m": usv.x_m, "y_m": usv.y_m, "psi_rad": usv.psi_rad, "u_m_s": usv.u_m_s},
             "target": {"x_m": target.x_m, "y_m": target.y_m, "psi_rad": target.psi_rad},
         }
+        if vessels:
+            out["vessels"] = vessels
+        return out
+
+    def obstacles(self) -> list[dict[str, Any]]:
+        """The static obstacles (they never move): kind, circles ``[x, y, r]`` and polygons
+        ``[[x, y], ...]`` in world metres, JSON-able; empty without any."""
+        return list(self._obstacles)
 
     def truth_box(self) -> Box | None:
         """The target's ground-truth box now (the ``oracle`` tracker reads it)."""
@@ -133,6 +148,7 @@ class SimBackend:
     def reset(self, seed: int | None = None) -> None:
         with self.lock:
             self.world.reset(seed)
+            self._obstacles = [o.as_dict() for o in self.world.obstacles]
 
     def environment(self) -> dict[str, Any]:
         with self.lock:

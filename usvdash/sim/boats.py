@@ -28,6 +28,8 @@ WINDOW_BGR = np.array([45.0, 40.0, 35.0], np.float32)
 
 def _face_normals(solid: np.ndarray, faces: tuple[tuple[int, ...], ...]) -> list[tuple[float, float, float]]:
     """Outward unit normals in the boat's own frame."""
+    if not faces:
+        return []
     centre = solid.mean(axis=0)
     out = []
     for face in faces:

@@ -70,7 +70,35 @@ class BoatMesh:
     cabin_faces: tuple[tuple[int, ...], ...]
 
 
+def _prism(outline: list[tuple[float, float]], z0: float, z1: float, top_scale: float = 1.0
+           ) -> tuple[np.ndarray, tuple[tuple[int, ...], ...]]:
+    """A (tapered) prism over a convex outline: vertices and faces (sides, then the top)."""
+    n = len(outline)
+    pts = [(x, y, z0) for x, y in outline] + [(x * top_scale, y * top_scale, z1) for x, y in outline]
+    faces = tuple((i, (i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)) + (tuple(range(n, 2 * n)),)
+    return np.array(pts), faces
+
+
+def _buoy_mesh(look: BoatLook) -> BoatMesh:
+    r = look.beam_m / 2
+    ring = [(r * math.cos(a), r * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 8, endpoint=False)]
+    body, body_faces = _prism(ring, 0.0, look.freeboard_m, 0.55)
+    mark, mark_faces = _prism([(0.3 * x, 0.3 * y) for x, y in ring[::2]], look.freeboard_m,
+                              look.freeboard_m + look.cabin_height_m)
+    return BoatMesh(body, mark, body_faces, mark_faces)
+
+
+def _box_mesh(look: BoatLook) -> BoatMesh:
+    hl, hb = look.length_m / 2, look.beam_m / 2
+    body, faces = _prism([(-hl, -hb), (hl, -hb), (hl, hb), (-hl, hb)], 0.0, look.freeboard_m)
+    return BoatMesh(body, np.empty((0, 3)), faces, ())
+
+
 def boat_mesh(look: BoatLook) -> BoatMesh:
+    if look.shape == "buoy":
+        return _buoy_mesh(look)
+    if look.shape == "box":
+        return _box_mesh(look)
     half_l, half_b, f = look.length_m / 2, look.beam_m / 2, look.freeboard_m
     outline = [(-half_l, -half_b), (0.2 * half_l, -half_b), (half_l, 0.0), (0.2 * half_l, half_b), (-half_l, half_b)]
     bottom = [(x, y, 0.0) for x, y in outline]

@@ -132,7 +132,7 @@ class Renderer:
         self.last_visible_fraction = 0.0
         if include_boats:
             pose = world.camera_pose()
-            boats = sorted([world.target_boat, *world.distractors],
+            boats = sorted([world.target_boat, *world.distractors, *world.vessels, *world.still_boats],
                            key=lambda b: -math.hypot(b.x_m - pose.c_w[0], b.y_m - pose.c_w[1]))
             for boat in boats:
                 drawn = self.painter.draw(img, world, boat, pose, self.vis_spec, self.vis_m)

@@ -5,8 +5,9 @@ Each boat is a unicycle with a rate-limited heading loop and a first-order speed
     psi' = clip(k_psi wrap(psi_d - psi), -r_max, r_max),   u' = (u_d - u) / tau_u
     x' = u cos(psi),   y' = u sin(psi)
 
-A scenario (``line``, ``triangle``, ``circle``, ``waypoints``, ``evasive``) only supplies
-``(psi_d, u_d)``; the registry below maps its name to a factory.
+A scenario (``line``, ``triangle``, ``circle``, ``waypoints``, ``evasive``, and the obstacle and
+encounter scenes of ``usvdash.sim.scenes``) only supplies ``(psi_d, u_d)``; the registry below
+maps its name to a factory.
 """
 
 from __future__ import annotations
@@ -14,11 +15,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from usvdash.config import TargetSettings
 from usvdash.errors import ConfigError, check_choice
+from usvdash.sim.scenes import SCENES, scene
 from usvdash.types import TargetState, wrap_angle
 
 HEADING_GAIN_1_S = 1.5
@@ -91,12 +94,19 @@ def _triangle(t: TargetSettings, x0: float, y0: float, rng: np.random.Generator)
     return Waypoints(pts, t.speed_m_s)
 
 
+def _scene_path(t: TargetSettings, x0: float, y0: float, rng: np.random.Generator) -> Path:
+    """Obstacle and encounter scenarios: the scene's waypoints, else straight east."""
+    points = scene(t).waypoints_m
+    return Waypoints(list(points), t.speed_m_s) if points else Straight(0.0, t.speed_m_s)
+
+
 SCENARIO_FACTORIES: dict[str, Callable[[TargetSettings, float, float, np.random.Generator], Path]] = {
     "line": lambda t, x0, y0, rng: Straight(0.0, t.speed_m_s),
     "triangle": _triangle,
     "circle": lambda t, x0, y0, rng: Circle(t.circle_radius_m, t.speed_m_s),
     "waypoints": lambda t, x0, y0, rng: Waypoints(list(t.waypoints_m), t.speed_m_s),
     "evasive": lambda t, x0, y0, rng: Evasive(t.speed_m_s, t.evasive_leg_s, rng),
+    **{name: _scene_path for name in SCENES},
 }
 SCENARIOS: tuple[str, ...] = tuple(SCENARIO_FACTORIES)
 
@@ -111,6 +121,9 @@ class BoatLook:
     cabin_height_m: float
     hull_bgr: tuple[int, int, int]
     cabin_bgr: tuple[int, int, int]
+    shape: Literal["boat", "buoy", "box"] = "boat"
+    """``boat``: hull with a pointed bow and a cabin; ``buoy``: a tapered post with a top mark;
+    ``box``: a plain block (piers), fixed at the waterline."""
 
 
 class Boat:

@@ -13,10 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from usvdash.config import SimSettings, VehicleSettings
+from usvdash.config import ColregRule, SimSettings, VehicleSettings
 from usvdash.errors import ConfigError, check_choice
 from usvdash.sim import camera as cam
+from usvdash.sim.clearance import circle_clearance, polygon_clearance
 from usvdash.sim.dynamics import HullParams, State, ThrusterModel, rk4_step
+from usvdash.sim.obstacles import Obstacle, hull_corners, make_obstacle, vessel_boat
+from usvdash.sim.scan import Scanner, Shapes, polygon_segments, rectangle_corners
+from usvdash.sim.scenes import scene
 from usvdash.sim.sensors import Dvl, Imu, Lidar
 from usvdash.sim.target import Boat, make_distractors, make_target
 from usvdash.sim.visibility import VISIBILITIES, resolve
@@ -28,6 +32,7 @@ from usvdash.types import (
     CameraIntrinsics,
     DvlReading,
     ImuReading,
+    LaserScan,
     LidarReading,
     TargetState,
     Thrust,
@@ -36,7 +41,8 @@ from usvdash.types import (
     wrap_angle,
 )
 
-_STREAMS = ("waves", "wind", "target", "distractors", "lidar", "imu", "dvl", "render")
+_STREAMS = ("waves", "wind", "target", "distractors", "lidar", "imu", "dvl", "render", "scan")
+"""One seeded stream each; new ones go at the END so the others keep their seeds."""
 
 
 class World:
@@ -77,8 +83,17 @@ class World:
         self.wind = WindModel(s.wind, self.vehicle, rngs["wind"])
         self.target_boat: Boat = make_target(s.target, rngs["target"])
         self.distractors: list[Boat] = make_distractors(s.target, rngs["distractors"])
+        sc = scene(s.target)
+        self.obstacles: list[Obstacle] = [make_obstacle(o) for o in (*sc.obstacles, *s.obstacles)]
+        self.vessels: list[Boat] = [vessel_boat(v) for v in (*sc.vessels, *s.vessels)]
+        self.vessel_rules: list[ColregRule | None] = [sc.rule] * len(sc.vessels) + [None] * len(s.vessels)
+        self.still_boats: list[Boat] = [b for o in self.obstacles for b in o.boats]
+        self._static_circles = [c for o in self.obstacles for c in o.circles]
+        self._static_segments = [polygon_segments(p) for o in self.obstacles for p in o.polygons]
         self._lidar = Lidar(s.lidar, rngs["lidar"])
         self._lidar_last: LidarReading | None = None
+        self._scanner = Scanner(s.lidar, rngs["scan"])
+        self._scan_last: LaserScan | None = None
         self._imu = Imu(s.imu, rngs["imu"])
         self._dvl = Dvl(s.dvl, rngs["dvl"])
         self.intrinsics = CameraIntrinsics.from_hfov(s.camera.width_px, s.camera.height_px, s.camera.hfov_deg)
@@ -107,7 +122,7 @@ class World:
         h = duration_s / n
         cl, cr = float(thrust.left_n), float(thrust.right_n)
         hull, current, wind, motion, waves = self.hull, self.current_m_s, self.wind, self.motion, self.waves
-        boats = [self.target_boat, *self.distractors]
+        boats = [self.target_boat, *self.distractors, *self.vessels]
         state, t = self._state, self._t_s
         for _ in range(n):
             tl, tr = self.thrusters.update(cl, cr, h)
@@ -147,7 +162,7 @@ class World:
     def boat_points(self, boat: Boat) -> tuple[cam.BoatMesh, np.ndarray, np.ndarray]:
         """Mesh and world points (hull, cabin) of a boat riding the waves."""
         mesh = cam.boat_mesh(boat.look)
-        z = self.waves.elevation_slope(boat.x_m, boat.y_m, self._t_s)[0]
+        z = 0.0 if boat.look.shape == "box" else self.waves.elevation_slope(boat.x_m, boat.y_m, self._t_s)[0]
         return (mesh, cam.place(mesh.hull, boat.x_m, boat.y_m, boat.psi_rad, z),
                 cam.place(mesh.cabin, boat.x_m, boat.y_m, boat.psi_rad, z))
 
@@ -184,6 +199,50 @@ class World:
         t = self.target_boat
         self._lidar_last = self._lidar.read(self.usv, (t.x_m, t.y_m), [(b.x_m, b.y_m) for b in self.distractors])
         return self._lidar_last
+
+    def scan(self) -> LaserScan:
+        """The latest planar sweep (``sim.lidar``): a new one every ``1 / rate_hz`` of sim time.
+
+        Beams return from the target, distractors, vessels and static obstacles (hull rectangles,
+        buoy circles, pier boxes), with spray clutter scaled by ``spray_level()``.
+        """
+        last = self._scan_last
+        if last is not None and self._t_s - last.t_s < 1.0 / self.settings.lidar.rate_hz - 1e-9:
+            return last
+        x, y, psi = self._state[:3]
+        self._scan_last = self._scanner.sweep(x, y, psi, self._t_s, self.shapes(), self.spray_level())
+        return self._scan_last
+
+    def shapes(self) -> Shapes:
+        """Everything the scan can hit now, in the world frame."""
+        moving = [polygon_segments(hull_corners(b)) for b in (self.target_boat, *self.distractors, *self.vessels)]
+        return Shapes.build(self._static_circles, [*self._static_segments, *moving])
+
+    def spray_level(self) -> float:
+        """How much spray the LiDAR sees: ``(severity - 1) x wave amplitude / 0.19 m``, in [0, 3].
+
+        0 in calm and moderate seas (severity 1), 1 in the ``storm`` preset, up to 3 when rough.
+        """
+        return min(3.0, max(0.0, self.motion.severity - 1.0) * self.waves.amplitude_m / 0.19)
+
+    def usv_corners(self) -> np.ndarray:
+        """The USV's hull footprint (length x beam rectangle) in the world, ``(4, 2)``."""
+        x, y, psi = self._state[:3]
+        return rectangle_corners(x, y, psi, self.vehicle.length_m, self.vehicle.beam_m)
+
+    def clearances(self, footprint: np.ndarray | None = None) -> dict[str, Any]:
+        """True hull-to-hull gaps (m) from the USV (or ``footprint``, ``(4, 2)`` world corners)
+        to the target, each obstacle and each vessel."""
+        usv = self.usv_corners() if footprint is None else footprint
+        obstacles = []
+        for o in self.obstacles:
+            gaps = [circle_clearance(usv, *c) for c in o.circles] + [polygon_clearance(usv, p) for p in o.polygons]
+            obstacles.append(min(gaps))
+        return {
+            "target_m": polygon_clearance(usv, hull_corners(self.target_boat)),
+            "obstacles_m": obstacles,
+            "vessels_m": [polygon_clearance(usv, hull_corners(v)) for v in self.vessels],
+        }
 
     def imu(self) -> ImuReading:
         return self._imu.read(self.usv)

@@ -10,12 +10,16 @@ import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from usvdash.config import Settings
+from usvdash.config import ENCOUNTER_SCENARIOS, OBSTACLE_SCENARIOS, Settings, expected_rule
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.presets import apply_preset, sea_presets
 
-SCENARIOS = ("line", "triangle", "circle", "evasive")
-"""Target paths a trial may use (``usvdash.sim`` also has ``waypoints``, which needs points)."""
+SCENARIOS = ("line", "triangle", "circle", "evasive", *OBSTACLE_SCENARIOS, *ENCOUNTER_SCENARIOS)
+"""Target paths a trial may use (``usvdash.sim`` also has ``waypoints``, which needs points): the
+plain paths, the obstacle family and the encounter family (``usvdash.sim.scenes``)."""
+
+__all__ = ["ENCOUNTER_SCENARIOS", "OBSTACLE_SCENARIOS", "SCENARIOS", "TrialSpec", "build_specs",
+           "expected_rule", "sim_settings_for"]
 
 
 @dataclass(frozen=True)

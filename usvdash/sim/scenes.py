@@ -1,0 +1,139 @@
+"""Scenarios with obstacles and other vessels: where the target goes and what stands in the way.
+
+The USV starts at the origin heading east with the target ``start_distance_m`` ahead, going east
+at ``speed_m_s``. A follower that only follows sits ``NOMINAL_STANDOFF_M`` behind it on the same
+line, at ``x_n(t) = start_distance_m - NOMINAL_STANDOFF_M + speed_m_s t``; every scene is laid out
+against that nominal path, so that following without avoiding comes within the clearance
+(``NOMINAL_CLEARANCE_M``) of something while the target itself gets through.
+
+Obstacle family (static): ``gap`` (two moored boats, a gap the target fits but the USV cannot with
+its clearance), ``slalom`` (buoys just off the target's line), ``pier`` (the target rounds a pier
+end close in). Encounter family (one vessel on a straight course that does not give way; the
+USV's role under COLREG rules 13-17 in ``expected_rule``): ``crossing-starboard`` (give way),
+``crossing-port`` (stand on), ``head-on``, ``overtaking`` (the USV overtakes a slower vessel),
+``overtaken`` (a faster vessel overtakes the USV).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from usvdash.config import (
+    ENCOUNTER_SCENARIOS,
+    OBSTACLE_SCENARIOS,
+    BuoyObstacle,
+    ColregRule,
+    MooredObstacle,
+    ObstacleSettings,
+    PolylineObstacle,
+    TargetSettings,
+    VesselSettings,
+    expected_rule,
+)
+
+NOMINAL_STANDOFF_M = 8.0
+"""Where a plain follower sits behind the target (the default ``pipeline.guidance.standoff_m``)."""
+NOMINAL_CLEARANCE_M = 2.0
+"""The default avoidance clearance (hull to hull) the scenes are built to violate without avoiding."""
+ENCOUNTER_T_S = 25.0
+"""When the encounter vessel meets the nominal follower."""
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What a scenario adds to the sea: a target path (``waypoints``; empty: straight east),
+    static obstacles, vessels, and the USV's COLREG role against the (single) vessel."""
+
+    waypoints_m: tuple[tuple[float, float], ...] = ()
+    obstacles: tuple[ObstacleSettings, ...] = ()
+    vessels: tuple[VesselSettings, ...] = ()
+    rule: ColregRule | None = None
+
+
+def nominal_x_m(t: TargetSettings, t_s: float) -> float:
+    """The nominal follower's x at ``t_s`` (it stays on y = 0)."""
+    return t.start_distance_m - NOMINAL_STANDOFF_M + t.speed_m_s * t_s
+
+
+def _gap(t: TargetSettings) -> Scene:
+    # Hull-to-hull gap 3 m: the target (beam 0.9 m) passes, a USV needs beam + 2 x 2 m.
+    x = t.start_distance_m + 18.0
+    half_gap, beam = 1.5, 1.6
+    return Scene(obstacles=(
+        MooredObstacle(x_m=x, y_m=half_gap + beam / 2, psi_rad=0.0, length_m=5.0, beam_m=beam),
+        MooredObstacle(x_m=x, y_m=-(half_gap + beam / 2), psi_rad=math.pi, length_m=5.0, beam_m=beam),
+    ))
+
+
+def _slalom(t: TargetSettings) -> Scene:
+    x0 = t.start_distance_m + 12.0
+    return Scene(obstacles=tuple(
+        BuoyObstacle(x_m=x0 + 10.0 * i, y_m=1.4 * (1 if i % 2 == 0 else -1), radius_m=0.4) for i in range(4)
+    ))
+
+
+def _pier(t: TargetSettings) -> Scene:
+    # A pier 2 m wide running north from y = 1.5 m; the target passes 1.5 m off its end and turns
+    # north-east along it: a follower cutting the corner would hit the pier end.
+    x_end = t.start_distance_m + 20.0
+    pier = PolylineObstacle(points_m=[(x_end, 1.5), (x_end, 40.0)], width_m=2.0, height_m=1.0)
+    turn_x = x_end + 3.0
+    return Scene(
+        waypoints_m=((turn_x, 0.0), (turn_x + 4.0, 12.0), (turn_x + 80.0, 240.0)),
+        obstacles=(pier,),
+    )
+
+
+def _crossing(t: TargetSettings, side: int) -> Scene:
+    """A vessel on a collision course with the nominal follower, from starboard (-1) or port (+1)."""
+    speed = 1.2
+    x_meet = nominal_x_m(t, ENCOUNTER_T_S)
+    y0 = side * speed * ENCOUNTER_T_S
+    vessel = VesselSettings(x_m=x_meet, y_m=y0, psi_rad=-side * math.pi / 2, speed_m_s=speed)
+    return Scene(vessels=(vessel,), rule="crossing-give-way" if side < 0 else "crossing-stand-on")
+
+
+def _head_on(t: TargetSettings) -> Scene:
+    speed = 1.0
+    x0 = nominal_x_m(t, ENCOUNTER_T_S) + speed * ENCOUNTER_T_S
+    # 1.8 m to port of the target's line: the target (and the USV) pass it port to port only if
+    # the USV alters to starboard; straight on, the hulls pass well inside the clearance.
+    return Scene(vessels=(VesselSettings(x_m=x0, y_m=1.8, psi_rad=math.pi, speed_m_s=speed, beam_m=1.4),),
+                 rule="head-on")
+
+
+def _overtaking(t: TargetSettings) -> Scene:
+    speed = 0.3 * t.speed_m_s / 0.8
+    x0 = nominal_x_m(t, ENCOUNTER_T_S) - speed * ENCOUNTER_T_S
+    return Scene(vessels=(VesselSettings(x_m=x0, y_m=1.6, psi_rad=0.0, speed_m_s=speed, beam_m=1.2),),
+                 rule="overtaking")
+
+
+def _overtaken(t: TargetSettings) -> Scene:
+    speed = t.speed_m_s + 1.0
+    x0 = nominal_x_m(t, ENCOUNTER_T_S) - speed * ENCOUNTER_T_S
+    return Scene(vessels=(VesselSettings(x_m=x0, y_m=-1.6, psi_rad=0.0, speed_m_s=speed, beam_m=1.2),),
+                 rule="overtaken")
+
+
+SCENES: dict[str, Callable[[TargetSettings], Scene]] = {
+    "gap": _gap,
+    "slalom": _slalom,
+    "pier": _pier,
+    "crossing-starboard": lambda t: _crossing(t, -1),
+    "crossing-port": lambda t: _crossing(t, +1),
+    "head-on": _head_on,
+    "overtaking": _overtaking,
+    "overtaken": _overtaken,
+}
+assert set(SCENES) == {*OBSTACLE_SCENARIOS, *ENCOUNTER_SCENARIOS}
+__all__ = ["ENCOUNTER_SCENARIOS", "OBSTACLE_SCENARIOS", "SCENES", "ColregRule", "Scene", "expected_rule",
+           "nominal_x_m", "scene"]
+
+
+def scene(t: TargetSettings) -> Scene:
+    """The scene of ``t.scenario`` (empty for the plain target paths)."""
+    make = SCENES.get(t.scenario)
+    return make(t) if make is not None else Scene()

@@ -17,6 +17,25 @@ footing. With ``e(t)`` a signal sampled every ``dt``:
 - track losses: track -> not-track transitions of guidance; longest loss (s).
 - supervisor holds and losses: how often the supervisor held the boat (zero thrust on a lost track,
   after ``safety.coast_s``) and how often the loss verdict said "lost"; hold time (s).
+- clearance: the true gap between the USV's hull rectangle (length x beam) and the target's hull,
+  each static obstacle (buoy circle, moored hull, pier box) and each other vessel's hull, every
+  control step. ``min_clearance_m``: the least over all of them, the target included;
+  ``min_clearance_obstacles_m``: over obstacles and vessels only (NaN without any).
+- collisions: contact episodes (clearance <= 0: a run of steps in contact counts once), summed
+  over the target, every obstacle and every vessel.
+- rule violations (COLREG, from the truth; at most one per encounter vessel, summed), by the
+  USV's role against that vessel (``meta_vessel_rules``):
+  - ``head-on`` (rule 14, both alter to starboard): the vessel must pass down the USV's port side:
+    a violation when, as the vessel comes abeam (its x in the USV's body frame turns from > 0 to
+    <= 0), it lies on the starboard side (y < 0);
+  - ``crossing-give-way`` (rules 15, 16): the USV must not cross ahead of the vessel's bow: a
+    violation when the USV crosses the vessel's course line (its y in the vessel's frame changes
+    sign) at 0 < x <= ``CROSS_AHEAD_M`` ahead of the vessel;
+  - ``overtaking`` (rule 13, keep clear): a violation when the clearance to it falls below the
+    set clearance (``meta_clearance_m``, ``pipeline.avoidance.clearance_m``);
+  - ``crossing-stand-on`` and ``overtaken`` (rule 17: stand on, act only to avoid collision): a
+    violation only on contact;
+  - and contact with the vessel is a violation whatever the role.
 """
 
 from __future__ import annotations
@@ -50,8 +69,69 @@ METRIC_UNITS: dict[str, str] = {
     "holds": "count",
     "supervisor_losses": "count",
     "hold_time_s": "s",
+    "min_clearance_m": "m",
+    "min_clearance_obstacles_m": "m",
+    "collisions": "count",
+    "rule_violations": "count",
 }
 """Every metric a run reports, with its unit (the CSV and report use this order)."""
+
+
+CROSS_AHEAD_M = 30.0
+"""How far ahead of a vessel's bow crossing its course line counts as crossing ahead (m)."""
+
+
+def contact_episodes(clear_m: np.ndarray) -> int:
+    """Runs of consecutive samples with clearance <= 0 (each run counts once)."""
+    touch = np.asarray(clear_m) <= 0.0
+    return int(touch[0]) + int(np.sum(~touch[:-1] & touch[1:])) if len(touch) else 0
+
+
+def rule_violated(rule: str, usv_xy_psi: tuple[np.ndarray, np.ndarray, np.ndarray],
+                  vessel_xy_psi: tuple[np.ndarray, np.ndarray, np.ndarray], clear_m: np.ndarray,
+                  clearance_m: float) -> bool:
+    """Whether the USV broke its role ``rule`` against one vessel (definitions above)."""
+    if np.any(clear_m <= 0.0):
+        return True
+    ux, uy, upsi = usv_xy_psi
+    vx, vy, vpsi = vessel_xy_psi
+    if rule == "head-on":
+        dx, dy = vx - ux, vy - uy  # the vessel in the USV's body frame
+        bx = np.cos(upsi) * dx + np.sin(upsi) * dy
+        by = -np.sin(upsi) * dx + np.cos(upsi) * dy
+        abeam = np.nonzero((bx[:-1] > 0) & (bx[1:] <= 0))[0] + 1
+        return bool(np.any(by[abeam] < 0))
+    if rule == "crossing-give-way":
+        dx, dy = ux - vx, uy - vy  # the USV in the vessel's frame
+        ax = np.cos(vpsi) * dx + np.sin(vpsi) * dy
+        ay = -np.sin(vpsi) * dx + np.cos(vpsi) * dy
+        cross = np.nonzero(np.sign(ay[:-1]) * np.sign(ay[1:]) < 0)[0] + 1
+        return bool(np.any((ax[cross] > 0) & (ax[cross] <= CROSS_AHEAD_M)))
+    if rule == "overtaking":
+        return bool(np.any(clear_m < clearance_m))
+    return False  # stand-on, overtaken: contact only (checked above)
+
+
+def _clearance_metrics(series: dict[str, np.ndarray]) -> dict[str, float]:
+    if "ctl_clear_target" not in series:  # a run file from before clearances were recorded
+        return {"min_clearance_m": math.nan, "min_clearance_obstacles_m": math.nan,
+                "collisions": math.nan, "rule_violations": math.nan}
+    target = series["ctl_clear_target"]
+    n = len(target)
+    others = np.hstack([series["ctl_clear_obstacles"].reshape(n, -1), series["ctl_clear_vessels"].reshape(n, -1)])
+    least_other = float(others.min()) if others.size else math.nan
+    least = float(target.min()) if not others.size else min(float(target.min()), least_other)
+    collisions = contact_episodes(target) + sum(contact_episodes(others[:, j]) for j in range(others.shape[1]))
+    usv = (series["ctl_x"], series["ctl_y"], series["ctl_psi"])
+    clearance_m = float(series.get("meta_clearance_m", np.asarray(2.0)))
+    violations = 0
+    for j, rule in enumerate(series.get("meta_vessel_rules", np.asarray([], dtype=np.str_))):
+        if not rule:
+            continue  # a vessel that is no encounter of the scenario: its contact is a collision only
+        vessel = (series["ctl_vessel_x"][:, j], series["ctl_vessel_y"][:, j], series["ctl_vessel_psi"][:, j])
+        violations += rule_violated(str(rule), usv, vessel, series["ctl_clear_vessels"][:, j], clearance_m)
+    return {"min_clearance_m": least, "min_clearance_obstacles_m": least_other,
+            "collisions": float(collisions), "rule_violations": float(violations)}
 
 
 @dataclass(frozen=True)
@@ -144,4 +224,5 @@ def compute_metrics(series: dict[str, np.ndarray], opts: MetricOptions | None = 
         "supervisor_losses": float(series.get("meta_losses", np.asarray(0.0))),
         "hold_time_s": float(np.sum(series["ctl_gate"] == GATE_MODES.index("hold")) * dt_c)
         if "ctl_gate" in series else 0.0,
+        **_clearance_metrics(series),
     }

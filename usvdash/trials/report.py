@@ -19,7 +19,7 @@ import numpy as np
 
 from usvdash.trials.metrics import METRIC_UNITS, MetricOptions, compute_metrics
 from usvdash.trials.plots import plot_group
-from usvdash.trials.runner import load_run
+from usvdash.trials.runner import DEFAULT_CLEARANCE_M, load_run
 from usvdash.trials.scenarios import TrialSpec
 
 CHECKS = (
@@ -27,6 +27,10 @@ CHECKS = (
     ("RMS range error <= 2 m after lock", lambda m, d: m["range_rms_m"] <= 2.0),
     ("never closer than half the stand-off", lambda m, d: m["min_distance_m"] >= 0.5 * d),
     ("no loss longer than 2 s", lambda m, d: m["max_loss_s"] <= 2.0),
+    ("no collision", lambda m, d: not m.get("collisions", 0.0) > 0),
+    (f"clearance to obstacles and vessels >= {DEFAULT_CLEARANCE_M:g} m (where there are any)",
+     lambda m, d: not m.get("min_clearance_obstacles_m", math.inf) < DEFAULT_CLEARANCE_M),
+    ("no COLREG rule violation", lambda m, d: not m.get("rule_violations", 0.0) > 0),
 )
 
 
@@ -125,7 +129,8 @@ def _write_csv(path: Path, rows: list[dict[str, Any]], summary: list[dict[str, A
 
 TABLE = ("heading_iae_rad_s", "pixel_iae_px_s", "range_rms_m", "settling_time_s", "overshoot_pct",
          "thrust_tv_n", "energy_n_s", "time_saturated_s", "in_view_pct", "max_loss_s", "min_distance_m",
-         "supervisor_losses", "holds", "hold_time_s")
+         "supervisor_losses", "holds", "hold_time_s", "min_clearance_m", "min_clearance_obstacles_m",
+         "collisions", "rule_violations")
 
 
 def _pm(g: dict[str, Any], k: str) -> str:

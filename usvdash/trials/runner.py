@@ -41,6 +41,9 @@ VIS_CODES = {"visible": 0, "partly_out_of_view": 1, "too_small": 2, "out_of_view
 
 OPERATOR = "trial-operator"
 
+DEFAULT_CLEARANCE_M = 2.0
+"""The clearance rule checks use when the settings have no ``pipeline.avoidance.clearance_m``."""
+
 
 def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None) -> dict[str, np.ndarray]:
     """One closed-loop run; returns its time series (control rate ``ctl_*``, camera rate ``cam_*``).
@@ -77,6 +80,7 @@ def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None)
     cam: dict[str, list[float]] = {
         k: [] for k in ("t", "px", "vis", "mode", "verdict", "range", "bearing")}
     k_cam = backend.world.intrinsics.cx_px
+    truth = _TruthLog(backend.world, n_ctl)
     armed_once = False
     for k in range(n_ctl):
         t = backend.now_s()
@@ -99,6 +103,7 @@ def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None)
         loop.heartbeat(OPERATOR)
         poses = backend.poses()
         usv, tgt = poses["usv"], poses["target"]
+        truth.record(k)
         setpoint = loop.setpoint
         out = loop.control_once(dt_c)
         row = (t, usv["x_m"], usv["y_m"], usv["psi_rad"], usv["u_m_s"], tgt["x_m"], tgt["y_m"],
@@ -118,7 +123,43 @@ def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None)
     series["meta_max_n"] = np.asarray(s.vehicle.thrusters.max_n)
     series["meta_holds"] = np.asarray(loop.supervisor.holds)
     series["meta_losses"] = np.asarray(loop.supervisor.losses)
+    series.update(truth.series())
+    avoidance = getattr(s.pipeline, "avoidance", None)
+    series["meta_clearance_m"] = np.asarray(float(getattr(avoidance, "clearance_m", DEFAULT_CLEARANCE_M)))
     return series
+
+
+class _TruthLog:
+    """True hull-to-hull clearances and the other vessels' poses, per control step.
+
+    ``ctl_clear_target`` (n,), ``ctl_clear_obstacles`` (n, obstacles), ``ctl_clear_vessels`` and
+    ``ctl_vessel_x/_y/_psi`` (n, vessels); ``meta_vessel_rules`` the USV's COLREG role per vessel
+    ("" for none). Reads the simulator world the backend exposes (no import of the simulator).
+    """
+
+    def __init__(self, world: Any, n: int) -> None:
+        self.world = world
+        no, nv = len(world.obstacles), len(world.vessels)
+        self.target = np.empty(n)
+        self.obstacles = np.empty((n, no))
+        self.vessels = np.empty((n, nv))
+        self.pose = np.empty((3, n, nv))
+
+    def record(self, k: int) -> None:
+        c = self.world.clearances()
+        self.target[k] = c["target_m"]
+        self.obstacles[k] = c["obstacles_m"]
+        self.vessels[k] = c["vessels_m"]
+        for i, v in enumerate(self.world.vessels):
+            self.pose[:, k, i] = (v.x_m, v.y_m, v.psi_rad)
+
+    def series(self) -> dict[str, np.ndarray]:
+        return {
+            "ctl_clear_target": self.target, "ctl_clear_obstacles": self.obstacles,
+            "ctl_clear_vessels": self.vessels, "ctl_vessel_x": self.pose[0], "ctl_vessel_y": self.pose[1],
+            "ctl_vessel_psi": self.pose[2],
+            "meta_vessel_rules": np.asarray([r or "" for r in self.world.vessel_rules], dtype=np.str_),
+        }
 
 
 def _run_to_file(spec: TrialSpec, settings: Settings, path: Path) -> str | None:

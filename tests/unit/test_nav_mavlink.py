@@ -6,6 +6,7 @@ import math
 import time
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
 
 from usvdash.errors import ConfigError
@@ -70,7 +71,16 @@ def test_asks_for_each_stream_and_converts_every_message(peer: Peer) -> None:
         assert state.range_m == pytest.approx(8.5) and state.range_bearing_rad == 0.0
         assert len(state.obstacles) == 1
         assert state.obstacles[0] == pytest.approx((12.34, -math.radians(30.0)))
-        assert {g for g, _ in state.ages_s} == {"attitude", "position", "speed", "range"}
+        assert {g for g, _ in state.ages_s} == {"attitude", "position", "speed", "range", "scan"}
+        scan = state.scan  # the same sectors as a body-frame sweep, > 0 left
+        assert scan is not None and scan.n_beams == 72 and state.age_s("scan") is not None
+        assert math.degrees(scan.angles_rad()[0]) == pytest.approx(-180.0)
+        assert math.degrees(scan.angle_step_rad) == pytest.approx(5.0)
+        (hit,) = np.nonzero(scan.valid())
+        assert math.degrees(scan.angles_rad()[hit[0]]) == pytest.approx(-30.0)
+        assert scan.ranges_m[hit[0]] == pytest.approx(12.34)
+        assert (scan.range_min_m, scan.range_max_m) == (0.2, 30.0)
+        assert scan.t_s <= 1.0
         assert nav.autopilot is not None
         assert (nav.autopilot.mode, nav.autopilot.armed) == ("GUIDED", True)
 
@@ -124,6 +134,36 @@ def test_global_position_when_no_local_one_and_a_lost_heartbeat(peer: Peer) -> N
         time.sleep(0.4)
         stale = nav.read(1.0)
         assert stale.fault is not None and "no autopilot heartbeat for" in stale.fault
+    finally:
+        nav.close()
+
+
+def test_obstacle_distance_becomes_a_laser_scan(peer: Peer) -> None:
+    """Sectors clockwise from the stern (-180 deg, the fake autopilot's layout) with "no
+    information", "nothing there" (max + 1) and out-of-range values among real returns."""
+    nav = MavlinkNav(peer.url)
+    try:
+        peer.wait_known()
+        mav = peer.mavlink
+        sectors = [65535] * 72
+        sectors[36] = 500  # -180 + 36 x 5 = 0 deg: dead ahead
+        sectors[27] = 800  # -45 deg FRD: 45 deg to port
+        sectors[45] = 3001  # max_distance + 1: nothing there
+        sectors[40] = 10  # under min_distance
+        peer.send("obstacle_distance", 0, 0, sectors, 5, 20, 3000, 5.0, -180.0, mav.MAV_FRAME_BODY_FRD)
+        deadline = time.monotonic() + 3
+        state = nav.read(5.0)
+        while time.monotonic() < deadline and state.scan is None:
+            time.sleep(0.01)
+            state = nav.read(5.0)
+        scan = state.scan
+        assert scan is not None and scan.n_beams == 72
+        angles = np.degrees(scan.angles_rad()[scan.valid()])
+        assert angles == pytest.approx([0.0, 45.0])
+        assert scan.ranges_m[scan.valid()] == pytest.approx([5.0, 8.0])
+        assert int(np.isnan(scan.ranges_m).sum()) == 70
+        pts = scan.points_body()
+        assert pts[1] == pytest.approx([8.0 * math.cos(math.pi / 4), 8.0 * math.sin(math.pi / 4)])  # left: y > 0
     finally:
         nav.close()
 

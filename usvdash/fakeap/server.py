@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
+import numpy as np
 
 from usvdash.config import Settings
 from usvdash.fakeap.boat import SUPPORTED_MODES, Autopilot, BoatControl
@@ -29,7 +30,7 @@ from usvdash.mavlink.rover import (
     MODE_NAMES,
 )
 from usvdash.sim.world import World
-from usvdash.types import Thrust, wrap_angle
+from usvdash.types import LaserScan, Thrust
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +39,20 @@ STREAM_DEFAULTS_HZ: dict[str, float] = {
     "VFR_HUD": 2.0, "DISTANCE_SENSOR": 5.0, "OBSTACLE_DISTANCE": 2.0,
 }
 ORIGIN_LATLON = (47.3667, 8.55)  # the local frame's origin for GLOBAL_POSITION_INT
+
+
+def obstacle_sectors(scan: LaserScan, max_cm: int) -> list[int]:
+    """The scan as OBSTACLE_DISTANCE's 72 sectors of 5 deg, clockwise from the stern (sector
+    ``i`` centred ``-180 + 5 i`` deg FRD): the nearest return per sector in cm, ``max_cm + 1``
+    where beams looked and found nothing, UINT16_MAX outside the field of view."""
+    frd_deg = np.degrees(-scan.angles_rad())
+    index = np.round((frd_deg + 180.0) / 5.0).astype(int) % 72
+    out = np.full(72, 65535.0)
+    out[np.unique(index)] = max_cm + 1
+    ok = scan.valid()
+    cm = np.minimum(np.round(scan.ranges_m[ok].astype(np.float64) * 100.0), max_cm)
+    np.minimum.at(out, index[ok], cm)
+    return [int(v) for v in out]
 
 
 @dataclass
@@ -323,13 +338,11 @@ class FakeAutopilot:
                            mav.MAV_DISTANCE_SENSOR_LASER, 0, 0, 0,
                            2.0 * self.options.rangefinder_half_fov_rad, 0.05)
         elif name == "OBSTACLE_DISTANCE":
-            sectors = [65535] * 72
-            for r, b in self._returns():
-                frd_deg = math.degrees(wrap_angle(-b))  # clockwise from the bow
-                i = int(round((frd_deg + 180.0) / 5.0)) % 72
-                sectors[i] = min(sectors[i], int(round(r * 100)))
+            lidar = self.settings.sim.lidar
+            max_cm = int(lidar.range_max_m * 100)
+            sectors = obstacle_sectors(w.scan(), max_cm)
             self.link.send("obstacle_distance", int(now * 1e6), mav.MAV_DISTANCE_SENSOR_LASER,
-                           sectors, 5, 4, int(self.settings.sim.lidar.range_max_m * 100), 5.0,
+                           sectors, 5, max(1, int(lidar.range_min_m * 100)), max_cm, 5.0,
                            -180.0, mav.MAV_FRAME_BODY_FRD)
 
     def _returns(self) -> list[tuple[float, float]]:

@@ -9,8 +9,11 @@ Messages (REFERENCE.md 6) and what they give, converted once in ``usvdash.mavlin
 | ``GLOBAL_POSITION_INT`` | lat, lon, vx, vy | the same without local position (from the first fix) |
 | ``VFR_HUD`` | groundspeed | ``sog_m_s``; ``u_m_s`` when no velocity comes |
 | ``DISTANCE_SENSOR`` | current_distance (cm), orientation 0 (forward) | ``range_m`` ahead (``range``) |
-| ``OBSTACLE_DISTANCE`` | 72 sectors (cm) clockwise from ``angle_offset`` | ``obstacles`` (range, bearing > 0 left) |
+| ``OBSTACLE_DISTANCE`` | 72 sectors (cm) clockwise from ``angle_offset`` | ``obstacles`` (range, bearing), ``scan`` |
 | ``HEARTBEAT`` | custom_mode, base_mode | ``autopilot`` (mode, armed) |
+
+``scan`` is the same message as a ``LaserScan`` (one beam per sector, counter-clockwise, NaN where
+a sector has no return; age group ``scan``), beside the sparse ``obstacles`` tuple.
 
 It asks the autopilot for each stream (``MAV_CMD_SET_MESSAGE_INTERVAL``, retried until
 acknowledged) and ages every group on arrival (monotonic). ``fault`` is set, and the control
@@ -26,17 +29,46 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from usvdash.errors import ConfigError
 from usvdash.mavlink import frames
 from usvdash.mavlink.link import CommandTimeout, MavlinkLink, open_link
 from usvdash.mavlink.rover import is_armed, mode_name
-from usvdash.types import NavField, NavState
+from usvdash.types import LaserScan, NavField, NavState
 
 DEFAULT_RATES_HZ: dict[str, float] = {
     "ATTITUDE": 50.0, "LOCAL_POSITION_NED": 20.0, "GLOBAL_POSITION_INT": 5.0, "VFR_HUD": 10.0,
     "DISTANCE_SENSOR": 20.0, "OBSTACLE_DISTANCE": 10.0, "HEARTBEAT": 1.0,
 }
 NO_OBSTACLE_CM = 65535  # OBSTACLE_DISTANCE: UINT16_MAX means "no information" in a sector
+
+
+def scan_from_obstacle_distance(m: Any, t_s: float) -> LaserScan:
+    """An ``OBSTACLE_DISTANCE`` message as a body-frame ``LaserScan`` stamped ``t_s``.
+
+    Sector ``i`` looks ``angle_offset + i * increment`` degrees clockwise of the bow (FRD); here
+    beams go counter-clockwise (> 0 left), so the order is reversed and the sign flipped. A full
+    circle of sectors is turned to start at the first angle >= -180 deg. Distances of UINT16_MAX
+    ("no information"), ``max_distance + 1`` ("nothing there") or outside ``[min, max]`` are NaN.
+    """
+    step_deg = float(m.increment_f) if m.increment_f > 0 else float(m.increment)
+    if not step_deg > 0:
+        raise ValueError(f"OBSTACLE_DISTANCE increment must be > 0, got {step_deg!r}")
+    d = np.asarray(m.distances, dtype=np.float64)
+    n = len(d)
+    ok = (d < NO_OBSTACLE_CM) & (d >= m.min_distance) & (d <= m.max_distance)
+    r = np.where(ok, d * 0.01, np.nan)[::-1]
+    first_deg = -(float(m.angle_offset) + (n - 1) * step_deg)  # the reversed first beam
+    if n * step_deg >= 360.0 - 1e-6:
+        start = int(np.ceil((-180.0 - first_deg) / step_deg - 1e-9))  # first beam at >= -180 deg
+        r = np.roll(r, -start)
+        first_deg += start * step_deg
+        first_deg -= 360.0 * math.floor((first_deg + 180.0) / 360.0)
+    else:
+        first_deg -= 360.0 * math.floor((first_deg + 180.0) / 360.0)
+    return LaserScan(t_s, math.radians(first_deg), math.radians(step_deg), r.astype(np.float32),
+                     float(m.min_distance) * 0.01, float(m.max_distance) * 0.01)
 
 
 @dataclass(frozen=True)
@@ -141,11 +173,16 @@ class MavlinkNav:
         if ranged is not None:
             range_m = ranged[0]
             ages.append(("range", ranged[1]))
+        scan = None
+        got = link.latest("OBSTACLE_DISTANCE")
+        if got is not None and now - got[1] <= self.range_stale_s:
+            scan = scan_from_obstacle_distance(got[0], now_s - (now - got[1]))
+            ages.append(("scan", now - got[1]))
         return NavState(
             t_s=now_s, psi_rad=psi, r_rad_s=r, roll_rad=roll, pitch_rad=pitch, u_m_s=u,
             sog_m_s=sog, x_m=x_m, y_m=y_m, range_m=range_m,
             range_bearing_rad=0.0 if range_m is not None else None,
-            obstacles=self._obstacles(now), ages_s=tuple(ages), fault=self._fault(now, ages),
+            obstacles=self._obstacles(now), ages_s=tuple(ages), fault=self._fault(now, ages), scan=scan,
         )
 
     def close(self) -> None:

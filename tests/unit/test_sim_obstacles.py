@@ -52,6 +52,9 @@ def test_clearance_geometry() -> None:
     assert circle_clearance(a, 0.0, 2.0, 0.5) == pytest.approx(1.0)
     assert circle_clearance(a, 0.2, 0.1, 0.1) == 0.0
     assert circle_clearance(a, 3.0, 3.5, 1.0) == pytest.approx(math.hypot(2.0, 3.0) - 1.0)
+    wall = rectangle_corners(5.0, 0.0, math.pi / 2, 10.0, 0.0)  # a thin wall along x = 5
+    assert polygon_clearance(a, wall) == pytest.approx(4.0)
+    assert polygon_clearance(rectangle_corners(5.0, 0.0, 0.0, 2.0, 1.0), wall) == 0.0
 
 
 def test_backend_truth_has_obstacles_and_vessels_as_json() -> None:

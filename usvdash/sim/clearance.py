@@ -3,51 +3,80 @@
 Two convex polygons overlap when no edge normal of either separates them (separating axis
 theorem); then the clearance is 0, else it is the smallest vertex-to-edge distance either way.
 A circle's clearance is the polygon's distance to its centre (0 inside) minus its radius.
+Plain floats: for 4-corner hulls this is ~4x faster than NumPy on such tiny arrays, and the
+trial runner calls it for every object every control step.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+Poly = list[tuple[float, float]]
 
-def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
+
+def _points(poly: np.ndarray | Poly) -> Poly:
+    return [(float(x), float(y)) for x, y in (poly.tolist() if isinstance(poly, np.ndarray) else poly)]
+
+
+def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    ex, ey = bx - ax, by - ay
+    ee = ex * ex + ey * ey
+    s = ((px - ax) * ex + (py - ay) * ey) / ee if ee > 1e-18 else 0.0
+    s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s
+    return math.hypot(px - ax - s * ex, py - ay - s * ey)
+
+
+def _point_polygon(px: float, py: float, q: Poly) -> float:
+    m = len(q)
+    return min(_point_segment(px, py, *q[j], *q[(j + 1) % m]) for j in range(m))
+
+
+def _separated(a: Poly, b: Poly) -> bool:
     for poly in (a, b):
-        edges = np.roll(poly, -1, axis=0) - poly
-        normals = np.column_stack((-edges[:, 1], edges[:, 0]))
-        pa, pb = a @ normals.T, b @ normals.T
-        if np.any((pa.max(axis=0) < pb.min(axis=0)) | (pb.max(axis=0) < pa.min(axis=0))):
-            return False
+        n = len(poly)
+        for i in range(n):
+            (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % n]
+            nx, ny = y0 - y1, x1 - x0
+            pa = [x * nx + y * ny for x, y in a]
+            pb = [x * nx + y * ny for x, y in b]
+            if max(pa) < min(pb) or max(pb) < min(pa):
+                return True
+    return False
+
+
+def _inside(px: float, py: float, poly: Poly) -> bool:
+    n, sign = len(poly), 0
+    for i in range(n):
+        (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % n]
+        c = (x1 - x0) * (py - y0) - (y1 - y0) * (px - x0)
+        if c != 0:
+            if sign and (c > 0) != (sign > 0):
+                return False
+            sign = 1 if c > 0 else -1
     return True
 
 
-def point_polygon_distance(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Distance of each point ``(n, 2)`` to the edges of ``poly`` ``(m, 2)`` (not 0 inside)."""
-    p, q = poly, np.roll(poly, -1, axis=0)
-    e = q - p
-    ee = np.maximum((e * e).sum(axis=1), 1e-18)
-    rel = points[:, None, :] - p[None, :, :]
-    s = np.clip((rel * e[None]).sum(axis=2) / ee[None], 0.0, 1.0)
-    d = rel - s[..., None] * e[None]
-    return np.sqrt((d * d).sum(axis=2)).min(axis=1)
+def rectangle(x_m: float, y_m: float, psi_rad: float, length_m: float, beam_m: float) -> Poly:
+    """The corners of a rectangle centred at ``(x, y)``, long axis along ``psi`` (like
+    ``scan.rectangle_corners``, as floats)."""
+    c, s = math.cos(psi_rad), math.sin(psi_rad)
+    hl, hb = length_m / 2.0, beam_m / 2.0
+    return [(x_m + c * u - s * v, y_m + s * u + c * v) for u, v in ((hl, hb), (-hl, hb), (-hl, -hb), (hl, -hb))]
 
 
-def _inside(point: np.ndarray, poly: np.ndarray) -> bool:
-    e = np.roll(poly, -1, axis=0) - poly
-    rel = point[None, :] - poly
-    cross = e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0]
-    return bool(np.all(cross >= 0) or np.all(cross <= 0))
-
-
-def polygon_clearance(a: np.ndarray, b: np.ndarray) -> float:
+def polygon_clearance(a: np.ndarray | Poly, b: np.ndarray | Poly) -> float:
     """Gap between two convex polygons (m); 0 when they touch or overlap."""
-    if _overlap(a, b):
+    pa, pb = _points(a), _points(b)
+    if not _separated(pa, pb):
         return 0.0
-    return float(min(point_polygon_distance(a, b).min(), point_polygon_distance(b, a).min()))
+    return min(min(_point_polygon(x, y, pb) for x, y in pa), min(_point_polygon(x, y, pa) for x, y in pb))
 
 
-def circle_clearance(poly: np.ndarray, cx: float, cy: float, r: float) -> float:
+def circle_clearance(poly: np.ndarray | Poly, cx: float, cy: float, r: float) -> float:
     """Gap between a convex polygon and a circle (m); 0 when they touch or overlap."""
-    c = np.array([cx, cy])
-    if _inside(c, poly):
+    p = _points(poly)
+    if _inside(cx, cy, p):
         return 0.0
-    return max(0.0, float(point_polygon_distance(c[None], poly)[0]) - r)
+    return max(0.0, _point_polygon(cx, cy, p) - r)

@@ -16,7 +16,7 @@ import numpy as np
 from usvdash.config import ColregRule, SimSettings, VehicleSettings
 from usvdash.errors import ConfigError, check_choice
 from usvdash.sim import camera as cam
-from usvdash.sim.clearance import circle_clearance, polygon_clearance
+from usvdash.sim.clearance import circle_clearance, polygon_clearance, rectangle
 from usvdash.sim.dynamics import HullParams, State, ThrusterModel, rk4_step
 from usvdash.sim.obstacles import Obstacle, hull_corners, make_obstacle, vessel_boat
 from usvdash.sim.scan import Scanner, Shapes, polygon_segments, rectangle_corners
@@ -90,6 +90,7 @@ class World:
         self.still_boats: list[Boat] = [b for o in self.obstacles for b in o.boats]
         self._static_circles = [c for o in self.obstacles for c in o.circles]
         self._static_segments = [polygon_segments(p) for o in self.obstacles for p in o.polygons]
+        self._obstacle_geometry = [(o.circles, [p.tolist() for p in o.polygons]) for o in self.obstacles]
         self._lidar = Lidar(s.lidar, rngs["lidar"])
         self._lidar_last: LidarReading | None = None
         self._scanner = Scanner(s.lidar, rngs["scan"])
@@ -233,15 +234,21 @@ class World:
     def clearances(self, footprint: np.ndarray | None = None) -> dict[str, Any]:
         """True hull-to-hull gaps (m) from the USV (or ``footprint``, ``(4, 2)`` world corners)
         to the target, each obstacle and each vessel."""
-        usv = self.usv_corners() if footprint is None else footprint
-        obstacles = []
-        for o in self.obstacles:
-            gaps = [circle_clearance(usv, *c) for c in o.circles] + [polygon_clearance(usv, p) for p in o.polygons]
-            obstacles.append(min(gaps))
+        if footprint is None:
+            x, y, psi = self._state[:3]
+            usv = rectangle(x, y, psi, self.vehicle.length_m, self.vehicle.beam_m)
+        else:
+            usv = footprint.tolist()
+
+        def hull(b: Boat) -> list[tuple[float, float]]:
+            return rectangle(b.x_m, b.y_m, b.psi_rad, b.look.length_m, b.look.beam_m)
+
+        obstacles = [min([circle_clearance(usv, *c) for c in circles] + [polygon_clearance(usv, p) for p in polys])
+                     for circles, polys in self._obstacle_geometry]
         return {
-            "target_m": polygon_clearance(usv, hull_corners(self.target_boat)),
+            "target_m": polygon_clearance(usv, hull(self.target_boat)),
             "obstacles_m": obstacles,
-            "vessels_m": [polygon_clearance(usv, hull_corners(v)) for v in self.vessels],
+            "vessels_m": [polygon_clearance(usv, hull(v)) for v in self.vessels],
         }
 
     def imu(self) -> ImuReading:

@@ -10,6 +10,7 @@ import math
 import os
 import platform
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -18,13 +19,16 @@ from usvdash.sim import World
 from usvdash.sim.scan import Scanner, Shapes, polygon_segments, rectangle_corners
 
 
-def _time(fn: object, n: int) -> tuple[float, float]:
+def _time(fn: Callable[[], object], n: int) -> tuple[float, float, float]:
+    """Wall median and p90 per call (ms), and process CPU per call (ms)."""
     out = []
+    c0 = time.process_time()
     for _ in range(n):
         t0 = time.perf_counter()
-        fn()  # type: ignore[operator]
+        fn()
         out.append((time.perf_counter() - t0) * 1e3)
-    return float(np.median(out)), float(np.percentile(out, 90))
+    cpu = (time.process_time() - c0) / n * 1e3
+    return float(np.median(out)), float(np.percentile(out, 90)), cpu
 
 
 def main() -> None:
@@ -32,20 +36,21 @@ def main() -> None:
     circles = [(float(rng.uniform(-25, 25)), float(rng.uniform(-25, 25)), 0.4) for _ in range(8)]
     rects = [polygon_segments(rectangle_corners(float(rng.uniform(-25, 25)), float(rng.uniform(-25, 25)),
                                                 float(rng.uniform(-math.pi, math.pi)), 4.0, 1.6)) for _ in range(12)]
-    shapes = Shapes.build(circles, rects)
+    shapes = Shapes.build(circles, rects, outlines=True)
     scanner = Scanner(LidarSettings(), np.random.default_rng(1))
-    med, p90 = _time(lambda: scanner.sweep(0.0, 0.0, 0.3, 0.0, shapes, 1.0), 300)
-    world = World(SimSettings(target={"scenario": "slalom", "distractors": 4}))
+    med, p90, cpu = _time(lambda: scanner.sweep(0.0, 0.0, 0.3, 0.0, shapes, 1.0), 300)
+    world = World(SimSettings.model_validate({"target": {"scenario": "slalom", "distractors": 4}}))
 
     def world_sweep() -> None:
         world._scan_last = None  # force a new sweep
         world.scan()
 
-    wmed, wp90 = _time(world_sweep, 300)
+    wmed, wp90, wcpu = _time(world_sweep, 300)
     print(json.dumps({
         "bench": "scan", "beams": 720, "shapes": len(circles) + len(rects),
-        "sweep_ms_median": round(med, 3), "sweep_ms_p90": round(p90, 3),
+        "sweep_ms_median": round(med, 3), "sweep_ms_p90": round(p90, 3), "sweep_cpu_ms": round(cpu, 3),
         "world_scan_ms_median": round(wmed, 3), "world_scan_ms_p90": round(wp90, 3),
+        "world_scan_cpu_ms": round(wcpu, 3),
         "machine": platform.machine(), "cpus": os.cpu_count(), "load_1m": os.getloadavg()[0],
     }))
 

@@ -155,3 +155,14 @@ def test_reading_the_scan_changes_no_other_stream() -> None:
         for w in (a, b):
             w.step(Thrust(10.0, 12.0), 0.05)
     assert a.usv == b.usv
+
+
+def test_skipping_back_faces_of_outlines_changes_no_return() -> None:
+    rng = np.random.default_rng(5)
+    xy = rng.uniform(-20, 20, (20, 2))
+    rects = [polygon_segments(rectangle_corners(x, y, float(rng.uniform(-3, 3)), 4.0, 1.6)) for x, y in xy[:15]]
+    circles = [(x, y, 0.4) for x, y in xy[15:]]
+    both = _sweep(Shapes.build(circles, rects, outlines=False))
+    culled = _sweep(Shapes.build(circles, rects, outlines=True))
+    assert np.isfinite(both).sum() > 50
+    np.testing.assert_array_equal(both, culled)

@@ -30,12 +30,17 @@ class Shapes:
 
     circles: np.ndarray
     segments: np.ndarray
+    outlines: bool = False
+    """True when every segment is an edge of a counter-clockwise polygon (``polygon_segments`` of
+    ``rectangle_corners``): edges facing away from the sensor are then skipped, since a beam
+    meets a facing edge of the same polygon first."""
 
     @classmethod
-    def build(cls, circles: list[tuple[float, float, float]], segments: list[np.ndarray]) -> Shapes:
+    def build(cls, circles: list[tuple[float, float, float]], segments: list[np.ndarray],
+              outlines: bool = False) -> Shapes:
         c = np.asarray(circles, np.float64).reshape(-1, 3)
         s = np.vstack(segments) if segments else np.empty((0, 4))
-        return cls(c, s)
+        return cls(c, s, outlines)
 
 
 def rectangle_corners(x_m: float, y_m: float, psi_rad: float, length_m: float, beam_m: float) -> np.ndarray:
@@ -75,6 +80,8 @@ def cast(ox: float, oy: float, angles_w: np.ndarray, shapes: Shapes, range_max_m
         # Segments wholly beyond the range cannot be hit (distance to the nearer end minus nothing:
         # a cheap bound is the distance to the segment's midpoint minus half its length).
         near = np.hypot(px + 0.5 * ex, py + 0.5 * ey) - 0.5 * np.hypot(ex, ey) <= range_max_m
+        if shapes.outlines:
+            near &= ex * py - ey * px > 0  # outward normal (ey, -ex) points at the sensor
         px, py, ex, ey = px[near], py[near], ex[near], ey[near]
         if len(px):
             den = dx[:, None] * ey[None, :] - dy[:, None] * ex[None, :]

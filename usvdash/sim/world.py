@@ -217,7 +217,7 @@ class World:
     def shapes(self) -> Shapes:
         """Everything the scan can hit now, in the world frame."""
         moving = [polygon_segments(hull_corners(b)) for b in (self.target_boat, *self.distractors, *self.vessels)]
-        return Shapes.build(self._static_circles, [*self._static_segments, *moving])
+        return Shapes.build(self._static_circles, [*self._static_segments, *moving], outlines=True)
 
     def spray_level(self) -> float:
         """How much spray the LiDAR sees: ``(severity - 1) x wave amplitude / 0.19 m``, in [0, 3].

@@ -93,3 +93,24 @@ def test_contact_is_a_violation_whatever_the_rule(rule: str) -> None:
     usv = _line(0.0, 0.0, 0.0, 1.0)
     vessel = _line(10.0, 3.0, math.pi, 1.0)
     assert rule_violated(rule, usv, vessel, np.where(np.arange(N) == 10, -0.1, 9.0), 2.0)
+
+
+def test_runner_records_true_clearances_and_the_vessels() -> None:
+    from usvdash.config import Settings
+    from usvdash.trials.runner import run_one
+    from usvdash.trials.scenarios import TrialSpec
+
+    s = Settings()
+    s = s.model_copy(update={"recording": s.recording.model_copy(update={"enabled": False})})
+    series = run_one(TrialSpec("crossing-starboard", "calm", "lqr", "oracle", 0, 6.0), s)
+    n = len(series["ctl_t"])
+    assert series["ctl_clear_target"].shape == (n,) and series["ctl_clear_obstacles"].shape == (n, 0)
+    assert series["ctl_clear_vessels"].shape == (n, 1) and series["ctl_vessel_x"].shape == (n, 1)
+    assert list(series["meta_vessel_rules"]) == ["crossing-give-way"]
+    # At t = 0 the USV (1.5 m) is at the origin and the target (2 m) 15 m ahead: 13.25 m between hulls.
+    assert series["ctl_clear_target"][0] == pytest.approx(15.0 - 0.75 - 1.0)
+    # The vessel holds its course north at 1.2 m/s.
+    vy = np.diff(series["ctl_vessel_y"][:, 0]) / np.diff(series["ctl_t"])
+    assert vy == pytest.approx(np.full(n - 1, 1.2), abs=1e-6)
+    m = compute_metrics(series)
+    assert m["min_clearance_obstacles_m"] == pytest.approx(float(series["ctl_clear_vessels"].min()))

@@ -136,6 +136,12 @@ class Recording:
         i = bisect.bisect_right(self._nav_times, t_s + 1e-9) - 1
         return self.nav[i] if i >= 0 else None
 
+    def scan_at(self, t_s: float) -> tuple[float, dict[str, Any]] | None:
+        """The newest LiDAR sweep (``foxglove.LaserScan`` JSON) at or before ``t_s``, with its time."""
+        sweeps = self.series.get(R.SCAN.name, [])
+        i = bisect.bisect_right(self._scan_times, t_s + 1e-9) - 1
+        return sweeps[i] if i >= 0 else None
+
     def frame_index_at(self, t_s: float) -> int:
         """Index of the newest frame at or before ``t_s`` (-1: none yet)."""
         return bisect.bisect_right(self._frame_times, t_s) - 1
@@ -143,6 +149,7 @@ class Recording:
     def __post_init__(self) -> None:
         self._nav_times = [t for t, _ in self.nav]
         self._frame_times = [f.t_s for f in self.frames]
+        self._scan_times = [t for t, _ in self.series.get(R.SCAN.name, [])]
 
 
 def open_recording(path: Path | str) -> Recording:

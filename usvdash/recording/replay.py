@@ -22,12 +22,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from usvdash.control.actuators.registry import Actuator
 from usvdash.errors import ConfigError
 from usvdash.pipeline.nav.base import NavSource
 from usvdash.pipeline.sources.base import FrameSource, SourceBase
 from usvdash.recording.reader import RecordedFrame, Recording, open_recording
-from usvdash.types import Box, CameraFrame, CameraIntrinsics, NavState, Thrust
+from usvdash.types import Box, CameraFrame, CameraIntrinsics, LaserScan, NavState, Thrust
 
 
 class ReplayClock:
@@ -183,7 +185,22 @@ class RecordingNav:
             t_s=now_s, psi_rad=rec.psi_rad, r_rad_s=rec.r_rad_s, roll_rad=rec.roll_rad,
             pitch_rad=rec.pitch_rad, u_m_s=rec.u_m_s, sog_m_s=rec.sog_m_s, x_m=rec.x_m, y_m=rec.y_m,
             range_m=rec.range_m, range_bearing_rad=rec.range_bearing_rad,
-            obstacles=tuple((o[0], o[1]) for o in rec.obstacles), ages_s=ages, fault=rec.fault)
+            obstacles=tuple((o[0], o[1]) for o in rec.obstacles), ages_s=ages, fault=rec.fault,
+            scan=self._scan(t, now_s))
+
+    def _scan(self, t_s: float, now_s: float) -> LaserScan | None:
+        """The recorded sweep at ``t_s``, stamped on the loop's clock (beams without a return: NaN)."""
+        found = self.recording.scan_at(t_s)
+        if found is None:
+            return None
+        t_rec, msg = found
+        ranges = np.asarray(msg["ranges"], dtype=np.float32)
+        hit = np.asarray(msg["intensities"], dtype=np.float32) > 0 if msg["intensities"] else ranges > 0
+        span = float(msg["end_angle"]) - float(msg["start_angle"])
+        step = span / (ranges.size - 1) if ranges.size > 1 and span > 0 else 2.0 * math.pi
+        return LaserScan(t_s=now_s - max(0.0, t_s - t_rec), angle_min_rad=float(msg["start_angle"]),
+                         angle_step_rad=step, ranges_m=np.where(hit, ranges, np.nan),
+                         range_min_m=0.0, range_max_m=math.inf)
 
     def close(self) -> None:
         """Nothing to release."""

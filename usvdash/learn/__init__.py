@@ -1,0 +1,1 @@
+"""Trackers learned here, in torch (optional extra: torch)."""

@@ -122,14 +122,20 @@ def write_sequence(seq_dir: Path, settings: SimSettings, seed: int, frames: int,
 
 
 def synth(out: Path, base: SimSettings, sequences: int, frames: int, seed: int,
-          progress: Callable[[int], object] | None = None) -> list[str]:
-    """Write ``sequences`` sequences of ``frames`` frames, cycling through CONDITIONS."""
+          progress: Callable[[int], object] | None = None, patch: dict[str, Any] | None = None) -> list[str]:
+    """Write ``sequences`` sequences of ``frames`` frames, cycling through CONDITIONS.
+
+    ``patch`` (settings, e.g. ``{"sea": {"state": "rough"}}``) is merged over each condition's, so
+    a training set can fix the sea state, visibility or distractors while the rest still varies.
+    """
     names = []
     out.mkdir(parents=True, exist_ok=True)
     conds = list(CONDITIONS)
     for i in range(sequences):
         cond = conds[i % len(conds)]
         settings, chase = CONDITIONS[cond](base)
+        if patch:
+            settings = SimSettings.model_validate(merge_patch(settings.model_dump(), patch))
         seq_seed = seed * 10007 + i
         hull, cabin = TARGET_LOOKS[int(np.random.default_rng(seq_seed).integers(len(TARGET_LOOKS)))]
         settings = settings.model_copy(update={"target": settings.target.model_copy(

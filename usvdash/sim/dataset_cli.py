@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
@@ -23,6 +24,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="data-set seed: same seed, same bytes")
     p.add_argument("--width", type=int, help="image width (default: sim.camera.width_px)")
     p.add_argument("--height", type=int, help="image height (default: sim.camera.height_px)")
+    p.add_argument("--sea", choices=["calm", "moderate", "rough"], help="sea state of every sequence "
+                   "(default: each condition's own)")
+    p.add_argument("--visibility", choices=["clear", "haze", "fog", "dust"],
+                   help="visibility of every sequence (default: each condition's own)")
+    p.add_argument("--distractors", type=int, help="distractor boats in every sequence, 0..10 "
+                   "(default: each condition's own)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,7 +42,17 @@ def run(args: argparse.Namespace) -> int:
     check_resolution(args.width, args.height)
     base = world_settings(load_settings(args.config).sim,
                           argparse.Namespace(width=args.width, height=args.height))
+    patch: dict[str, Any] = {}
+    if getattr(args, "sea", None):
+        patch["sea"] = {"state": args.sea, "gain": None, "period_s": None}
+    if getattr(args, "visibility", None):
+        patch["visibility"] = {"kind": args.visibility, "visibility_m": None}
+    if getattr(args, "distractors", None) is not None:
+        if not 0 <= args.distractors <= 10:
+            raise ConfigError(f"--distractors must be in 0..10, got {args.distractors}")
+        patch["target"] = {"distractors": args.distractors}
     with tqdm(total=args.sequences, desc="dataset synth", unit="seq") as bar:
-        names = synth(Path(args.out), base, args.sequences, args.frames, args.seed, lambda i: bar.update(1))
+        names = synth(Path(args.out), base, args.sequences, args.frames, args.seed, lambda i: bar.update(1),
+                      patch=patch or None)
     print(f"wrote {len(names)} sequences x {args.frames} frames to {args.out}")
     return 0

@@ -51,7 +51,8 @@ def crops(sequences_dir: Path) -> list[tuple[np.ndarray, np.ndarray]]:
         pad = 0.5 * (w + h)
         s_z = float(np.sqrt((w + pad) * (h + pad)))
         mean = first.reshape(-1, 3).mean(axis=0)
-        out.append((crop(first, center, round(s_z), 127, mean), crop(second, center, round(s_z * 255 / 127), 255, mean)))
+        z = crop(first, center, round(s_z), 127, mean)
+        out.append((z, crop(second, center, round(s_z * 255 / 127), 255, mean)))
     return out
 
 
@@ -110,9 +111,10 @@ def test_export_round_trip_torch_vs_onnxruntime(crops: list, tmp_path: Path) -> 
     outs = (tmp_path / "b.onnx", tmp_path / "h.onnx")
     export_onnx(model, ORIGINAL, outs)
     for new, old in zip(outs, ORIGINAL, strict=True):
-        a, b = onnx.load(str(new)).graph, onnx.load(str(old)).graph
-        assert [(i.name, i.type) for i in a.input] == [(i.name, i.type) for i in b.input]
-        assert [(o.name, o.type) for o in a.output] == [(o.name, o.type) for o in b.output]
+        g_new, g_old = onnx.load(str(new)).graph, onnx.load(str(old)).graph
+        assert [(i.name, i.type) for i in g_new.input] == [(i.name, i.type) for i in g_old.input]
+        assert [(o.name, o.type) for o in g_new.output] == [(o.name, o.type) for o in g_old.output]
+        assert [n.op_type for n in g_new.node] == [n.op_type for n in g_old.node]
     for z, x in crops:
         ref, got = onnx_maps(outs, z, x), torch_maps(model, z, x)
         for name, a, b in zip(("template", "search", "cls", "loc"), got, ref, strict=True):

@@ -1,4 +1,4 @@
-"""Fine-tuning NanoTrack v2 on maritime pairs with the loss NanoTrack trains with.
+"""``usvdash train nanotrack``: NanoTrack v2 fine-tuned from the published weights, with its own loss.
 
 Labels on the 16 x 16 score grid (points ``p = stride (i - 8)`` crop pixels from the search-crop
 centre, the tracker's own decode), after SiamBAN / NanoTrack's ellipse assignment, for a target
@@ -6,198 +6,193 @@ centre, the tracker's own decode), after SiamBAN / NanoTrack's ellipse assignmen
 
 - positive where ``((px - cx) / (w/4))^2 + ((py - cy) / (h/4))^2 < 1`` (the nearest point when
   no point falls inside: small targets keep one positive),
-- negative where ``((px - cx) / (w/2))^2 + ((py - cy) / (h/2))^2 > 1``, ignored in between;
-  negative pairs (template of another sequence) have every point negative.
+- negative where ``((px - cx) / (w/2))^2 + ((py - cy) / (h/2))^2 > 1``, ignored in between.
 
 Loss ``L = w_cls L_cls + w_loc L_loc``: ``L_cls = (NLL_pos + NLL_neg) / 2`` on the 2-way log-softmax
 (pysot's ``select_cross_entropy_loss``); ``L_loc`` is the IoU loss ``-log((I + 1) / (U + 1))`` of the
 predicted distances ``(l, t, r, b)`` against ``(px - x1, py - y1, x2 - px, y2 - py)`` at the positive
-points (SiamBAN's ``IOULoss``). AdamW with a low learning rate; the backbone's first
-``freeze_blocks`` blocks keep the published weights.
+points (SiamBAN's ``IOULoss``). The first ``freeze_blocks`` backbone blocks keep the published
+weights; the rest trains with AdamW at a low learning rate (``--lr 3e-5``).
+
+The export writes the weights into copies of the published graphs (``nanotrack_torch.export_onnx``):
+``nanotrack_sea_backbone.onnx`` and ``nanotrack_sea_head.onnx``, which tracker ``nanotrack`` runs
+with ``model: nanotrack-sea``.
 """
 
 from __future__ import annotations
 
-import math
-import time
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from torch.nn import functional as F  # noqa: N812
 
-from usvdash.learn.nanotrack_torch import SCORE_SIZE, SEARCH_PX, STRIDE_PX, NanoTrackV2
-from usvdash.learn.pairs import Pair, PairConfig, PairSampler
+from usvdash.errors import ConfigError
+from usvdash.learn.nanotrack_torch import SCORE_SIZE, SEARCH_PX, STRIDE_PX, NanoTrackV2, export_onnx, from_onnx
+from usvdash.learn.pairs import PairConfig
+
+SEA_FILES = ("nanotrack_sea_backbone.onnx", "nanotrack_sea_head.onnx")
+"""The exported pair's file names (the model registry's names for ``model: nanotrack-sea``)."""
+_V2_FILES = ("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx")
 
 
 @dataclass(frozen=True)
-class FinetuneConfig:
-    """How a NanoTrack v2 is fine-tuned (pairs, optimiser, loss weights, frozen layers)."""
+class NanoTrackTrainParams:
+    """``--param`` settings of ``usvdash train nanotrack``."""
 
-    pairs: int = 2048
-    """Training pairs drawn in all (a few thousand at most on a CPU)."""
-    batch: int = 16
-    lr: float = 3e-5
-    weight_decay: float = 1e-4
     freeze_blocks: int = 4
     """Backbone blocks ``features.0`` .. ``features.{n-1}`` stay frozen (0: train everything)."""
-    neg_fraction: float = 0.1
-    """Share of pairs whose template is swapped for another sequence's (all points negative)."""
     cls_weight: float = 1.0
     loc_weight: float = 1.0
-    seed: int = 0
-    threads: int = 1
-    pair: PairConfig = PairConfig(shift_px=48.0)
-    """The pair sampler's geometry and augmentation (``usvdash.learn.pairs``)."""
+    shift_px: float = 48.0
+    """Search-crop centre jitter (crop pixels): NanoTrack searches a 255 crop, so wider than SiamFC's."""
+    scale_jitter: float = 0.15
+    stretch: float = 0.05
+    """Per-axis aspect jitter of both crops, ``exp(U(-s, s))``: keeps the box regression from taking on
+    the training boxes' aspect ratios (the synthetic boats are wide; UAV views of boats are not)."""
+    max_gap_frames: int = 100
 
     def __post_init__(self) -> None:
-        if isinstance(self.pair, dict):
-            object.__setattr__(self, "pair", PairConfig(**self.pair))
-        if self.pairs < 1 or self.batch < 1 or self.threads < 1:
-            raise ValueError(f"pairs, batch and threads must be >= 1, got {self.pairs}, {self.batch}, {self.threads}")
-        if not 0.0 < self.lr <= 1e-2:
-            raise ValueError(f"lr must be in (0, 0.01], got {self.lr}")
         if not 0 <= self.freeze_blocks <= 9:
-            raise ValueError(f"freeze_blocks must be in 0..9, got {self.freeze_blocks}")
-        if not 0.0 <= self.neg_fraction < 1.0:
-            raise ValueError(f"neg_fraction must be in [0, 1), got {self.neg_fraction}")
-
-    def as_dict(self) -> dict[str, object]:
-        return asdict(self)
+            raise ConfigError(f"freeze_blocks must be in 0..9, got {self.freeze_blocks}")
+        if self.cls_weight < 0 or self.loc_weight < 0:
+            raise ConfigError(f"cls_weight and loc_weight must be >= 0, got {self.cls_weight}, {self.loc_weight}")
 
 
-def grid_points() -> np.ndarray:
+def train_params(params: Mapping[str, Any]) -> NanoTrackTrainParams:
+    known = {f.name for f in fields(NanoTrackTrainParams)}
+    unknown = sorted(set(params) - known)
+    if unknown:
+        raise ConfigError(f"nanotrack --param {', '.join(unknown)} unknown; choose from: {', '.join(sorted(known))}")
+    return NanoTrackTrainParams(**params)
+
+
+def grid_points() -> torch.Tensor:
     """``2 x S x S`` point coordinates (crop pixels from the search-crop centre), as the tracker decodes."""
-    offsets = STRIDE_PX * (np.arange(SCORE_SIZE) - SCORE_SIZE // 2)
-    px, py = np.meshgrid(offsets, offsets)
-    return np.stack([px, py]).astype(np.float32)
+    offsets = STRIDE_PX * (torch.arange(SCORE_SIZE, dtype=torch.float32) - SCORE_SIZE // 2)
+    py, px = torch.meshgrid(offsets, offsets, indexing="ij")
+    return torch.stack([px, py])
 
 
-def targets(box_x: np.ndarray, negative: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """(labels ``S x S``: 1 positive, 0 negative, -1 ignored; ltrb targets ``4 x S x S``) for one pair.
+def targets(box_x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(labels ``B x S x S``: 1 positive, 0 negative, -1 ignored; ltrb targets ``B x 4 x S x S``).
 
-    ``box_x`` is ``(cx, cy, w, h)`` in search-crop pixels (crop origin top-left, as ``Pair.box_x``).
+    ``box_x`` is ``B x 4`` ``(cx, cy, w, h)`` in search-crop pixels (origin top-left, as ``Pair.box_x``).
     """
-    points = grid_points()
+    px, py = grid_points().to(box_x)[:, None]  # 1 x S x S each
     half = (SEARCH_PX - 1) / 2.0
-    cx, cy, w, h = float(box_x[0]) - half, float(box_x[1]) - half, float(box_x[2]), float(box_x[3])
-    px, py = points
-    ltrb = np.stack([px - (cx - w / 2), py - (cy - h / 2), (cx + w / 2) - px, (cy + h / 2) - py])
-    labels = np.full((SCORE_SIZE, SCORE_SIZE), -1, dtype=np.int64)
-    if negative:
-        labels[:] = 0
-        return labels, ltrb.astype(np.float32)
-    inner = np.square((px - cx) / (w / 4)) + np.square((py - cy) / (h / 4))
-    outer = np.square((px - cx) / (w / 2)) + np.square((py - cy) / (h / 2))
+    cx, cy = box_x[:, 0, None, None] - half, box_x[:, 1, None, None] - half
+    w, h = box_x[:, 2, None, None], box_x[:, 3, None, None]
+    ltrb = torch.stack([px - (cx - w / 2), py - (cy - h / 2), (cx + w / 2) - px, (cy + h / 2) - py], dim=1)
+    inner = ((px - cx) / (w / 4)) ** 2 + ((py - cy) / (h / 4)) ** 2
+    outer = ((px - cx) / (w / 2)) ** 2 + ((py - cy) / (h / 2)) ** 2
+    labels = torch.full(inner.shape, -1, dtype=torch.long, device=box_x.device)
     labels[outer > 1] = 0
     pos = inner < 1
-    if not pos.any():
-        pos = np.zeros_like(pos)
-        pos[np.unravel_index(int(np.argmin(inner)), pos.shape)] = True
+    nearest = F.one_hot(inner.flatten(1).argmin(1), inner[0].numel()).reshape(inner.shape).bool()
+    pos |= nearest & ~pos.flatten(1).any(1)[:, None, None]
     labels[pos] = 1
-    return labels, ltrb.astype(np.float32)
+    return labels, ltrb
 
 
-@dataclass(frozen=True)
-class Batch:
-    """Tensors of one step: crops ``B x 3 x N x N`` (BGR 0..255), labels ``B x S x S``, ltrb ``B x 4 x S x S``."""
-
-    z: torch.Tensor
-    x: torch.Tensor
-    labels: torch.Tensor
-    ltrb: torch.Tensor
-
-
-def make_batch(pairs: Sequence[Pair], rng: np.random.Generator, neg_fraction: float) -> Batch:
-    """Stack pairs; with probability ``neg_fraction`` a pair takes a template of another sequence."""
-    zs, xs, labels, ltrbs = [], [], [], []
-    for pair in pairs:
-        z = pair.z
-        others = [p for p in pairs if p.sequence != pair.sequence]
-        negative = bool(others) and rng.random() < neg_fraction
-        if negative:
-            z = others[int(rng.integers(len(others)))].z
-        lab, ltrb = targets(pair.box_x, negative)
-        zs.append(z)
-        xs.append(pair.x)
-        labels.append(lab)
-        ltrbs.append(ltrb)
-
-    def crops(items: list[np.ndarray]) -> torch.Tensor:
-        return torch.from_numpy(np.stack(items).transpose(0, 3, 1, 2).astype(np.float32))
-
-    return Batch(crops(zs), crops(xs), torch.from_numpy(np.stack(labels)), torch.from_numpy(np.stack(ltrbs)))
-
-
-def loss_terms(cls: torch.Tensor, loc: torch.Tensor, batch: Batch) -> tuple[torch.Tensor, torch.Tensor]:
+def loss_terms(cls: torch.Tensor, loc: torch.Tensor, box_x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(classification loss, IoU loss) for head outputs ``cls B x 2 x S x S`` and ``loc B x 4 x S x S``."""
-    logp = F.log_softmax(cls, dim=1)
-    labels = batch.labels
-    nll = -logp.gather(1, labels.clamp(min=0)[:, None]).squeeze(1)
+    labels, ltrb = targets(box_x)
+    nll = -F.log_softmax(cls, dim=1).gather(1, labels.clamp(min=0)[:, None]).squeeze(1)
     pos, neg = labels == 1, labels == 0
-    cls_loss = 0.5 * (nll[pos].mean() if pos.any() else nll.sum() * 0) + 0.5 * nll[neg].mean()
-    if not pos.any():
-        return cls_loss, loc.sum() * 0
+    cls_loss = 0.5 * nll[pos].mean() + 0.5 * nll[neg].mean()
     p = loc.permute(0, 2, 3, 1)[pos]  # P x 4
-    t = batch.ltrb.permute(0, 2, 3, 1)[pos]
+    t = ltrb.permute(0, 2, 3, 1)[pos]
     area_p = (p[:, 0] + p[:, 2]) * (p[:, 1] + p[:, 3])
     area_t = (t[:, 0] + t[:, 2]) * (t[:, 1] + t[:, 3])
-    w_i = torch.minimum(p[:, 0], t[:, 0]) + torch.minimum(p[:, 2], t[:, 2])
-    h_i = torch.minimum(p[:, 1], t[:, 1]) + torch.minimum(p[:, 3], t[:, 3])
-    inter = w_i.clamp(min=0) * h_i.clamp(min=0)
-    union = area_p + area_t - inter
-    return cls_loss, (-torch.log((inter + 1.0) / (union + 1.0))).mean()
+    w_i = (torch.minimum(p[:, 0], t[:, 0]) + torch.minimum(p[:, 2], t[:, 2])).clamp(min=0)
+    h_i = (torch.minimum(p[:, 1], t[:, 1]) + torch.minimum(p[:, 3], t[:, 3])).clamp(min=0)
+    inter = w_i * h_i
+    return cls_loss, (-torch.log((inter + 1.0) / (area_p + area_t - inter + 1.0))).mean()
 
 
-def trainable(model: NanoTrackV2, freeze_blocks: int) -> list[torch.nn.Parameter]:
-    """Freeze the first ``freeze_blocks`` backbone blocks; the rest (and the head) train."""
-    params = []
+def freeze(model: NanoTrackV2, blocks: int) -> None:
+    """The first ``blocks`` backbone blocks stop training; the rest, and the head, train."""
     for i, block in enumerate(model.backbone.features):
         for param in block.parameters():
-            param.requires_grad_(i >= freeze_blocks)
-            if i >= freeze_blocks:
-                params.append(param)
-    params += list(model.head.parameters())
-    return params
+            param.requires_grad_(i >= blocks)
 
 
-@dataclass(frozen=True)
-class StepLog:
-    """One optimiser step: the loss terms and the pairs seen so far."""
+class _TorchNets:
+    """NanoTrack3's network interface (``set_template``, ``search``) on the in-memory torch model."""
 
-    step: int
-    pairs: int
-    loss: float
-    cls_loss: float
-    loc_loss: float
-    wall_s: float
+    def __init__(self, model: NanoTrackV2) -> None:
+        self.model = model
+        self.template: torch.Tensor | None = None
+
+    def _run(self, blob: np.ndarray) -> torch.Tensor:
+        device = next(self.model.parameters()).device
+        return self.model.backbone(torch.from_numpy(np.ascontiguousarray(blob)).to(device))
+
+    def set_template(self, z_crop: np.ndarray) -> None:
+        with torch.no_grad():
+            self.template = self._run(z_crop)
+
+    def search(self, x_crop: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        assert self.template is not None, "set_template() comes first"
+        with torch.no_grad():
+            cls, loc = self.model.head(self.template, self._run(x_crop))
+        return cls[0].cpu().numpy(), loc[0].cpu().numpy()
 
 
-def finetune(model: NanoTrackV2, sampler: PairSampler, cfg: FinetuneConfig,
-             on_step: Callable[[StepLog], None] | None = None) -> list[StepLog]:
-    """Fine-tune ``model`` in place on ``cfg.pairs`` pairs from ``sampler``; returns the step log."""
-    torch.manual_seed(cfg.seed)
-    torch.set_num_threads(cfg.threads)
-    rng = np.random.default_rng([cfg.seed, 1])
-    opt = torch.optim.AdamW(trainable(model, cfg.freeze_blocks), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    steps = math.ceil(cfg.pairs / cfg.batch)
-    model.train()
-    log: list[StepLog] = []
-    start = time.perf_counter()
-    for step in range(steps):
-        n = min(cfg.batch, cfg.pairs - step * cfg.batch)
-        batch = make_batch([sampler.pair(0, step * cfg.batch + k) for k in range(n)], rng, cfg.neg_fraction)
-        cls, loc = model(batch.z, batch.x)
-        cls_loss, loc_loss = loss_terms(cls, loc, batch)
-        loss = cfg.cls_weight * cls_loss + cfg.loc_weight * loc_loss
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        entry = StepLog(step, step * cfg.batch + n, loss.item(), cls_loss.item(), loc_loss.item(),
-                        time.perf_counter() - start)
-        log.append(entry)
-        if on_step:
-            on_step(entry)
-    model.eval()
-    return log
+class NanoTrackTrainable:
+    """``usvdash train nanotrack``: fine-tunes the published NanoTrack v2 (see the module docstring)."""
+
+    name = "nanotrack"
+    tracker = "nanotrack-sea"
+
+    def __init__(self) -> None:
+        self._weights = (1.0, 1.0)
+
+    def pair_config(self, params: Mapping[str, Any]) -> PairConfig:
+        p = train_params(params)
+        return PairConfig(shift_px=p.shift_px, scale_jitter=p.scale_jitter, stretch=p.stretch,
+                          max_gap_frames=p.max_gap_frames)
+
+    def build(self, params: Mapping[str, Any]) -> NanoTrackV2:
+        from usvdash.pipeline.trackers.models import model_path
+
+        p = train_params(params)
+        model = from_onnx(*(model_path(f) for f in _V2_FILES))
+        freeze(model, p.freeze_blocks)
+        self._weights = (p.cls_weight, p.loc_weight)
+        return model
+
+    def optimizer(self, model: Any, lr: float, weight_decay: float) -> torch.optim.Optimizer:
+        """AdamW on the unfrozen parameters: one step size for layers whose gradients differ 1000-fold."""
+        return torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=lr,
+                                 weight_decay=weight_decay)
+
+    def loss(self, model: Any, batch: Mapping[str, Any]) -> torch.Tensor:
+        cls, loc = model(batch["z"], batch["x"])
+        cls_loss, loc_loss = loss_terms(cls, loc, batch["box_x"])
+        return self._weights[0] * cls_loss + self._weights[1] * loc_loss
+
+    def export(self, model: Any, out_dir: Path) -> list[Path]:
+        from usvdash.pipeline.trackers.models import model_path
+
+        outs = (out_dir / SEA_FILES[0], out_dir / SEA_FILES[1])
+        export_onnx(model.cpu(), (model_path(_V2_FILES[0]), model_path(_V2_FILES[1])), outs)
+        return list(outs)
+
+    def tracker_factory(self, model: Any) -> Callable[[], Any]:
+        from usvdash.pipeline.trackers.nanotrack3 import NanoTrack3, NanoTrack3Params
+
+        def make() -> Any:
+            tracker = NanoTrack3(NanoTrack3Params(score_size=16, engine="opencv"), files=_V2_FILES)
+            tracker._nets = _TorchNets(model)  # type: ignore[assignment]  # same pipeline, torch nets
+            return tracker
+
+        return make
+
+
+def trainable() -> NanoTrackTrainable:
+    return NanoTrackTrainable()

@@ -73,9 +73,9 @@ BUILTIN: dict[str, PluginSpec] = {
         needs=("torch", _LEARN + "siamfc"),
     ),
     "nanotrack": PluginSpec(
-        _LEARN + "nanotrack", "trainable",
-        "NanoTrack fine-tuned for the sea (from the published weights)",
-        needs=("torch", _LEARN + "nanotrack"),
+        _LEARN + "nanotrack_finetune", "trainable",
+        "NanoTrack v2 fine-tuned for the sea from the published weights; runs as tracker 'nanotrack-sea'",
+        needs=("torch", _LEARN + "nanotrack_finetune"),
     ),
 }
 

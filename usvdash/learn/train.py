@@ -212,7 +212,9 @@ def train(cfg: TrainConfig, *, resume: bool = False, progress: bool = True) -> d
     model = trainable.build(cfg.params).to(device)
     if cfg.device == "cpu":
         model = model.to(memory_format=torch.channels_last)
-    opt = torch.optim.SGD(model.parameters(), lr=cfg.lr, momentum=0.9, weight_decay=cfg.weight_decay)
+    make_opt = getattr(trainable, "optimizer", None)  # a fine-tuned model may bring its own (AdamW)
+    opt = (make_opt(model, cfg.lr, cfg.weight_decay) if make_opt else
+           torch.optim.SGD(model.parameters(), lr=cfg.lr, momentum=0.9, weight_decay=cfg.weight_decay))
     history: dict[str, Any] = {"config": _config_doc(cfg), "epochs": [], "step_loss": []}
     start_epoch = 0
     ckpt_dir = cfg.out / "checkpoints"

@@ -60,10 +60,15 @@ def test_packaged_manifest_matches_the_files() -> None:
 
 @pytest.mark.models
 def test_registry_matches_the_shared_files() -> None:
+    from usvdash.models import PACKAGED_DIR
+
     for spec in models.MODEL_FILES.values():
-        assert spec.url.startswith("https://") and spec.licence in ("Apache-2.0", "MIT")
+        assert spec.licence in ("Apache-2.0", "MIT") and models.status(spec.name) is None
+        if not spec.url:  # made here, ships only in the package (nanotrack-sea)
+            assert (PACKAGED_DIR / spec.name).is_file()
+            continue
+        assert spec.url.startswith("https://")
         assert models.sha256_of(SHARED / spec.name) in spec.sha256
-        assert models.status(spec.name) is None
 
 
 @pytest.fixture()

@@ -14,11 +14,12 @@ from usvdash.errors import ConfigError, ModelFileCorrupt, ModelFileMissing, Unkn
 from usvdash.pipeline.trackers import available, make_tracker
 from usvdash.pipeline.trackers.registry import BUILTIN, describe
 
-NAMES = ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "fusion", "oracle"]
+NAMES = ["mil", "kcf", "csrt", "nanotrack", "nanotrack-sea", "vittrack", "nanotrack3", "lightfc", "fusion", "oracle"]
 PARAMS_CLASSES = {
     "mil": "MilParams", "kcf": "KcfParams", "csrt": "CsrtParams", "nanotrack": "NanoTrackParams",
     "vittrack": "VitTrackParams", "nanotrack3": "NanoTrack3Params", "lightfc": "LightFcParams",
     "fusion": "FusionParams",
+    "nanotrack-sea": "NanoTrackSeaParams",
     "oracle": "OracleParams",
 }
 

@@ -2,7 +2,7 @@
 
 A file is looked for, in this order, in ``$USVDASH_MODEL_DIR`` (when set), the user cache
 ``$XDG_CACHE_HOME/usvdash/models`` (``~/.cache/usvdash/models``), and the files shipped inside the
-package (``usvdash/models``: NanoTrack v2 and VitTrack); the first copy found decides (it must match
+package (``usvdash/models``: NanoTrack v2, its sea fine-tune and VitTrack); the first copy found decides (it must match
 its sha256, else it is reported as corrupt).
 ``usvdash serve``, ``make serve`` and the tests all use this order. Files are fetched only by
 ``usvdash models fetch`` into the first writable folder of the two (urllib, written to a ``.part``
@@ -29,7 +29,9 @@ _LIGHTFC = "https://raw.githubusercontent.com/EDOGing/LightFC_Deploy/f57c00f8/Li
 
 @dataclass(frozen=True)
 class ModelFile:
-    """One model file: cached under ``name``, fetched from ``url``; any of ``sha256`` is accepted."""
+    """One model file: cached under ``name``, fetched from ``url``; any of ``sha256`` is accepted.
+
+    ``url`` is empty for a file made here that ships only inside the package (nothing to fetch)."""
 
     name: str
     description: str
@@ -51,6 +53,16 @@ MODEL_FILES: dict[str, ModelFile] = {
             "nanotrack_v2_head.onnx", "NanoTrack v2 neck+head (cv2.TrackerNano)",
             f"{_SIAMTRACKERS}/nanotrackv2/nanotrack_head_sim.onnx",
             ("0d8c0637be849f092cc7236cae02e55c8b9455ebe37ba50601d6115db4247cd9",), 726198, "Apache-2.0",
+        ),
+        ModelFile(
+            # Made here (usvdash train nanotrack): v2's graph, weights fine-tuned on maritime pairs;
+            # Apache-2.0 as its origin, model card nanotrack_sea_backbone.json beside it.
+            "nanotrack_sea_backbone.onnx", "NanoTrack v2 backbone fine-tuned for the sea (nanotrack-sea)", "",
+            ("a656586c7d6bdcab5a8eaf1b2b6989ddf40b40cea7540967c3b8d28ea4991b21",), 1056858, "Apache-2.0",
+        ),
+        ModelFile(
+            "nanotrack_sea_head.onnx", "NanoTrack v2 neck+head fine-tuned for the sea (nanotrack-sea)", "",
+            ("6ee43e3cbd5c896131ac71662aa80095d93467d8b63a9050f026d0f0e9a10a56",), 726207, "Apache-2.0",
         ),
         ModelFile(
             "nanotrack_v3_backbone.onnx", "NanoTrack v3 backbone, 96 channels (nanotrack3)",
@@ -185,6 +197,9 @@ def fetch(
     found, _ = locate(name)
     if not force and found is not None:
         return found
+    if not spec.url:
+        raise ModelFileMissing(f"model file {name} ships inside the usvdash package and has no download "
+                               f"address; reinstall usvdash to restore it")
     path = model_dir() / name
     path.parent.mkdir(parents=True, exist_ok=True)
     part = path.with_name(path.name + ".part")

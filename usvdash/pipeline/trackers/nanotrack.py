@@ -17,6 +17,9 @@ from usvdash.pipeline.trackers.opencv_classic import OpenCvTracker
 
 BACKBONE = "nanotrack_v2_backbone.onnx"
 HEAD = "nanotrack_v2_head.onnx"
+SEA_BACKBONE = "nanotrack_sea_backbone.onnx"
+SEA_HEAD = "nanotrack_sea_head.onnx"
+"""NanoTrack v2 fine-tuned here on maritime pairs (``usvdash train nanotrack``; model card beside it)."""
 
 
 @dataclass(frozen=True)
@@ -37,15 +40,32 @@ class NanoTrackParams:
             raise ValueError(f"engine must be 'opencv' or 'onnxruntime', got {self.engine!r}")
 
 
+@dataclass(frozen=True)
+class NanoTrackSeaParams(NanoTrackParams):
+    """As NanoTrackParams, but on onnxruntime by default: the pipeline the sea weights were
+    fine-tuned and validated through (with cv2.TrackerNano's decode one held-out sequence fell
+    by 27 AUC, docs/learning.md)."""
+
+    engine: Literal["opencv", "onnxruntime"] = "onnxruntime"
+
+
 def make_nanotrack(**params: Any) -> Any:
     """NanoTrack v2 (cv2.TrackerNano, or onnxruntime with engine='onnxruntime'); params: NanoTrackParams."""
-    p = build_params(NanoTrackParams, params, "nanotrack")
+    return _build(build_params(NanoTrackParams, params, "nanotrack"), (BACKBONE, HEAD), "nanotrack")
+
+
+def make_nanotrack_sea(**params: Any) -> Any:
+    """NanoTrack v2 with the weights fine-tuned for the sea, on onnxruntime; params: NanoTrackSeaParams."""
+    return _build(build_params(NanoTrackSeaParams, params, "nanotrack-sea"), (SEA_BACKBONE, SEA_HEAD), "nanotrack-sea")
+
+
+def _build(p: NanoTrackParams, files: tuple[str, str], name: str) -> Any:
     if p.engine == "onnxruntime":
         from usvdash.pipeline.trackers.nanotrack3 import NanoTrack3, NanoTrack3Params
 
-        return NanoTrack3(NanoTrack3Params(score_size=16), files=(BACKBONE, HEAD))
+        return NanoTrack3(NanoTrack3Params(score_size=16), files=files)
     cv_params = cv2.TrackerNano.Params()
-    cv_params.backbone = str(model_path(BACKBONE))
-    cv_params.neckhead = str(model_path(HEAD))
+    cv_params.backbone = str(model_path(files[0]))
+    cv_params.neckhead = str(model_path(files[1]))
     cv_params.backend, cv_params.target = p.backend, p.target
-    return OpenCvTracker("nanotrack", cv2.TrackerNano.create, cv_params, has_score=True)
+    return OpenCvTracker(name, cv2.TrackerNano.create, cv_params, has_score=True)

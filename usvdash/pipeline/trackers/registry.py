@@ -39,6 +39,12 @@ BUILTIN: dict[str, PluginSpec] = {
         params=_FAMILY + "nanotrack:NanoTrackParams",
         needs=("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx"),
     ),
+    "nanotrack-sea": PluginSpec(
+        _FAMILY + "nanotrack", "make_nanotrack_sea",
+        "NanoTrack v2 fine-tuned here for the sea (usvdash train nanotrack), on onnxruntime; same speed",
+        params=_FAMILY + "nanotrack:NanoTrackSeaParams",
+        needs=("nanotrack_sea_backbone.onnx", "nanotrack_sea_head.onnx"),
+    ),
     "vittrack": PluginSpec(
         _FAMILY + "vittrack", "make_vittrack",
         "VitTrack (cv2.TrackerVit): vision transformer; its score drops on loss",

@@ -21,8 +21,10 @@ $(VENV)/.installed: $(INSTALL_DEPS) | $(BIN)/activate
 	$(BIN)/pip install -q -e .
 	touch $@
 
+# torch pinned first (the CPU build CI and the dev machines have), then the dev and train extras (usvdash train).
 $(VENV)/.installed-dev: $(INSTALL_DEPS) | $(BIN)/activate
-	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e '.[dev,train]'
 	touch $@ $(VENV)/.installed
 
 install: $(VENV)/.installed

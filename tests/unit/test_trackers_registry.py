@@ -14,10 +14,11 @@ from usvdash.errors import ConfigError, ModelFileCorrupt, ModelFileMissing, Unkn
 from usvdash.pipeline.trackers import available, make_tracker
 from usvdash.pipeline.trackers.registry import BUILTIN, describe
 
-NAMES = ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "fusion", "oracle"]
+NAMES = ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "siamfc", "fusion", "oracle"]
 PARAMS_CLASSES = {
     "mil": "MilParams", "kcf": "KcfParams", "csrt": "CsrtParams", "nanotrack": "NanoTrackParams",
     "vittrack": "VitTrackParams", "nanotrack3": "NanoTrack3Params", "lightfc": "LightFcParams",
+    "siamfc": "SiamFcParams",
     "fusion": "FusionParams",
     "oracle": "OracleParams",
 }

@@ -76,6 +76,24 @@ def condition_tables(evaluation: Evaluation) -> str:
     return "\n\n".join(parts)
 
 
+def learned_table(evaluation: Evaluation) -> str:
+    """Trained on / validated on for the learned trackers (their model cards), with a warning when
+    a scored sequence was one of its training sequences."""
+    from usvdash.learn.card import learned_models
+
+    cards = learned_models([t.name for t in _ranked(evaluation)])
+    if not cards:
+        return ""
+    lines = ["| Tracker | trained on | validated on | card val. AUC | scored sequences it trained on |",
+             "|---|---|---|---|---|"]
+    for name, card in cards.items():
+        seen = sorted(set(evaluation.sequences) & card.train_sequences)
+        auc = "-" if card.val_auc is None else f"{card.val_auc:.1f}"
+        lines.append(f"| {name} | {card.trained_on} | {card.validated_on} | {auc} | "
+                     f"{', '.join(seen) if seen else 'none'} |")
+    return "\n".join(lines)
+
+
 def write_report(evaluation: Evaluation, out_dir: Path, failures: Mapping[str, list[str]] | None = None,
                  title: str = "Tracker benchmark") -> dict[str, Path]:
     """Write every report file into ``out_dir``; returns their paths by name."""
@@ -110,6 +128,9 @@ def write_report(evaluation: Evaluation, out_dir: Path, failures: Mapping[str, l
           f"absent-frame rule: `{evaluation.absent}`.", "", markdown_table(evaluation), ""]
     if conditions:
         md += ["## By condition", "", conditions, ""]
+    learned = learned_table(evaluation)
+    if learned:
+        md += ["## Learned models", "", learned, ""]
     md += ["## Plots", ""] + [f"![{k}]({k}.png)" for k in PLOTS] + [""]
     if notes:
         md += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]

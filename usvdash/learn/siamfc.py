@@ -42,12 +42,17 @@ class SiamFcModelParams:
     shift_px: float = 24.0
     scale_jitter: float = 0.15
     max_gap_frames: int = 100
+    instance_px: int = 255
+    """Search crop side in training (the tracker always uses 255). The net is fully convolutional:
+    191 gives a 9 x 9 map (targets up to 32 px off-centre) at ~0.56 of the cost, for CPU runs."""
 
     def __post_init__(self) -> None:
         if not 0.05 <= self.width <= 4.0:
             raise ConfigError(f"--param width must be in 0.05..4, got {self.width}")
         if self.radius_px <= 0:
             raise ConfigError(f"--param radius_px must be > 0, got {self.radius_px}")
+        if self.instance_px < 127 + 2 * TOTAL_STRIDE or (self.instance_px - 127) % TOTAL_STRIDE:
+            raise ConfigError(f"--param instance_px must be 127 + 8 k (k >= 2), got {self.instance_px}")
 
 
 def model_params(params: Mapping[str, Any]) -> SiamFcModelParams:
@@ -127,7 +132,8 @@ class SiamFcTrainable:
 
     def pair_config(self, params: Mapping[str, Any]) -> PairConfig:
         p = model_params(params)
-        return PairConfig(shift_px=p.shift_px, scale_jitter=p.scale_jitter, max_gap_frames=p.max_gap_frames)
+        return PairConfig(instance_px=p.instance_px, shift_px=p.shift_px, scale_jitter=p.scale_jitter,
+                          max_gap_frames=p.max_gap_frames)
 
     def build(self, params: Mapping[str, Any]) -> SiamFcNet:
         p = model_params(params)

@@ -58,9 +58,13 @@ def _params(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def torch_installed() -> bool:
+    return importlib.util.find_spec("torch") is not None
+
+
 def run(args: argparse.Namespace) -> int:
     TRAINABLE.spec(args.model)  # unknown names list the choices before anything heavy
-    if importlib.util.find_spec("torch") is None:
+    if not torch_installed():
         raise ConfigError(f"training needs torch, which is not installed: {TORCH_HINT}")
     reason = TRAINABLE.available()[args.model]
     if reason:

@@ -88,6 +88,13 @@ MODEL_FILES: dict[str, ModelFile] = {
             f"{_LIGHTFC}/quantized/lightfc_w8a8_tracking_opset12.onnx",
             ("52eb198f1bed52644bb6efda8396a646bfcc321ccfa86e949e50f0317e9e209c",), 3396344, "MIT",
         ),
+        ModelFile(
+            # Trained here (usvdash train siamfc, docs/learning.md) and shipped in the package; its
+            # model card siamfc.json lies beside it. Nothing to fetch: the URL names the package copy.
+            "siamfc.onnx", "SiamFC embedding, width 0.5, trained on synthetic sea sequences (siamfc)",
+            "package://usvdash/models/siamfc.onnx",
+            ("2d12050b0bc28c68e7d80e46f0e07ea72bdd7c39a9b000c34abc61b7ccd68e23",), 2373001, "Apache-2.0",
+        ),
     )
 }
 

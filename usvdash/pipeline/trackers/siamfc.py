@@ -58,12 +58,14 @@ class SiamFcParams:
     window_influence: float = 0.176
     response_up: int = 16
     min_size_px: float = 4.0
+    min_score: float = 0.0
+    """``ok`` is False when the score is below this (0: never)."""
     threads: int = 1
 
     def __post_init__(self) -> None:
         if self.scale_num < 1 or self.scale_num % 2 == 0:
             raise ValueError(f"scale_num must be odd and >= 1, got {self.scale_num}")
-        for name in ("scale_lr", "window_influence", "scale_penalty"):
+        for name in ("scale_lr", "window_influence", "scale_penalty", "min_score"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if self.scale_step < 1.0 or self.response_up < 1 or self.threads < 1:
@@ -174,7 +176,7 @@ class SiamFc:
         self._center = np.clip(self._center, 0.0, [width_px, height_px])
         w, h = self._size
         box = Box(float(self._center[0] - w / 2), float(self._center[1] - h / 2), float(w), float(h))
-        return TrackResult(box, score, True)
+        return TrackResult(box, score, score >= p.min_score)
 
     def _hann(self, up: int) -> np.ndarray:
         if self._window is None or self._window.shape[0] != up:

@@ -64,7 +64,7 @@ def test_registry_matches_the_shared_files() -> None:
 
     for spec in models.MODEL_FILES.values():
         assert spec.licence in ("Apache-2.0", "MIT") and models.status(spec.name) is None
-        if not spec.url:  # made here, ships only in the package (nanotrack-sea)
+        if spec.url.startswith("package://"):  # made here, ships only in the package
             assert (PACKAGED_DIR / spec.name).is_file()
             continue
         assert spec.url.startswith("https://")

@@ -2,8 +2,8 @@
 
 A file is looked for, in this order, in ``$USVDASH_MODEL_DIR`` (when set), the user cache
 ``$XDG_CACHE_HOME/usvdash/models`` (``~/.cache/usvdash/models``), and the files shipped inside the
-package (``usvdash/models``: NanoTrack v2 and VitTrack); the first copy found decides (it must match
-its sha256, else it is reported as corrupt).
+package (``usvdash/models``: NanoTrack v2, its sea fine-tune, VitTrack, SiamFC); the first copy found
+decides (it must match its sha256, else it is reported as corrupt).
 ``usvdash serve``, ``make serve`` and the tests all use this order. Files are fetched only by
 ``usvdash models fetch`` into the first writable folder of the two (urllib, written to a ``.part``
 file, renamed after the sha256 matches); nothing here downloads on its own.
@@ -25,11 +25,16 @@ FETCH_HINT = "run: usvdash models fetch"
 _SIAMTRACKERS = "https://raw.githubusercontent.com/HonglinChu/SiamTrackers/master/NanoTrack/models"
 _OPENCV_ZOO_LFS = "https://media.githubusercontent.com/media/opencv/opencv_zoo/main/models"
 _LIGHTFC = "https://raw.githubusercontent.com/EDOGing/LightFC_Deploy/f57c00f8/LightFC_web"
+PACKAGE_URL = "package://usvdash/models"
+"""The "address" of files made here that ship only inside the package."""
 
 
 @dataclass(frozen=True)
 class ModelFile:
-    """One model file: cached under ``name``, fetched from ``url``; any of ``sha256`` is accepted."""
+    """One model file: cached under ``name``, fetched from ``url``; any of ``sha256`` is accepted.
+
+    ``url`` is ``package://usvdash/models/NAME`` for a file made here that ships only inside the
+    package (nothing to fetch)."""
 
     name: str
     description: str
@@ -51,6 +56,18 @@ MODEL_FILES: dict[str, ModelFile] = {
             "nanotrack_v2_head.onnx", "NanoTrack v2 neck+head (cv2.TrackerNano)",
             f"{_SIAMTRACKERS}/nanotrackv2/nanotrack_head_sim.onnx",
             ("0d8c0637be849f092cc7236cae02e55c8b9455ebe37ba50601d6115db4247cd9",), 726198, "Apache-2.0",
+        ),
+        ModelFile(
+            # Made here (usvdash train nanotrack): v2's graph, weights fine-tuned on maritime pairs;
+            # Apache-2.0 as its origin, model card nanotrack_sea_backbone.json beside it.
+            "nanotrack_sea_backbone.onnx", "NanoTrack v2 backbone fine-tuned for the sea (nanotrack-sea)",
+            f"{PACKAGE_URL}/nanotrack_sea_backbone.onnx",
+            ("a656586c7d6bdcab5a8eaf1b2b6989ddf40b40cea7540967c3b8d28ea4991b21",), 1056858, "Apache-2.0",
+        ),
+        ModelFile(
+            "nanotrack_sea_head.onnx", "NanoTrack v2 neck+head fine-tuned for the sea (nanotrack-sea)",
+            f"{PACKAGE_URL}/nanotrack_sea_head.onnx",
+            ("6ee43e3cbd5c896131ac71662aa80095d93467d8b63a9050f026d0f0e9a10a56",), 726207, "Apache-2.0",
         ),
         ModelFile(
             "nanotrack_v3_backbone.onnx", "NanoTrack v3 backbone, 96 channels (nanotrack3)",
@@ -87,6 +104,13 @@ MODEL_FILES: dict[str, ModelFile] = {
             "lightfc_tracking_w8a8.onnx", "LightFC search branch + fusion + head, W8A8-quantised (lightfc)",
             f"{_LIGHTFC}/quantized/lightfc_w8a8_tracking_opset12.onnx",
             ("52eb198f1bed52644bb6efda8396a646bfcc321ccfa86e949e50f0317e9e209c",), 3396344, "MIT",
+        ),
+        ModelFile(
+            # Trained here (usvdash train siamfc, docs/learning.md) and shipped in the package; its
+            # model card siamfc.json lies beside it. Nothing to fetch: the URL names the package copy.
+            "siamfc.onnx", "SiamFC embedding, width 0.5, trained on synthetic sea sequences (siamfc)",
+            "package://usvdash/models/siamfc.onnx",
+            ("2d12050b0bc28c68e7d80e46f0e07ea72bdd7c39a9b000c34abc61b7ccd68e23",), 2373001, "Apache-2.0",
         ),
     )
 }
@@ -185,6 +209,9 @@ def fetch(
     found, _ = locate(name)
     if not force and found is not None:
         return found
+    if spec.url.startswith("package://"):
+        raise ModelFileMissing(f"model file {name} ships inside the usvdash package and has no download "
+                               f"address; reinstall usvdash to restore it")
     path = model_dir() / name
     path.parent.mkdir(parents=True, exist_ok=True)
     part = path.with_name(path.name + ".part")

@@ -39,6 +39,12 @@ BUILTIN: dict[str, PluginSpec] = {
         params=_FAMILY + "nanotrack:NanoTrackParams",
         needs=("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx"),
     ),
+    "nanotrack-sea": PluginSpec(
+        _FAMILY + "nanotrack", "make_nanotrack_sea",
+        "NanoTrack v2 fine-tuned here for the sea (usvdash train nanotrack), on onnxruntime; same speed",
+        params=_FAMILY + "nanotrack:NanoTrackSeaParams",
+        needs=("nanotrack_sea_backbone.onnx", "nanotrack_sea_head.onnx"),
+    ),
     "vittrack": PluginSpec(
         _FAMILY + "vittrack", "make_vittrack",
         "VitTrack (cv2.TrackerVit): vision transformer; its score drops on loss",
@@ -57,6 +63,13 @@ BUILTIN: dict[str, PluginSpec] = {
         "LightFC: light fully convolutional tracker on onnxruntime; the most accurate on real water",
         params=_FAMILY + "lightfc:LightFcParams",
         needs=("lightfc_backbone_fp32.onnx", "lightfc_tracking_w8a8.onnx"),
+    ),
+    "siamfc": PluginSpec(
+        _FAMILY + "siamfc", "make_siamfc",
+        "SiamFC-3s (the paper's Siamese baseline), trained here on synthetic sea sequences "
+        "(usvdash train siamfc); onnxruntime",
+        params=_FAMILY + "siamfc:SiamFcParams",
+        needs=("siamfc.onnx",),
     ),
     "fusion": PluginSpec(
         _FAMILY + "fusion", "make_fusion",

@@ -9,7 +9,9 @@ The plant all three laws use (docs/control.md, REFERENCE.md 3):
     (Izz + m66) r' = -d_r1 r - d_r2 |r| r + l T2
 
 The base class checks inputs once, so a NaN or infinite state, setpoint or ``dt_s`` never reaches a
-law: the step returns ``Wrench(0, 0)`` and sets ``fault`` (cleared by the next good step).
+law: the step returns ``Wrench(0, 0)`` and sets ``fault`` (cleared by the next good step). It then
+passes the heading and the yaw rate through ``HeadingFilter`` (gain ``psi_filter_rad_s``, every
+law's gains; 0 turns it off), so the laws see the compass averaged over the gyro, not its noise.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from usvdash.config import ThrusterSettings, VehicleSettings
 from usvdash.control.design import nomoto
+from usvdash.control.heading_filter import HeadingFilter
 from usvdash.control.mixer import Mixer
 from usvdash.errors import ConfigError
 from usvdash.types import Setpoint, VehicleState, Wrench, wrap_angle
@@ -164,6 +167,7 @@ class BaseController:
     def reset(self) -> None:
         """Forget all internal state (integrators, filters)."""
         self.fault = None
+        self._heading = HeadingFilter(getattr(self.gains, "psi_filter_rad_s", 0.0))
 
     def bumpless(self, state: VehicleState, setpoint: Setpoint, wrench: Wrench) -> None:
         """Preload internal state so the first step gives about ``wrench`` (controller switch).
@@ -186,6 +190,9 @@ class BaseController:
         if bad is not None:
             self.fault = bad
             return ZERO_WRENCH
+        if self._heading.w_rad_s > 0.0:
+            psi, r = self._heading.update(state.psi_rad, state.r_rad_s, dt_s)
+            state = dataclasses.replace(state, psi_rad=psi, r_rad_s=r)
         wrench = self._step(state, setpoint, dt_s)
         if not (math.isfinite(wrench.t1_n) and math.isfinite(wrench.t2_n)):
             self.reset()

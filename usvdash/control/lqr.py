@@ -64,12 +64,15 @@ class LqrGains:
     rd_max_rad_s: float = 0.5
     quad_yaw_ff: float = 0.0
     rd_ff: float = 1.0
+    psi_filter_rad_s: float = 0.2
+    """Heading filter bandwidth (``usvdash.control.heading_filter``; 0: raw readings)."""
 
     POSITIVE: ClassVar[tuple[str, ...]] = (
         "u_max_m_s", "psi_max_rad", "r_max_rad_s", "z_u_max_m", "z_psi_max_rad_s",
         "t1_max_n", "t2_max_n", "z_hold_tau_s", "tau_rd_s",
     )
     NON_NEGATIVE: ClassVar[tuple[str, ...]] = (
+        "psi_filter_rad_s",
         "u0_m_s", "z_zone_psi_rad", "z_zone_u_m_s", "quad_yaw_ff", "rd_ff", "rd_max_rad_s",
     )
 

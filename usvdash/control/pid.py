@@ -56,9 +56,12 @@ class PidGains:
     rd_max_rad_s: float = 0.5
     rd_ff: float = 1.0
     quad_yaw_ff: float = 0.0
+    psi_filter_rad_s: float = 0.2
+    """Heading filter bandwidth (``usvdash.control.heading_filter``; 0: raw readings)."""
 
     POSITIVE: ClassVar[tuple[str, ...]] = ("i_hold_tau_s", "tau_rd_s")
     NON_NEGATIVE: ClassVar[tuple[str, ...]] = (
+        "psi_filter_rad_s",
         "kp_psi_n_rad", "ki_psi_n_rad_s", "kd_psi_n_s_rad", "tau_d_s", "i_psi_max_n",
         "kp_u_n_s_m", "ki_u_n_m", "i_u_max_n", "feedforward", "i_zone_psi_rad", "i_zone_u_m_s",
         "rd_ff", "rd_max_rad_s", "quad_yaw_ff",

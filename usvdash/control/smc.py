@@ -57,12 +57,15 @@ class SmcGains:
     tau_rd_s: float = 0.5
     rd_max_rad_s: float = 0.5
     ki_psi_1_s2: float = 2.9
-    ki_u_1_s2: float = 1.4
+    ki_u_1_s2: float = 0.2
+    psi_filter_rad_s: float = 0.2
+    """Heading filter bandwidth (``usvdash.control.heading_filter``; 0: raw readings)."""
 
     POSITIVE: ClassVar[tuple[str, ...]] = (
         "lambda_1_s", "k_psi_rad_s2", "phi_psi_rad_s", "k_u_m_s2", "phi_u_m_s", "tau_rd_s",
     )
-    NON_NEGATIVE: ClassVar[tuple[str, ...]] = ("rd_max_rad_s", "ki_psi_1_s2", "ki_u_1_s2")
+    NON_NEGATIVE: ClassVar[tuple[str, ...]] = (
+        "psi_filter_rad_s", "rd_max_rad_s", "ki_psi_1_s2", "ki_u_1_s2")
 
 
 class SmcController(BaseController):

@@ -8,9 +8,18 @@ y down, z forward; in the body frame (x forward, y left, z up) the ray is
                                                      nose-down pitch > 0, as the simulator's IMU)
     bearing = atan2(v_l[1], v_l[0])                 (> 0 to the left: right of centre is NEGATIVE)
 
-Heading setpoint ``psi_d = wrap(yaw_imu + bearing)``. The world bearing ``yaw + bearing`` and the
-range (the range sensor, when its return lies within ``lidar_gate_rad`` of the camera bearing) feed a
-constant-velocity Kalman filter (``target_filter``). Modes:
+Heading setpoint ``psi_d = wrap(psi_hat + bearing - b_cam)``, with ``psi_hat`` the IMU heading
+averaged over the gyro (``usvdash.control.heading_filter``, the same filter the controllers run, so
+the heading noise does not enter the heading error twice) and ``b_cam`` the camera's bearing offset
+against the range sensor: a box centre is not the target's middle when the hull is seen at an angle
+(a crabbing target in a cross wind, seen 0.16 rad off its stern, put the box centre 0.013 rad off
+the hull's middle in the storm trial), nor is a camera mounted exactly on the bow's axis. While the
+range sensor's return lies within ``lidar_gate_rad`` of the camera bearing (it is the target),
+
+    b_cam += dt / (offset_tau_s + dt) (bearing_camera - bearing_range_sensor - b_cam),  |b_cam| <= gate / 2
+
+and without a return it is held. The world bearing ``psi_hat + bearing - b_cam`` and the range feed
+a constant-velocity Kalman filter (``target_filter``). Modes:
 
 - ``track``: the tracker has the target this frame.
 - ``coast``: lost for <= ``coast_s``: the filter's prediction steers, at the speed law's speed.
@@ -29,11 +38,15 @@ import cv2
 import numpy as np
 
 from usvdash.config import GuidanceSettings
+from usvdash.control.heading_filter import HeadingFilter, heading_filter_rad_s
 from usvdash.pipeline.speed_laws import SpeedInput, speed_law
 from usvdash.pipeline.target_filter import TargetFilter
 from usvdash.types import CameraIntrinsics, NavState, Setpoint, TrackResult, wrap_angle
 
 GuidanceMode = Literal["track", "coast", "search", "hold"]
+
+OFFSET_TAU_S = 3.0
+"""Time constant of the camera-vs-range-sensor bearing offset (``b_cam``)."""
 
 
 @dataclass(frozen=True)
@@ -83,9 +96,19 @@ def pixel_bearing(
 class Guidance:
     """Stateful guidance: call ``update`` once per camera frame (or per missed frame with None)."""
 
-    def __init__(self, settings: GuidanceSettings, intrinsics: CameraIntrinsics | None = None) -> None:
+    def __init__(
+        self,
+        settings: GuidanceSettings,
+        intrinsics: CameraIntrinsics | None = None,
+        *,
+        heading_filter_w_rad_s: float | None = None,
+        offset_tau_s: float = OFFSET_TAU_S,
+    ) -> None:
         self.settings = settings
         self.intrinsics = intrinsics
+        self.heading = HeadingFilter(heading_filter_rad_s() if heading_filter_w_rad_s is None
+                                     else heading_filter_w_rad_s)
+        self.offset_tau_s = offset_tau_s
         self._speed = speed_law(settings.speed_law)
         self.filter = TargetFilter(
             bearing_sigma_rad=settings.bearing_sigma_rad,
@@ -98,8 +121,12 @@ class Guidance:
     def reset(self) -> None:
         """Forget the target (a new selection starts from hold)."""
         self.filter.reset()
+        self.heading.reset()
         self._last_seen_s: float | None = None
         self._last_side = 1.0
+        self._t_prev_s: float | None = None
+        self.camera_offset_rad = 0.0
+        """``b_cam``: camera bearing minus the range sensor's, low-passed (0 until a return)."""
 
     def update(
         self,
@@ -117,7 +144,9 @@ class Guidance:
         intrinsics = intrinsics or self.intrinsics
         if intrinsics is None:
             raise ValueError("guidance needs the frame's intrinsics (none given at construction)")
-        yaw = nav.psi_rad
+        dt_s = -1.0 if self._t_prev_s is None else t_s - self._t_prev_s
+        self._t_prev_s = t_s
+        yaw, _ = self.heading.update(nav.psi_rad, nav.r_rad_s, dt_s)
         box = track.box if (track is not None and track.ok) else None
         if box is not None and not (box.is_finite() and box.w > 0 and box.h > 0):
             box = None
@@ -126,7 +155,14 @@ class Guidance:
             cx, cy = box.center
             pixel_error = (cx - intrinsics.cx_px, cy - intrinsics.cy_px)
             bearing = pixel_bearing(cx, cy, intrinsics, nav.roll_rad, nav.pitch_rad)
-            self.filter.update(t_s, wrap_angle(yaw + bearing), self._lidar_range(nav, bearing))
+            range_m = self._lidar_range(nav, bearing)
+            if range_m is not None and nav.range_bearing_rad is not None and dt_s > 0:
+                off = wrap_angle(bearing - nav.range_bearing_rad) - self.camera_offset_rad
+                lim = 0.5 * s.lidar_gate_rad
+                self.camera_offset_rad = max(-lim, min(lim, self.camera_offset_rad
+                                                       + dt_s / (self.offset_tau_s + dt_s) * off))
+            bearing = wrap_angle(bearing - self.camera_offset_rad)
+            self.filter.update(t_s, wrap_angle(yaw + bearing), range_m)
             self._last_seen_s = t_s
             self._last_side = 1.0 if bearing >= 0 else -1.0
             mode: GuidanceMode = "track"

@@ -98,11 +98,30 @@ def _rows(fit: Any, truth: dict[str, float] | None) -> list[tuple[str, float, fl
         true = truth.get(name) if truth else None
         err = None if true is None or true == 0 else (est.value - true) / abs(true) * 100.0
         rows.append((name, est.value, est.ci95, true, err))
+    sy = fit.sway_yaw
+    if sy is not None:
+        rows = [(f"{n}@1", v, c, t, e) for n, v, c, t, e in rows if n in ("k_rad_s_n", "t_s", "n_s_rad")] + [
+            r for r in rows if r[0] not in ("k_rad_s_n", "t_s", "n_s_rad", "asymmetry")]
+        for name, est in (("b_rad_s2_n", sy.b_rad_s2_n), ("a11_1_s", sy.a11_1_s),
+                          ("a22_1_s", sy.a22_1_s), ("g_1_s2", sy.g_1_s2),
+                          ("beta_1_rad", sy.beta_1_rad), ("asymmetry", sy.asymmetry)):
+            rows.append(_row(name, est.value, est.ci95, truth))
+        for name, value in (("k_rad_s_n", sy.k_rad_s_n), ("t_s", sy.t_s), ("n_s_rad", sy.n_s_rad)):
+            rows.append(_row(name, value, math.nan, truth))
+        y = sy.as_first_order()
     if truth:
         kt = y.k_rad_s_n.value / y.t_s.value
         rows.append(("k_over_t_rad_s2_n", kt, math.nan, truth["k_over_t_rad_s2_n"],
                      (kt - truth["k_over_t_rad_s2_n"]) / abs(truth["k_over_t_rad_s2_n"]) * 100))
     return rows
+
+
+def _row(name: str, value: float, ci: float, truth: dict[str, float] | None
+         ) -> tuple[str, float, float, Any, Any]:
+    true = truth.get(name) if truth else None
+    if name == "asymmetry" or true is None or true == 0:
+        return (name, value, ci, true, None)
+    return (name, value, ci, true, (value - true) / abs(true) * 100.0)
 
 
 def _plot(raw: dict[str, Any], fit: Any, lag_s: float, path: Path) -> None:

@@ -1,5 +1,10 @@
 """From the fits to vehicle settings the controllers derive their gains from (and back to truth).
 
+With the second-order sway-yaw fit (``usvdash.identify.swayyaw``; the default), the settings are
+written so that ``usvdash.control.design.nomoto`` gives back the fitted model exactly:
+``I = l / b``, ``d_r = a22 I``, ``d_r2 = beta I``, ``d_v = a11 m22``, ``c = g m22 I / (m U^2)``
+(``m22`` from the surge inertia with the prior's added-mass ratios). Without it (first order):
+
 The fits see the surge inertia ``m = mass + m11``, the Nomoto ``K, T, n`` and the asymmetry;
 what the settings split further (rigid vs added mass, sway) is kept from the prior settings,
 scaled the same way (``m11 / mass`` and ``m66 / Izz`` as in the prior). With ``J = T / K`` and
@@ -19,6 +24,7 @@ from dataclasses import dataclass
 from usvdash.config import VehicleSettings
 from usvdash.control.design import nomoto
 from usvdash.identify.fit import SurgeFit, YawFit
+from usvdash.identify.swayyaw import SwayYawFit
 
 
 @dataclass(frozen=True)
@@ -27,6 +33,8 @@ class Identified:
     yaw: YawFit
     speed_m_s: float
     """Mean surge speed of the zig-zag (where K and T hold)."""
+    sway_yaw: SwayYawFit | None = None
+    """The second-order model; None: only the first-order one was fitted."""
 
 
 def identified_vehicle(fit: Identified, prior: VehicleSettings) -> VehicleSettings:
@@ -35,6 +43,8 @@ def identified_vehicle(fit: Identified, prior: VehicleSettings) -> VehicleSettin
     ratio_m = prior.added_mass_surge_kg / prior.mass_kg
     mass = m / (1.0 + ratio_m)
     l_m = prior.thruster_arm_m
+    if fit.sway_yaw is not None:
+        return _from_sway_yaw(fit, fit.sway_yaw, prior, mass)
     k, t = fit.yaw.k_rad_s_n.value, fit.yaw.t_s.value
     i_eff, d_eff = l_m * t / k, l_m / k
     d_r2 = max(0.0, fit.yaw.n_s_rad.value * d_eff)
@@ -61,11 +71,40 @@ def identified_vehicle(fit: Identified, prior: VehicleSettings) -> VehicleSettin
     return VehicleSettings.model_validate(out.model_dump())
 
 
+def _from_sway_yaw(fit: Identified, sy: SwayYawFit, prior: VehicleSettings,
+                   mass: float) -> VehicleSettings:
+    i_total = prior.thruster_arm_m / sy.b_rad_s2_n.value
+    m22 = mass * (1.0 + prior.added_mass_sway_kg / prior.mass_kg)
+    u = max(sy.speed_m_s, 0.1)
+    ratio_i = prior.added_mass_yaw_kg_m2 / prior.izz_kg_m2
+    izz = i_total / (1.0 + ratio_i)
+    thr = prior.thrusters.model_copy(update={"asymmetry": max(-0.5, min(0.5, sy.asymmetry.value))})
+    out = prior.model_copy(update={
+        "mass_kg": mass, "added_mass_surge_kg": fit.surge.m_kg.value - mass,
+        "added_mass_sway_kg": m22 - mass,
+        "izz_kg_m2": izz, "added_mass_yaw_kg_m2": i_total - izz,
+        "surge_drag_lin_n_s_m": fit.surge.d1_n_s_m.value,
+        "surge_drag_quad_n_s2_m2": fit.surge.d2_n_s2_m2.value,
+        "yaw_drag_lin_n_m_s": sy.a22_1_s.value * i_total,
+        "yaw_drag_quad_n_m_s2": sy.beta_1_rad.value * i_total,
+        "sway_drag_lin_n_s_m": sy.a11_1_s.value * m22,
+        "yaw_sway_coupling_kg": sy.g_1_s2.value * m22 * i_total / (mass * u * u),
+        "thrusters": thr,
+    })
+    return VehicleSettings.model_validate(out.model_dump())
+
+
 def true_parameters(v: VehicleSettings, speed_m_s: float) -> dict[str, float]:
     """What a perfect fit would give for the true boat ``v`` at the zig-zag speed."""
     nm = nomoto(v, speed_m_s)
     d_eff = nm.damping_n_s_rad * v.thruster_arm_m
+    i_total = v.izz_kg_m2 + v.added_mass_yaw_kg_m2
+    m22 = v.mass_kg + v.added_mass_sway_kg
     return {
+        "b_rad_s2_n": v.thruster_arm_m / i_total, "a11_1_s": v.sway_drag_lin_n_s_m / m22,
+        "a22_1_s": v.yaw_drag_lin_n_m_s / i_total,
+        "g_1_s2": v.mass_kg * v.yaw_sway_coupling_kg * speed_m_s**2 / (m22 * i_total),
+        "beta_1_rad": v.yaw_drag_quad_n_m_s2 / i_total,
         "m_kg": v.mass_kg + v.added_mass_surge_kg,
         "d1_n_s_m": v.surge_drag_lin_n_s_m, "d2_n_s2_m2": v.surge_drag_quad_n_s2_m2,
         "k_rad_s_n": nm.k_rad_s_n, "t_s": nm.t_s, "n_s_rad": v.yaw_drag_quad_n_m_s2 / d_eff,

@@ -11,6 +11,7 @@ from usvdash.config import Settings
 from usvdash.identify.fit import fit_surge, fit_yaw, lagged
 from usvdash.identify.manoeuvres import speed_step, zigzag
 from usvdash.identify.model import Identified
+from usvdash.identify.swayyaw import decimated, fit_sway_yaw
 
 LOG_COLUMNS = ("t_s", "psi_rad", "r_rad_s", "u_m_s", "thrust_left_n", "thrust_right_n")
 """A telemetry log: one row per control period, these columns (``u_water_m_s`` optional)."""
@@ -18,7 +19,8 @@ LOG_COLUMNS = ("t_s", "psi_rad", "r_rad_s", "u_m_s", "thrust_left_n", "thrust_ri
 
 def identify_series(step: dict[str, np.ndarray], zz: dict[str, np.ndarray], lag_s: float,
                     approach_s: float = 15.0) -> Identified:
-    """Fit surge (speed step) and yaw (zig-zag after ``approach_s``, plus the step)."""
+    """Fit surge (speed step) and yaw (zig-zag after ``approach_s``, plus the step): the first-order
+    Nomoto model, then the second-order sway-yaw model started from it."""
     for d in (step, zz):
         d["left"] = lagged(d["t"], d["left"], lag_s)
         d["right"] = lagged(d["t"], d["right"], lag_s)
@@ -28,8 +30,10 @@ def identify_series(step: dict[str, np.ndarray], zz: dict[str, np.ndarray], lag_
     segs = [(zz["t"][m], (zz["left"] + zz["right"])[m], (zz["right"] - zz["left"])[m], zz["r"][m]),
             (step["t"], step["left"] + step["right"], step["right"] - step["left"], step["r"])]
     yaw = fit_yaw(segs)
-    uz = zz["u_water"][m] if np.all(np.isfinite(zz["u_water"][m])) else zz["u"][m]
-    return Identified(surge, yaw, float(np.mean(uz)))
+    uz = zz["u_water"] if np.all(np.isfinite(zz["u_water"])) else zz["u"]
+    speed = float(np.mean(uz[m]))
+    sway_yaw = fit_sway_yaw([(*segs[0], uz[m]), decimated((*segs[1], u), 5)], speed, yaw)
+    return Identified(surge, yaw, speed, sway_yaw)
 
 
 def identify_in_sim(settings: Settings, *, seed: int = 0) -> tuple[Identified, dict[str, dict[str, np.ndarray]]]:

@@ -42,10 +42,22 @@ def identified_model(boat: FamilyBoat) -> tuple[VehicleSettings, dict[str, float
     vehicle = identified_vehicle(fit, prior)
     truth = true_parameters(boat.vehicle, fit.speed_m_s)
     est = {"m_kg": fit.surge.m_kg.value, "d1_n_s_m": fit.surge.d1_n_s_m.value,
-           "d2_n_s2_m2": fit.surge.d2_n_s2_m2.value, "k_rad_s_n": fit.yaw.k_rad_s_n.value,
-           "t_s": fit.yaw.t_s.value, "n_s_rad": fit.yaw.n_s_rad.value,
-           "k_over_t_rad_s2_n": fit.yaw.k_rad_s_n.value / fit.yaw.t_s.value}
-    errors = {k: (v - truth[k]) / abs(truth[k]) * 100.0 for k, v in est.items() if truth[k]}
+           "d2_n_s2_m2": fit.surge.d2_n_s2_m2.value}
+    first = {"k_rad_s_n": fit.yaw.k_rad_s_n.value, "t_s": fit.yaw.t_s.value,
+             "n_s_rad": fit.yaw.n_s_rad.value}
+    est.update({f"{k}@1": v for k, v in first.items()})
+    truth.update({f"{k}@1": truth[k] for k in first})
+    sy = fit.sway_yaw
+    if sy is not None:
+        est.update({"k_rad_s_n": sy.k_rad_s_n, "t_s": sy.t_s, "n_s_rad": sy.n_s_rad,
+                    "b_rad_s2_n": sy.b_rad_s2_n.value, "a11_1_s": sy.a11_1_s.value,
+                    "a22_1_s": sy.a22_1_s.value, "g_1_s2": sy.g_1_s2.value,
+                    "beta_1_rad": sy.beta_1_rad.value})
+    est["k_over_t_rad_s2_n"] = est.get("k_rad_s_n", first["k_rad_s_n"]) / est.get("t_s", first["t_s"])
+    est["asymmetry"] = (sy.asymmetry if sy is not None else fit.yaw.asymmetry).value
+    errors = {k: (v - truth[k]) / abs(truth[k]) * 100.0 for k, v in est.items()
+              if truth[k] and k != "asymmetry"}
+    errors["asymmetry_abs"] = est["asymmetry"] - truth["asymmetry"]
     model = vehicle.model_copy(update={
         "thrusters": vehicle.thrusters.model_copy(update={"asymmetry": 0.0})})
     return model, errors
@@ -59,6 +71,7 @@ def run_boat(boat: FamilyBoat, identified: bool = False) -> dict[str, Any]:
         model, errors = identified_model(boat)
     settings = calm_settings(boat.vehicle, model, boat.current_m_s, seed=boat.index)
     out: dict[str, Any] = {"boat": boat.index, "unstable": boat.unstable,
+                           "kappa": _kappa(boat.vehicle),
                            "asymmetry": boat.vehicle.thrusters.asymmetry,
                            "ident_error_pct": errors}
     for name in CONTROLLERS:
@@ -67,6 +80,13 @@ def run_boat(boat: FamilyBoat, identified: bool = False) -> dict[str, Any]:
                      "overshoot_pct": r.overshoot_pct, "final_error_rad": r.final_error_rad,
                      "ok": r.ok}
     return out
+
+
+def _kappa(v: VehicleSettings) -> float:
+    """``c / c_crit`` at cruise (``usvdash.trials.family``)."""
+    u = v.cruise_speed_m_s
+    c_crit = v.sway_drag_lin_n_s_m * v.yaw_drag_lin_n_m_s / (v.mass_kg * u * u)
+    return v.yaw_sway_coupling_kg / c_crit
 
 
 def table(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:

@@ -158,3 +158,35 @@ def test_paper_law_pitfall_full_speed_at_standoff() -> None:
     assert paper_speed(S, SpeedInput(4.0, 0.0, 0.8, 0.0)) == pytest.approx(1.0)
     with pytest.raises(UnknownNameError, match="choose one of: paper, standoff"):
         speed_law("bang")
+
+
+def test_camera_offset_against_the_lidar_is_learned_and_removed() -> None:
+    """A box centre 0.02 rad off the LiDAR's return (a hull seen at an angle): after 15 s at 30 Hz
+    the setpoint points along the LiDAR bearing; without a return the offset is held."""
+    g = Guidance(GuidanceSettings(), K)
+    x_px = 360.0
+    cam = pixel_bearing(x_px, 240.0, K)
+    lidar = LidarReading(8.0, cam - 0.02)
+    out = None
+    for k in range(450):
+        out = g.update(box_at(x_px), _nav(lidar), k / 30.0)
+    assert g.camera_offset_rad == pytest.approx(0.02, abs=0.001)
+    assert out is not None and out.setpoint is not None
+    assert out.setpoint.psi_rad == pytest.approx(0.5 + cam - 0.02, abs=0.001)
+    held = g.update(box_at(x_px), _nav(NO_LIDAR), 15.0)
+    assert g.camera_offset_rad == pytest.approx(0.02, abs=0.001)
+    assert held.setpoint is not None and held.setpoint.psi_rad == pytest.approx(0.5 + cam - 0.02, abs=0.001)
+
+
+def test_setpoint_heading_is_the_filtered_compass() -> None:
+    """Compass noise 0.005 rad, gyro still: the setpoint varies ~5x less than the compass."""
+    rng = np.random.default_rng(0)
+    g = Guidance(GuidanceSettings(), K)
+    psi_d = []
+    for k in range(600):
+        imu = ImuReading(0.0, 0.0, 0.5 + 0.005 * float(rng.standard_normal()), 0.0)
+        out = g.update(box_at(320.0), NavState.from_readings(imu, DVL, NO_LIDAR), k / 30.0)
+        assert out.setpoint is not None
+        psi_d.append(out.setpoint.psi_rad)
+    assert float(np.std(psi_d[300:])) < 0.2 * 0.005
+    assert float(np.mean(psi_d[300:])) == pytest.approx(0.5, abs=0.001)

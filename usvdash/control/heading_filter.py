@@ -58,15 +58,18 @@ class HeadingFilter:
     def reset(self) -> None:
         self.psi_hat_rad: float | None = None
         self.bias_rad_s = 0.0
+        self._r_prev = 0.0
 
     def update(self, psi_rad: float, r_rad_s: float, dt_s: float) -> tuple[float, float]:
         w = self.w_rad_s
         if w <= 0.0:
             return psi_rad, r_rad_s
+        r_prev, self._r_prev = self._r_prev, r_rad_s
         if self.psi_hat_rad is None or not 0.0 <= dt_s <= self.MAX_GAP_S:
             self.psi_hat_rad = psi_rad
             return psi_rad, r_rad_s - self.bias_rad_s
-        predicted = self.psi_hat_rad + (r_rad_s - self.bias_rad_s) * dt_s
+        # Trapezoid: the heading moved by the mean of the two rates (Euler would lead by dt/2).
+        predicted = self.psi_hat_rad + (0.5 * (r_prev + r_rad_s) - self.bias_rad_s) * dt_s
         e = wrap_angle(psi_rad - predicted)
         if abs(e) > self.JUMP_RAD:
             self.psi_hat_rad = psi_rad

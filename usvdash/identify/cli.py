@@ -69,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     rows = _rows(fit, truth)
     for name, value, ci, true, err in rows:
-        extra = "" if true is None else f"   true {true:.5g}   error {err:+.1f}%"
+        extra = "" if true is None else f"   true {true:.5g}" + (
+            "" if err is None else f"   error {err:+.1f}%")
         print(f"{name:>22} = {value:.5g} +- {ci:.2g} (95%){extra}")
     gains = {}
     for name in ("pid", "smc", "lqr"):

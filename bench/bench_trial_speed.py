@@ -3,9 +3,12 @@
     python3 bench/bench_trial_speed.py [--duration-s 20] [--tracker oracle --tracker nanotrack]
 
 Prints one JSON object: per tracker, the speed (simulated s / wall s) of one closed-loop run
-(triangle, storm, lqr) and the wall seconds spent in each stage, from the profile's cumulative
-times of the stage's entry points (render, tracker update, world integration, control, perception).
-The profile slows the run; the speed is measured on a separate run without it.
+(triangle, storm, lqr) and the split of the profiled run's wall time per stage, from the profile's
+cumulative times of each stage's entry point: ``render`` (the camera image), ``tracker`` (its
+update), ``encode`` (JPEG, only when frames are published or recorded), ``world`` (the
+simulator's integration), ``control`` (the control period less the world step it calls) and
+``other`` (the rest: guidance, loss verdict, supervisor, the runner's bookkeeping), with each
+stage's share. The profile slows the run; the speed is measured on a separate run without it.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import json
+import os
 import pstats
 import time
 
@@ -21,22 +25,30 @@ from usvdash.trials.runner import run_one
 from usvdash.trials.scenarios import TrialSpec
 
 STAGES = {
-    "render": ("render.py", "render"),
-    "tracker_update": ("switching.py", "update"),
-    "world_step": ("world.py", "step"),
-    "control_once": ("live.py", "control_once"),
-    "perceive_once": ("live.py", "perceive_once"),
-    "ground_truth_box": ("world.py", "ground_truth_box"),
+    "render": (("render.py", "render"),),
+    "tracker": (("switching.py", "update"),),
+    "encode": (("encode.py", "encode_jpeg"), ("encode.py", "encode_video_message")),
+    "world": (("world.py", "step"),),
+    "control_once": (("live.py", "control_once"),),
+    "total": (("runner.py", "run_one"),),
 }
 
 
 def stage_split(stats: pstats.Stats) -> dict[str, float]:
-    out = {name: 0.0 for name in STAGES}
+    """Seconds per stage (module docstring) and ``*_pct`` shares of the total."""
+    cum = {name: 0.0 for name in STAGES}
     for (filename, _line, func), (_cc, _nc, _tt, ct, _callers) in stats.stats.items():  # type: ignore[attr-defined]
-        for name, (file_end, fn) in STAGES.items():
-            if filename.endswith(file_end) and func == fn:
-                out[name] += ct
-    return {k: round(v, 3) for k, v in out.items()}
+        for name, entries in STAGES.items():
+            if any(filename.endswith(f) and func == fn for f, fn in entries):
+                cum[name] += ct
+    total = cum["total"]
+    out = {"render": cum["render"], "tracker": cum["tracker"], "encode": cum["encode"],
+           "control": max(0.0, cum["control_once"] - cum["world"]), "world": cum["world"]}
+    out["other"] = max(0.0, total - sum(out.values()))
+    split = {k: round(v, 3) for k, v in out.items()}
+    split.update({f"{k}_pct": round(100.0 * v / total, 1) if total else 0.0 for k, v in out.items()})
+    split["total"] = round(total, 3)
+    return split
 
 
 def main() -> None:
@@ -57,6 +69,7 @@ def main() -> None:
         result[tracker] = {"sim_s_per_wall_s": round(args.duration_s / wall, 2),
                            "wall_s": round(wall, 2),
                            "profiled_stage_s": stage_split(pstats.Stats(prof))}
+    result["machine"] = {"cpus": os.cpu_count(), "load_1min": round(os.getloadavg()[0], 2)}
     print(json.dumps(result, indent=1))
 
 

@@ -192,7 +192,10 @@ class BaseController:
             return ZERO_WRENCH
         if self._heading.w_rad_s > 0.0:
             psi, r = self._heading.update(state.psi_rad, state.r_rad_s, dt_s)
-            state = dataclasses.replace(state, psi_rad=psi, r_rad_s=r)
+            state = VehicleState(  # not dataclasses.replace(): that is several times slower
+                x_m=state.x_m, y_m=state.y_m, psi_rad=psi, u_m_s=state.u_m_s, v_m_s=state.v_m_s,
+                r_rad_s=r, roll_rad=state.roll_rad, pitch_rad=state.pitch_rad, t_s=state.t_s,
+                u_water_m_s=state.u_water_m_s)
         wrench = self._step(state, setpoint, dt_s)
         if not (math.isfinite(wrench.t1_n) and math.isfinite(wrench.t2_n)):
             self.reset()

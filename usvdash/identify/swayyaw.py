@@ -35,8 +35,6 @@ from usvdash.identify.fit import Estimate, YawFit
 Segment = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 """``(t_s, T1_n, T2_n, r_rad_s, u_m_s)`` of one manoeuvre."""
 
-NAMES = ("b", "a11", "a22", "g", "beta", "a")
-
 
 @dataclass(frozen=True)
 class SwayYawFit:
@@ -140,5 +138,6 @@ def fit_sway_yaw(segments: list[Segment], speed_m_s: float, first: YawFit) -> Sw
     s2 = float(res.fun @ res.fun) / max(1, n_obs - jac.shape[1])
     cov = np.linalg.pinv(jac.T @ jac) * s2
     ci = 1.96 * np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    est = [Estimate(float(v), float(c)) for v, c in zip(res.x, ci, strict=True)]
-    return SwayYawFit(*est, speed_m_s=speed_m_s, rms_rad_s=float(np.sqrt(np.mean(res.fun**2))))
+    b, a11, a22, g, beta, a = (Estimate(float(v), float(c)) for v, c in zip(res.x, ci, strict=True))
+    return SwayYawFit(b, a11, a22, g, beta, a, speed_m_s=speed_m_s,
+                      rms_rad_s=float(np.sqrt(np.mean(res.fun**2))))

@@ -8,7 +8,9 @@ cumulative times of each stage's entry point: ``render`` (the camera image), ``t
 update), ``encode`` (JPEG, only when frames are published or recorded), ``world`` (the
 simulator's integration), ``control`` (the control period less the world step it calls) and
 ``other`` (the rest: guidance, loss verdict, supervisor, the runner's bookkeeping), with each
-stage's share. The profile slows the run; the speed is measured on a separate run without it.
+stage's share. The profile slows the run; the speed is measured on a separate run without it, on the wall clock
+and on the process's CPU time (all its threads: what a quiet machine with as many cores would give;
+on a busy shared machine the wall-clock figure mostly measures the others' load).
 """
 
 from __future__ import annotations
@@ -59,15 +61,17 @@ def main() -> None:
     result: dict[str, object] = {"duration_s": args.duration_s}
     for tracker in args.tracker or ["oracle", "nanotrack"]:
         spec = TrialSpec("triangle", "storm", "lqr", tracker, 0, args.duration_s)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         run_one(spec, Settings())
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         prof = cProfile.Profile()
         prof.enable()
         run_one(spec, Settings())
         prof.disable()
         result[tracker] = {"sim_s_per_wall_s": round(args.duration_s / wall, 2),
                            "wall_s": round(wall, 2),
+                           "sim_s_per_cpu_s": round(args.duration_s / cpu, 2),
+                           "cpu_s": round(cpu, 2),
                            "profiled_stage_s": stage_split(pstats.Stats(prof))}
     result["machine"] = {"cpus": os.cpu_count(), "load_1min": round(os.getloadavg()[0], 2)}
     print(json.dumps(result, indent=1))

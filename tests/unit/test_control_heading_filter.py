@@ -17,14 +17,14 @@ DT = 0.02
 
 def _run(f: HeadingFilter, *, bias: float = 0.0, seconds: float = 60.0, seed: int = 0
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A boat weaving (r = 0.3 sin(0.5 t)) read by the simulated IMU's noise (0.005 rad, 0.002 rad/s)."""
+    """A boat weaving (r = 0.3 sin(0.5 t), psi = 0.6 (1 - cos(0.5 t))) read with the simulated
+    IMU's noise (0.005 rad, 0.002 rad/s)."""
     rng = np.random.default_rng(seed)
     n = int(seconds / DT)
-    psi = 0.0
     truth, est, raw = np.empty(n), np.empty(n), np.empty(n)
     for k in range(n):
         r = 0.3 * math.sin(0.5 * k * DT)
-        psi = wrap_angle(psi + r * DT)
+        psi = wrap_angle(0.6 * (1.0 - math.cos(0.5 * k * DT)))
         meas = wrap_angle(psi + 0.005 * rng.standard_normal())
         got, _ = f.update(meas, r + bias + 0.002 * rng.standard_normal(), DT)
         truth[k], est[k], raw[k] = psi, got, meas

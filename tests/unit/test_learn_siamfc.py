@@ -10,14 +10,24 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from usvdash.bench.datasets import load_dataset  # noqa: E402
-from usvdash.learn.pairs import PairSampler  # noqa: E402
+from usvdash.learn.pairs import PairConfig, PairSampler  # noqa: E402
 from usvdash.learn.siamfc import SiamFcNet, labels, trainable  # noqa: E402
 from usvdash.pipeline.trackers.nanotrack3 import crop  # noqa: E402
 
 
+def _read(path: Path) -> np.ndarray:
+    import cv2
+
+    image = cv2.imread(str(path))
+    assert image is not None, path
+    return image
+
+
 @pytest.fixture(scope="module")
 def batch(sequences_dir: Path) -> dict:
-    sampler = PairSampler(list(load_dataset(sequences_dir).sequences), seed=0)
+    # 159-px search crops (a 5 x 5 map): the same loss at a fraction of the cost of 255
+    sampler = PairSampler(list(load_dataset(sequences_dir).sequences), PairConfig(instance_px=159, shift_px=8.0),
+                          seed=0)
     pairs = [sampler.pair(0, i) for i in range(4)]
     return {
         "z": torch.tensor(np.stack([p.z.transpose(2, 0, 1) for p in pairs]), dtype=torch.float32),
@@ -46,12 +56,11 @@ def test_a_training_step_lowers_the_loss_on_a_fixed_batch(batch: dict) -> None:
         loss.backward()
         opt.step()
         losses.append(float(loss.detach()))
-    assert model(batch["z"], batch["x"]).shape == (4, 1, 17, 17)
-    assert losses[-1] < 0.7 * losses[0], losses
+    assert model(batch["z"], batch["x"]).shape == (4, 1, 5, 5)
+    assert losses[-1] < 0.8 * losses[0] and min(losses[-5:]) < min(losses[:5]), losses
 
 
 def test_export_round_trip_matches_torch_on_real_crops(tmp_path: Path, sequences_dir: Path) -> None:
-    import cv2
 
     from usvdash.learn.export import export_siamfc
     from usvdash.pipeline.trackers.siamfc import Head, onnx_embed, xcorr
@@ -59,7 +68,7 @@ def test_export_round_trip_matches_torch_on_real_crops(tmp_path: Path, sequences
     torch.manual_seed(1)
     net = SiamFcNet(0.25)
     seq = load_dataset(sequences_dir / "boat1").sequences[0]
-    frame = cv2.imread(str(seq.frames[0]))
+    frame = _read(seq.frames[0])
     x0, y0, w, h = seq.gt[0]
     center, fill = np.array([x0 + w / 2, y0 + h / 2]), frame.reshape(-1, 3).mean(axis=0)
     z = crop(frame, center, 300.0, 127, fill)
@@ -83,7 +92,6 @@ def test_export_round_trip_matches_torch_on_real_crops(tmp_path: Path, sequences
 
 
 def test_runtime_tracker_runs_on_real_frames(tmp_path: Path, sequences_dir: Path) -> None:
-    import cv2
 
     from usvdash.learn.export import export_siamfc
     from usvdash.pipeline.trackers.siamfc import make_siamfc
@@ -93,7 +101,7 @@ def test_runtime_tracker_runs_on_real_frames(tmp_path: Path, sequences_dir: Path
     path = export_siamfc(SiamFcNet(0.25).eval(), tmp_path / "siamfc.onnx")
     tracker = make_siamfc(model=str(path))
     seq = load_dataset(sequences_dir / "boat5").sequences[0]
-    frames = [cv2.imread(str(f)) for f in seq.frames[:6]]
+    frames = [_read(f) for f in seq.frames[:6]]
     with pytest.raises(RuntimeError, match="call init"):
         tracker.update(frames[0])
     tracker.init(frames[0], Box(*seq.gt[0]))

@@ -60,7 +60,8 @@ def test_packaged_manifest_matches_the_files() -> None:
 
 @pytest.mark.models
 def test_registry_matches_the_shared_files() -> None:
-    for spec in models.MODEL_FILES.values():
+    # Files trained here live only in the package (package:// URL; test_packaged_manifest_matches_the_files).
+    for spec in (s for s in models.MODEL_FILES.values() if not s.url.startswith("package://")):
         assert spec.url.startswith("https://") and spec.licence in ("Apache-2.0", "MIT")
         assert models.sha256_of(SHARED / spec.name) in spec.sha256
         assert models.status(spec.name) is None

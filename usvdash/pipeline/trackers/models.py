@@ -93,7 +93,7 @@ MODEL_FILES: dict[str, ModelFile] = {
             # model card siamfc.json lies beside it. Nothing to fetch: the URL names the package copy.
             "siamfc.onnx", "SiamFC embedding, width 0.5, trained on synthetic sea sequences (siamfc)",
             "package://usvdash/models/siamfc.onnx",
-            ("2d12050b0bc28c68e7d80e46f0e07ea72bdd7c39a9b000c34abc61b7ccd68e23",), 2373001, "Apache-2.0",
+            ("d7f69e72b2b152d8af186955d69882f91a5b12c2a0f09f343ee44def9e6332d9",), 2373001, "Apache-2.0",
         ),
     )
 }

@@ -24,7 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "models": ("usvdash.pipeline.trackers.models_cli", "list, fetch and verify tracker model files"),
     "sheet": ("usvdash.sim.sheet_cli", "render a contact sheet of the simulator's conditions"),
     "replay": ("usvdash.api.replay_cli", "play an MCAP recording in the dashboard (timeline, pause, seek)"),
-    "train": ("usvdash.learn.train_cli", "train a tracker (siamfc, nanotrack) on synthetic and real sequences"),
+    "train": ("usvdash.learn.train_cli", "train a tracker (siamfc, ...) on synthetic and real sequences"),
     "export": ("usvdash.recording.export_cli", "write a recording's frames and boxes as an OTB sequence"),
     "fake-autopilot": ("usvdash.fakeap.cli",
                        "a fake ArduPilot boat on loopback: MAVLink + MJPEG camera (tests, demos)"),

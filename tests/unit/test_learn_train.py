@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -54,7 +55,7 @@ def test_train_errors(tmp_path: Path, sequences_dir: Path, monkeypatch: pytest.M
     from usvdash.learn import train_cli
 
     assert main(["train", "yolo", "--data", "x", "--out", str(tmp_path)]) == 2
-    assert "trainable model 'yolo' unknown; choose one of: nanotrack, siamfc" in capsys.readouterr().err
+    assert re.search(r"trainable model 'yolo' unknown; choose one of: .*siamfc", capsys.readouterr().err)
     assert main(["train", "siamfc", "--data", "synth:sequences=2", "--out", str(tmp_path)]) == 2
     assert "field 'seed' is needed" in capsys.readouterr().err
     monkeypatch.setattr(train_cli, "torch_installed", lambda: False)

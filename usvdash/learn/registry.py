@@ -4,9 +4,10 @@ A trainable model module exposes ``trainable() -> Trainable``; the registry impo
 ``usvdash train`` runs, so listing the names needs neither torch nor the module. ``needs`` names the
 modules that must be importable (torch, and the model's own module).
 
-To add one (helper modules such as ``usvdash.learn.nanotrack``): write the module with a
-``trainable()`` factory and a ``PluginSpec`` line in ``BUILTIN`` below; the command line, the pair
-sampler, the split, checkpoints, curves and the validation are shared.
+To add one (e.g. ``usvdash.learn.nanotrack``): write the module with a documented ``trainable()``
+factory and add its ``PluginSpec`` to ``BUILTIN`` below, together with the module (the registry
+meta-test imports every entry); the command line, the pair sampler, the split, checkpoints, curves
+and the validation are shared.
 """
 
 from __future__ import annotations
@@ -71,11 +72,6 @@ BUILTIN: dict[str, PluginSpec] = {
         "SiamFC (Bertinetto et al. 2016): AlexNet-style embedding with BN, cross correlation; "
         "runs as tracker 'siamfc'",
         needs=("torch", _LEARN + "siamfc"),
-    ),
-    "nanotrack": PluginSpec(
-        _LEARN + "nanotrack", "trainable",
-        "NanoTrack fine-tuned for the sea (from the published weights)",
-        needs=("torch", _LEARN + "nanotrack"),
     ),
 }
 

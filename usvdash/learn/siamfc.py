@@ -167,4 +167,5 @@ class SiamFcTrainable:
 
 
 def trainable() -> SiamFcTrainable:
+    """The ``siamfc`` entry of ``usvdash train`` (its settings: ``SiamFcModelParams`` via ``--param``)."""
     return SiamFcTrainable()

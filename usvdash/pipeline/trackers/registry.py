@@ -58,13 +58,6 @@ BUILTIN: dict[str, PluginSpec] = {
         params=_FAMILY + "lightfc:LightFcParams",
         needs=("lightfc_backbone_fp32.onnx", "lightfc_tracking_w8a8.onnx"),
     ),
-    "siamfc": PluginSpec(
-        _FAMILY + "siamfc", "make_siamfc",
-        "SiamFC-3s (the paper's Siamese baseline), trained here on synthetic sea sequences "
-        "(usvdash train siamfc); onnxruntime",
-        params=_FAMILY + "siamfc:SiamFcParams",
-        needs=("siamfc.onnx",),
-    ),
     "fusion": PluginSpec(
         _FAMILY + "fusion", "make_fusion",
         "Fusion of two or more trackers (default nanotrack3 + lightfc), arbitrated per frame by "
@@ -78,6 +71,13 @@ BUILTIN: dict[str, PluginSpec] = {
         "Ground truth from the simulator (controller trials); ignores the pixels",
         params=_FAMILY + "oracle:OracleParams",
         injected=("ground_truth",),
+    ),
+    "siamfc": PluginSpec(
+        _FAMILY + "siamfc", "make_siamfc",
+        "SiamFC-3s (the paper's Siamese baseline), trained here on synthetic sea sequences "
+        "(usvdash train siamfc); onnxruntime",
+        params=_FAMILY + "siamfc:SiamFcParams",
+        needs=("siamfc.onnx",),
     ),
 }
 """The built-in families; ``needs`` are model files in the model cache."""

@@ -206,6 +206,55 @@ class GuidanceSettings(_Section):
     range_accel_m_s2: float = Field(0.5, gt=0, description="target filter: range process noise")
 
 
+class AvoidanceSettings(_Section):
+    """LiDAR obstacle avoidance between guidance and the controller (docs/avoidance.md)."""
+
+    enabled: bool = Field(True, description="blend the follow setpoint with avoidance when a scan exists")
+    clearance_m: float = Field(
+        2.0, ge=0.5, le=20.0, description="m; hull-to-return distance never traded away (target included)"
+    )
+    own_radius_m: float = Field(
+        0.75, gt=0, le=5.0, description="m; the USV as a circle about the LiDAR (half its length)"
+    )
+    horizon_s: float = Field(6.0, gt=0, le=60.0, description="s; how far ahead static returns and vessels are checked")
+    target_horizon_s: float = Field(
+        1.5, gt=0, le=10.0, description="s; the followed boat's (short) horizon: following is never flagged"
+    )
+    reaction_s: float = Field(
+        0.5, ge=0, le=5.0, description="s; the current velocity is kept this long before a candidate's"
+    )
+    turn_rate_rad_s: float = Field(
+        0.8, gt=0, le=10.0, description="rad/s; the present velocity lasts |heading change| / this longer"
+    )
+    margin_m: float = Field(1.5, ge=0.01, le=20.0, description="m; beyond the clearance, closer costs more")
+    w_margin: float = Field(1.0, ge=0, le=100.0, description="cost weight: clearance inside the margin")
+    u_max_m_s: float = Field(2.0, gt=0, le=10.0, description="m/s; the fastest candidate speed")
+    u_reverse_m_s: float = Field(-0.5, ge=-2.0, le=0.0, description="m/s; the backing-off candidate (blocked)")
+    n_headings: int = Field(36, ge=8, le=360, description="candidate headings around the circle")
+    n_speeds: int = Field(5, ge=2, le=20, description="candidate speeds from 0 to u_max_m_s")
+    fov_rad: float = Field(0.52, gt=0, le=3.2, description="rad; half the camera's view: the target kept inside")
+    w_heading: float = Field(1.0, ge=0, le=100.0, description="cost weight: heading off the follow setpoint")
+    w_speed: float = Field(0.5, ge=0, le=100.0, description="cost weight: speed off the follow setpoint")
+    w_fov: float = Field(2.0, ge=0, le=100.0, description="cost weight: target outside the camera's view")
+    w_hysteresis: float = Field(0.3, ge=0, le=100.0, description="cost weight: heading off the last choice")
+    segment_gap_m: float = Field(0.5, gt=0, le=10.0, description="m; breakpoint: base gap between adjacent returns")
+    segment_gap_ratio: float = Field(
+        0.05, ge=0, le=1.0, description="breakpoint growth with range (adaptive threshold: gap + ratio * r)"
+    )
+    target_gate_rad: float = Field(
+        0.2, gt=0, le=1.0, description="rad; a cluster this close in bearing may be the target"
+    )
+    target_gate_m: float = Field(2.5, gt=0, le=20.0, description="m; and this close in range (when guidance has one)")
+    track_gate_chi2: float = Field(9.21, gt=0, le=100.0, description="Mahalanobis^2 gate of track association (2 dof)")
+    track_birth_hits: int = Field(3, ge=1, le=20, description="M of M-of-N: hits to confirm a track")
+    track_birth_window: int = Field(5, ge=1, le=40, description="N of M-of-N")
+    track_max_misses: int = Field(10, ge=1, le=200, description="scans without a hit before a track dies")
+    moving_speed_m_s: float = Field(0.3, ge=0, le=5.0, description="m/s; a track faster than this is a vessel")
+    vessel_max_radius_m: float = Field(3.0, gt=0, le=50.0, description="m; a larger cluster is never a vessel")
+    colreg_cpa_m: float = Field(10.0, gt=0, le=500.0, description="m; an encounter needs a CPA below this")
+    colreg_horizon_s: float = Field(30.0, gt=0, le=600.0, description="s; and 0 < TCPA below this")
+
+
 class PipelineSettings(_Section):
     source: str = Field("sim", description="frame source: sim, video, images, camera")
     source_params: dict[str, Any] = Field(default_factory=dict)
@@ -218,6 +267,7 @@ class PipelineSettings(_Section):
     tracker: str = "nanotrack"
     tracker_params: dict[str, Any] = Field(default_factory=dict)
     guidance: GuidanceSettings = GuidanceSettings()
+    avoidance: AvoidanceSettings = AvoidanceSettings()
 
 
 # ---------------------------------------------------------------- control

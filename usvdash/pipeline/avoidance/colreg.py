@@ -1,0 +1,98 @@
+"""COLREG rules 13-17 for a small power-driven vessel: which encounter is this, and who gives way.
+
+Only an encounter counts: closest point of approach at the present velocities ``CPA < cpa_m``
+and ``0 < TCPA < horizon_s``, with (relative position ``p``, our velocity relative to the other
+``w = v_own - v_other``)
+
+    TCPA = p . w / |w|^2,    CPA = |p - w TCPA|.
+
+With ``beta`` the other vessel's bearing off our bow (> 0 port), ``beta'`` ours off its bow and
+``dpsi`` its course minus ours (angles wrapped to (-pi, pi]):
+
+- rule 13, ``overtaking``: we come up from more than 22.5 deg abaft its beam (``|beta'| > 112.5``),
+  faster than it; ``overtaken``: it comes up so on us (``|beta| > 112.5``).
+- rule 14, ``head-on``: nearly reciprocal courses (``|dpsi| > 180 - 15 deg``) and it lies ahead
+  (``|beta| < 20 deg``): both alter to starboard.
+- rule 15, crossing: it is on our starboard side (``beta < 0``): ``crossing-give-way`` (keep out of
+  its way, pass astern); on our port side: ``crossing-stand-on`` (rule 17: keep course and speed).
+
+``RuleBook`` keeps each track's rule until its CPA is passed (TCPA <= 0) or it leaves the encounter
+window by a margin, so the rule does not flicker as the geometry changes during the manoeuvre.
+"""
+
+from __future__ import annotations
+
+import math
+
+from usvdash.pipeline.avoidance.decision import ColregRule
+from usvdash.types import wrap_angle
+
+ABAFT_RAD = math.radians(112.5)
+HEAD_ON_COURSE_RAD = math.radians(165.0)
+HEAD_ON_BEARING_RAD = math.radians(20.0)
+
+GIVE_WAY: frozenset[ColregRule] = frozenset({"head-on", "crossing-give-way", "overtaking"})
+"""Rules under which we must keep out of the way (the side constraints of ``law``)."""
+
+
+def cpa_tcpa(px: float, py: float, wx: float, wy: float) -> tuple[float, float]:
+    """CPA (m) and TCPA (s) of a vessel at relative position ``p`` with our relative velocity ``w``."""
+    w2 = wx * wx + wy * wy
+    if w2 < 1e-9:
+        return math.hypot(px, py), math.inf
+    t = (px * wx + py * wy) / w2
+    return math.hypot(px - wx * t, py - wy * t), t
+
+
+def classify(
+    px: float, py: float, psi_own_rad: float, u_own_m_s: float, vx_m_s: float, vy_m_s: float
+) -> ColregRule:
+    """The rule for a vessel at world offset ``p`` moving at ``v``, from us heading ``psi`` at ``u``."""
+    beta = wrap_angle(math.atan2(py, px) - psi_own_rad)
+    psi_other = math.atan2(vy_m_s, vx_m_s)
+    speed_other = math.hypot(vx_m_s, vy_m_s)
+    beta_other = wrap_angle(math.atan2(-py, -px) - psi_other)  # our bearing off its bow
+    if abs(beta_other) > ABAFT_RAD and u_own_m_s > speed_other:
+        return "overtaking"
+    if abs(beta) > ABAFT_RAD and speed_other > u_own_m_s:
+        return "overtaken"
+    if abs(wrap_angle(psi_other - psi_own_rad)) > HEAD_ON_COURSE_RAD and abs(beta) < HEAD_ON_BEARING_RAD:
+        return "head-on"
+    return "crossing-give-way" if beta < 0 else "crossing-stand-on"
+
+
+class RuleBook:
+    """Each vessel track's rule, held until its CPA is passed (hysteresis)."""
+
+    def __init__(self, cpa_m: float, horizon_s: float) -> None:
+        self.cpa_m, self.horizon_s = cpa_m, horizon_s
+        self._rules: dict[int, ColregRule] = {}
+
+    def reset(self) -> None:
+        self._rules.clear()
+
+    def rule(
+        self, track_id: int, px: float, py: float, psi_own_rad: float, u_own_m_s: float,
+        vx_m_s: float, vy_m_s: float,
+    ) -> ColregRule | None:
+        """The rule of this vessel now (None: no encounter)."""
+        wx = u_own_m_s * math.cos(psi_own_rad) - vx_m_s
+        wy = u_own_m_s * math.sin(psi_own_rad) - vy_m_s
+        cpa, tcpa = cpa_tcpa(px, py, wx, wy)
+        held = self._rules.get(track_id)
+        if held is not None:
+            # our own manoeuvre widens the CPA: the rule holds until the vessel is passed
+            if tcpa <= 0 or tcpa > 2 * self.horizon_s or cpa > 3 * self.cpa_m:
+                del self._rules[track_id]
+                return None
+            return held
+        if cpa < self.cpa_m and 0 < tcpa < self.horizon_s:
+            rule = classify(px, py, psi_own_rad, u_own_m_s, vx_m_s, vy_m_s)
+            self._rules[track_id] = rule
+            return rule
+        return None
+
+    def forget(self, alive: set[int]) -> None:
+        """Drop the rules of tracks that died."""
+        for k in [k for k in self._rules if k not in alive]:
+            del self._rules[k]

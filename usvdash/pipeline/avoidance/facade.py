@@ -1,0 +1,176 @@
+"""``Avoidance``: a scan + the follow setpoint + the target fix -> what the controller gets.
+
+Per scan: segment (``segment``), pick the target's cluster (``association``), track clusters in
+the world frame (``tracks``; the position fix when the navigation has one, else odometry dead
+reckoned from heading and surge), give each moving vessel its COLREG rule (``colreg``), then let
+the velocity-obstacle law choose (``law``). Between scans the last choice holds (scan age under
+``stale_scan_s``); a hold from guidance (None) stays a hold.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from usvdash.config import AvoidanceSettings
+from usvdash.pipeline.avoidance.association import target_cluster
+from usvdash.pipeline.avoidance.colreg import RuleBook
+from usvdash.pipeline.avoidance.decision import AvoidanceDecision, ColregRule, ObstacleTrack, TargetFix
+from usvdash.pipeline.avoidance.law import LawParams, LawResult, VelocityObstacleLaw, Vessel
+from usvdash.pipeline.avoidance.segment import Clusters, segment
+from usvdash.pipeline.avoidance.tracks import ObstacleTracker, TrackerParams, to_world
+from usvdash.types import LaserScan, NavState, Setpoint, wrap_angle
+
+_RULE_ORDER: tuple[ColregRule, ...] = (
+    "head-on", "crossing-give-way", "overtaking", "crossing-stand-on", "overtaken")
+
+
+class Avoidance:
+    """The avoidance layer between guidance and the controller (docs/avoidance.md)."""
+
+    def __init__(self, settings: AvoidanceSettings) -> None:
+        self.settings = s = settings
+        self.law = VelocityObstacleLaw(LawParams(
+            clearance_m=s.clearance_m, own_radius_m=s.own_radius_m, horizon_s=s.horizon_s,
+            target_horizon_s=s.target_horizon_s, reaction_s=s.reaction_s, turn_rate_rad_s=s.turn_rate_rad_s,
+            margin_m=s.margin_m, w_margin=s.w_margin, u_max_m_s=s.u_max_m_s,
+            u_reverse_m_s=s.u_reverse_m_s, n_headings=s.n_headings, n_speeds=s.n_speeds,
+            fov_rad=s.fov_rad, w_heading=s.w_heading, w_speed=s.w_speed, w_fov=s.w_fov,
+            w_hysteresis=s.w_hysteresis, colreg_cpa_m=s.colreg_cpa_m, colreg_horizon_s=s.colreg_horizon_s,
+        ))
+        self.tracker = ObstacleTracker(TrackerParams(
+            gate_chi2=s.track_gate_chi2, birth_hits=s.track_birth_hits, birth_window=s.track_birth_window,
+            max_misses=s.track_max_misses, moving_speed_m_s=s.moving_speed_m_s,
+            vessel_max_radius_m=s.vessel_max_radius_m,
+        ))
+        self.rules = RuleBook(s.colreg_cpa_m, s.colreg_horizon_s)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget tracks, rules and odometry (a new run or a restarted world)."""
+        self.tracker.reset()
+        self.rules.reset()
+        self.law.reset()
+        self._odo: tuple[float, float, float] | None = None  # (t_s, x_m, y_m) without a position fix
+        self._scan_t_s: float | None = None
+        self._last: LawResult | None = None
+        self._target_track: int | None = None
+        self._tracks: tuple[ObstacleTrack, ...] = ()
+        self._nearest_m: float | None = None
+        self._rule: ColregRule | None = None
+
+    # ------------------------------------------------------------------ the public step
+    def update(
+        self, nav: NavState, desired: Setpoint | None, target: TargetFix | None, t_s: float
+    ) -> AvoidanceDecision:
+        """One control period: the setpoint to steer (None while guidance holds)."""
+        x_m, y_m = self._position(nav, t_s)
+        scan = nav.scan
+        if scan is not None and scan.t_s != self._scan_t_s:
+            self._scan_t_s = scan.t_s
+            self._process(scan, nav, x_m, y_m, desired, target)
+        elif scan is None:
+            self._last, self._tracks, self._nearest_m, self._rule = None, (), None, None
+        res = self._last
+        if desired is None:
+            return AvoidanceDecision(t_s, None, False, False, self._rule, self._nearest_m, None,
+                                     self._tracks, None)
+        if res is None or not res.active:
+            return AvoidanceDecision(t_s, desired, False, False, self._rule, self._nearest_m,
+                                     desired.psi_rad, self._tracks, None)
+        return AvoidanceDecision(t_s, Setpoint(res.psi_rad, res.u_m_s), True, res.blocked, self._rule,
+                                 self._nearest_m, res.psi_rad, self._tracks, res.reason)
+
+    # ------------------------------------------------------------------ one scan
+    def _position(self, nav: NavState, t_s: float) -> tuple[float, float]:
+        if nav.x_m is not None and nav.y_m is not None:
+            return nav.x_m, nav.y_m
+        if self._odo is None:
+            self._odo = (t_s, 0.0, 0.0)
+        t0, x, y = self._odo
+        dt = max(0.0, t_s - t0)
+        x += nav.u_m_s * math.cos(nav.psi_rad) * dt
+        y += nav.u_m_s * math.sin(nav.psi_rad) * dt
+        self._odo = (t_s, x, y)
+        return x, y
+
+    def _process(
+        self, scan: LaserScan, nav: NavState, x_m: float, y_m: float, desired: Setpoint | None,
+        target: TargetFix | None,
+    ) -> None:
+        s = self.settings
+        cl = segment(scan, s.segment_gap_m, s.segment_gap_ratio)
+        psi = nav.psi_rad
+        pts_w = to_world(cl.points, 0.0, 0.0, psi)            # relative to us, world axes
+        cen_w = to_world(cl.centroid, 0.0, 0.0, psi)
+        self.tracker.step(scan.t_s, cen_w + np.array([x_m, y_m]), cl.radius_m)
+        j_target = target_cluster(cl, target, s.target_gate_rad, s.target_gate_m)
+        by_cluster = {tr.cluster: tr for tr in self.tracker.tracks if tr.cluster is not None}
+        if j_target is None and self._target_track is not None:  # no fix this scan: keep the track's
+            j_target = next((tr.cluster for tr in self.tracker.tracks
+                             if tr.track_id == self._target_track and tr.cluster is not None), None)
+        target_tr = by_cluster.get(j_target) if j_target is not None else None
+        self._target_track = target_tr.track_id if target_tr is not None else (
+            self._target_track if target is None else None)
+        keep = np.ones(cl.points.shape[0], bool)
+        if j_target is not None:
+            keep &= cl.label != j_target
+        vessels: list[Vessel] = []
+        tracks: list[ObstacleTrack] = []
+        alive: set[int] = set()
+        for tr in self.tracker.confirmed():
+            is_target = tr.track_id == self._target_track
+            moving = self.tracker.is_moving(tr)
+            rule: ColregRule | None = None
+            px, py = tr.xy[0] - x_m, tr.xy[1] - y_m
+            vx, vy = tr.v
+            if moving and not is_target:
+                alive.add(tr.track_id)
+                rule = self.rules.rule(tr.track_id, px, py, psi, nav.u_m_s, vx, vy)
+                if tr.cluster is not None:
+                    keep &= cl.label != tr.cluster  # its returns are the vessel, checked as one body
+                    vessels.append(Vessel(px, py, vx, vy, tr.radius_m, rule))
+            tracks.append(ObstacleTrack(tr.track_id, tr.xy[0], tr.xy[1], vx, vy, tr.radius_m,
+                                        moving, is_target, rule))
+        self.rules.forget(alive)
+        self._tracks = tuple(tracks)
+        rules = {v.rule for v in vessels if v.rule is not None}
+        self._rule = next((r for r in _RULE_ORDER if r in rules), None)
+        self._nearest_m = _nearest(cl, scan, s.own_radius_m)
+        if desired is None:
+            self._last = None
+            return
+        target_xy = pts_w[cl.label == j_target] if j_target is not None else np.zeros((0, 2))
+        target_v = target_tr.v if target_tr is not None and target_tr.confirmed else (0.0, 0.0)
+        bearing_w = wrap_angle(psi + target.bearing_rad) if target is not None else None
+        self._last = self.law.choose(psi, nav.u_m_s, desired.psi_rad, desired.u_m_s, pts_w[keep], vessels,
+                                     target_xy, target_v, bearing_w,
+                                     target_horizon_s=self._target_horizon(target_xy, target_v))
+
+    def _target_horizon(self, target_xy: np.ndarray, target_v: tuple[float, float]) -> float:
+        """Short while the target runs ahead; the full horizon once its own motion threatens us.
+
+        Its returns moved by its velocity over ``horizon_s`` (we standing still): when they pass
+        within ``clearance_m + margin_m`` of our hull, or it comes at us faster than 0.5 m/s, the
+        followed boat is a vessel like any other; otherwise following up to the stand-off is
+        never flagged.
+        """
+        s = self.settings
+        vx, vy = target_v
+        if target_xy.shape[0] == 0 or math.hypot(vx, vy) < s.moving_speed_m_s:
+            return s.target_horizon_s
+        dx, dy = vx * s.horizon_s, vy * s.horizon_s
+        t = np.clip(-(target_xy[:, 0] * dx + target_xy[:, 1] * dy) / (dx * dx + dy * dy), 0.0, 1.0)
+        cpa = float(np.hypot(target_xy[:, 0] + t * dx, target_xy[:, 1] + t * dy).min()) - s.own_radius_m
+        cx, cy = target_xy.mean(axis=0)
+        closing = -(vx * cx + vy * cy) / max(math.hypot(cx, cy), 1e-6)
+        if cpa < s.clearance_m + s.margin_m or closing > 0.5:
+            return s.horizon_s
+        return s.target_horizon_s
+
+
+def _nearest(cl: Clusters, scan: LaserScan, own_radius_m: float) -> float | None:
+    if cl.n == 0:
+        return None
+    return float(cl.nearest_m.min()) - own_radius_m

@@ -1,0 +1,265 @@
+"""The avoidance law: velocity obstacles on sampled candidates (Kuwata et al. 2014).
+
+Candidates are heading x speed pairs ``(psi_c, u_c)``, ``v_c = u_c [cos psi_c, sin psi_c]``, plus
+the follow setpoint itself and backing off on the present heading. The USV keeps its present
+velocity ``v_0`` for ``t_r = reaction_s + |psi_c - psi_0| / turn_rate_rad_s`` (it cannot turn at
+once), then ``v_c`` until the horizon ``T``;
+an obstacle at ``p`` moving at ``v_o`` is then, relative to us, on two straight segments
+
+    p -> p + (v_o - v_0) t_r -> ... (the turn, as two chords) -> ... + (v_o - v_c)(T - t)
+
+(``own_path``, ``body_distances``); the candidate's clearance to it is the path's closest
+distance to the origin minus both radii. Static returns are points (radius 0,
+``T = horizon_s``), vessels are tracks (their radius, ``horizon_s``), the followed boat is its own returns moving with its track over the short
+``target_horizon_s`` (so closing to the stand-off is never flagged), longer as it comes at us
+(``facade``).
+
+Hard constraint: clearance >= ``clearance_m`` to everything. COLREG constraints remove
+wrong-side candidates: under a give-way rule (head-on, crossing from starboard) a candidate must
+leave the other vessel on our port side, ``cross(p, v_c - v_o) <= 0`` (pass port to port, or
+astern), where it comes within ``colreg_cpa_m``; a stand-on vessel (rule 17c) may not turn to port
+for a vessel on its port side. Among the safe candidates the cost
+
+    J = w_h |psi_c - psi_d| / pi + w_u |u_c - u_d| / u_max + w_fov max(0, |b_t - psi_c| - fov) / pi
+        + w_margin clip((clearance + margin - c) / margin, 0, 1) + w_hyst |psi_c - psi_prev| / pi
+
+(``b_t`` the target's world bearing, ``c`` the predicted clearance: the margin keeps the boat
+off the edge of the constraint, where a model error would breach it) is least. The follow
+setpoint wins outright when it is safe and breaks no rule (once avoiding, only with ``margin_m``
+to spare: no chatter at the edge). With no safe candidate the law is ``blocked``: it takes the
+one that opens the
+distance to whatever is already too close (stop, back off, turn away) and keeps the most otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from usvdash.pipeline.avoidance.decision import ColregRule
+from usvdash.types import wrap_angle
+
+
+@dataclass(frozen=True)
+class Vessel:
+    """A tracked object relative to us (world axes, metres and m/s), with its rule (None: no encounter)."""
+
+    px_m: float
+    py_m: float
+    vx_m_s: float
+    vy_m_s: float
+    radius_m: float
+    rule: ColregRule | None = None
+
+
+@dataclass(frozen=True)
+class LawParams:
+    clearance_m: float = 2.0
+    own_radius_m: float = 0.75
+    horizon_s: float = 6.0
+    target_horizon_s: float = 1.5
+    reaction_s: float = 0.5
+    turn_rate_rad_s: float = 0.8
+    margin_m: float = 1.5
+    w_margin: float = 1.0
+    u_max_m_s: float = 2.0
+    u_reverse_m_s: float = -0.5
+    n_headings: int = 36
+    n_speeds: int = 5
+    fov_rad: float = 0.52
+    w_heading: float = 1.0
+    w_speed: float = 0.5
+    w_fov: float = 2.0
+    w_hysteresis: float = 0.3
+    colreg_cpa_m: float = 10.0
+    colreg_horizon_s: float = 30.0
+
+
+@dataclass(frozen=True)
+class LawResult:
+    psi_rad: float
+    u_m_s: float
+    active: bool
+    blocked: bool
+    clearance_m: float
+    """The chosen candidate's predicted clearance (hull to return, m) over its horizon."""
+    reason: str | None
+
+
+def _seg_dist_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Distance from the origin to the segments ``a -> a + d`` (coordinates apart, broadcast)."""
+    dd = np.maximum(dx * dx + dy * dy, 1e-12)
+    t = np.clip(-(ax * dx + ay * dy) / dd, 0.0, 1.0)
+    return np.hypot(ax + t * dx, ay + t * dy)
+
+
+Segments = list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+"""The own path: per segment ``(t0 (n,), pos0 (n, 2), dur (n,), vel (n, 2))`` for ``n`` candidates."""
+
+
+def own_path(
+    psi_0: float, u_0: float, psi: np.ndarray, u: np.ndarray, reaction_s: float, turn_rate_rad_s: float,
+    horizon_s: float,
+) -> Segments:
+    """The USV's predicted path per candidate, cut at ``horizon_s``.
+
+    ``reaction_s`` at the present velocity, then the turn to ``psi_c`` at the present speed as two
+    chords (headings ``psi_0 + dpsi/4`` and ``psi_0 + 3 dpsi/4``, half the turn time each, at
+    ``turn_rate_rad_s``), then the candidate's velocity (backing off keeps the heading: no turn).
+    """
+    n = psi.shape[0]
+    dpsi = np.where(u < 0, 0.0, np.angle(np.exp(1j * (psi - psi_0))))
+    half = np.abs(dpsi) / turn_rate_rad_s / 2.0
+    plan = [
+        (np.full(n, reaction_s), np.full(n, psi_0), np.full(n, u_0)),
+        (half, psi_0 + dpsi / 4.0, np.full(n, u_0)),
+        (half, psi_0 + 3.0 * dpsi / 4.0, np.full(n, u_0)),
+        (np.full(n, np.inf), psi, u),
+    ]
+    segs: Segments = []
+    t0 = np.zeros(n)
+    pos = np.zeros((n, 2))
+    for dur, heading, speed in plan:
+        d = np.clip(np.minimum(t0 + dur, horizon_s) - t0, 0.0, None)
+        vel = np.column_stack((speed * np.cos(heading), speed * np.sin(heading)))
+        segs.append((t0, pos, d, vel))
+        pos = pos + vel * d[:, None]
+        t0 = t0 + d
+    return segs
+
+
+def body_distances(pts: np.ndarray, v_o: np.ndarray, segs: Segments) -> tuple[np.ndarray, np.ndarray]:
+    """``(n, m)`` closest distance of ``m`` points moving at ``v_o`` to each candidate's path, and at its end.
+
+    Relative to us, each segment moves a point from ``p + v_o t0 - pos0`` by ``(v_o - vel) dur``.
+    """
+    px, py = pts[None, :, 0], pts[None, :, 1]
+    best: np.ndarray | None = None
+    ex = ey = None
+    for t0, pos, dur, vel in segs:
+        ax = px + (v_o[0] * t0 - pos[:, 0])[:, None]
+        ay = py + (v_o[1] * t0 - pos[:, 1])[:, None]
+        dx = ((v_o[0] - vel[:, 0]) * dur)[:, None]
+        dy = ((v_o[1] - vel[:, 1]) * dur)[:, None]
+        dist = _seg_dist_xy(ax, ay, dx, dy)
+        best = dist if best is None else np.minimum(best, dist)
+        ex, ey = ax + dx, ay + dy
+    assert best is not None and ex is not None and ey is not None
+    return best, np.hypot(ex, ey)
+
+
+class VelocityObstacleLaw:
+    """Choose a heading and speed: ``choose`` once per scan."""
+
+    def __init__(self, params: LawParams | None = None) -> None:
+        self.params = params or LawParams()
+        self._prev_psi: float | None = None
+
+    def reset(self) -> None:
+        self._prev_psi = None
+
+    def candidates(self, psi_d: float, u_d: float, psi_0: float) -> tuple[np.ndarray, np.ndarray]:
+        """Headings and speeds: the setpoint first, then the grid around it, then backing off."""
+        p = self.params
+        heads = wrap_angle(psi_d) + 2.0 * np.pi * np.arange(p.n_headings) / p.n_headings
+        speeds = np.linspace(0.0, p.u_max_m_s, p.n_speeds)
+        hh, ss = np.meshgrid(np.append(heads, psi_0), speeds, indexing="ij")
+        psi = np.concatenate(([psi_d], hh.ravel(), [psi_0]))
+        u = np.concatenate(([u_d], ss.ravel(), [p.u_reverse_m_s]))
+        return np.angle(np.exp(1j * psi)), u
+
+    def choose(
+        self,
+        psi_0: float,
+        u_0: float,
+        psi_d: float,
+        u_d: float,
+        static_xy: np.ndarray,
+        vessels: list[Vessel],
+        target_xy: np.ndarray,
+        target_v: tuple[float, float],
+        target_bearing_world_rad: float | None,
+        *,
+        target_horizon_s: float | None = None,
+    ) -> LawResult:
+        """The candidate to steer; positions relative to the USV in world axes (metres)."""
+        p = self.params
+        psi, u = self.candidates(psi_d, u_d, psi_0)
+        v_c = np.column_stack((u * np.cos(psi), u * np.sin(psi)))
+        n = psi.shape[0]
+        path_long = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.horizon_s)
+        need = p.clearance_m + p.own_radius_m
+        clear = np.full(n, np.inf)   # least predicted centre-to-return distance over the horizon
+        score = np.full(n, np.inf)   # blocked ranking: the end distance for what is already too close
+        reach = max(abs(u_0), p.u_max_m_s, abs(u_d)) * p.horizon_s + need + p.margin_m
+        if static_xy.shape[0]:
+            rng = np.hypot(static_xy[:, 0], static_xy[:, 1])
+            pts = static_xy[rng <= reach]
+            if pts.shape[0]:
+                path, end = body_distances(pts, np.zeros(2), path_long)
+                self._fold(clear, score, path, end, np.hypot(pts[:, 0], pts[:, 1]), 0.0)
+        if target_xy.shape[0]:
+            horizon = p.target_horizon_s if target_horizon_s is None else target_horizon_s
+            short = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon)
+            path, end = body_distances(target_xy, np.asarray(target_v, float), short)
+            self._fold(clear, score, path, end, np.hypot(target_xy[:, 0], target_xy[:, 1]), 0.0)
+        allowed = np.ones(n, bool)
+        path_colreg: Segments | None = None
+        for ves in vessels:
+            pos, vel = np.array([[ves.px_m, ves.py_m]]), np.array([ves.vx_m_s, ves.vy_m_s])
+            path, end = body_distances(pos, vel, path_long)
+            self._fold(clear, score, path, end, np.array([math.hypot(ves.px_m, ves.py_m)]), ves.radius_m)
+            if ves.rule in ("head-on", "crossing-give-way"):
+                w = v_c - vel[None, :]
+                cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
+                if path_colreg is None:
+                    path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
+                near, _ = body_distances(pos, vel, path_colreg)
+                allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
+            elif ves.rule in ("crossing-stand-on", "overtaken"):
+                allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > 0.17)  # rule 17(c): no turn to port
+        clear_hull = clear - p.own_radius_m
+        safe = clear_hull >= p.clearance_m
+        # once keeping clear, the setpoint wins outright again only with the margin to spare
+        release = p.clearance_m + (p.margin_m if self._prev_psi is not None else 0.0)
+        if clear_hull[0] >= release and allowed[0]:
+            self._prev_psi = None
+            return LawResult(float(psi[0]), float(u[0]), False, False, float(clear_hull[0]), None)
+        forward = u >= 0
+        forward[0] = True  # the setpoint's own reverse (the stand-off law backing off) stays open
+        ok = safe & allowed & forward  # backing off is for ``blocked`` only: it outruns nothing
+        reason = "keeping clear"
+        if not ok.any() and (safe & forward).any():
+            ok, reason = safe & forward, "no rule-abiding candidate: clearance first"
+        if not ok.any():
+            best = int(np.argmax(np.where(np.isfinite(score), score, 1e9) + 1e-3 * (u <= 0)))
+            self._prev_psi = float(psi[best])
+            return LawResult(float(psi[best]), float(u[best]), True, True, float(clear_hull[best]),
+                             "blocked: no candidate keeps the clearance")
+        cost = (p.w_heading * np.abs(np.angle(np.exp(1j * (psi - psi_d)))) / np.pi
+                + p.w_speed * np.abs(u - u_d) / p.u_max_m_s)
+        if target_bearing_world_rad is not None:
+            off = np.abs(np.angle(np.exp(1j * (target_bearing_world_rad - psi))))
+            cost += p.w_fov * np.maximum(0.0, off - p.fov_rad) / np.pi
+        cost += p.w_margin * np.clip((p.clearance_m + p.margin_m - clear_hull) / p.margin_m, 0.0, 1.0)
+        if self._prev_psi is not None:
+            cost += p.w_hysteresis * np.abs(np.angle(np.exp(1j * (psi - self._prev_psi)))) / np.pi
+        best = int(np.argmin(np.where(ok, cost, np.inf)))
+        self._prev_psi = float(psi[best])
+        return LawResult(float(psi[best]), float(u[best]), True, False, float(clear_hull[best]), reason)
+
+    def _fold(
+        self, clear: np.ndarray, score: np.ndarray, path: np.ndarray, end: np.ndarray, now: np.ndarray,
+        radius_m: float,
+    ) -> None:
+        """Fold ``(n, k)`` distances of ``k`` bodies into the per-candidate clearance and blocked score."""
+        p = self.params
+        path = path - radius_m
+        inside = (now - radius_m - p.own_radius_m) < p.clearance_m
+        # already too close: opening the distance ranks by where it ends, closing in ranks last
+        closer = path < (now - radius_m)[None, :] - 0.05
+        eff = np.where(inside[None, :], np.where(closer, path - now[None, :], end - radius_m), path)
+        np.minimum(clear, path.min(axis=1), out=clear)
+        np.minimum(score, eff.min(axis=1), out=score)

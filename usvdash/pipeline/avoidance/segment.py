@@ -1,0 +1,78 @@
+"""A scan -> clusters: adjacent-beam breakpoint segmentation with an adaptive threshold.
+
+Two neighbouring returns belong to one object when the gap between them is at most
+``gap_m + ratio * min(r_i, r_{i+1})`` (the spacing of beams grows with range, so a fixed
+threshold would split far objects and merge near ones); a beam without a return ends a cluster.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from usvdash.types import LaserScan
+
+
+@dataclass(frozen=True, eq=False)
+class Clusters:
+    """Clusters of one scan, body frame (x forward, y left), as parallel arrays of length ``n``.
+
+    ``points`` is ``(m, 2)`` for every valid return and ``label[i]`` its cluster; ``centroid``
+    ``(n, 2)``, ``radius_m`` (half the extent: farthest point from the centroid), ``nearest_m``
+    (range of the closest point), ``bearing_rad`` of the centroid, ``range_m`` of the centroid.
+    """
+
+    points: np.ndarray
+    label: np.ndarray
+    centroid: np.ndarray
+    radius_m: np.ndarray
+    nearest_m: np.ndarray
+    bearing_rad: np.ndarray
+    range_m: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.centroid.shape[0])
+
+
+def segment(scan: LaserScan, gap_m: float = 0.5, ratio: float = 0.05) -> Clusters:
+    """Split ``scan`` into clusters (vectorised: one pass of numpy, no Python loop per beam)."""
+    ranges = scan.ranges_m.astype(np.float64)
+    ok = scan.valid()
+    angles = scan.angles_rad()
+    idx = np.flatnonzero(ok)
+    r = ranges[idx]
+    a = angles[idx]
+    pts = np.column_stack((r * np.cos(a), r * np.sin(a)))
+    m = idx.shape[0]
+    if m == 0:
+        empty = np.zeros(0)
+        return Clusters(pts, np.zeros(0, np.int64), np.zeros((0, 2)), empty, empty, empty, empty)
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    threshold = gap_m + ratio * np.minimum(r[:-1], r[1:])
+    new = (np.diff(idx) > 1) | (step > threshold)
+    label = np.concatenate(([0], np.cumsum(new)))
+    if _wraps(scan) and m > 1 and idx[0] == 0 and idx[-1] == scan.n_beams - 1:
+        gap = float(np.linalg.norm(pts[0] - pts[-1]))
+        if gap <= gap_m + ratio * min(r[0], r[-1]) and label[-1] != 0:
+            label[label == label[-1]] = 0  # a full circle: the last cluster continues the first
+            label = np.unique(label, return_inverse=True)[1]
+    n = int(label.max()) + 1
+    count = np.bincount(label, minlength=n).astype(np.float64)
+    sums = np.column_stack((np.bincount(label, pts[:, 0], n), np.bincount(label, pts[:, 1], n)))
+    centroid: np.ndarray = sums.astype(np.float64) / count[:, None]
+    dist = np.linalg.norm(pts - centroid[label], axis=1)
+    radius = np.zeros(n)
+    np.maximum.at(radius, label, dist)
+    nearest = np.full(n, np.inf)
+    np.minimum.at(nearest, label, r)
+    return Clusters(
+        points=pts, label=label, centroid=centroid, radius_m=radius, nearest_m=nearest,
+        bearing_rad=np.arctan2(centroid[:, 1], centroid[:, 0]), range_m=np.hypot(centroid[:, 0], centroid[:, 1]),
+    )
+
+
+def _wraps(scan: LaserScan) -> bool:
+    """The beams cover the full circle (the last neighbours the first)."""
+    return bool(scan.n_beams * scan.angle_step_rad >= 2.0 * np.pi - 1e-6)

@@ -38,6 +38,7 @@ from usvdash.control.loop import ControlLoop, ControlOutput
 from usvdash.control.supervisor import Supervisor, TrackingHealth
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.payloads import Pose, RecordingStatus, Status, Telemetry, ThrustPayload, VideoMeta
+from usvdash.pipeline.avoidance import Avoidance, AvoidanceDecision, TargetFix
 from usvdash.pipeline.calibration import load_calibration
 from usvdash.pipeline.encode import encode_jpeg, encode_video_message, pack_video_message
 from usvdash.pipeline.guidance import Guidance
@@ -139,6 +140,8 @@ class LiveLoop:
         pipe = settings.pipeline
         self.tracker = tracker or SwitchableTracker(pipe.tracker, **pipe.tracker_params)
         self.perception = Perception(self.tracker, Guidance(pipe.guidance))
+        self.avoidance = Avoidance(pipe.avoidance) if pipe.avoidance.enabled else None
+        self._avoidance_decision: AvoidanceDecision | None = None
         self.control = ControlLoop(
             self._make_controller, settings.control.controller, Mixer.from_settings(limits),
             self.supervisor, self.backend.actuator,
@@ -230,6 +233,8 @@ class LiveLoop:
             self._faults.pop("navigation", None)
         latest = self._latest
         setpoint = latest.guidance.setpoint if latest is not None else None
+        if self.avoidance is not None and nav is not None and nav.scan is not None:
+            setpoint = self._avoid(nav, latest, setpoint, now_s)
         out = self.control.step(nav, setpoint, self.health(now_s), dt_s)
         self._last_control = out
         self.backend.advance(out.thrust, dt_s)
@@ -244,6 +249,27 @@ class LiveLoop:
                 mode=out.decision.mode, reason=out.decision.reason, saturated=out.saturated,
                 telemetry=telemetry))
         return out
+
+    def _avoid(self, nav: NavState, latest: Perceived | None, setpoint: Setpoint | None,
+               now_s: float) -> Setpoint | None:
+        """Guidance's setpoint kept clear of the scan's returns; a failure holds, never crashes the loop."""
+        assert self.avoidance is not None
+        g = latest.guidance if latest is not None else None
+        fix = TargetFix(g.range_m, g.bearing_rad) if g is not None and g.bearing_rad is not None else None
+        try:
+            decision = self.avoidance.update(nav, setpoint, fix, now_s)
+        except Exception as exc:  # no avoidance means no autonomy: hold, report, keep the loop alive
+            log.exception("avoidance failed; holding")
+            self._faults["avoidance"] = f"avoidance: {exc}"
+            return None
+        self._faults.pop("avoidance", None)
+        self._avoidance_decision = decision
+        return decision.setpoint
+
+    @property
+    def avoidance_decision(self) -> AvoidanceDecision | None:
+        """The newest avoidance decision (None before the first scan, or with avoidance off)."""
+        return self._avoidance_decision
 
     @property
     def setpoint(self) -> Setpoint | None:
@@ -424,6 +450,9 @@ class LiveLoop:
         self.supervisor.disarm("disarmed: scenario restarted")
         sim.reset(seed)
         self._latest = None
+        if self.avoidance is not None:
+            self.avoidance.reset()
+            self._avoidance_decision = None
         self._record(client_id, "reset_world", {"seed": seed})
 
     def _record(self, client_id: str | None, command: str, data: dict[str, Any] | None = None) -> None:
@@ -474,9 +503,16 @@ class LiveLoop:
             losses=sup.losses,
             simulated=self.simulated,
             sim_speed=self.sim_speed,
-            events=self.supervisor.events[-20:],
+            events=self._events()[-20:],
             recording=self._recording_status(),
         ).model_dump()
+
+    def _events(self) -> list[tuple[float, str]]:
+        """The supervisor's events with the avoidance layer's, oldest first."""
+        events = self.supervisor.events
+        if self.avoidance is not None:
+            events = sorted(events + self.avoidance.events, key=lambda e: e[0])
+        return events
 
     def _recording_status(self) -> RecordingStatus | None:
         if self.recorder is None:
@@ -527,6 +563,7 @@ class LiveLoop:
     def _telemetry(self, out: ControlOutput, nav: NavState | None) -> dict[str, Any]:
         latest = self._latest
         g = latest.guidance if latest is not None else None
+        av = self._avoidance_decision
         poses = self._sim().poses() if self.simulated else None
         usv = poses["usv"] if poses else (
             {"x_m": nav.x_m, "y_m": nav.y_m or 0.0, "psi_rad": nav.psi_rad, "u_m_s": nav.u_m_s}
@@ -543,6 +580,10 @@ class LiveLoop:
             thrust_right_n=out.thrust.right_n,
             usv=Pose(**usv) if usv else None,
             target=Pose(**poses["target"]) if poses else None,
+            avoidance_active=bool(av and av.active),
+            avoidance_blocked=bool(av and av.blocked),
+            avoidance_rule=av.rule if av else None,
+            nearest_m=av.nearest_m if av else None,
         ).model_dump()
         return telemetry
 

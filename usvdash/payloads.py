@@ -17,6 +17,8 @@ from pydantic import BaseModel, ConfigDict
 
 TrackState = Literal["none", "tracking", "doubtful", "lost"]
 GateMode = Literal["estop", "idle", "manual", "auto", "coast", "hold", "stale"]
+ColregRule = Literal["head-on", "crossing-give-way", "crossing-stand-on", "overtaking", "overtaken"]
+"""As ``usvdash.pipeline.avoidance.ColregRule`` (a test checks they agree)."""
 
 
 class _Payload(BaseModel):
@@ -79,6 +81,14 @@ class Telemetry(_Payload):
     usv: Pose | None
     target: Pose | None
     """The simulator's truth; None on a real boat."""
+    avoidance_active: bool = False
+    """The avoidance layer changed the follow setpoint to keep clear (docs/avoidance.md)."""
+    avoidance_blocked: bool = False
+    """No heading keeps the clearance: stopping or backing off."""
+    avoidance_rule: ColregRule | None = None
+    """The COLREG rule of the encounter that constrains the USV now."""
+    nearest_m: float | None = None
+    """Closest LiDAR return now, hull to return (m); None without a scan."""
 
 
 class RecordingStatus(_Payload):
@@ -120,7 +130,7 @@ class Status(_Payload):
     simulated: bool
     sim_speed: float
     events: list[tuple[float, str]]
-    """The supervisor's recent events, oldest first: ``(t_s, text)``."""
+    """The supervisor's and the avoidance layer's recent events, oldest first: ``(t_s, text)``."""
     recording: RecordingStatus | None = None
     """None: this run is not recorded."""
 

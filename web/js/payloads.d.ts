@@ -46,6 +46,10 @@ export interface Telemetry {
   thrust_right_n: number;
   usv: Pose | null;
   target: Pose | null;
+  avoidance_active: boolean;
+  avoidance_blocked: boolean;
+  avoidance_rule: "head-on" | "crossing-give-way" | "crossing-stand-on" | "overtaking" | "overtaken" | null;
+  nearest_m: number | null;
 }
 
 /** What the MCAP recorder has written so far (``recording.Recorder.stats``). */

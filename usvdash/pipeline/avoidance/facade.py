@@ -3,8 +3,9 @@
 Per scan: segment (``segment``), pick the target's cluster (``association``), track clusters in
 the world frame (``tracks``; the position fix when the navigation has one, else odometry dead
 reckoned from heading and surge), give each moving vessel its COLREG rule (``colreg``), then let
-the velocity-obstacle law choose (``law``). Between scans the last choice holds (scan age under
-``stale_scan_s``); a hold from guidance (None) stays a hold.
+the velocity-obstacle law choose (``law``). Between scans the last choice holds; a hold from
+guidance (None) stays a hold. ``events`` logs when avoiding starts and stops, and each rule change
+(the supervisor's log takes only its own events; the live loop shows both).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 import numpy as np
 
 from usvdash.config import AvoidanceSettings
+from usvdash.control.supervisor.events import EventLog
 from usvdash.pipeline.avoidance.association import target_cluster
 from usvdash.pipeline.avoidance.colreg import RuleBook
 from usvdash.pipeline.avoidance.decision import AvoidanceDecision, ColregRule, ObstacleTrack, TargetFix
@@ -45,7 +47,13 @@ class Avoidance:
             vessel_max_radius_m=s.vessel_max_radius_m,
         ))
         self.rules = RuleBook(s.colreg_cpa_m, s.colreg_horizon_s)
+        self._log = EventLog(200)
         self.reset()
+
+    @property
+    def events(self) -> list[tuple[float, str]]:
+        """``(t_s, text)`` of each start and stop of avoiding and each rule change, oldest first."""
+        return self._log.items()
 
     def reset(self) -> None:
         """Forget tracks, rules and odometry (a new run or a restarted world)."""
@@ -59,6 +67,7 @@ class Avoidance:
         self._tracks: tuple[ObstacleTrack, ...] = ()
         self._nearest_m: float | None = None
         self._rule: ColregRule | None = None
+        self._state: tuple[bool, bool, ColregRule | None] = (False, False, None)
 
     # ------------------------------------------------------------------ the public step
     def update(
@@ -74,13 +83,29 @@ class Avoidance:
             self._last, self._tracks, self._nearest_m, self._rule = None, (), None, None
         res = self._last
         if desired is None:
-            return AvoidanceDecision(t_s, None, False, False, self._rule, self._nearest_m, None,
-                                     self._tracks, None)
-        if res is None or not res.active:
-            return AvoidanceDecision(t_s, desired, False, False, self._rule, self._nearest_m,
-                                     desired.psi_rad, self._tracks, None)
-        return AvoidanceDecision(t_s, Setpoint(res.psi_rad, res.u_m_s), True, res.blocked, self._rule,
-                                 self._nearest_m, res.psi_rad, self._tracks, res.reason)
+            dec = AvoidanceDecision(t_s, None, False, False, self._rule, self._nearest_m, None,
+                                    self._tracks, None)
+        elif res is None or not res.active:
+            dec = AvoidanceDecision(t_s, desired, False, False, self._rule, self._nearest_m,
+                                    desired.psi_rad, self._tracks, None)
+        else:
+            dec = AvoidanceDecision(t_s, Setpoint(res.psi_rad, res.u_m_s), True, res.blocked, self._rule,
+                                    self._nearest_m, res.psi_rad, self._tracks, res.reason)
+        self._note(dec)
+        return dec
+
+    def _note(self, dec: AvoidanceDecision) -> None:
+        state = (dec.active, dec.blocked, dec.rule)
+        was_active, was_blocked, was_rule = self._state
+        self._state = state
+        if dec.rule != was_rule:
+            self._log.add(dec.t_s, f"avoidance: rule {dec.rule}" if dec.rule else "avoidance: encounter passed")
+        if dec.blocked and not was_blocked:
+            self._log.add(dec.t_s, "avoidance: blocked, no heading keeps the clearance")
+        elif dec.active and not was_active:
+            self._log.add(dec.t_s, "avoidance: keeping clear")
+        elif was_active and not dec.active:
+            self._log.add(dec.t_s, "avoidance: clear, following again")
 
     # ------------------------------------------------------------------ one scan
     def _position(self, nav: NavState, t_s: float) -> tuple[float, float]:

@@ -10,9 +10,9 @@ an obstacle at ``p`` moving at ``v_o`` is then, relative to us, on two straight 
 
 (``own_path``, ``body_distances``); the candidate's clearance to it is the path's closest
 distance to the origin minus both radii. Static returns are points (radius 0,
-``T = horizon_s``), vessels are tracks (their radius, ``horizon_s``), the followed boat is its own returns moving with its track over the short
-``target_horizon_s`` (so closing to the stand-off is never flagged), longer as it comes at us
-(``facade``).
+``T = horizon_s``), vessels are tracks (their radius, ``horizon_s``), the followed boat is its
+own returns moving with its track over the short ``target_horizon_s`` (so closing to the
+stand-off is never flagged), the full one once it comes at us (``facade``).
 
 Hard constraint: clearance >= ``clearance_m`` to everything. COLREG constraints remove
 wrong-side candidates: under a give-way rule (head-on, crossing from starboard) a candidate must

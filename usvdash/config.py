@@ -313,7 +313,7 @@ class AvoidanceSettings(_Section):
         2.0, ge=0.5, le=20.0, description="m; hull-to-return distance never traded away (target included)"
     )
     own_radius_m: float = Field(
-        0.75, gt=0, le=5.0, description="m; the USV as a circle about the LiDAR (half its length)"
+        0.85, gt=0, le=5.0, description="m; the USV as a circle about the LiDAR (its hull's half-diagonal)"
     )
     horizon_s: float = Field(6.0, gt=0, le=60.0, description="s; how far ahead static returns and vessels are checked")
     target_horizon_s: float = Field(

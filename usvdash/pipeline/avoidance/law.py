@@ -57,7 +57,7 @@ class Vessel:
 @dataclass(frozen=True)
 class LawParams:
     clearance_m: float = 2.0
-    own_radius_m: float = 0.75
+    own_radius_m: float = 0.85
     horizon_s: float = 6.0
     target_horizon_s: float = 1.5
     reaction_s: float = 0.5

@@ -30,18 +30,27 @@ def decide(world: World, desired: Setpoint, *, u_m_s: float = 1.0, psi_rad: floa
 
 def path_clearance(world: World, psi_rad: float, u_m_s: float, u0_m_s: float = 1.0,
                    psi0_rad: float = 0.0, horizon_s: float = S.horizon_s) -> float:
-    """Hull-to-surface clearance along the law's own motion model, sampled every 0.05 s."""
+    """Hull-to-surface clearance along the law's motion model, sampled every 0.02 s.
+
+    The model (``law.own_path``): the present velocity for ``reaction_s``, the turn as two chords
+    at the present speed, then the candidate's velocity.
+    """
     x = y = 0.0
     best = math.inf
-    turn = 0.0 if u_m_s < 0 else abs(wrap_angle(psi_rad - psi0_rad))
-    t_r = S.reaction_s + turn / S.turn_rate_rad_s
-    for k in range(int(horizon_s / 0.05) + 1):
-        t = 0.05 * k
-        u, psi = (u0_m_s, psi0_rad) if t < t_r else (u_m_s, psi_rad)
-        best = min(best, world.min_clearance_m(x, y) - S.own_radius_m)
-        x += u * math.cos(psi) * 0.05
-        y += u * math.sin(psi) * 0.05
-    return best
+    dpsi = 0.0 if u_m_s < 0 else wrap_angle(psi_rad - psi0_rad)
+    half = abs(dpsi) / S.turn_rate_rad_s / 2
+    legs = [(S.reaction_s, psi0_rad, u0_m_s), (half, psi0_rad + dpsi / 4, u0_m_s),
+            (half, psi0_rad + 3 * dpsi / 4, u0_m_s), (math.inf, psi_rad, u_m_s)]
+    t, dt = 0.0, 0.02
+    for dur, psi, u in legs:
+        end = min(t + dur, horizon_s)
+        while t < end - 1e-12:
+            step = min(dt, end - t)
+            best = min(best, world.min_clearance_m(x, y) - S.own_radius_m)
+            x += u * math.cos(psi) * step
+            y += u * math.sin(psi) * step
+            t += step
+    return min(best, world.min_clearance_m(x, y) - S.own_radius_m)
 
 
 def test_open_water_leaves_the_setpoint_alone() -> None:

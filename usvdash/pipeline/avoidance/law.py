@@ -64,6 +64,7 @@ class LawParams:
     turn_rate_rad_s: float = 0.8
     margin_m: float = 1.5
     w_margin: float = 1.0
+    thin_cell_m: float = 0.4
     u_max_m_s: float = 2.0
     u_reverse_m_s: float = -0.5
     n_headings: int = 36
@@ -91,18 +92,27 @@ class LawResult:
 def _seg_dist_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     """Distance from the origin to the segments ``a -> a + d`` (coordinates apart, broadcast)."""
     dd = np.maximum(dx * dx + dy * dy, 1e-12)
-    t = np.clip(-(ax * dx + ay * dy) / dd, 0.0, 1.0)
-    return np.hypot(ax + t * dx, ay + t * dy)
+    t = ax * dx
+    t += ay * dy
+    t /= -dd
+    np.clip(t, 0.0, 1.0, out=t)
+    x = t * dx
+    x += ax
+    t *= dy
+    t += ay
+    return np.hypot(x, t, out=x)
 
 
-Segments = list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
-"""The own path: per segment ``(t0 (n,), pos0 (n, 2), dur (n,), vel (n, 2))`` for ``n`` candidates."""
+Segment = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""One leg of the own path for ``k`` distinct rows: ``(t0 (k,), pos0 (k, 2), dur (k,), vel (k, 2),
+row (n,))``, ``row[c]`` the row of candidate ``c`` (legs before the last are shared by every
+candidate with the same heading, so they are computed once per heading)."""
 
 
 def own_path(
     psi_0: float, u_0: float, psi: np.ndarray, u: np.ndarray, reaction_s: float, turn_rate_rad_s: float,
     horizon_s: float,
-) -> Segments:
+) -> list[Segment]:
     """The USV's predicted path per candidate, cut at ``horizon_s``.
 
     ``reaction_s`` at the present velocity, then the turn to ``psi_c`` at the present speed as two
@@ -110,44 +120,66 @@ def own_path(
     ``turn_rate_rad_s``), then the candidate's velocity (backing off keeps the heading: no turn).
     """
     n = psi.shape[0]
-    dpsi = np.where(u < 0, 0.0, np.angle(np.exp(1j * (psi - psi_0))))
+    dpsi_all = np.where(u < 0, 0.0, np.angle(np.exp(1j * (psi - psi_0))))
+    dpsi, row = np.unique(np.round(dpsi_all, 9), return_inverse=True)
+    k = dpsi.shape[0]
     half = np.abs(dpsi) / turn_rate_rad_s / 2.0
-    plan = [
-        (np.full(n, reaction_s), np.full(n, psi_0), np.full(n, u_0)),
-        (half, psi_0 + dpsi / 4.0, np.full(n, u_0)),
-        (half, psi_0 + 3.0 * dpsi / 4.0, np.full(n, u_0)),
-        (np.full(n, np.inf), psi, u),
+    legs = [
+        (np.full(k, reaction_s), np.full(k, psi_0)),
+        (half, psi_0 + dpsi / 4.0),
+        (half, psi_0 + 3.0 * dpsi / 4.0),
     ]
-    segs: Segments = []
-    t0 = np.zeros(n)
-    pos = np.zeros((n, 2))
-    for dur, heading, speed in plan:
+    segs: list[Segment] = []
+    t0 = np.zeros(k)
+    pos = np.zeros((k, 2))
+    for i, (dur, heading) in enumerate(legs):
         d = np.clip(np.minimum(t0 + dur, horizon_s) - t0, 0.0, None)
-        vel = np.column_stack((speed * np.cos(heading), speed * np.sin(heading)))
-        segs.append((t0, pos, d, vel))
+        vel = np.column_stack((u_0 * np.cos(heading), u_0 * np.sin(heading)))
+        if i == 0:  # the reaction leg is the same for all
+            segs.append((t0[:1], pos[:1], d[:1], vel[:1], np.zeros(n, np.intp)))
+        else:
+            segs.append((t0, pos, d, vel, row))
         pos = pos + vel * d[:, None]
         t0 = t0 + d
+    t0_c, pos_c = t0[row], pos[row]
+    d = np.clip(horizon_s - t0_c, 0.0, None)
+    vel = np.column_stack((u * np.cos(psi), u * np.sin(psi)))
+    segs.append((t0_c, pos_c, d, vel, np.arange(n)))
     return segs
 
 
-def body_distances(pts: np.ndarray, v_o: np.ndarray, segs: Segments) -> tuple[np.ndarray, np.ndarray]:
+def body_distances(pts: np.ndarray, v_o: np.ndarray, segs: list[Segment]) -> tuple[np.ndarray, np.ndarray]:
     """``(n, m)`` closest distance of ``m`` points moving at ``v_o`` to each candidate's path, and at its end.
 
-    Relative to us, each segment moves a point from ``p + v_o t0 - pos0`` by ``(v_o - vel) dur``.
+    Relative to us, each leg moves a point from ``p + v_o t0 - pos0`` by ``(v_o - vel) dur``.
     """
-    px, py = pts[None, :, 0], pts[None, :, 1]
+    f32 = np.float32  # single precision: centimetres at 100 m, half the memory traffic
+    px, py = pts[None, :, 0].astype(f32), pts[None, :, 1].astype(f32)
     best: np.ndarray | None = None
     ex = ey = None
-    for t0, pos, dur, vel in segs:
-        ax = px + (v_o[0] * t0 - pos[:, 0])[:, None]
-        ay = py + (v_o[1] * t0 - pos[:, 1])[:, None]
-        dx = ((v_o[0] - vel[:, 0]) * dur)[:, None]
-        dy = ((v_o[1] - vel[:, 1]) * dur)[:, None]
+    for t0, pos, dur, vel, row in segs:
+        ax = px + (v_o[0] * t0 - pos[:, 0]).astype(f32)[:, None]
+        ay = py + (v_o[1] * t0 - pos[:, 1]).astype(f32)[:, None]
+        dx = ((v_o[0] - vel[:, 0]) * dur).astype(f32)[:, None]
+        dy = ((v_o[1] - vel[:, 1]) * dur).astype(f32)[:, None]
         dist = _seg_dist_xy(ax, ay, dx, dy)
+        if dist.shape[0] != row.shape[0] or best is None:
+            dist = dist[row]
         best = dist if best is None else np.minimum(best, dist)
         ex, ey = ax + dx, ay + dy
     assert best is not None and ex is not None and ey is not None
     return best, np.hypot(ex, ey)
+
+
+def thin(points: np.ndarray, cell_m: float) -> np.ndarray:
+    """One point per ``cell_m`` square (the first): a wall sampled every few centimetres costs
+    no more than one every ``cell_m``, and the clearance it gives changes by at most
+    ``sqrt(c^2 + cell^2 / 2) - c`` (1 cm at c = 2.85 m, cell = 0.4 m)."""
+    if points.shape[0] == 0:
+        return points
+    keys = np.floor(points / cell_m).astype(np.int64)
+    _, first = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
+    return points[np.sort(first)]
 
 
 class VelocityObstacleLaw:
@@ -196,7 +228,7 @@ class VelocityObstacleLaw:
         reach = max(abs(u_0), p.u_max_m_s, abs(u_d)) * p.horizon_s + need + p.margin_m
         if static_xy.shape[0]:
             rng = np.hypot(static_xy[:, 0], static_xy[:, 1])
-            pts = static_xy[rng <= reach]
+            pts = thin(static_xy[rng <= reach], p.thin_cell_m)
             if pts.shape[0]:
                 path, end = body_distances(pts, np.zeros(2), path_long)
                 self._fold(clear, score, path, end, np.hypot(pts[:, 0], pts[:, 1]), 0.0)
@@ -206,7 +238,7 @@ class VelocityObstacleLaw:
             path, end = body_distances(target_xy, np.asarray(target_v, float), short)
             self._fold(clear, score, path, end, np.hypot(target_xy[:, 0], target_xy[:, 1]), 0.0)
         allowed = np.ones(n, bool)
-        path_colreg: Segments | None = None
+        path_colreg: list[Segment] | None = None
         for ves in vessels:
             pos, vel = np.array([[ves.px_m, ves.py_m]]), np.array([ves.vx_m_s, ves.vy_m_s])
             path, end = body_distances(pos, vel, path_long)

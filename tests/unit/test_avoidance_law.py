@@ -37,7 +37,7 @@ def path_clearance(world: World, psi_rad: float, u_m_s: float, u0_m_s: float = 1
     """
     x = y = 0.0
     best = math.inf
-    dpsi = 0.0 if u_m_s < 0 else wrap_angle(psi_rad - psi0_rad)
+    dpsi = 0.0 if u_m_s < 0 else float(np.angle(np.exp(1j * (psi_rad - psi0_rad))))  # the law's turn side
     half = abs(dpsi) / S.turn_rate_rad_s / 2
     legs = [(S.reaction_s, psi0_rad, u0_m_s), (half, psi0_rad + dpsi / 4, u0_m_s),
             (half, psi0_rad + 3 * dpsi / 4, u0_m_s), (math.inf, psi_rad, u_m_s)]

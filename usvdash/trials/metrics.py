@@ -36,6 +36,11 @@ footing. With ``e(t)`` a signal sampled every ``dt``:
   - ``crossing-stand-on`` and ``overtaken`` (rule 17: stand on, act only to avoid collision): a
     violation only on contact;
   - and contact with the vessel is a violation whatever the role.
+- time avoiding: time the avoidance layer changed the follow setpoint (``ctl_avoid``), s.
+- rule matches: 1 when the avoidance layer named a COLREG rule during the run and every rule it
+  named is the scenario's expected one (``meta_vessel_rules``), else 0; NaN without an encounter.
+- in view at the end: % of the frames of the last ``end_s`` (10 s) with the target in view
+  (re-acquired after a detour).
 """
 
 from __future__ import annotations
@@ -45,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usvdash.trials.runner import GATE_MODES, VIS_CODES
+from usvdash.trials.runner import GATE_MODES, RULES, VIS_CODES
 
 METRIC_UNITS: dict[str, str] = {
     "heading_iae_rad_s": "rad s",
@@ -73,6 +78,9 @@ METRIC_UNITS: dict[str, str] = {
     "min_clearance_obstacles_m": "m",
     "collisions": "count",
     "rule_violations": "count",
+    "time_avoiding_s": "s",
+    "rule_matches": "0/1",
+    "in_view_end_pct": "%",
 }
 """Every metric a run reports, with its unit (the CSV and report use this order)."""
 
@@ -134,11 +142,25 @@ def _clearance_metrics(series: dict[str, np.ndarray]) -> dict[str, float]:
             "collisions": float(collisions), "rule_violations": float(violations)}
 
 
+def _avoidance_metrics(series: dict[str, np.ndarray], dt_c: float, end_s: float) -> dict[str, float]:
+    cam_t, vis = series["cam_t"], series["cam_vis"]
+    end = cam_t >= (cam_t[-1] - end_s) if len(cam_t) else np.zeros(0, bool)
+    in_view_end = float(np.mean(vis[end] != VIS_CODES["out_of_view"]) * 100.0) if end.any() else math.nan
+    if "ctl_avoid" not in series:  # a run file from before the avoidance layer
+        return {"time_avoiding_s": math.nan, "rule_matches": math.nan, "in_view_end_pct": in_view_end}
+    expected = {str(r) for r in series.get("meta_vessel_rules", np.asarray([], dtype=np.str_)) if r}
+    named = {RULES[int(i)] for i in np.unique(series["ctl_rule"]) if i >= 0}
+    matches = math.nan if not expected else float(bool(named) and named <= expected)
+    return {"time_avoiding_s": float(series["ctl_avoid"].sum() * dt_c), "rule_matches": matches,
+            "in_view_end_pct": in_view_end}
+
+
 @dataclass(frozen=True)
 class MetricOptions:
     lock_s: float = 20.0
     settle_floor_m: float = 0.25
     settle_hold_s: float = 5.0
+    end_s: float = 10.0
 
 
 def _integrals(t: np.ndarray, e: np.ndarray, dt: float) -> tuple[float, float, float]:
@@ -225,4 +247,5 @@ def compute_metrics(series: dict[str, np.ndarray], opts: MetricOptions | None = 
         "hold_time_s": float(np.sum(series["ctl_gate"] == GATE_MODES.index("hold")) * dt_c)
         if "ctl_gate" in series else 0.0,
         **_clearance_metrics(series),
+        **_avoidance_metrics(series, dt_c, o.end_s),
     }

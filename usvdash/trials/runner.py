@@ -41,6 +41,9 @@ VIS_CODES = {"visible": 0, "partly_out_of_view": 1, "too_small": 2, "out_of_view
 
 OPERATOR = "trial-operator"
 
+RULES = ("head-on", "crossing-give-way", "crossing-stand-on", "overtaking", "overtaken")
+"""The avoidance layer's COLREG rules, stored by index in ``ctl_rule`` (-1: none)."""
+
 DEFAULT_CLEARANCE_M = 2.0
 """The clearance rule checks use when the settings have no ``pipeline.avoidance.clearance_m``."""
 
@@ -76,7 +79,8 @@ def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None)
     dt_c = 1.0 / s.control.rate_hz
     n_ctl = int(round(spec.duration_s / dt_c))
     ctl = {k: np.empty(n_ctl) for k in (
-        "t", "x", "y", "psi", "u", "tx", "ty", "psi_d", "u_d", "left", "right", "sat", "fault", "gate")}
+        "t", "x", "y", "psi", "u", "tx", "ty", "psi_d", "u_d", "left", "right", "sat", "fault", "gate",
+        "avoid", "blocked", "rule", "nearest")}
     cam: dict[str, list[float]] = {
         k: [] for k in ("t", "px", "vis", "mode", "verdict", "range", "bearing")}
     k_cam = backend.world.intrinsics.cx_px
@@ -109,7 +113,7 @@ def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None)
         row = (t, usv["x_m"], usv["y_m"], usv["psi_rad"], usv["u_m_s"], tgt["x_m"], tgt["y_m"],
                setpoint.psi_rad if setpoint else math.nan, setpoint.u_m_s if setpoint else math.nan,
                out.thrust.left_n, out.thrust.right_n, float(out.saturated), float(bool(out.faults)),
-               float(GATE_MODES.index(out.decision.mode)))
+               float(GATE_MODES.index(out.decision.mode)), *_avoidance_row(loop.avoidance_decision))
         for key, value in zip(ctl, row, strict=True):
             ctl[key][k] = value
     loop.backend.close()
@@ -127,6 +131,16 @@ def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None)
     avoidance = getattr(s.pipeline, "avoidance", None)
     series["meta_clearance_m"] = np.asarray(float(getattr(avoidance, "clearance_m", DEFAULT_CLEARANCE_M)))
     return series
+
+
+def _avoidance_row(decision: Any) -> tuple[float, float, float, float]:
+    """``ctl_avoid``, ``ctl_blocked`` (0/1), ``ctl_rule`` (index in ``RULES``, -1: none) and
+    ``ctl_nearest`` (m, NaN: no scan) of the newest avoidance decision."""
+    if decision is None:
+        return 0.0, 0.0, -1.0, math.nan
+    rule = float(RULES.index(decision.rule)) if decision.rule is not None else -1.0
+    nearest = decision.nearest_m if decision.nearest_m is not None else math.nan
+    return float(decision.active), float(decision.blocked), rule, nearest
 
 
 class _TruthLog:

@@ -39,3 +39,14 @@ def target_cluster(
         return None
     cost = np.where(inside, cost, np.inf)
     return int(np.argmin(cost))
+
+
+def target_parts(clusters: Clusters, j: int, join_m: float) -> np.ndarray:
+    """Mask of the clusters that belong to the target's hull with cluster ``j``.
+
+    A hull seen end-on, or through spray, can break into pieces; a piece whose centroid lies
+    within both radii plus ``join_m`` of the target's is the target too (never an obstacle, never
+    a vessel with a rule of its own).
+    """
+    d = np.hypot(*(clusters.centroid - clusters.centroid[j]).T)
+    return np.asarray(d <= clusters.radius_m + clusters.radius_m[j] + join_m)

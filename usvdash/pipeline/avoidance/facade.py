@@ -16,13 +16,19 @@ import numpy as np
 
 from usvdash.config import AvoidanceSettings
 from usvdash.control.supervisor.events import EventLog
-from usvdash.pipeline.avoidance.association import target_cluster
+from usvdash.pipeline.avoidance.association import target_cluster, target_parts
 from usvdash.pipeline.avoidance.colreg import RuleBook
 from usvdash.pipeline.avoidance.decision import AvoidanceDecision, ColregRule, ObstacleTrack, TargetFix
 from usvdash.pipeline.avoidance.law import LawParams, LawResult, VelocityObstacleLaw, Vessel
 from usvdash.pipeline.avoidance.segment import Clusters, segment
 from usvdash.pipeline.avoidance.tracks import ObstacleTracker, TrackerParams, to_world
 from usvdash.types import LaserScan, NavState, Setpoint, wrap_angle
+
+TARGET_JOIN_M = 2.0
+"""Pieces of the scan this close to the target's cluster are the target too (m)."""
+
+RULE_MIN_AGE_S = 1.0
+"""A vessel's track is this old (s) before its encounter is classified (its velocity has settled)."""
 
 _RULE_ORDER: tuple[ColregRule, ...] = (
     "head-on", "crossing-give-way", "overtaking", "crossing-stand-on", "overtaken")
@@ -125,7 +131,7 @@ class Avoidance:
         target: TargetFix | None,
     ) -> None:
         s = self.settings
-        cl = segment(scan, s.segment_gap_m, s.segment_gap_ratio)
+        cl = segment(scan, s.segment_gap_m, s.segment_gap_ratio, s.segment_max_skip)
         psi = nav.psi_rad
         pts_w = to_world(cl.points, 0.0, 0.0, psi)            # relative to us, world axes
         cen_w = to_world(cl.centroid, 0.0, 0.0, psi)
@@ -138,21 +144,22 @@ class Avoidance:
         target_tr = by_cluster.get(j_target) if j_target is not None else None
         self._target_track = target_tr.track_id if target_tr is not None else (
             self._target_track if target is None else None)
-        keep = np.ones(cl.points.shape[0], bool)
-        if j_target is not None:
-            keep &= cl.label != j_target
+        parts = target_parts(cl, j_target, TARGET_JOIN_M) if j_target is not None else np.zeros(cl.n, bool)
+        target_ids = {tr.track_id for j, tr in by_cluster.items() if parts[j]}
+        keep = ~parts[cl.label] if cl.n else np.ones(0, bool)
         vessels: list[Vessel] = []
         tracks: list[ObstacleTrack] = []
         alive: set[int] = set()
         for tr in self.tracker.confirmed():
-            is_target = tr.track_id == self._target_track
+            is_target = tr.track_id == self._target_track or tr.track_id in target_ids
             moving = self.tracker.is_moving(tr)
             rule: ColregRule | None = None
             px, py = tr.xy[0] - x_m, tr.xy[1] - y_m
             vx, vy = tr.v
             if moving and not is_target:
                 alive.add(tr.track_id)
-                rule = self.rules.rule(tr.track_id, px, py, psi, nav.u_m_s, vx, vy)
+                if scan.t_s - tr.born_t_s >= RULE_MIN_AGE_S:  # a rule is kept: judge a settled track
+                    rule = self.rules.rule(tr.track_id, px, py, psi, nav.u_m_s, vx, vy)
                 if tr.cluster is not None:
                     keep &= cl.label != tr.cluster  # its returns are the vessel, checked as one body
                     vessels.append(Vessel(px, py, vx, vy, tr.radius_m, rule))
@@ -166,7 +173,7 @@ class Avoidance:
         if desired is None:
             self._last = None
             return
-        target_xy = pts_w[cl.label == j_target] if j_target is not None else np.zeros((0, 2))
+        target_xy = pts_w[parts[cl.label]] if j_target is not None else np.zeros((0, 2))
         target_v = target_tr.v if target_tr is not None and target_tr.confirmed else (0.0, 0.0)
         bearing_w = wrap_angle(psi + target.bearing_rad) if target is not None else None
         self._last = self.law.choose(psi, nav.u_m_s, desired.psi_rad, desired.u_m_s, pts_w[keep], vessels,

@@ -2,7 +2,8 @@
 
 Two neighbouring returns belong to one object when the gap between them is at most
 ``gap_m + ratio * min(r_i, r_{i+1})`` (the spacing of beams grows with range, so a fixed
-threshold would split far objects and merge near ones); a beam without a return ends a cluster.
+threshold would split far objects and merge near ones); more than ``max_skip`` beams in a row
+without a return end a cluster (a dropout or two on one hull does not split it).
 """
 
 from __future__ import annotations
@@ -36,8 +37,12 @@ class Clusters:
         return int(self.centroid.shape[0])
 
 
-def segment(scan: LaserScan, gap_m: float = 0.5, ratio: float = 0.05) -> Clusters:
-    """Split ``scan`` into clusters (vectorised: one pass of numpy, no Python loop per beam)."""
+def segment(scan: LaserScan, gap_m: float = 0.5, ratio: float = 0.05, max_skip: int = 3) -> Clusters:
+    """Split ``scan`` into clusters (vectorised: one pass of numpy, no Python loop per beam).
+
+    Up to ``max_skip`` beams without a return inside an object (dropouts on a wet hull) do not
+    split it; the distance between the returns either side still must pass the threshold.
+    """
     ranges = scan.ranges_m.astype(np.float64)
     ok = scan.valid()
     angles = scan.angles_rad()
@@ -51,7 +56,7 @@ def segment(scan: LaserScan, gap_m: float = 0.5, ratio: float = 0.05) -> Cluster
         return Clusters(pts, np.zeros(0, np.int64), np.zeros((0, 2)), empty, empty, empty, empty)
     step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     threshold = gap_m + ratio * np.minimum(r[:-1], r[1:])
-    new = (np.diff(idx) > 1) | (step > threshold)
+    new = (np.diff(idx) > max_skip + 1) | (step > threshold * np.maximum(1, np.diff(idx)))
     label = np.concatenate(([0], np.cumsum(new)))
     if _wraps(scan) and m > 1 and idx[0] == 0 and idx[-1] == scan.n_beams - 1:
         gap = float(np.linalg.norm(pts[0] - pts[-1]))

@@ -20,6 +20,9 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
 
+VESSEL_MIN_RADIUS_M = 0.15
+"""A cluster smaller than this (one or two returns: spray, a wave crest) is never a vessel."""
+
 _H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
 
 
@@ -29,10 +32,10 @@ class TrackerParams:
     birth_hits: int = 3
     birth_window: int = 5
     max_misses: int = 10
-    moving_speed_m_s: float = 0.3
+    moving_speed_m_s: float = 0.15
     vessel_max_radius_m: float = 3.0
     meas_sigma_m: float = 0.3
-    accel_sigma_m_s2: float = 0.5
+    accel_sigma_m_s2: float = 0.3
     init_speed_sigma_m_s: float = 2.0
 
     def __post_init__(self) -> None:
@@ -55,6 +58,7 @@ class Track:
     cluster: int | None = None
     """The index of this scan's cluster that updated it (None: missed this scan)."""
     history: list[bool] = field(default_factory=lambda: [True])
+    born_t_s: float = 0.0
 
     @property
     def xy(self) -> tuple[float, float]:
@@ -93,9 +97,13 @@ class ObstacleTracker:
         return [t for t in self.tracks if t.confirmed]
 
     def is_moving(self, track: Track) -> bool:
+        """Confirmed, the size of a vessel, and faster than ``moving_speed_m_s`` by one sigma."""
         p = self.params
-        return (track.confirmed and track.hits >= p.birth_hits + 2
-                and track.radius_m <= p.vessel_max_radius_m and track.speed_m_s() > p.moving_speed_m_s)
+        if not (track.confirmed and track.hits >= p.birth_hits + 2
+                and VESSEL_MIN_RADIUS_M <= track.radius_m <= p.vessel_max_radius_m):
+            return False
+        sigma = math.sqrt(max(0.0, (track.kf.P[1, 1] + track.kf.P[3, 3]) / 2.0))
+        return track.speed_m_s() > p.moving_speed_m_s + sigma
 
     def step(self, t_s: float, centroids_world: np.ndarray, radii_m: np.ndarray) -> None:
         """Predict to ``t_s``, associate the ``(n, 2)`` centroids, update, give birth, bury."""
@@ -144,7 +152,7 @@ class ObstacleTracker:
                 continue
             alive.append(tr)
         for j in np.flatnonzero(~used).tolist():
-            alive.append(self._birth(centroids_world[j], float(radii_m[j]), int(j)))
+            alive.append(self._birth(centroids_world[j], float(radii_m[j]), int(j), t_s))
         self.tracks = alive
 
     def _predict(self, tr: Track, dt: float) -> None:
@@ -155,14 +163,14 @@ class ObstacleTracker:
         kf.Q = Q_discrete_white_noise(dim=2, dt=dt, var=self.params.accel_sigma_m_s2**2, block_size=2)
         kf.predict()
 
-    def _birth(self, xy: np.ndarray, radius_m: float, cluster: int) -> Track:
+    def _birth(self, xy: np.ndarray, radius_m: float, cluster: int, t_s: float) -> Track:
         kf = KalmanFilter(dim_x=4, dim_z=2)
         kf.x = np.array([[xy[0]], [0.0], [xy[1]], [0.0]])
         kf.H = _H.copy()
         kf.R = np.eye(2) * self.params.meas_sigma_m**2
         v0 = self.params.init_speed_sigma_m_s**2
         kf.P = np.diag([self.params.meas_sigma_m**2, v0, self.params.meas_sigma_m**2, v0])
-        tr = Track(self._next_id, kf, radius_m, cluster=cluster)
+        tr = Track(self._next_id, kf, radius_m, cluster=cluster, born_t_s=t_s)
         self._next_id += 1
         if self.params.birth_hits <= 1:
             tr.confirmed = True

@@ -341,6 +341,9 @@ class AvoidanceSettings(_Section):
         0.05, ge=0, le=1.0, description="breakpoint growth with range (adaptive threshold: gap + ratio * r)"
     )
     segment_max_skip: int = Field(3, ge=0, le=20, description="beams without a return that do not split a cluster")
+    clutter_min_points: int = Field(
+        3, ge=1, le=50, description="fewer returns than this (where an object would give more) is spray"
+    )
     target_gate_rad: float = Field(
         0.2, gt=0, le=1.0, description="rad; a cluster this close in bearing may be the target"
     )

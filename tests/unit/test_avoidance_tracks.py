@@ -78,3 +78,15 @@ def test_tracks_are_born_after_m_of_n_hits_die_after_misses_and_keep_their_ids()
     ids = sorted(t.track_id for t in tr.tracks)
     assert ids == [1] or ids == [2]
     assert all(t.confirmed for t in tr.tracks)
+
+
+def test_spray_returns_next_to_the_hull_are_clutter_not_obstacles() -> None:
+    world = World(circles=[Circle(10.0, 0.0, 1.0)])
+    sc = world.scan(0.0, 0.0, 0.0)
+    r = sc.ranges_m.copy()
+    rng = np.random.default_rng(0)
+    r[rng.integers(0, 720, 6)] = rng.uniform(0.3, 1.5, 6)  # single-beam spray
+    r[400:430] = 1.2  # ...but a real object 1.2 m off is kept
+    cl = segment(type(sc)(0.0, sc.angle_min_rad, sc.angle_step_rad, r, 0.05, 30.0))
+    assert cl.n == 2
+    assert np.sort(cl.nearest_m) == pytest.approx([1.2, 9.0], abs=0.05)

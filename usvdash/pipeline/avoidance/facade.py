@@ -131,7 +131,7 @@ class Avoidance:
         target: TargetFix | None,
     ) -> None:
         s = self.settings
-        cl = segment(scan, s.segment_gap_m, s.segment_gap_ratio, s.segment_max_skip)
+        cl = segment(scan, s.segment_gap_m, s.segment_gap_ratio, s.segment_max_skip, s.clutter_min_points)
         psi = nav.psi_rad
         pts_w = to_world(cl.points, 0.0, 0.0, psi)            # relative to us, world axes
         cen_w = to_world(cl.centroid, 0.0, 0.0, psi)

@@ -37,34 +37,36 @@ class Clusters:
         return int(self.centroid.shape[0])
 
 
-def segment(scan: LaserScan, gap_m: float = 0.5, ratio: float = 0.05, max_skip: int = 3) -> Clusters:
+def segment(scan: LaserScan, gap_m: float = 0.5, ratio: float = 0.05, max_skip: int = 3,
+            min_points: int = 3, min_size_m: float = 0.3) -> Clusters:
     """Split ``scan`` into clusters (vectorised: one pass of numpy, no Python loop per beam).
 
     Up to ``max_skip`` beams without a return inside an object (dropouts on a wet hull) do not
     split it; the distance between the returns either side still must pass the threshold.
+    Clutter is dropped: a cluster with fewer than ``min(min_points, n_expected)`` returns, where
+    an object ``min_size_m`` across at its range would give ``n_expected`` beams (spray a metre
+    off the hull is one return where a real object gives dozens; far away one return is enough).
     """
     ranges = scan.ranges_m.astype(np.float64)
-    ok = scan.valid()
-    angles = scan.angles_rad()
-    idx = np.flatnonzero(ok)
+    idx = np.flatnonzero(scan.valid())
+    a = scan.angles_rad()[idx]
     r = ranges[idx]
-    a = angles[idx]
     pts = np.column_stack((r * np.cos(a), r * np.sin(a)))
-    m = idx.shape[0]
-    if m == 0:
-        empty = np.zeros(0)
-        return Clusters(pts, np.zeros(0, np.int64), np.zeros((0, 2)), empty, empty, empty, empty)
-    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    threshold = gap_m + ratio * np.minimum(r[:-1], r[1:])
-    new = (np.diff(idx) > max_skip + 1) | (step > threshold * np.maximum(1, np.diff(idx)))
-    label = np.concatenate(([0], np.cumsum(new)))
-    if _wraps(scan) and m > 1 and idx[0] == 0 and idx[-1] == scan.n_beams - 1:
-        gap = float(np.linalg.norm(pts[0] - pts[-1]))
-        if gap <= gap_m + ratio * min(r[0], r[-1]) and label[-1] != 0:
-            label[label == label[-1]] = 0  # a full circle: the last cluster continues the first
-            label = np.unique(label, return_inverse=True)[1]
-    n = int(label.max()) + 1
-    count = np.bincount(label, minlength=n).astype(np.float64)
+    for _ in range(2):  # label, drop clutter, label again (spray inside a hull no longer splits it)
+        if idx.shape[0] == 0:
+            empty = np.zeros(0)
+            return Clusters(pts, np.zeros(0, np.int64), np.zeros((0, 2)), empty, empty, empty, empty)
+        label = _labels(scan, idx, pts, r, gap_m, ratio, max_skip)
+        n = int(label.max()) + 1
+        count = np.bincount(label, minlength=n).astype(np.float64)
+        near0 = np.full(n, np.inf)
+        np.minimum.at(near0, label, r)
+        expected = np.floor(min_size_m / (np.maximum(near0, 1e-3) * scan.angle_step_rad))
+        real = count >= np.minimum(min_points, np.maximum(1.0, expected))
+        if real.all():
+            break
+        keep = real[label]
+        idx, r, pts = idx[keep], r[keep], pts[keep]
     sums = np.column_stack((np.bincount(label, pts[:, 0], n), np.bincount(label, pts[:, 1], n)))
     centroid: np.ndarray = sums.astype(np.float64) / count[:, None]
     dist = np.linalg.norm(pts - centroid[label], axis=1)
@@ -76,6 +78,23 @@ def segment(scan: LaserScan, gap_m: float = 0.5, ratio: float = 0.05, max_skip: 
         points=pts, label=label, centroid=centroid, radius_m=radius, nearest_m=nearest,
         bearing_rad=np.arctan2(centroid[:, 1], centroid[:, 0]), range_m=np.hypot(centroid[:, 0], centroid[:, 1]),
     )
+
+
+def _labels(scan: LaserScan, idx: np.ndarray, pts: np.ndarray, r: np.ndarray, gap_m: float, ratio: float,
+            max_skip: int) -> np.ndarray:
+    """Cluster label per return: a new cluster where the breakpoint test fails."""
+    skip = np.diff(idx)
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    threshold = gap_m + ratio * np.minimum(r[:-1], r[1:])
+    new = (skip > max_skip + 1) | (step > threshold * np.maximum(1, skip))
+    label = np.concatenate(([0], np.cumsum(new)))
+    m = idx.shape[0]
+    if _wraps(scan) and m > 1 and idx[0] + scan.n_beams - idx[-1] <= max_skip + 1:
+        gap = float(np.linalg.norm(pts[0] - pts[-1]))
+        if gap <= gap_m + ratio * min(r[0], r[-1]) and label[-1] != 0:
+            label[label == label[-1]] = 0  # a full circle: the last cluster continues the first
+            label = np.unique(label, return_inverse=True)[1]
+    return np.asarray(label)
 
 
 def _wraps(scan: LaserScan) -> bool:

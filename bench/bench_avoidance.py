@@ -95,7 +95,7 @@ def main() -> None:
 
     del nav
     u_med, u_p90 = _time(full, 200)
-    n_cand = 1 + (s.n_headings + 1) * s.n_speeds + 1
+    n_cand = 1 + (s.n_headings + 1) * s.n_speeds + 4
     print(json.dumps({
         "bench": "avoidance", "beams": 720, "candidates": n_cand,
         "scan_dense_ms_median": d_med, "scan_dense_ms_p90": d_p90,

@@ -328,7 +328,7 @@ class AvoidanceSettings(_Section):
     margin_m: float = Field(1.5, ge=0.01, le=20.0, description="m; beyond the clearance, closer costs more")
     w_margin: float = Field(1.0, ge=0, le=100.0, description="cost weight: clearance inside the margin")
     u_max_m_s: float = Field(2.0, gt=0, le=10.0, description="m/s; the fastest candidate speed")
-    u_reverse_m_s: float = Field(-0.5, ge=-2.0, le=0.0, description="m/s; the backing-off candidate (blocked)")
+    u_reverse_m_s: float = Field(-1.2, ge=-2.0, le=0.0, description="m/s; the fastest backing-off candidate")
     n_headings: int = Field(36, ge=8, le=360, description="candidate headings around the circle")
     n_speeds: int = Field(5, ge=2, le=20, description="candidate speeds from 0 to u_max_m_s")
     fov_rad: float = Field(0.52, gt=0, le=3.2, description="rad; half the camera's view: the target kept inside")

@@ -33,14 +33,15 @@ def path_clearance(world: World, psi_rad: float, u_m_s: float, u0_m_s: float = 1
     """Hull-to-surface clearance along the law's motion model, sampled every 0.02 s.
 
     The model (``law.own_path``): the present velocity for ``reaction_s``, the turn as two chords
-    at the present speed, then the candidate's velocity.
+    at the mean of the present and the new speed, then the candidate's velocity.
     """
     x = y = 0.0
     best = math.inf
     dpsi = 0.0 if u_m_s < 0 else float(np.angle(np.exp(1j * (psi_rad - psi0_rad))))  # the law's turn side
     half = abs(dpsi) / S.turn_rate_rad_s / 2
-    legs = [(S.reaction_s, psi0_rad, u0_m_s), (half, psi0_rad + dpsi / 4, u0_m_s),
-            (half, psi0_rad + 3 * dpsi / 4, u0_m_s), (math.inf, psi_rad, u_m_s)]
+    u_turn = u0_m_s if dpsi == 0 else 0.5 * (u0_m_s + max(u_m_s, 0.0))
+    legs = [(S.reaction_s, psi0_rad, u0_m_s), (half, psi0_rad + dpsi / 4, u_turn),
+            (half, psi0_rad + 3 * dpsi / 4, u_turn), (math.inf, psi_rad, u_m_s)]
     t, dt = 0.0, 0.02
     for dur, psi, u in legs:
         end = min(t + dur, horizon_s)
@@ -84,7 +85,7 @@ def test_a_narrow_gap_is_not_taken_and_a_wide_one_is() -> None:
 
 
 def test_an_obstacle_beside_the_target_does_not_stop_the_following() -> None:
-    world = World(circles=[Circle(8.0, 0.0, 0.6), Circle(6.0, 2.6, 0.5)])
+    world = World(circles=[Circle(8.0, 0.0, 0.6), Circle(6.0, 3.0, 0.5)])
     desired = Setpoint(0.0, 0.5)
     dec = decide(world, desired, u_m_s=0.5, fix=TargetFix(7.4, 0.0))
     assert dec.setpoint == desired and not dec.active

@@ -27,6 +27,9 @@ from usvdash.types import LaserScan, NavState, Setpoint, wrap_angle
 TARGET_JOIN_M = 2.0
 """Pieces of the scan this close to the target's cluster are the target too (m)."""
 
+TARGET_LEAD = 0.5
+"""A closing target's speed towards us is taken this much higher than the filter's (a fraction)."""
+
 RULE_MIN_AGE_S = 1.0
 """A vessel's track is this old (s) before its encounter is classified (its velocity has settled)."""
 
@@ -175,10 +178,28 @@ class Avoidance:
             return
         target_xy = pts_w[parts[cl.label]] if j_target is not None else np.zeros((0, 2))
         target_v = target_tr.v if target_tr is not None and target_tr.confirmed else (0.0, 0.0)
+        target_v = self._turning_back(target_xy, target_v)
         bearing_w = wrap_angle(psi + target.bearing_rad) if target is not None else None
         self._last = self.law.choose(psi, nav.u_m_s, desired.psi_rad, desired.u_m_s, pts_w[keep], vessels,
                                      target_xy, target_v, bearing_w,
                                      target_horizon_s=self._target_horizon(target_xy, target_v))
+
+    def _turning_back(self, target_xy: np.ndarray, v: tuple[float, float]) -> tuple[float, float]:
+        """The target's velocity, its part towards us grown by ``TARGET_LEAD`` while it closes.
+
+        A boat that turns back towards us is still speeding up when the constant-velocity filter
+        (a second behind a manoeuvre) first sees it closing; following up to the stand-off (the
+        target running away) is unchanged.
+        """
+        if target_xy.shape[0] == 0:
+            return v
+        cx, cy = target_xy.mean(axis=0)
+        rng = max(math.hypot(cx, cy), 1e-6)
+        closing = -(v[0] * cx + v[1] * cy) / rng
+        if closing <= 0.2:
+            return v
+        extra = TARGET_LEAD * closing
+        return v[0] - extra * cx / rng, v[1] - extra * cy / rng
 
     def _target_horizon(self, target_xy: np.ndarray, target_v: tuple[float, float]) -> float:
         """Short while the target runs ahead; the full horizon once its own motion threatens us.

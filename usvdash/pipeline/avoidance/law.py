@@ -66,7 +66,7 @@ class LawParams:
     w_margin: float = 1.0
     thin_cell_m: float = 0.4
     u_max_m_s: float = 2.0
-    u_reverse_m_s: float = -0.5
+    u_reverse_m_s: float = -1.2
     n_headings: int = 36
     n_speeds: int = 5
     fov_rad: float = 0.52
@@ -115,26 +115,33 @@ def own_path(
 ) -> list[Segment]:
     """The USV's predicted path per candidate, cut at ``horizon_s``.
 
-    ``reaction_s`` at the present velocity, then the turn to ``psi_c`` at the present speed as two
-    chords (headings ``psi_0 + dpsi/4`` and ``psi_0 + 3 dpsi/4``, half the turn time each, at
-    ``turn_rate_rad_s``), then the candidate's velocity (backing off keeps the heading: no turn).
+    ``reaction_s`` at the present velocity, then the turn to ``psi_c`` as two chords (headings
+    ``psi_0 + dpsi/4`` and ``psi_0 + 3 dpsi/4``, half the turn time each, at ``turn_rate_rad_s``)
+    at ``(u_0 + max(u_c, 0)) / 2`` (the speed changes on the way), then the candidate's velocity
+    (backing off keeps the heading: no turn). Legs are computed once per distinct
+    ``(dpsi, speed)``.
     """
     n = psi.shape[0]
     dpsi_all = np.where(u < 0, 0.0, np.angle(np.exp(1j * (psi - psi_0))))
-    dpsi, row = np.unique(np.round(dpsi_all, 9), return_inverse=True)
+    # while turning the speed goes from u_0 towards the candidate's: half way, on average
+    u_turn_all = np.where(dpsi_all == 0.0, u_0, 0.5 * (u_0 + np.maximum(u, 0.0)))
+    pairs, row = np.unique(np.column_stack((np.round(dpsi_all, 9), np.round(u_turn_all, 9))), axis=0,
+                           return_inverse=True)
+    row = row.ravel()
+    dpsi, u_turn = pairs[:, 0], pairs[:, 1]
     k = dpsi.shape[0]
     half = np.abs(dpsi) / turn_rate_rad_s / 2.0
     legs = [
-        (np.full(k, reaction_s), np.full(k, psi_0)),
-        (half, psi_0 + dpsi / 4.0),
-        (half, psi_0 + 3.0 * dpsi / 4.0),
+        (np.full(k, reaction_s), np.full(k, psi_0), np.full(k, u_0)),
+        (half, psi_0 + dpsi / 4.0, u_turn),
+        (half, psi_0 + 3.0 * dpsi / 4.0, u_turn),
     ]
     segs: list[Segment] = []
     t0 = np.zeros(k)
     pos = np.zeros((k, 2))
-    for i, (dur, heading) in enumerate(legs):
+    for i, (dur, heading, speed) in enumerate(legs):
         d = np.clip(np.minimum(t0 + dur, horizon_s) - t0, 0.0, None)
-        vel = np.column_stack((u_0 * np.cos(heading), u_0 * np.sin(heading)))
+        vel = np.column_stack((speed * np.cos(heading), speed * np.sin(heading)))
         if i == 0:  # the reaction leg is the same for all
             segs.append((t0[:1], pos[:1], d[:1], vel[:1], np.zeros(n, np.intp)))
         else:
@@ -193,13 +200,16 @@ class VelocityObstacleLaw:
         self._prev_psi = None
 
     def candidates(self, psi_d: float, u_d: float, psi_0: float) -> tuple[np.ndarray, np.ndarray]:
-        """Headings and speeds: the setpoint first, then the grid around it, then backing off."""
+        """Headings and speeds: the setpoint first, then the grid around it, then backing off
+        (on the present heading and on the setpoint's, at ``u_reverse_m_s`` and half of it: the
+        way to open the range to a boat that turns back at us with the camera still on it)."""
         p = self.params
         heads = wrap_angle(psi_d) + 2.0 * np.pi * np.arange(p.n_headings) / p.n_headings
         speeds = np.linspace(0.0, p.u_max_m_s, p.n_speeds)
         hh, ss = np.meshgrid(np.append(heads, psi_0), speeds, indexing="ij")
-        psi = np.concatenate(([psi_d], hh.ravel(), [psi_0]))
-        u = np.concatenate(([u_d], ss.ravel(), [p.u_reverse_m_s]))
+        back = (p.u_reverse_m_s, 0.5 * p.u_reverse_m_s)
+        psi = np.concatenate(([psi_d], hh.ravel(), [psi_0, psi_0, psi_d, psi_d]))
+        u = np.concatenate(([u_d], ss.ravel(), [*back, *back]))
         return np.angle(np.exp(1j * psi)), u
 
     def choose(
@@ -254,19 +264,23 @@ class VelocityObstacleLaw:
                 allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > 0.17)  # rule 17(c): no turn to port
         clear_hull = clear - p.own_radius_m
         safe = clear_hull >= p.clearance_m
-        # once keeping clear, the setpoint wins outright again only with the margin to spare
-        release = p.clearance_m + (p.margin_m if self._prev_psi is not None else 0.0)
+        # the setpoint wins outright with half the margin to spare (the whole once keeping clear):
+        # acting early is what a boat that cannot stop or turn at once needs
+        release = p.clearance_m + p.margin_m * (1.0 if self._prev_psi is not None else 0.5)
         if clear_hull[0] >= release and allowed[0]:
             self._prev_psi = None
             return LawResult(float(psi[0]), float(u[0]), False, False, float(clear_hull[0]), None)
-        forward = u >= 0
-        forward[0] = True  # the setpoint's own reverse (the stand-off law backing off) stays open
-        ok = safe & allowed & forward  # backing off is for ``blocked`` only: it outruns nothing
+        ok = safe & allowed
         reason = "keeping clear"
-        if not ok.any() and (safe & forward).any():
-            ok, reason = safe & forward, "no rule-abiding candidate: clearance first"
+        if not ok.any() and safe.any():
+            ok, reason = safe, "no rule-abiding candidate: clearance first"
         if not ok.any():
-            best = int(np.argmax(np.where(np.isfinite(score), score, 1e9) + 1e-3 * (u <= 0)))
+            ranked = np.where(np.isfinite(score), score, 1e9)
+            best = int(np.argmax(ranked + 1e-3 * (u <= 0)))
+            if self._prev_psi is not None:  # keep turning the way we turned unless clearly worse
+                same = np.abs(np.angle(np.exp(1j * (psi - self._prev_psi)))) < 0.2
+                if same.any() and ranked[same].max() >= ranked[best] - 0.3:
+                    best = int(np.flatnonzero(same)[np.argmax(ranked[same])])
             self._prev_psi = float(psi[best])
             return LawResult(float(psi[best]), float(u[best]), True, True, float(clear_hull[best]),
                              "blocked: no candidate keeps the clearance")

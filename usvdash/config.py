@@ -332,9 +332,9 @@ class AvoidanceSettings(_Section):
     n_headings: int = Field(36, ge=8, le=360, description="candidate headings around the circle")
     n_speeds: int = Field(5, ge=2, le=20, description="candidate speeds from 0 to u_max_m_s")
     fov_rad: float = Field(0.52, gt=0, le=3.2, description="rad; half the camera's view: the target kept inside")
-    w_heading: float = Field(1.0, ge=0, le=100.0, description="cost weight: heading off the follow setpoint")
-    w_speed: float = Field(0.5, ge=0, le=100.0, description="cost weight: speed off the follow setpoint")
-    w_fov: float = Field(2.0, ge=0, le=100.0, description="cost weight: target outside the camera's view")
+    w_velocity: float = Field(1.0, ge=0, le=100.0, description="cost weight: velocity off the follow setpoint's")
+    w_heading: float = Field(0.2, ge=0, le=100.0, description="cost weight: heading off the follow setpoint")
+    w_fov: float = Field(1.0, ge=0, le=100.0, description="cost weight: target outside the camera's view")
     w_hysteresis: float = Field(0.3, ge=0, le=100.0, description="cost weight: heading off the last choice")
     segment_gap_m: float = Field(0.5, gt=0, le=10.0, description="m; breakpoint: base gap between adjacent returns")
     segment_gap_ratio: float = Field(

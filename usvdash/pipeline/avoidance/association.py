@@ -41,12 +41,19 @@ def target_cluster(
     return int(np.argmin(cost))
 
 
+PIECE_MAX_M = 1.5
+"""A cluster larger than this (half-extent, m) is never a piece of the target (a moored boat is not)."""
+
+
 def target_parts(clusters: Clusters, j: int, join_m: float) -> np.ndarray:
     """Mask of the clusters that belong to the target's hull with cluster ``j``.
 
-    A hull seen end-on, or through spray, can break into pieces; a piece whose centroid lies
-    within both radii plus ``join_m`` of the target's is the target too (never an obstacle, never
-    a vessel with a rule of its own).
+    A hull seen end-on, or through spray, can break into pieces; a small piece (no larger than
+    ``PIECE_MAX_M`` or the target's cluster) whose centroid lies within both radii plus
+    ``join_m`` of the target's is the target too (never an obstacle, nor a vessel with a rule).
     """
     d = np.hypot(*(clusters.centroid - clusters.centroid[j]).T)
-    return np.asarray(d <= clusters.radius_m + clusters.radius_m[j] + join_m)
+    small = clusters.radius_m <= max(PIECE_MAX_M, float(clusters.radius_m[j]))
+    piece = small & (d <= clusters.radius_m + clusters.radius_m[j] + join_m)
+    piece[j] = True
+    return np.asarray(piece)

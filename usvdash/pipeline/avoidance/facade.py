@@ -47,7 +47,7 @@ class Avoidance:
             target_horizon_s=s.target_horizon_s, reaction_s=s.reaction_s, turn_rate_rad_s=s.turn_rate_rad_s,
             margin_m=s.margin_m, w_margin=s.w_margin, u_max_m_s=s.u_max_m_s,
             u_reverse_m_s=s.u_reverse_m_s, n_headings=s.n_headings, n_speeds=s.n_speeds,
-            fov_rad=s.fov_rad, w_heading=s.w_heading, w_speed=s.w_speed, w_fov=s.w_fov,
+            fov_rad=s.fov_rad, w_velocity=s.w_velocity, w_heading=s.w_heading, w_fov=s.w_fov,
             w_hysteresis=s.w_hysteresis, colreg_cpa_m=s.colreg_cpa_m, colreg_horizon_s=s.colreg_horizon_s,
         ))
         self.tracker = ObstacleTracker(TrackerParams(

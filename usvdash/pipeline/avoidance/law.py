@@ -20,15 +20,17 @@ leave the other vessel on our port side, ``cross(p, v_c - v_o) <= 0`` (pass port
 astern), where it comes within ``colreg_cpa_m``; a stand-on vessel (rule 17c) may not turn to port
 for a vessel on its port side. Among the safe candidates the cost
 
-    J = w_h |psi_c - psi_d| / pi + w_u |u_c - u_d| / u_max + w_fov max(0, |b_t - psi_c| - fov) / pi
+    J = w_v |v_c - v_d| / u_max + w_h |psi_c - psi_d| / pi + w_fov max(0, |b_t - psi_c| - fov) / pi
         + w_margin clip((clearance + margin - c) / margin, 0, 1) + w_hyst |psi_c - psi_prev| / pi
 
-(``b_t`` the target's world bearing, ``c`` the predicted clearance: the margin keeps the boat
-off the edge of the constraint, where a model error would breach it) is least. The follow
-setpoint wins outright when it is safe and breaks no rule (once avoiding, only with ``margin_m``
-to spare: no chatter at the edge). With no safe candidate the law is ``blocked``: it takes the
-one that opens the
-distance to whatever is already too close (stop, back off, turn away) and keeps the most otherwise.
+(``v_d`` the follow setpoint's velocity: stopping costs as much as turning away, so the boat
+goes round what blocks its way instead of waiting behind it; ``b_t`` the target's world
+bearing; ``c`` the predicted clearance: the margin keeps the boat off the edge of the
+constraint, where a model error would breach it) is least. The follow setpoint wins outright
+when it is safe and breaks no rule (with half the margin to spare; once avoiding, the whole
+margin: no chatter at the edge). With no safe candidate the law is ``blocked``: it takes the
+one that opens the distance to whatever is already too close (stop, back off, turn away) and
+keeps the most otherwise, turning the way it turned before unless that is clearly worse.
 """
 
 from __future__ import annotations
@@ -70,9 +72,9 @@ class LawParams:
     n_headings: int = 36
     n_speeds: int = 5
     fov_rad: float = 0.52
-    w_heading: float = 1.0
-    w_speed: float = 0.5
-    w_fov: float = 2.0
+    w_velocity: float = 1.0
+    w_heading: float = 0.2
+    w_fov: float = 1.0
     w_hysteresis: float = 0.3
     colreg_cpa_m: float = 10.0
     colreg_horizon_s: float = 30.0
@@ -284,8 +286,9 @@ class VelocityObstacleLaw:
             self._prev_psi = float(psi[best])
             return LawResult(float(psi[best]), float(u[best]), True, True, float(clear_hull[best]),
                              "blocked: no candidate keeps the clearance")
-        cost = (p.w_heading * np.abs(np.angle(np.exp(1j * (psi - psi_d)))) / np.pi
-                + p.w_speed * np.abs(u - u_d) / p.u_max_m_s)
+        v_d = np.array([u_d * math.cos(psi_d), u_d * math.sin(psi_d)])
+        cost = (p.w_velocity * np.hypot(*(v_c - v_d).T) / p.u_max_m_s
+                + p.w_heading * np.abs(np.angle(np.exp(1j * (psi - psi_d)))) / np.pi)
         if target_bearing_world_rad is not None:
             off = np.abs(np.angle(np.exp(1j * (target_bearing_world_rad - psi))))
             cost += p.w_fov * np.maximum(0.0, off - p.fov_rad) / np.pi

@@ -19,7 +19,7 @@ from usvdash.control.supervisor.events import EventLog
 from usvdash.pipeline.avoidance.association import target_cluster, target_parts
 from usvdash.pipeline.avoidance.colreg import RuleBook
 from usvdash.pipeline.avoidance.decision import AvoidanceDecision, ColregRule, ObstacleTrack, TargetFix
-from usvdash.pipeline.avoidance.law import LawParams, LawResult, VelocityObstacleLaw, Vessel
+from usvdash.pipeline.avoidance.law import STILL_M_S, LawParams, LawResult, VelocityObstacleLaw, Vessel
 from usvdash.pipeline.avoidance.segment import Clusters, segment
 from usvdash.pipeline.avoidance.tracks import ObstacleTracker, TrackerParams, to_world
 from usvdash.types import LaserScan, NavState, Setpoint, wrap_angle
@@ -45,7 +45,7 @@ class Avoidance:
         self.law = VelocityObstacleLaw(LawParams(
             clearance_m=s.clearance_m, own_radius_m=s.own_radius_m, horizon_s=s.horizon_s,
             target_horizon_s=s.target_horizon_s, reaction_s=s.reaction_s, turn_rate_rad_s=s.turn_rate_rad_s,
-            margin_m=s.margin_m, w_margin=s.w_margin, u_max_m_s=s.u_max_m_s,
+            margin_m=s.margin_m, w_margin=s.w_margin, w_wait=s.w_wait, wait_s=s.wait_s, u_max_m_s=s.u_max_m_s,
             u_reverse_m_s=s.u_reverse_m_s, n_headings=s.n_headings, n_speeds=s.n_speeds,
             fov_rad=s.fov_rad, w_velocity=s.w_velocity, w_heading=s.w_heading, w_fov=s.w_fov,
             w_hysteresis=s.w_hysteresis, colreg_cpa_m=s.colreg_cpa_m, colreg_horizon_s=s.colreg_horizon_s,
@@ -77,6 +77,8 @@ class Avoidance:
         self._nearest_m: float | None = None
         self._rule: ColregRule | None = None
         self._state: tuple[bool, bool, ColregRule | None] = (False, False, None)
+        self._waited_s = 0.0
+        self._waited_t_s: float | None = None
 
     # ------------------------------------------------------------------ the public step
     def update(
@@ -180,9 +182,13 @@ class Avoidance:
         target_v = target_tr.v if target_tr is not None and target_tr.confirmed else (0.0, 0.0)
         target_v = self._turning_back(target_xy, target_v)
         bearing_w = wrap_angle(psi + target.bearing_rad) if target is not None else None
-        self._last = self.law.choose(psi, nav.u_m_s, desired.psi_rad, desired.u_m_s, pts_w[keep], vessels,
-                                     target_xy, target_v, bearing_w,
-                                     target_horizon_s=self._target_horizon(target_xy, target_v))
+        self._last = res = self.law.choose(
+            psi, nav.u_m_s, desired.psi_rad, desired.u_m_s, pts_w[keep], vessels, target_xy, target_v, bearing_w,
+            target_horizon_s=self._target_horizon(target_xy, target_v), waited_s=self._waited_s)
+        dt = 0.0 if self._waited_t_s is None else max(0.0, scan.t_s - self._waited_t_s)
+        held = res.active and abs(nav.u_m_s) < STILL_M_S and desired.u_m_s > 2 * STILL_M_S
+        self._waited_s = self._waited_s + dt if held else max(0.0, self._waited_s - dt)
+        self._waited_t_s = scan.t_s
 
     def _turning_back(self, target_xy: np.ndarray, v: tuple[float, float]) -> tuple[float, float]:
         """The target's velocity, its part towards us grown by ``TARGET_LEAD`` while it closes.

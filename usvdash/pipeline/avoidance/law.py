@@ -22,9 +22,11 @@ for a vessel on its port side. Among the safe candidates the cost
 
     J = w_v |v_c - v_d| / u_max + w_h |psi_c - psi_d| / pi + w_fov max(0, |b_t - psi_c| - fov) / pi
         + w_margin clip((clearance + margin - c) / margin, 0, 1) + w_hyst |psi_c - psi_prev| / pi
+        + w_wait min(1, waited / wait_s) [|u_c| < 0.3]
 
 (``v_d`` the follow setpoint's velocity: stopping costs as much as turning away, so the boat
-goes round what blocks its way instead of waiting behind it; ``b_t`` the target's world
+goes round what blocks its way instead of waiting behind it, and the longer it has waited
+the more standing still costs; ``b_t`` the target's world
 bearing; ``c`` the predicted clearance: the margin keeps the boat off the edge of the
 constraint, where a model error would breach it) is least. The follow setpoint wins outright
 when it is safe and breaks no rule (with half the margin to spare; once avoiding, the whole
@@ -67,6 +69,8 @@ class LawParams:
     margin_m: float = 1.5
     w_margin: float = 1.0
     thin_cell_m: float = 0.4
+    w_wait: float = 1.0
+    wait_s: float = 4.0
     u_max_m_s: float = 2.0
     u_reverse_m_s: float = -1.2
     n_headings: int = 36
@@ -104,6 +108,9 @@ def _seg_dist_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray)
     t += ay
     return np.hypot(x, t, out=x)
 
+
+STILL_M_S = 0.3
+"""A candidate slower than this (either way) holds the boat still."""
 
 Segment = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 """One leg of the own path for ``k`` distinct rows: ``(t0 (k,), pos0 (k, 2), dur (k,), vel (k, 2),
@@ -227,8 +234,13 @@ class VelocityObstacleLaw:
         target_bearing_world_rad: float | None,
         *,
         target_horizon_s: float | None = None,
+        waited_s: float = 0.0,
     ) -> LawResult:
-        """The candidate to steer; positions relative to the USV in world axes (metres)."""
+        """The candidate to steer; positions relative to the USV in world axes (metres).
+
+        ``waited_s``: how long the boat has been held still by avoiding while guidance asks it
+        to go; stopping costs ``w_wait`` more as that reaches ``wait_s`` (out of a dead end).
+        """
         p = self.params
         psi, u = self.candidates(psi_d, u_d, psi_0)
         v_c = np.column_stack((u * np.cos(psi), u * np.sin(psi)))
@@ -293,6 +305,8 @@ class VelocityObstacleLaw:
             off = np.abs(np.angle(np.exp(1j * (target_bearing_world_rad - psi))))
             cost += p.w_fov * np.maximum(0.0, off - p.fov_rad) / np.pi
         cost += p.w_margin * np.clip((p.clearance_m + p.margin_m - clear_hull) / p.margin_m, 0.0, 1.0)
+        if waited_s > 0:
+            cost += p.w_wait * min(1.0, waited_s / p.wait_s) * (np.abs(u) < STILL_M_S)
         if self._prev_psi is not None:
             cost += p.w_hysteresis * np.abs(np.angle(np.exp(1j * (psi - self._prev_psi)))) / np.pi
         best = int(np.argmin(np.where(ok, cost, np.inf)))

@@ -334,7 +334,7 @@ class AvoidanceSettings(_Section):
     fov_rad: float = Field(0.52, gt=0, le=3.2, description="rad; half the camera's view: the target kept inside")
     w_velocity: float = Field(1.0, ge=0, le=100.0, description="cost weight: velocity off the follow setpoint's")
     w_heading: float = Field(0.2, ge=0, le=100.0, description="cost weight: heading off the follow setpoint")
-    w_fov: float = Field(1.0, ge=0, le=100.0, description="cost weight: target outside the camera's view")
+    w_fov: float = Field(4.0, ge=0, le=100.0, description="cost weight: target outside the camera's view")
     w_wait: float = Field(1.0, ge=0, le=100.0, description="cost weight: standing still while guidance asks to go")
     wait_s: float = Field(4.0, gt=0, le=120.0, description="s; standing still costs w_wait in full after this")
     w_hysteresis: float = Field(0.3, ge=0, le=100.0, description="cost weight: heading off the last choice")

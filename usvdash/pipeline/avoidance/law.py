@@ -78,7 +78,7 @@ class LawParams:
     fov_rad: float = 0.52
     w_velocity: float = 1.0
     w_heading: float = 0.2
-    w_fov: float = 1.0
+    w_fov: float = 4.0
     w_hysteresis: float = 0.3
     colreg_cpa_m: float = 10.0
     colreg_horizon_s: float = 30.0

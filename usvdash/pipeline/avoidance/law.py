@@ -18,7 +18,7 @@ Hard constraint: clearance >= ``clearance_m`` to everything. COLREG constraints 
 wrong-side candidates: under a give-way rule (head-on, crossing from starboard) a candidate must
 leave the other vessel on our port side, ``cross(p, v_c - v_o) <= 0`` (pass port to port, or
 astern), where it comes within ``colreg_cpa_m``; a stand-on vessel (rule 17c) may not turn to port
-for a vessel on its port side. Among the safe candidates the cost
+for a vessel on its port side (``_on_port_side``). Among the safe candidates the cost
 
     J = w_v |v_c - v_d| / u_max + w_h |psi_c - psi_d| / pi + w_fov max(0, |b_t - psi_c| - fov) / pi
         + w_margin clip((clearance + margin - c) / margin, 0, 1) + w_hyst |psi_c - psi_prev| / pi
@@ -198,6 +198,11 @@ def thin(points: np.ndarray, cell_m: float) -> np.ndarray:
     return points[np.sort(first)]
 
 
+def _on_port_side(ves: Vessel, psi_0: float) -> bool:
+    """The vessel lies to port of our heading (rule 17c: then do not turn to port for it)."""
+    return math.sin(math.atan2(ves.py_m, ves.px_m) - psi_0) > 0
+
+
 class VelocityObstacleLaw:
     """Choose a heading and speed: ``choose`` once per scan."""
 
@@ -274,7 +279,7 @@ class VelocityObstacleLaw:
                     path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
                 near, _ = body_distances(pos, vel, path_colreg)
                 allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
-            elif ves.rule in ("crossing-stand-on", "overtaken"):
+            elif ves.rule in ("crossing-stand-on", "overtaken") and _on_port_side(ves, psi_0):
                 allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > 0.17)  # rule 17(c): no turn to port
         clear_hull = clear - p.own_radius_m
         safe = clear_hull >= p.clearance_m

@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from usvdash.config import AvoidanceSettings, SimSettings
+from usvdash.config import AvoidanceSettings, SimSettings, TargetSettings
 from usvdash.pipeline.avoidance import Avoidance, TargetFix
 from usvdash.pipeline.avoidance.association import target_cluster
 from usvdash.pipeline.avoidance.law import LawParams, VelocityObstacleLaw
@@ -61,7 +61,7 @@ def main() -> None:
     s = AvoidanceSettings()
     law = VelocityObstacleLaw(LawParams(clearance_m=s.clearance_m, own_radius_m=s.own_radius_m))
     dense = dense_scan()
-    world = World(SimSettings(target={"scenario": "gap"}))
+    world = World(SimSettings(target=TargetSettings(scenario="gap")))
     sim = world.scan()
     d_med, d_p90 = _time(lambda: scan_step(dense, law, s), 300)
     s_med, s_p90 = _time(lambda: scan_step(sim, law, s), 300)

@@ -23,7 +23,8 @@ CLEARANCE_M = SETTINGS.pipeline.avoidance.clearance_m
 def slalom(avoid: bool) -> dict[str, np.ndarray]:
     pipe = SETTINGS.pipeline.model_copy(update={
         "avoidance": SETTINGS.pipeline.avoidance.model_copy(update={"enabled": avoid})})
-    return run_one(TrialSpec("slalom", "calm", "lqr", "oracle", 0, 32.0), SETTINGS.model_copy(update={"pipeline": pipe}))
+    settings = SETTINGS.model_copy(update={"pipeline": pipe})
+    return run_one(TrialSpec("slalom", "calm", "lqr", "oracle", 0, 32.0), settings)
 
 
 @pytest.mark.slow

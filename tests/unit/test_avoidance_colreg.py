@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import pytest
 
@@ -41,7 +42,15 @@ def test_cpa_and_the_encounter_window_with_hysteresis() -> None:
     assert book.rule(2, -3.0, 2.0, -0.6, 1.5, 0.0, 1.5) is None  # past the CPA
 
 
-def roll_out(world: World, boat: Boat, psi_d: float, u_d: float, seconds: float) -> dict[str, object]:
+@dataclass(frozen=True)
+class Outcome:
+    rules: list[ColregRule]
+    closest: float
+    first_psi: float | None
+    astern: bool | None
+
+
+def roll_out(world: World, boat: Boat, psi_d: float, u_d: float, seconds: float) -> Outcome:
     """Step the world and a kinematic boat with the avoidance layer in the loop (10 Hz scans)."""
     av = Avoidance(S)
     rules: list[ColregRule] = []
@@ -66,16 +75,16 @@ def roll_out(world: World, boat: Boat, psi_d: float, u_d: float, seconds: float)
             if passed_astern is None and ves.vy_m_s != 0 and prev_dx * (ves.x_m - boat.x_m) <= 0:
                 # we cross its track line: astern when it is already past (ahead along its course)
                 passed_astern = (ves.y_m - boat.y_m) * ves.vy_m_s > 0
-    return {"rules": rules, "closest": closest, "first_psi": first_active_psi, "astern": passed_astern}
+    return Outcome(rules, closest, first_active_psi, passed_astern)
 
 
 def test_a_vessel_crossing_from_starboard_is_given_way_to() -> None:
     world = World(circles=[Circle(20.0, -20.0, 1.5, vx_m_s=0.0, vy_m_s=1.5)])
     out = roll_out(world, Boat(u_m_s=1.5), 0.0, 1.5, 30.0)
-    assert set(out["rules"]) == {"crossing-give-way"}  # type: ignore[arg-type]
-    assert out["first_psi"] is not None and out["first_psi"] < 0  # type: ignore[operator]  # to starboard
-    assert out["astern"] is True
-    assert out["closest"] >= S.clearance_m - 0.1  # type: ignore[operator]
+    assert set(out.rules) == {"crossing-give-way"}
+    assert out.first_psi is not None and out.first_psi < 0  # to starboard
+    assert out.astern is True
+    assert out.closest >= S.clearance_m - 0.1
 
 
 def test_a_vessel_crossing_from_port_is_stood_on_for() -> None:
@@ -94,21 +103,21 @@ def test_a_vessel_crossing_from_port_is_stood_on_for() -> None:
     assert all(not d.active and d.setpoint == Setpoint(0.0, 1.5) for d in decisions)
     # it does not give way: in the end the stand-on vessel acts too (rule 17b), and keeps clear
     out = roll_out(World(circles=[Circle(20.0, 20.0, 1.5, vx_m_s=0.0, vy_m_s=-1.5)]), Boat(u_m_s=1.5), 0.0, 1.5, 30.0)
-    assert set(out["rules"]) == {"crossing-stand-on"}  # type: ignore[arg-type]
-    assert out["closest"] >= S.clearance_m - 0.1  # type: ignore[operator]
+    assert set(out.rules) == {"crossing-stand-on"}
+    assert out.closest >= S.clearance_m - 0.1
 
 
 def test_head_on_alters_to_starboard() -> None:
     world = World(circles=[Circle(30.0, 0.5, 1.0, vx_m_s=-1.0)])
     out = roll_out(world, Boat(u_m_s=1.5), 0.0, 1.5, 20.0)
-    assert set(out["rules"]) == {"head-on"}  # type: ignore[arg-type]
-    assert out["first_psi"] is not None and out["first_psi"] < 0  # type: ignore[operator]
-    assert out["closest"] >= S.clearance_m - 0.1  # type: ignore[operator]
+    assert set(out.rules) == {"head-on"}
+    assert out.first_psi is not None and out.first_psi < 0
+    assert out.closest >= S.clearance_m - 0.1
 
 
 def test_overtaking_keeps_clear() -> None:
     world = World(circles=[Circle(12.0, 0.5, 1.0, vx_m_s=0.4)])
     out = roll_out(world, Boat(u_m_s=1.5), 0.0, 1.5, 25.0)
-    assert "overtaking" in out["rules"]  # type: ignore[operator]
-    assert set(out["rules"]) <= {"overtaking"}  # type: ignore[arg-type]
-    assert out["closest"] >= S.clearance_m - 0.1  # type: ignore[operator]
+    assert "overtaking" in out.rules
+    assert set(out.rules) <= {"overtaking"}
+    assert out.closest >= S.clearance_m - 0.1

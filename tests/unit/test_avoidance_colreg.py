@@ -121,3 +121,14 @@ def test_overtaking_keeps_clear() -> None:
     assert "overtaking" in out.rules
     assert set(out.rules) <= {"overtaking"}
     assert out.closest >= S.clearance_m - 0.1
+
+
+def test_a_track_born_again_where_a_vessel_was_keeps_its_rule() -> None:
+    book = RuleBook(cpa_m=10.0, horizon_s=30.0)
+    assert book.rule(1, 20.0, 0.5, 0.0, 1.5, -1.0, 0.0, world_xy=(20.0, 0.5), t_s=0.0) == "head-on"
+    book.forget(set())  # the track broke up
+    # 1 s later a new track where the vessel now is: geometry alone would say stand-on
+    assert classify(8.0, 3.0, -0.4, 1.5, -1.0, 0.0) == "crossing-stand-on"
+    assert book.rule(2, 8.0, 3.0, -0.4, 1.5, -1.0, 0.0, world_xy=(19.0, 0.5), t_s=1.0, settled=False) == "head-on"
+    # elsewhere and unsettled: no rule yet
+    assert book.rule(3, 8.0, -9.0, 0.0, 1.5, 0.0, 1.0, world_xy=(8.0, -9.0), t_s=1.0, settled=False) is None

@@ -61,38 +61,73 @@ def classify(
     return "crossing-give-way" if beta < 0 else "crossing-stand-on"
 
 
+INHERIT_M = 4.0
+"""A new track this close (m) to where a ruled vessel's track died is that vessel: same rule."""
+INHERIT_S = 5.0
+"""...if that track died at most this long ago (s)."""
+
+
 class RuleBook:
-    """Each vessel track's rule, held until its CPA is passed (hysteresis)."""
+    """Each vessel track's rule, held until its CPA is passed (hysteresis).
+
+    A vessel's track can break up (a long hull seen at close range) and be born again under a new
+    id: a new track where a ruled one died (within ``INHERIT_M``, its motion extrapolated, at
+    most ``INHERIT_S`` ago) inherits its rule instead of being classified again mid-manoeuvre.
+    """
 
     def __init__(self, cpa_m: float, horizon_s: float) -> None:
         self.cpa_m, self.horizon_s = cpa_m, horizon_s
         self._rules: dict[int, ColregRule] = {}
+        self._seen: dict[int, tuple[float, float, float, float, float]] = {}
+        self._orphans: list[tuple[ColregRule, float, float, float, float, float]] = []
 
     def reset(self) -> None:
         self._rules.clear()
+        self._seen.clear()
+        self._orphans.clear()
 
     def rule(
         self, track_id: int, px: float, py: float, psi_own_rad: float, u_own_m_s: float,
-        vx_m_s: float, vy_m_s: float,
+        vx_m_s: float, vy_m_s: float, *, world_xy: tuple[float, float] = (0.0, 0.0), t_s: float = 0.0,
+        settled: bool = True,
     ) -> ColregRule | None:
-        """The rule of this vessel now (None: no encounter)."""
+        """The rule of this vessel now (None: no encounter); a new rule only for a ``settled`` track."""
         wx = u_own_m_s * math.cos(psi_own_rad) - vx_m_s
         wy = u_own_m_s * math.sin(psi_own_rad) - vy_m_s
         cpa, tcpa = cpa_tcpa(px, py, wx, wy)
         held = self._rules.get(track_id)
+        if held is None:
+            held = self._inherit(world_xy, t_s)
+            if held is not None:
+                self._rules[track_id] = held
         if held is not None:
             # our own manoeuvre widens the CPA: the rule holds until the vessel is passed
             if tcpa <= 0 or tcpa > 2 * self.horizon_s or cpa > 3 * self.cpa_m:
                 del self._rules[track_id]
+                self._seen.pop(track_id, None)
                 return None
+            self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
             return held
-        if cpa < self.cpa_m and 0 < tcpa < self.horizon_s:
+        if settled and cpa < self.cpa_m and 0 < tcpa < self.horizon_s:
             rule = classify(px, py, psi_own_rad, u_own_m_s, vx_m_s, vy_m_s)
             self._rules[track_id] = rule
+            self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
             return rule
         return None
 
+    def _inherit(self, xy: tuple[float, float], t_s: float) -> ColregRule | None:
+        self._orphans = [o for o in self._orphans if t_s - o[5] <= INHERIT_S]
+        for i, (rule, x, y, vx, vy, t0) in enumerate(self._orphans):
+            dt = t_s - t0
+            if math.hypot(xy[0] - (x + vx * dt), xy[1] - (y + vy * dt)) <= INHERIT_M:
+                del self._orphans[i]
+                return rule
+        return None
+
     def forget(self, alive: set[int]) -> None:
-        """Drop the rules of tracks that died."""
+        """Drop the rules of tracks that died (kept a while for a track born again)."""
         for k in [k for k in self._rules if k not in alive]:
+            seen = self._seen.pop(k, None)
+            if seen is not None:
+                self._orphans.append((self._rules[k], *seen))
             del self._rules[k]

@@ -163,8 +163,8 @@ class Avoidance:
             vx, vy = tr.v
             if moving and not is_target:
                 alive.add(tr.track_id)
-                if scan.t_s - tr.born_t_s >= RULE_MIN_AGE_S:  # a rule is kept: judge a settled track
-                    rule = self.rules.rule(tr.track_id, px, py, psi, nav.u_m_s, vx, vy)
+                rule = self.rules.rule(tr.track_id, px, py, psi, nav.u_m_s, vx, vy, world_xy=tr.xy, t_s=scan.t_s,
+                                       settled=scan.t_s - tr.born_t_s >= RULE_MIN_AGE_S)  # a rule is kept
                 if tr.cluster is not None:
                     keep &= cl.label != tr.cluster  # its returns are the vessel, checked as one body
                     vessels.append(Vessel(px, py, vx, vy, tr.radius_m, rule))

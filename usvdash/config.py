@@ -355,7 +355,7 @@ class AvoidanceSettings(_Section):
     track_birth_window: int = Field(5, ge=1, le=40, description="N of M-of-N")
     track_max_misses: int = Field(10, ge=1, le=200, description="scans without a hit before a track dies")
     moving_speed_m_s: float = Field(0.15, ge=0, le=5.0, description="m/s; a track faster than this is a vessel")
-    vessel_max_radius_m: float = Field(3.0, gt=0, le=50.0, description="m; a larger cluster is never a vessel")
+    vessel_max_radius_m: float = Field(4.0, gt=0, le=50.0, description="m; a larger cluster is never a vessel")
     colreg_cpa_m: float = Field(10.0, gt=0, le=500.0, description="m; an encounter needs a CPA below this")
     colreg_horizon_s: float = Field(30.0, gt=0, le=600.0, description="s; and 0 < TCPA below this")
 

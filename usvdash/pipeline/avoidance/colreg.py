@@ -71,7 +71,7 @@ class RuleBook:
     """Each vessel track's rule, held until its CPA is passed (hysteresis).
 
     A vessel's track can break up (a long hull seen at close range) and be born again under a new
-    id: a new track where a ruled one died (within ``INHERIT_M``, its motion extrapolated, at
+    id: a new track next to a ruled one, or where a ruled one died (within ``INHERIT_M``, its motion extrapolated, at
     most ``INHERIT_S`` ago) inherits its rule instead of being classified again mid-manoeuvre.
     """
 
@@ -117,6 +117,10 @@ class RuleBook:
 
     def _inherit(self, xy: tuple[float, float], t_s: float) -> ColregRule | None:
         self._orphans = [o for o in self._orphans if t_s - o[5] <= INHERIT_S]
+        for k, (x, y, vx, vy, t0) in self._seen.items():  # a piece of a ruled vessel still tracked
+            dt = t_s - t0
+            if dt <= INHERIT_S and math.hypot(xy[0] - (x + vx * dt), xy[1] - (y + vy * dt)) <= INHERIT_M:
+                return self._rules[k]
         for i, (rule, x, y, vx, vy, t0) in enumerate(self._orphans):
             dt = t_s - t0
             if math.hypot(xy[0] - (x + vx * dt), xy[1] - (y + vy * dt)) <= INHERIT_M:

@@ -154,7 +154,7 @@ class Avoidance:
         keep = ~parts[cl.label] if cl.n else np.ones(0, bool)
         vessels: list[Vessel] = []
         tracks: list[ObstacleTrack] = []
-        alive: set[int] = set()
+        alive = {tr.track_id for tr in self.tracker.tracks}  # a rule lives as long as its track
         for tr in self.tracker.confirmed():
             is_target = tr.track_id == self._target_track or tr.track_id in target_ids
             moving = self.tracker.is_moving(tr)
@@ -162,7 +162,6 @@ class Avoidance:
             px, py = tr.xy[0] - x_m, tr.xy[1] - y_m
             vx, vy = tr.v
             if moving and not is_target:
-                alive.add(tr.track_id)
                 rule = self.rules.rule(tr.track_id, px, py, psi, nav.u_m_s, vx, vy, world_xy=tr.xy, t_s=scan.t_s,
                                        settled=scan.t_s - tr.born_t_s >= RULE_MIN_AGE_S)  # a rule is kept
                 if tr.cluster is not None:

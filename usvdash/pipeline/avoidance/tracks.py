@@ -33,7 +33,7 @@ class TrackerParams:
     birth_window: int = 5
     max_misses: int = 10
     moving_speed_m_s: float = 0.15
-    vessel_max_radius_m: float = 3.0
+    vessel_max_radius_m: float = 4.0
     meas_sigma_m: float = 0.3
     accel_sigma_m_s2: float = 1.0
     init_speed_sigma_m_s: float = 2.0

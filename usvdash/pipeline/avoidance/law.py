@@ -1,0 +1,333 @@
+"""The avoidance law: velocity obstacles on sampled candidates (Kuwata et al. 2014).
+
+Candidates are heading x speed pairs ``(psi_c, u_c)``, ``v_c = u_c [cos psi_c, sin psi_c]``, plus
+the follow setpoint itself and backing off on the present heading. The USV keeps its present
+velocity ``v_0`` for ``t_r = reaction_s + |psi_c - psi_0| / turn_rate_rad_s`` (it cannot turn at
+once), then ``v_c`` until the horizon ``T``;
+an obstacle at ``p`` moving at ``v_o`` is then, relative to us, on two straight segments
+
+    p -> p + (v_o - v_0) t_r -> ... (the turn, as two chords) -> ... + (v_o - v_c)(T - t)
+
+(``own_path``, ``body_distances``); the candidate's clearance to it is the path's closest
+distance to the origin minus both radii. Static returns are points (radius 0,
+``T = horizon_s``), vessels are tracks (their radius, ``horizon_s``), the followed boat is its
+own returns moving with its track over the short ``target_horizon_s`` (so closing to the
+stand-off is never flagged), the full one once it comes at us (``facade``).
+
+Hard constraint: clearance >= ``clearance_m`` to everything. COLREG constraints remove
+wrong-side candidates: under a give-way rule (head-on, crossing from starboard) a candidate must
+leave the other vessel on our port side, ``cross(p, v_c - v_o) <= 0`` (pass port to port, or
+astern), where it comes within ``colreg_cpa_m``; a stand-on vessel (rule 17c) may not turn to port
+for a vessel on its port side (``_on_port_side``). Among the safe candidates the cost
+
+    J = w_v |v_c - v_d| / u_max + w_h |psi_c - psi_d| / pi + w_fov max(0, |b_t - psi_c| - fov) / pi
+        + w_margin clip((clearance + margin - c) / margin, 0, 1) + w_hyst |psi_c - psi_prev| / pi
+        + w_wait min(1, waited / wait_s) [|u_c| < 0.3]
+
+(``v_d`` the follow setpoint's velocity: stopping costs as much as turning away, so the boat
+goes round what blocks its way instead of waiting behind it, and the longer it has waited
+the more standing still costs; ``b_t`` the target's world
+bearing; ``c`` the predicted clearance: the margin keeps the boat off the edge of the
+constraint, where a model error would breach it) is least. The follow setpoint wins outright
+when it is safe and breaks no rule (with half the margin to spare; once avoiding, the whole
+margin: no chatter at the edge). With no safe candidate the law is ``blocked``: it takes the
+one that opens the distance to whatever is already too close (stop, back off, turn away) and
+keeps the most otherwise, turning the way it turned before unless that is clearly worse.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from usvdash.pipeline.avoidance.decision import ColregRule
+from usvdash.types import wrap_angle
+
+
+@dataclass(frozen=True)
+class Vessel:
+    """A tracked object relative to us (world axes, metres and m/s), with its rule (None: no encounter)."""
+
+    px_m: float
+    py_m: float
+    vx_m_s: float
+    vy_m_s: float
+    radius_m: float
+    rule: ColregRule | None = None
+
+
+@dataclass(frozen=True)
+class LawParams:
+    clearance_m: float = 2.0
+    own_radius_m: float = 0.85
+    horizon_s: float = 6.0
+    target_horizon_s: float = 1.5
+    reaction_s: float = 0.5
+    turn_rate_rad_s: float = 0.8
+    margin_m: float = 1.5
+    w_margin: float = 1.0
+    thin_cell_m: float = 0.4
+    w_wait: float = 1.0
+    wait_s: float = 4.0
+    u_max_m_s: float = 2.0
+    u_reverse_m_s: float = -1.2
+    n_headings: int = 36
+    n_speeds: int = 5
+    fov_rad: float = 0.52
+    w_velocity: float = 1.0
+    w_heading: float = 0.2
+    w_fov: float = 4.0
+    w_hysteresis: float = 0.3
+    colreg_cpa_m: float = 10.0
+    colreg_horizon_s: float = 30.0
+
+
+@dataclass(frozen=True)
+class LawResult:
+    psi_rad: float
+    u_m_s: float
+    active: bool
+    blocked: bool
+    clearance_m: float
+    """The chosen candidate's predicted clearance (hull to return, m) over its horizon."""
+    reason: str | None
+
+
+def _seg_dist_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Distance from the origin to the segments ``a -> a + d`` (coordinates apart, broadcast)."""
+    dd = np.maximum(dx * dx + dy * dy, 1e-12)
+    t = ax * dx
+    t += ay * dy
+    t /= -dd
+    np.clip(t, 0.0, 1.0, out=t)
+    x = t * dx
+    x += ax
+    t *= dy
+    t += ay
+    return np.hypot(x, t, out=x)
+
+
+STILL_M_S = 0.3
+"""A candidate slower than this (either way) holds the boat still."""
+
+Segment = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""One leg of the own path for ``k`` distinct rows: ``(t0 (k,), pos0 (k, 2), dur (k,), vel (k, 2),
+row (n,))``, ``row[c]`` the row of candidate ``c`` (legs before the last are shared by every
+candidate with the same heading, so they are computed once per heading)."""
+
+
+def own_path(
+    psi_0: float, u_0: float, psi: np.ndarray, u: np.ndarray, reaction_s: float, turn_rate_rad_s: float,
+    horizon_s: float,
+) -> list[Segment]:
+    """The USV's predicted path per candidate, cut at ``horizon_s``.
+
+    ``reaction_s`` at the present velocity, then the turn to ``psi_c`` as two chords (headings
+    ``psi_0 + dpsi/4`` and ``psi_0 + 3 dpsi/4``, half the turn time each, at ``turn_rate_rad_s``)
+    at ``(u_0 + max(u_c, 0)) / 2`` (the speed changes on the way), then the candidate's velocity
+    (backing off keeps the heading: no turn). Legs are computed once per distinct
+    ``(dpsi, speed)``.
+    """
+    n = psi.shape[0]
+    dpsi_all = np.where(u < 0, 0.0, np.angle(np.exp(1j * (psi - psi_0))))
+    # while turning the speed goes from u_0 towards the candidate's: half way, on average
+    u_turn_all = np.where(dpsi_all == 0.0, u_0, 0.5 * (u_0 + np.maximum(u, 0.0)))
+    pairs, row = np.unique(np.column_stack((np.round(dpsi_all, 9), np.round(u_turn_all, 9))), axis=0,
+                           return_inverse=True)
+    row = row.ravel()
+    dpsi, u_turn = pairs[:, 0], pairs[:, 1]
+    k = dpsi.shape[0]
+    half = np.abs(dpsi) / turn_rate_rad_s / 2.0
+    legs = [
+        (np.full(k, reaction_s), np.full(k, psi_0), np.full(k, u_0)),
+        (half, psi_0 + dpsi / 4.0, u_turn),
+        (half, psi_0 + 3.0 * dpsi / 4.0, u_turn),
+    ]
+    segs: list[Segment] = []
+    t0 = np.zeros(k)
+    pos = np.zeros((k, 2))
+    for i, (dur, heading, speed) in enumerate(legs):
+        d = np.clip(np.minimum(t0 + dur, horizon_s) - t0, 0.0, None)
+        vel = np.column_stack((speed * np.cos(heading), speed * np.sin(heading)))
+        if i == 0:  # the reaction leg is the same for all
+            segs.append((t0[:1], pos[:1], d[:1], vel[:1], np.zeros(n, np.intp)))
+        else:
+            segs.append((t0, pos, d, vel, row))
+        pos = pos + vel * d[:, None]
+        t0 = t0 + d
+    t0_c, pos_c = t0[row], pos[row]
+    d = np.clip(horizon_s - t0_c, 0.0, None)
+    vel = np.column_stack((u * np.cos(psi), u * np.sin(psi)))
+    segs.append((t0_c, pos_c, d, vel, np.arange(n)))
+    return segs
+
+
+def body_distances(pts: np.ndarray, v_o: np.ndarray, segs: list[Segment]) -> tuple[np.ndarray, np.ndarray]:
+    """``(n, m)`` closest distance of ``m`` points moving at ``v_o`` to each candidate's path, and at its end.
+
+    Relative to us, each leg moves a point from ``p + v_o t0 - pos0`` by ``(v_o - vel) dur``.
+    """
+    f32 = np.float32  # single precision: centimetres at 100 m, half the memory traffic
+    px, py = pts[None, :, 0].astype(f32), pts[None, :, 1].astype(f32)
+    best: np.ndarray | None = None
+    ex = ey = None
+    for t0, pos, dur, vel, row in segs:
+        ax = px + (v_o[0] * t0 - pos[:, 0]).astype(f32)[:, None]
+        ay = py + (v_o[1] * t0 - pos[:, 1]).astype(f32)[:, None]
+        dx = ((v_o[0] - vel[:, 0]) * dur).astype(f32)[:, None]
+        dy = ((v_o[1] - vel[:, 1]) * dur).astype(f32)[:, None]
+        dist = _seg_dist_xy(ax, ay, dx, dy)
+        if dist.shape[0] != row.shape[0] or best is None:
+            dist = dist[row]
+        best = dist if best is None else np.minimum(best, dist)
+        ex, ey = ax + dx, ay + dy
+    assert best is not None and ex is not None and ey is not None
+    return best, np.hypot(ex, ey)
+
+
+def thin(points: np.ndarray, cell_m: float) -> np.ndarray:
+    """One point per ``cell_m`` square (the first): a wall sampled every few centimetres costs
+    no more than one every ``cell_m``, and the clearance it gives changes by at most
+    ``sqrt(c^2 + cell^2 / 2) - c`` (1 cm at c = 2.85 m, cell = 0.4 m)."""
+    if points.shape[0] == 0:
+        return points
+    keys = np.floor(points / cell_m).astype(np.int64)
+    _, first = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
+    return points[np.sort(first)]
+
+
+def _on_port_side(ves: Vessel, psi_0: float) -> bool:
+    """The vessel lies to port of our heading (rule 17c: then do not turn to port for it)."""
+    return math.sin(math.atan2(ves.py_m, ves.px_m) - psi_0) > 0
+
+
+class VelocityObstacleLaw:
+    """Choose a heading and speed: ``choose`` once per scan."""
+
+    def __init__(self, params: LawParams | None = None) -> None:
+        self.params = params or LawParams()
+        self._prev_psi: float | None = None
+
+    def reset(self) -> None:
+        self._prev_psi = None
+
+    def candidates(self, psi_d: float, u_d: float, psi_0: float) -> tuple[np.ndarray, np.ndarray]:
+        """Headings and speeds: the setpoint first, then the grid around it, then backing off
+        (on the present heading and on the setpoint's, at ``u_reverse_m_s`` and half of it: the
+        way to open the range to a boat that turns back at us with the camera still on it)."""
+        p = self.params
+        heads = wrap_angle(psi_d) + 2.0 * np.pi * np.arange(p.n_headings) / p.n_headings
+        speeds = np.linspace(0.0, p.u_max_m_s, p.n_speeds)
+        hh, ss = np.meshgrid(np.append(heads, psi_0), speeds, indexing="ij")
+        back = (p.u_reverse_m_s, 0.5 * p.u_reverse_m_s)
+        psi = np.concatenate(([psi_d], hh.ravel(), [psi_0, psi_0, psi_d, psi_d]))
+        u = np.concatenate(([u_d], ss.ravel(), [*back, *back]))
+        return np.angle(np.exp(1j * psi)), u
+
+    def choose(
+        self,
+        psi_0: float,
+        u_0: float,
+        psi_d: float,
+        u_d: float,
+        static_xy: np.ndarray,
+        vessels: list[Vessel],
+        target_xy: np.ndarray,
+        target_v: tuple[float, float],
+        target_bearing_world_rad: float | None,
+        *,
+        target_horizon_s: float | None = None,
+        waited_s: float = 0.0,
+    ) -> LawResult:
+        """The candidate to steer; positions relative to the USV in world axes (metres).
+
+        ``waited_s``: how long the boat has been held still by avoiding while guidance asks it
+        to go; stopping costs ``w_wait`` more as that reaches ``wait_s`` (out of a dead end).
+        """
+        p = self.params
+        psi, u = self.candidates(psi_d, u_d, psi_0)
+        v_c = np.column_stack((u * np.cos(psi), u * np.sin(psi)))
+        n = psi.shape[0]
+        path_long = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.horizon_s)
+        need = p.clearance_m + p.own_radius_m
+        clear = np.full(n, np.inf)   # least predicted centre-to-return distance over the horizon
+        score = np.full(n, np.inf)   # blocked ranking: the end distance for what is already too close
+        reach = max(abs(u_0), p.u_max_m_s, abs(u_d)) * p.horizon_s + need + p.margin_m
+        if static_xy.shape[0]:
+            rng = np.hypot(static_xy[:, 0], static_xy[:, 1])
+            pts = thin(static_xy[rng <= reach], p.thin_cell_m)
+            if pts.shape[0]:
+                path, end = body_distances(pts, np.zeros(2), path_long)
+                self._fold(clear, score, path, end, np.hypot(pts[:, 0], pts[:, 1]), 0.0)
+        if target_xy.shape[0]:
+            horizon = p.target_horizon_s if target_horizon_s is None else target_horizon_s
+            short = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon)
+            path, end = body_distances(target_xy, np.asarray(target_v, float), short)
+            self._fold(clear, score, path, end, np.hypot(target_xy[:, 0], target_xy[:, 1]), 0.0)
+        allowed = np.ones(n, bool)
+        path_colreg: list[Segment] | None = None
+        for ves in vessels:
+            pos, vel = np.array([[ves.px_m, ves.py_m]]), np.array([ves.vx_m_s, ves.vy_m_s])
+            path, end = body_distances(pos, vel, path_long)
+            self._fold(clear, score, path, end, np.array([math.hypot(ves.px_m, ves.py_m)]), ves.radius_m)
+            if ves.rule in ("head-on", "crossing-give-way"):
+                w = v_c - vel[None, :]
+                cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
+                if path_colreg is None:
+                    path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
+                near, _ = body_distances(pos, vel, path_colreg)
+                allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
+            elif ves.rule in ("crossing-stand-on", "overtaken") and _on_port_side(ves, psi_0):
+                allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > 0.17)  # rule 17(c): no turn to port
+        clear_hull = clear - p.own_radius_m
+        safe = clear_hull >= p.clearance_m
+        # the setpoint wins outright with half the margin to spare (the whole once keeping clear):
+        # acting early is what a boat that cannot stop or turn at once needs
+        release = p.clearance_m + p.margin_m * (1.0 if self._prev_psi is not None else 0.5)
+        if clear_hull[0] >= release and allowed[0]:
+            self._prev_psi = None
+            return LawResult(float(psi[0]), float(u[0]), False, False, float(clear_hull[0]), None)
+        ok = safe & allowed
+        reason = "keeping clear"
+        if not ok.any() and safe.any():
+            ok, reason = safe, "no rule-abiding candidate: clearance first"
+        if not ok.any():
+            ranked = np.where(np.isfinite(score), score, 1e9)
+            best = int(np.argmax(ranked + 1e-3 * (u <= 0)))
+            if self._prev_psi is not None:  # keep turning the way we turned unless clearly worse
+                same = np.abs(np.angle(np.exp(1j * (psi - self._prev_psi)))) < 0.2
+                if same.any() and ranked[same].max() >= ranked[best] - 0.3:
+                    best = int(np.flatnonzero(same)[np.argmax(ranked[same])])
+            self._prev_psi = float(psi[best])
+            return LawResult(float(psi[best]), float(u[best]), True, True, float(clear_hull[best]),
+                             "blocked: no candidate keeps the clearance")
+        v_d = np.array([u_d * math.cos(psi_d), u_d * math.sin(psi_d)])
+        cost = (p.w_velocity * np.hypot(*(v_c - v_d).T) / p.u_max_m_s
+                + p.w_heading * np.abs(np.angle(np.exp(1j * (psi - psi_d)))) / np.pi)
+        if target_bearing_world_rad is not None:
+            off = np.abs(np.angle(np.exp(1j * (target_bearing_world_rad - psi))))
+            cost += p.w_fov * np.maximum(0.0, off - p.fov_rad) / np.pi
+        cost += p.w_margin * np.clip((p.clearance_m + p.margin_m - clear_hull) / p.margin_m, 0.0, 1.0)
+        if waited_s > 0:
+            cost += p.w_wait * min(1.0, waited_s / p.wait_s) * (np.abs(u) < STILL_M_S)
+        if self._prev_psi is not None:
+            cost += p.w_hysteresis * np.abs(np.angle(np.exp(1j * (psi - self._prev_psi)))) / np.pi
+        best = int(np.argmin(np.where(ok, cost, np.inf)))
+        self._prev_psi = float(psi[best])
+        return LawResult(float(psi[best]), float(u[best]), True, False, float(clear_hull[best]), reason)
+
+    def _fold(
+        self, clear: np.ndarray, score: np.ndarray, path: np.ndarray, end: np.ndarray, now: np.ndarray,
+        radius_m: float,
+    ) -> None:
+        """Fold ``(n, k)`` distances of ``k`` bodies into the per-candidate clearance and blocked score."""
+        p = self.params
+        path = path - radius_m
+        inside = (now - radius_m - p.own_radius_m) < p.clearance_m
+        # already too close: opening the distance ranks by where it ends, closing in ranks last
+        closer = path < (now - radius_m)[None, :] - 0.05
+        eff = np.where(inside[None, :], np.where(closer, path - now[None, :], end - radius_m), path)
+        np.minimum(clear, path.min(axis=1), out=clear)
+        np.minimum(score, eff.min(axis=1), out=score)

@@ -37,8 +37,9 @@ from usvdash.control.base import Controller
 from usvdash.control.loop import ControlLoop, ControlOutput
 from usvdash.control.supervisor import Supervisor, TrackingHealth
 from usvdash.errors import ConfigError, UnknownNameError
-from usvdash.payloads import Pose, RecordingStatus, Status, Telemetry, ThrustPayload, VideoMeta
+from usvdash.payloads import AvoidanceView, Pose, RecordingStatus, Status, Telemetry, ThrustPayload, VideoMeta
 from usvdash.pipeline.avoidance import Avoidance, AvoidanceDecision, TargetFix
+from usvdash.pipeline.avoidance.view import AvoidanceViews
 from usvdash.pipeline.calibration import load_calibration
 from usvdash.pipeline.encode import encode_jpeg, encode_video_message, pack_video_message
 from usvdash.pipeline.guidance import Guidance
@@ -141,6 +142,8 @@ class LiveLoop:
         self.tracker = tracker or SwitchableTracker(pipe.tracker, **pipe.tracker_params)
         self.perception = Perception(self.tracker, Guidance(pipe.guidance))
         self.avoidance = Avoidance(pipe.avoidance) if pipe.avoidance.enabled else None
+        self._avoidance_views = AvoidanceViews(pipe.avoidance.clearance_m)
+        self._desired: Setpoint | None = None  # guidance's setpoint before avoidance (the page shows both)
         self._avoidance_decision: AvoidanceDecision | None = None
         self.control = ControlLoop(
             self._make_controller, settings.control.controller, Mixer.from_settings(limits),
@@ -169,7 +172,7 @@ class LiveLoop:
                 self.settings.recording, kind=kind, now_s=self.backend.now_s, folder=folder,
                 files=files, taps=taps, blocking=blocking,
                 metadata={"settings": self.settings.model_dump_json(), "simulated": str(self.simulated)},
-                status=self.status, events=lambda: self.supervisor.events,
+                status=self.status, events=self._events,
                 jpeg_quality=self.settings.api.jpeg_quality,
             )
         return self.recorder
@@ -233,6 +236,7 @@ class LiveLoop:
             self._faults.pop("navigation", None)
         latest = self._latest
         setpoint = latest.guidance.setpoint if latest is not None else None
+        self._desired = setpoint
         if self.avoidance is not None and nav is not None and nav.scan is not None:
             setpoint = self._avoid(nav, latest, setpoint, now_s)
         out = self.control.step(nav, setpoint, self.health(now_s), dt_s)
@@ -580,12 +584,20 @@ class LiveLoop:
             thrust_right_n=out.thrust.right_n,
             usv=Pose(**usv) if usv else None,
             target=Pose(**poses["target"]) if poses else None,
+            avoidance=self._avoidance_view(nav),
             avoidance_active=bool(av and av.active),
             avoidance_blocked=bool(av and av.blocked),
             avoidance_rule=av.rule if av else None,
             nearest_m=av.nearest_m if av else None,
         ).model_dump()
         return telemetry
+
+
+    def _avoidance_view(self, nav: NavState | None) -> AvoidanceView | None:
+        av = self._avoidance_decision
+        if av is None or nav is None or self.avoidance is None:
+            return None
+        return self._avoidance_views.view(av, nav, self._desired, self.avoidance.own_xy_m)
 
 
 def _finite_or_none(value: float) -> float | None:

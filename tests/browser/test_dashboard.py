@@ -161,6 +161,13 @@ def test_login_shows_live_video_plots_and_status(browser: Any, settled: Server) 
                    && s.plotUpdates >= f.plotUpdates + 5 && s.telemetryCount >= f.telemetryCount + 5; }""",
             arg=first, timeout=20_000)
         assert page.locator("#status-mode").inner_text() == "idle"
+        # The surroundings panel draws the LiDAR's returns (the target boat ahead is within reach)
+        # and says what avoidance does; nothing is picked, so nothing is avoided.
+        page.wait_for_function(
+            "() => { const r = window.__usvdash.radarLast; return r && r.returns > 0; }", timeout=10_000)
+        caption = page.locator("#radar-caption").inner_text()
+        assert caption.startswith("clear"), caption
+        assert page.locator("#status-avoidance").inner_text() == caption
         # Both selects are filled from the API and show what the server runs.
         status = settled.status()
         assert page.locator("#tracker-select").input_value() == status["tracker"]

@@ -64,8 +64,14 @@ class Avoidance:
         """``(t_s, text)`` of each start and stop of avoiding and each rule change, oldest first."""
         return self._log.items()
 
+    @property
+    def own_xy_m(self) -> tuple[float, float] | None:
+        """The USV's position in the tracks' frame at the last update (None before the first)."""
+        return self._own_xy_m
+
     def reset(self) -> None:
         """Forget tracks, rules and odometry (a new run or a restarted world)."""
+        self._own_xy_m: tuple[float, float] | None = None
         self.tracker.reset()
         self.rules.reset()
         self.law.reset()
@@ -85,7 +91,7 @@ class Avoidance:
         self, nav: NavState, desired: Setpoint | None, target: TargetFix | None, t_s: float
     ) -> AvoidanceDecision:
         """One control period: the setpoint to steer (None while guidance holds)."""
-        x_m, y_m = self._position(nav, t_s)
+        x_m, y_m = self._own_xy_m = self._position(nav, t_s)
         scan = nav.scan
         if scan is not None and scan.t_s != self._scan_t_s:
             self._scan_t_s = scan.t_s

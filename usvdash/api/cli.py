@@ -14,7 +14,13 @@ import uvicorn
 from usvdash.api.app import create_app
 from usvdash.api.auth import Authenticator
 from usvdash.api.server_options import uvicorn_options
-from usvdash.config import Settings, load_settings, with_override
+from usvdash.config import (
+    ENCOUNTER_SCENARIOS,
+    OBSTACLE_SCENARIOS,
+    Settings,
+    load_settings,
+    with_override,
+)
 from usvdash.errors import ConfigError
 from usvdash.presets import sea_presets, with_sea_preset
 
@@ -25,7 +31,9 @@ FALLBACK_TRACKER = "csrt"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", help="bind address (default: api.host = 127.0.0.1)")
     parser.add_argument("--port", type=int, help="port (default: api.port = 8000)")
-    parser.add_argument("--scenario", help="target scenario: line, triangle, circle, waypoints, evasive")
+    parser.add_argument("--scenario", help="target scenario: line, triangle, circle, waypoints, evasive; "
+                        f"with obstacles: {', '.join(OBSTACLE_SCENARIOS)}; "
+                        f"with other vessels: {', '.join(ENCOUNTER_SCENARIOS)}")
     parser.add_argument("--sea", help=f"sea preset (as for sim and trial): {', '.join(sea_presets())}")
     parser.add_argument("--tracker", help="initial tracker (default: pipeline.tracker = nanotrack)")
     parser.add_argument("--controller", help="initial controller (default: control.controller = lqr)")

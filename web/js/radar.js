@@ -101,7 +101,7 @@ export class RadarView {
         const ang = scan.angle_min_rad + i * scan.angle_step_rad;
         const r = cm / 100;
         const [px, py] = this.toCanvas(r * Math.cos(ang), r * Math.sin(ang));
-        ctx.fillRect(px - 1, py - 1, 2, 2);
+        ctx.fillRect(px - 1.5, py - 1.5, 3, 3);
       });
     }
     for (const t of a.tracks || []) {

@@ -44,7 +44,7 @@ class NanoTrackParams:
 class NanoTrackSeaParams(NanoTrackParams):
     """As NanoTrackParams, but on onnxruntime by default: the pipeline the sea weights were
     fine-tuned and validated through (with cv2.TrackerNano's decode one held-out sequence fell
-    by 27 AUC, docs/learning-nanotrack.md)."""
+    by 27 AUC, docs/learning.md)."""
 
     engine: Literal["opencv", "onnxruntime"] = "onnxruntime"
 

@@ -19,7 +19,8 @@ REPO = Path(__file__).resolve().parents[2]
 @pytest.mark.parametrize(("overrides", "message"), [
     ({"pipeline.tracker": "csrt2"},
      r"^pipeline\.tracker: tracker 'csrt2' unknown; "
-     r"choose one of: csrt, fusion, kcf, lightfc, mil, nanotrack, nanotrack3, oracle, vittrack$"),
+     r"choose one of: csrt, fusion, kcf, lightfc, mil, nanotrack, nanotrack-sea, nanotrack3, oracle, siamfc, "
+     r"vittrack$"),
     ({"pipeline.tracker_params": {"engin": "opencv"}},
      r"^pipeline\.tracker_params: tracker 'nanotrack' has no parameter 'engin'; choose from: engine, backend, target$"),
     ({"pipeline.tracker_params": {"engine": "tensorrt"}},

@@ -46,8 +46,9 @@ NOT_A_VALUE = object()
 
 def test_every_plug_point_is_on_the_one_registry() -> None:
     assert {"tracker", "controller", "source", "actuator"} <= set(REGISTRIES)
-    assert REGISTRIES["tracker"].names()[:9] == [
-        "mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "fusion", "oracle",
+    assert REGISTRIES["tracker"].names()[:11] == [
+        "mil", "kcf", "csrt", "nanotrack", "nanotrack-sea", "vittrack", "nanotrack3", "lightfc", "fusion",
+        "oracle", "siamfc",
     ]
     assert REGISTRIES["controller"].names() == ["pid", "smc", "lqr"]
     assert sorted(REGISTRIES["source"].names()) == ["camera", "images", "mjpeg", "recording", "sim", "video"]

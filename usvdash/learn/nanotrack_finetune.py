@@ -195,4 +195,5 @@ class NanoTrackTrainable:
 
 
 def trainable() -> NanoTrackTrainable:
+    """The ``nanotrack`` entry of ``usvdash train``: NanoTrack v2 fine-tuned from the published weights."""
     return NanoTrackTrainable()

@@ -37,8 +37,12 @@ footing. With ``e(t)`` a signal sampled every ``dt``:
     violation only on contact;
   - and contact with the vessel is a violation whatever the role.
 - time avoiding: time the avoidance layer changed the follow setpoint (``ctl_avoid``), s.
-- rule matches: 1 when the avoidance layer named a COLREG rule during the run and every rule it
-  named is the scenario's expected one (``meta_vessel_rules``), else 0; NaN without an encounter.
+- rule matches: 1 when the avoidance layer took a COLREG decision during the run and the decision
+  of every encounter is the scenario's expected rule (``meta_vessel_rules``), else 0; NaN without
+  an encounter. An encounter is a stretch of named rules (gaps under ``ENCOUNTER_GAP_S`` joined);
+  its decision is the first rule named for ``RULE_SETTLE_S`` on end (the first named when none
+  lasts that long): the decision COLREG asks for is taken once, and a rule named for a scan or
+  two as a track is born is no decision.
 - in view at the end: % of the frames of the last ``end_s`` (10 s) with the target in view
   (re-acquired after a detour).
 """
@@ -142,6 +146,33 @@ def _clearance_metrics(series: dict[str, np.ndarray]) -> dict[str, float]:
             "collisions": float(collisions), "rule_violations": float(violations)}
 
 
+ENCOUNTER_GAP_S = 5.0
+"""No rule named for less than this (s) is still the same encounter (a track re-born, a scan missed)."""
+RULE_SETTLE_S = 1.0
+"""A rule named this long (s) on end is the encounter's decision."""
+
+
+def encounter_decisions(t_s: np.ndarray, rule: np.ndarray) -> list[str]:
+    """The COLREG decision of each encounter in a ``ctl_rule`` series (index in ``RULES``, -1 none)."""
+    code = np.asarray(rule).astype(int)
+    t = np.asarray(t_s, float)
+    on = np.flatnonzero(code >= 0)
+    if on.size == 0:
+        return []
+    # encounters: named periods whose gaps are shorter than ENCOUNTER_GAP_S
+    breaks = np.flatnonzero(np.diff(t[on]) > ENCOUNTER_GAP_S) + 1
+    out: list[str] = []
+    for idx in np.split(on, breaks):
+        seg = code[idx[0]:idx[-1] + 1]
+        ts = t[idx[0]:idx[-1] + 1]
+        starts = np.r_[0, np.flatnonzero(np.diff(seg)) + 1]
+        ends = np.r_[starts[1:], len(seg)]
+        decision = next((int(seg[a]) for a, b in zip(starts, ends, strict=True)
+                         if seg[a] >= 0 and ts[b - 1] - ts[a] >= RULE_SETTLE_S - 1e-9), int(seg[0]))
+        out.append(RULES[decision])
+    return out
+
+
 def _avoidance_metrics(series: dict[str, np.ndarray], dt_c: float, end_s: float) -> dict[str, float]:
     cam_t, vis = series["cam_t"], series["cam_vis"]
     end = cam_t >= (cam_t[-1] - end_s) if len(cam_t) else np.zeros(0, bool)
@@ -149,7 +180,7 @@ def _avoidance_metrics(series: dict[str, np.ndarray], dt_c: float, end_s: float)
     if "ctl_avoid" not in series:  # a run file from before the avoidance layer
         return {"time_avoiding_s": math.nan, "rule_matches": math.nan, "in_view_end_pct": in_view_end}
     expected = {str(r) for r in series.get("meta_vessel_rules", np.asarray([], dtype=np.str_)) if r}
-    named = {RULES[int(i)] for i in np.unique(series["ctl_rule"]) if i >= 0}
+    named = set(encounter_decisions(series["ctl_t"], series["ctl_rule"]))
     matches = math.nan if not expected else float(bool(named) and named <= expected)
     return {"time_avoiding_s": float(series["ctl_avoid"].sum() * dt_c), "rule_matches": matches,
             "in_view_end_pct": in_view_end}

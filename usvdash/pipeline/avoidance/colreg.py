@@ -16,8 +16,10 @@ With ``beta`` the other vessel's bearing off our bow (> 0 port), ``beta'`` ours 
 - rule 15, crossing: it is on our starboard side (``beta < 0``): ``crossing-give-way`` (keep out of
   its way, pass astern); on our port side: ``crossing-stand-on`` (rule 17: keep course and speed).
 
-``RuleBook`` keeps each track's rule until its CPA is passed (TCPA <= 0) or it leaves the encounter
-window by a margin, so the rule does not flicker as the geometry changes during the manoeuvre.
+``RuleBook`` keeps each track's rule until its CPA is passed (TCPA <= 0, or the vessel no longer
+closes within ``2 horizon_s``): the COLREG decision is taken once per encounter, and the geometry
+our own manoeuvre changes (a head-on vessel that, once we alter to starboard, lies on our port
+bow as if crossing) does not classify it again.
 """
 
 from __future__ import annotations
@@ -102,7 +104,7 @@ class RuleBook:
                 self._rules[track_id] = held
         if held is not None:
             # our own manoeuvre widens the CPA: the rule holds until the vessel is passed
-            if tcpa <= 0 or tcpa > 2 * self.horizon_s or cpa > 3 * self.cpa_m:
+            if tcpa <= 0 or tcpa > 2 * self.horizon_s:
                 del self._rules[track_id]
                 self._seen.pop(track_id, None)
                 return None
@@ -114,6 +116,10 @@ class RuleBook:
             self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
             return rule
         return None
+
+    def held(self, track_id: int) -> bool:
+        """This track's encounter has a rule that still holds (its CPA not yet passed)."""
+        return track_id in self._rules
 
     def _inherit(self, xy: tuple[float, float], t_s: float) -> ColregRule | None:
         self._orphans = [o for o in self._orphans if t_s - o[5] <= INHERIT_S]

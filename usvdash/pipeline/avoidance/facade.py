@@ -21,7 +21,7 @@ from usvdash.pipeline.avoidance.colreg import RuleBook
 from usvdash.pipeline.avoidance.decision import AvoidanceDecision, ColregRule, ObstacleTrack, TargetFix
 from usvdash.pipeline.avoidance.law import STILL_M_S, LawParams, LawResult, VelocityObstacleLaw, Vessel
 from usvdash.pipeline.avoidance.segment import Clusters, segment
-from usvdash.pipeline.avoidance.tracks import ObstacleTracker, TrackerParams, to_world
+from usvdash.pipeline.avoidance.tracks import ObstacleTracker, Track, TrackerParams, to_world
 from usvdash.types import LaserScan, NavState, Setpoint, wrap_angle
 
 TARGET_JOIN_M = 2.0
@@ -29,6 +29,9 @@ TARGET_JOIN_M = 2.0
 
 TARGET_LEAD = 0.5
 """A closing target's speed towards us is taken this much higher than the filter's (a fraction)."""
+
+OTHER_VESSEL_DV_M_S = 1.0
+"""A moving piece next to the target this much faster than it (relative, m/s) is another vessel."""
 
 RULE_MIN_AGE_S = 1.0
 """A vessel's track is this old (s) before its encounter is classified (its velocity has settled)."""
@@ -156,6 +159,9 @@ class Avoidance:
         self._target_track = target_tr.track_id if target_tr is not None else (
             self._target_track if target is None else None)
         parts = target_parts(cl, j_target, TARGET_JOIN_M) if j_target is not None else np.zeros(cl.n, bool)
+        for j, tr in by_cluster.items():  # a vessel passing close by the target is not a piece of it
+            if parts[j] and j != j_target and self._other_vessel(tr, target_tr):
+                parts[j] = False
         target_ids = {tr.track_id for j, tr in by_cluster.items() if parts[j]}
         keep = ~parts[cl.label] if cl.n else np.ones(0, bool)
         vessels: list[Vessel] = []
@@ -163,7 +169,8 @@ class Avoidance:
         alive = {tr.track_id for tr in self.tracker.tracks}  # a rule lives as long as its track
         for tr in self.tracker.confirmed():
             is_target = tr.track_id == self._target_track or tr.track_id in target_ids
-            moving = self.tracker.is_moving(tr)
+            # a ruled vessel stays one while its speed estimate dips (it slows, its track is re-fed)
+            moving = self.tracker.is_moving(tr) or (not is_target and self.rules.held(tr.track_id))
             rule: ColregRule | None = None
             px, py = tr.xy[0] - x_m, tr.xy[1] - y_m
             vx, vy = tr.v
@@ -194,6 +201,16 @@ class Avoidance:
         held = res.active and abs(nav.u_m_s) < STILL_M_S and desired.u_m_s > 2 * STILL_M_S
         self._waited_s = self._waited_s + dt if held else max(0.0, self._waited_s - dt)
         self._waited_t_s = scan.t_s
+
+    def _other_vessel(self, tr: Track, target_tr: Track | None) -> bool:
+        """A confirmed track with a COLREG rule, or moving unlike the target's: another vessel."""
+        if not tr.confirmed:
+            return False
+        if self.rules.held(tr.track_id):
+            return True
+        if target_tr is None or not target_tr.confirmed or not self.tracker.is_moving(tr):
+            return False
+        return math.hypot(tr.v[0] - target_tr.v[0], tr.v[1] - target_tr.v[1]) > OTHER_VESSEL_DV_M_S
 
     def _turning_back(self, target_xy: np.ndarray, v: tuple[float, float]) -> tuple[float, float]:
         """The target's velocity, its part towards us grown by ``TARGET_LEAD`` while it closes.

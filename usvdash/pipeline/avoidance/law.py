@@ -95,18 +95,22 @@ class LawResult:
     reason: str | None
 
 
-def _seg_dist_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
-    """Distance from the origin to the segments ``a -> a + d`` (coordinates apart, broadcast)."""
-    dd = np.maximum(dx * dx + dy * dy, 1e-12)
+def _seg_dist2_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Squared distance from the origin to the segments ``a -> a + d`` (coordinates apart, broadcast;
+    the square root is taken once, after the minimum over the legs)."""
+    dd = -1.0 / np.maximum(dx * dx + dy * dy, 1e-12)
     t = ax * dx
     t += ay * dy
-    t /= -dd
+    t *= dd
     np.clip(t, 0.0, 1.0, out=t)
     x = t * dx
     x += ax
     t *= dy
     t += ay
-    return np.hypot(x, t, out=x)
+    x *= x
+    t *= t
+    x += t
+    return x
 
 
 STILL_M_S = 0.3
@@ -178,13 +182,50 @@ def body_distances(pts: np.ndarray, v_o: np.ndarray, segs: list[Segment]) -> tup
         ay = py + (v_o[1] * t0 - pos[:, 1]).astype(f32)[:, None]
         dx = ((v_o[0] - vel[:, 0]) * dur).astype(f32)[:, None]
         dy = ((v_o[1] - vel[:, 1]) * dur).astype(f32)[:, None]
-        dist = _seg_dist_xy(ax, ay, dx, dy)
+        dist = _seg_dist2_xy(ax, ay, dx.astype(f32), dy.astype(f32))
         if dist.shape[0] != row.shape[0] or best is None:
             dist = dist[row]
-        best = dist if best is None else np.minimum(best, dist)
+        if best is None:
+            best = dist
+        else:
+            np.minimum(best, dist, out=best)
         ex, ey = ax + dx, ay + dy
     assert best is not None and ex is not None and ey is not None
-    return best, np.hypot(ex, ey)
+    return np.sqrt(best, out=best), np.hypot(ex, ey)
+
+
+def static_distances(pts: np.ndarray, segs: list[Segment], near_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """``body_distances`` for still points, exact where it matters: below ``near_m``.
+
+    Each candidate's path lies in the box of its leg ends; a point farther than ``near_m`` from
+    that box is farther than that from the path, and gets the box distance (a lower bound above
+    ``near_m``: safe, and no margin cost). Only the (candidate, point) pairs near the box are
+    measured against every leg, so a dense scan costs what the returns near each path cost.
+    """
+    f32 = np.float32
+    n = segs[-1][4].shape[0]
+    ends = [np.broadcast_to(segs[0][1][0], (n, 2))]
+    for _t0, pos, dur, vel, row in segs:
+        ends.append((pos + vel * dur[:, None])[row] if pos.shape[0] > 1 else
+                    np.broadcast_to(pos[0] + vel[0] * dur[0], (n, 2)))
+    way = np.stack(ends, axis=1).astype(f32)                      # (n, legs + 1, 2)
+    lo, hi = way.min(axis=1), way.max(axis=1)
+    px, py = pts[:, 0].astype(f32)[None, :], pts[:, 1].astype(f32)[None, :]
+    gx = np.maximum(np.maximum(lo[:, :1] - px, px - hi[:, :1]), 0.0)
+    gy = np.maximum(np.maximum(lo[:, 1:] - py, py - hi[:, 1:]), 0.0)
+    best = gx * gx + gy * gy                                       # (n, m) squared box distance
+    ci, pj = np.nonzero(best < near_m * near_m)
+    if ci.size:
+        qx, qy = px[0, pj], py[0, pj]
+        w = way[ci]
+        pair = np.full(ci.shape[0], np.inf, f32)
+        for i in range(way.shape[1] - 1):
+            ax, ay = w[:, i, 0] - qx, w[:, i, 1] - qy
+            np.minimum(pair, _seg_dist2_xy(ax, ay, w[:, i + 1, 0] - w[:, i, 0], w[:, i + 1, 1] - w[:, i, 1]),
+                       out=pair)
+        best[ci, pj] = pair
+    end = np.hypot(way[:, -1, :1] - px, way[:, -1, 1:] - py)
+    return np.sqrt(best, out=best), end
 
 
 def thin(points: np.ndarray, cell_m: float) -> np.ndarray:
@@ -259,9 +300,10 @@ class VelocityObstacleLaw:
             rng = np.hypot(static_xy[:, 0], static_xy[:, 1])
             pts = thin(static_xy[rng <= reach], p.thin_cell_m)
             if pts.shape[0]:
-                path, end = body_distances(pts, np.zeros(2), path_long)
+                path, end = static_distances(pts, path_long, need + p.margin_m + 0.5)
                 self._fold(clear, score, path, end, np.hypot(pts[:, 0], pts[:, 1]), 0.0)
         if target_xy.shape[0]:
+            target_xy = thin(target_xy, p.thin_cell_m)  # a long hull (or a quay taken for it) as a few points
             horizon = p.target_horizon_s if target_horizon_s is None else target_horizon_s
             short = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon)
             path, end = body_distances(target_xy, np.asarray(target_v, float), short)

@@ -30,6 +30,10 @@ TARGET_JOIN_M = 2.0
 TARGET_LEAD = 0.5
 """A closing target's speed towards us is taken this much higher than the filter's (a fraction)."""
 
+TARGET_KEEP_S = 1.0
+"""Without a target fix, its track stays the target this long (s); then (occluded, perhaps by a
+passing vessel whose returns its track may take) everything is an obstacle."""
+
 OTHER_VESSEL_DV_M_S = 1.0
 """A moving piece next to the target this much faster than it (relative, m/s) is another vessel."""
 
@@ -82,6 +86,7 @@ class Avoidance:
         self._scan_t_s: float | None = None
         self._last: LawResult | None = None
         self._target_track: int | None = None
+        self._fix_t_s: float | None = None
         self._tracks: tuple[ObstacleTrack, ...] = ()
         self._nearest_m: float | None = None
         self._rule: ColregRule | None = None
@@ -152,6 +157,11 @@ class Avoidance:
         self.tracker.step(scan.t_s, cen_w + np.array([x_m, y_m]), cl.radius_m)
         j_target = target_cluster(cl, target, s.target_gate_rad, s.target_gate_m)
         by_cluster = {tr.cluster: tr for tr in self.tracker.tracks if tr.cluster is not None}
+        if target is not None:
+            self._fix_t_s = scan.t_s
+        kept = self._fix_t_s is not None and scan.t_s - self._fix_t_s <= TARGET_KEEP_S
+        if not kept:
+            self._target_track = None  # lost a while: its returns are obstacles like any (a vessel may be there)
         if j_target is None and self._target_track is not None:  # no fix this scan: keep the track's
             j_target = next((tr.cluster for tr in self.tracker.tracks
                              if tr.track_id == self._target_track and tr.cluster is not None), None)

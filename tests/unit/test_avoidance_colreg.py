@@ -42,6 +42,17 @@ def test_cpa_and_the_encounter_window_with_hysteresis() -> None:
     assert book.rule(2, -3.0, 2.0, -0.6, 1.5, 0.0, 1.5) is None  # past the CPA
 
 
+def test_head_on_is_kept_as_our_turn_makes_it_look_like_crossing() -> None:
+    book = RuleBook(cpa_m=10.0, horizon_s=30.0)
+    assert book.rule(3, 20.0, 1.0, 0.0, 1.0, -1.0, 0.0) == "head-on"
+    # we altered 40 deg to starboard: it now lies 40+ deg on our port bow, crossing by the geometry,
+    # and our CPA to it opened beyond the encounter window: still the head-on encounter until passed
+    assert classify(12.0, 6.0, -0.7, 1.0, -1.0, 0.0) == "crossing-stand-on"
+    assert book.rule(3, 12.0, 6.0, -0.7, 1.0, -1.0, 0.0) == "head-on"
+    assert book.held(3)
+    assert book.rule(3, -2.0, 6.0, -0.7, 1.0, -1.0, 0.0) is None and not book.held(3)
+
+
 @dataclass(frozen=True)
 class Outcome:
     rules: list[ColregRule]

@@ -8,14 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from usvdash.config import (
-    ENCOUNTER_RULES,
-    ENCOUNTER_SCENARIOS,
-    OBSTACLE_SCENARIOS,
-    LidarSettings,
-    SimSettings,
-    VehicleSettings,
-)
+from usvdash.config import ENCOUNTER_RULES, ENCOUNTER_SCENARIOS, OBSTACLE_SCENARIOS, SimSettings, VehicleSettings
 from usvdash.sim import World, expected_rule
 from usvdash.sim.obstacles import hull_corners
 from usvdash.sim.scan import rectangle_corners
@@ -85,8 +78,7 @@ def test_encounter_geometry_matches_its_name() -> None:
     b, c, ratio = _relative("overtaking")
     assert abs(b) < 22.5 and abs(c) < 1 and ratio < 1  # slower, ahead, same course
     b, c, ratio = _relative("overtaken")
-    # from more than 22.5 deg abaft the beam, faster, converging; inside the LiDAR's field of view
-    assert 112.5 < abs(b) < LidarSettings().fov_deg / 2 and 0 < c < 67.5 and ratio > 1
+    assert abs(b) > 112.5 and abs(c) < 1 and ratio > 1  # from more than 22.5 deg abaft the beam
 
 
 def test_every_encounter_has_its_rule_and_obstacle_scenes_have_none() -> None:

@@ -26,7 +26,9 @@ def test_encounters_apart_get_a_decision_each() -> None:
     assert encounter_decisions(t, r) == ["overtaking", "crossing-stand-on"]
 
 
-def test_no_rule_no_encounter_and_a_flash_is_still_named() -> None:
+def test_a_flash_apart_is_no_encounter_unless_nothing_settles() -> None:
+    t, r = _series(("overtaking", 3.0), (None, 40.0), ("crossing-stand-on", 0.3), (None, 2.0))
+    assert encounter_decisions(t, r) == ["overtaking"]
     t, r = _series((None, 10.0))
     assert encounter_decisions(t, r) == []
     t, r = _series((None, 2.0), ("overtaken", 0.3), (None, 2.0))

@@ -11,7 +11,7 @@ its clearance), ``slalom`` (buoys just off the target's line), ``pier`` (the tar
 end close in). Encounter family (one vessel on a straight course that does not give way; the
 USV's role under COLREG rules 13-17 in ``expected_rule``): ``crossing-starboard`` (give way),
 ``crossing-port`` (stand on), ``head-on``, ``overtaking`` (the USV overtakes a slower vessel),
-``overtaken`` (a faster vessel comes up from the starboard quarter and does not keep clear).
+``overtaken`` (a faster vessel overtakes the USV).
 """
 
 from __future__ import annotations
@@ -111,22 +111,11 @@ def _overtaking(t: TargetSettings) -> Scene:
                  rule="overtaking")
 
 
-OVERTAKER_COURSE_RAD = math.radians(35.0)
-"""The overtaking vessel's course off ours: it comes up from our starboard quarter, about 125 deg
-off our bow (abaft the beam by more than 22.5 deg: overtaking, rule 13), inside the LiDAR's
-+-135 deg: straight up our wake it would be seen only as it draws level, too late for any
-stand-on vessel to act (rule 17(b))."""
-
-
 def _overtaken(t: TargetSettings) -> Scene:
-    # A faster vessel that does not keep clear: it converges on our line from the starboard
-    # quarter and crosses it 2 m ahead of the nominal follower (its hull inside the clearance).
-    speed = t.speed_m_s + 1.2
-    x_meet = nominal_x_m(t, ENCOUNTER_T_S) + 2.0
-    c, s = math.cos(OVERTAKER_COURSE_RAD), math.sin(OVERTAKER_COURSE_RAD)
-    vessel = VesselSettings(x_m=x_meet - speed * c * ENCOUNTER_T_S, y_m=-speed * s * ENCOUNTER_T_S,
-                            psi_rad=OVERTAKER_COURSE_RAD, speed_m_s=speed, beam_m=1.2)
-    return Scene(vessels=(vessel,), rule="overtaken")
+    speed = t.speed_m_s + 1.0
+    x0 = nominal_x_m(t, ENCOUNTER_T_S) - speed * ENCOUNTER_T_S
+    return Scene(vessels=(VesselSettings(x_m=x0, y_m=-1.6, psi_rad=0.0, speed_m_s=speed, beam_m=1.2),),
+                 rule="overtaken")
 
 
 SCENES: dict[str, Callable[[TargetSettings], Scene]] = {

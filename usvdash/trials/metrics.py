@@ -40,9 +40,9 @@ footing. With ``e(t)`` a signal sampled every ``dt``:
 - rule matches: 1 when the avoidance layer took a COLREG decision during the run and the decision
   of every encounter is the scenario's expected rule (``meta_vessel_rules``), else 0; NaN without
   an encounter. An encounter is a stretch of named rules (gaps under ``ENCOUNTER_GAP_S`` joined);
-  its decision is the first rule named for ``RULE_SETTLE_S`` on end (the first named when none
-  lasts that long): the decision COLREG asks for is taken once, and a rule named for a scan or
-  two as a track is born is no decision.
+  its decision is the first rule named for ``RULE_SETTLE_S`` on end: the decision COLREG asks for
+  is taken once, and a stretch where no rule lasts that long (a track born for a scan or two) is
+  no encounter (unless no stretch of the run has a settled rule: then each one's first rule).
 - in view at the end: % of the frames of the last ``end_s`` (10 s) with the target in view
   (re-acquired after a detour).
 """
@@ -161,16 +161,19 @@ def encounter_decisions(t_s: np.ndarray, rule: np.ndarray) -> list[str]:
         return []
     # encounters: named periods whose gaps are shorter than ENCOUNTER_GAP_S
     breaks = np.flatnonzero(np.diff(t[on]) > ENCOUNTER_GAP_S) + 1
-    out: list[str] = []
+    settled: list[str] = []
+    first: list[str] = []
     for idx in np.split(on, breaks):
         seg = code[idx[0]:idx[-1] + 1]
         ts = t[idx[0]:idx[-1] + 1]
         starts = np.r_[0, np.flatnonzero(np.diff(seg)) + 1]
         ends = np.r_[starts[1:], len(seg)]
         decision = next((int(seg[a]) for a, b in zip(starts, ends, strict=True)
-                         if seg[a] >= 0 and ts[b - 1] - ts[a] >= RULE_SETTLE_S - 1e-9), int(seg[0]))
-        out.append(RULES[decision])
-    return out
+                         if seg[a] >= 0 and ts[b - 1] - ts[a] >= RULE_SETTLE_S - 1e-9), None)
+        first.append(RULES[int(seg[0])])
+        if decision is not None:
+            settled.append(RULES[decision])
+    return settled or first
 
 
 def _avoidance_metrics(series: dict[str, np.ndarray], dt_c: float, end_s: float) -> dict[str, float]:

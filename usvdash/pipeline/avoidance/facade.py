@@ -194,7 +194,7 @@ class Avoidance:
                                         moving, is_target, rule))
         self.rules.forget(alive)
         self._tracks = tuple(tracks)
-        rules = {v.rule for v in vessels if v.rule is not None}
+        rules = {t.rule for t in tracks if t.rule is not None}  # a vessel missed for a scan keeps its rule
         self._rule = next((r for r in _RULE_ORDER if r in rules), None)
         self._nearest_m = _nearest(cl, scan, s.own_radius_m)
         if desired is None:

@@ -18,7 +18,9 @@ Hard constraint: clearance >= ``clearance_m`` to everything. COLREG constraints 
 wrong-side candidates: under a give-way rule (head-on, crossing from starboard) a candidate must
 leave the other vessel on our port side, ``cross(p, v_c - v_o) <= 0`` (pass port to port, or
 astern), where it comes within ``colreg_cpa_m``; a stand-on vessel (rule 17c) may not turn to port
-for a vessel on its port side (``_on_port_side``). Among the safe candidates the cost
+for a vessel on its port side (``_on_port_side``), and once it acts for a crossing vessel it lets
+it pass ahead (``cross(p, v_c - v_o) >= 0`` where within ``colreg_cpa_m``; the setpoint, standing
+on, is exempt) instead of racing it across its bow. Among the safe candidates the cost
 
     J = w_v |v_c - v_d| / u_max + w_h |psi_c - psi_d| / pi + w_fov max(0, |b_t - psi_c| - fov) / pi
         + w_margin clip((clearance + margin - c) / margin, 0, 1) + w_hyst |psi_c - psi_prev| / pi
@@ -323,6 +325,17 @@ class VelocityObstacleLaw:
                 allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
             elif ves.rule in ("crossing-stand-on", "overtaken") and _on_port_side(ves, psi_0):
                 allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > 0.17)  # rule 17(c): no turn to port
+                if ves.rule == "crossing-stand-on":
+                    # once acting (17b), let it pass ahead: do not race it across its bow (its path)
+                    w = v_c - vel[None, :]
+                    cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
+                    if path_colreg is None:
+                        path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s,
+                                               p.colreg_horizon_s)
+                    near, _ = body_distances(pos, vel, path_colreg)
+                    ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
+                    ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
+                    allowed &= ~ahead
         clear_hull = clear - p.own_radius_m
         safe = clear_hull >= p.clearance_m
         # the setpoint wins outright with half the margin to spare (the whole once keeping clear):

@@ -115,6 +115,11 @@ def _seg_dist2_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray
     return x
 
 
+FOV_STEP = 0.5
+"""``w_fov`` times this is the cost of any candidate that puts the target outside the camera's view:
+with the default weights as much as the whole velocity cost, so a safe candidate that keeps the
+target in view is taken before one that does not."""
+
 STILL_M_S = 0.3
 """A candidate slower than this (either way) holds the boat still."""
 
@@ -363,7 +368,8 @@ class VelocityObstacleLaw:
                 + p.w_heading * np.abs(np.angle(np.exp(1j * (psi - psi_d)))) / np.pi)
         if target_bearing_world_rad is not None:
             off = np.abs(np.angle(np.exp(1j * (target_bearing_world_rad - psi))))
-            cost += p.w_fov * np.maximum(0.0, off - p.fov_rad) / np.pi
+            # leaving the camera's view at all costs a step (a lost target stops the boat), then by how far
+            cost += p.w_fov * (FOV_STEP * (off > p.fov_rad) + np.maximum(0.0, off - p.fov_rad) / np.pi)
         cost += p.w_margin * np.clip((p.clearance_m + p.margin_m - clear_hull) / p.margin_m, 0.0, 1.0)
         if waited_s > 0:
             cost += p.w_wait * min(1.0, waited_s / p.wait_s) * (np.abs(u) < STILL_M_S)

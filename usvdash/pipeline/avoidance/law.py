@@ -115,6 +115,10 @@ def _seg_dist2_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray
     return x
 
 
+TARGET_THIN_ABOVE = 200
+"""The target's returns are thinned (``thin_cell_m``) only above this many: a boat never spans so
+many beams, and its stand-off checks (centimetres decide whether a move opens the range) stay exact."""
+
 FOV_STEP = 0.5
 """``w_fov`` times this is the cost of any candidate that puts the target outside the camera's view:
 with the default weights as much as the whole velocity cost, so a safe candidate that keeps the
@@ -310,7 +314,8 @@ class VelocityObstacleLaw:
                 path, end = static_distances(pts, path_long, need + p.margin_m + 0.5)
                 self._fold(clear, score, path, end, np.hypot(pts[:, 0], pts[:, 1]), 0.0)
         if target_xy.shape[0]:
-            target_xy = thin(target_xy, p.thin_cell_m)  # a long hull (or a quay taken for it) as a few points
+            if target_xy.shape[0] > TARGET_THIN_ABOVE:  # a quay taken for the target: as few points as a wall
+                target_xy = thin(target_xy, p.thin_cell_m)
             horizon = p.target_horizon_s if target_horizon_s is None else target_horizon_s
             short = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon)
             path, end = body_distances(target_xy, np.asarray(target_v, float), short)

@@ -18,7 +18,9 @@ Hard constraint: clearance >= ``clearance_m`` to everything. COLREG constraints 
 wrong-side candidates: under a give-way rule (head-on, crossing from starboard) a candidate must
 leave the other vessel on our port side, ``cross(p, v_c - v_o) <= 0`` (pass port to port, or
 astern), where it comes within ``colreg_cpa_m``; a stand-on vessel (rule 17c) may not turn to port
-for a vessel on its port side (``_on_port_side``). Among the safe candidates the cost
+for a vessel on its port side (``_on_port_side``), and once it acts for a crossing vessel it lets
+it pass ahead (``cross(p, v_c - v_o) >= 0`` where within ``colreg_cpa_m``; the setpoint, standing
+on, is exempt) instead of racing it across its bow. Among the safe candidates the cost
 
     J = w_v |v_c - v_d| / u_max + w_h |psi_c - psi_d| / pi + w_fov max(0, |b_t - psi_c| - fov) / pi
         + w_margin clip((clearance + margin - c) / margin, 0, 1) + w_hyst |psi_c - psi_prev| / pi
@@ -95,19 +97,32 @@ class LawResult:
     reason: str | None
 
 
-def _seg_dist_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
-    """Distance from the origin to the segments ``a -> a + d`` (coordinates apart, broadcast)."""
-    dd = np.maximum(dx * dx + dy * dy, 1e-12)
+def _seg_dist2_xy(ax: np.ndarray, ay: np.ndarray, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Squared distance from the origin to the segments ``a -> a + d`` (coordinates apart, broadcast;
+    the square root is taken once, after the minimum over the legs)."""
+    dd = -1.0 / np.maximum(dx * dx + dy * dy, 1e-12)
     t = ax * dx
     t += ay * dy
-    t /= -dd
+    t *= dd
     np.clip(t, 0.0, 1.0, out=t)
     x = t * dx
     x += ax
     t *= dy
     t += ay
-    return np.hypot(x, t, out=x)
+    x *= x
+    t *= t
+    x += t
+    return x
 
+
+TARGET_THIN_ABOVE = 200
+"""The target's returns are thinned (``thin_cell_m``) only above this many: a boat never spans so
+many beams, and its stand-off checks (centimetres decide whether a move opens the range) stay exact."""
+
+FOV_STEP = 0.5
+"""``w_fov`` times this is the cost of any candidate that puts the target outside the camera's view:
+with the default weights as much as the whole velocity cost, so a safe candidate that keeps the
+target in view is taken before one that does not."""
 
 STILL_M_S = 0.3
 """A candidate slower than this (either way) holds the boat still."""
@@ -178,13 +193,50 @@ def body_distances(pts: np.ndarray, v_o: np.ndarray, segs: list[Segment]) -> tup
         ay = py + (v_o[1] * t0 - pos[:, 1]).astype(f32)[:, None]
         dx = ((v_o[0] - vel[:, 0]) * dur).astype(f32)[:, None]
         dy = ((v_o[1] - vel[:, 1]) * dur).astype(f32)[:, None]
-        dist = _seg_dist_xy(ax, ay, dx, dy)
+        dist = _seg_dist2_xy(ax, ay, dx.astype(f32), dy.astype(f32))
         if dist.shape[0] != row.shape[0] or best is None:
             dist = dist[row]
-        best = dist if best is None else np.minimum(best, dist)
+        if best is None:
+            best = dist
+        else:
+            np.minimum(best, dist, out=best)
         ex, ey = ax + dx, ay + dy
     assert best is not None and ex is not None and ey is not None
-    return best, np.hypot(ex, ey)
+    return np.sqrt(best, out=best), np.hypot(ex, ey)
+
+
+def static_distances(pts: np.ndarray, segs: list[Segment], near_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """``body_distances`` for still points, exact where it matters: below ``near_m``.
+
+    Each candidate's path lies in the box of its leg ends; a point farther than ``near_m`` from
+    that box is farther than that from the path, and gets the box distance (a lower bound above
+    ``near_m``: safe, and no margin cost). Only the (candidate, point) pairs near the box are
+    measured against every leg, so a dense scan costs what the returns near each path cost.
+    """
+    f32 = np.float32
+    n = segs[-1][4].shape[0]
+    ends = [np.broadcast_to(segs[0][1][0], (n, 2))]
+    for _t0, pos, dur, vel, row in segs:
+        ends.append((pos + vel * dur[:, None])[row] if pos.shape[0] > 1 else
+                    np.broadcast_to(pos[0] + vel[0] * dur[0], (n, 2)))
+    way = np.stack(ends, axis=1).astype(f32)                      # (n, legs + 1, 2)
+    lo, hi = way.min(axis=1), way.max(axis=1)
+    px, py = pts[:, 0].astype(f32)[None, :], pts[:, 1].astype(f32)[None, :]
+    gx = np.maximum(np.maximum(lo[:, :1] - px, px - hi[:, :1]), 0.0)
+    gy = np.maximum(np.maximum(lo[:, 1:] - py, py - hi[:, 1:]), 0.0)
+    best = gx * gx + gy * gy                                       # (n, m) squared box distance
+    ci, pj = np.nonzero(best < near_m * near_m)
+    if ci.size:
+        qx, qy = px[0, pj], py[0, pj]
+        w = way[ci]
+        pair = np.full(ci.shape[0], np.inf, f32)
+        for i in range(way.shape[1] - 1):
+            ax, ay = w[:, i, 0] - qx, w[:, i, 1] - qy
+            np.minimum(pair, _seg_dist2_xy(ax, ay, w[:, i + 1, 0] - w[:, i, 0], w[:, i + 1, 1] - w[:, i, 1]),
+                       out=pair)
+        best[ci, pj] = pair
+    end = np.hypot(way[:, -1, :1] - px, way[:, -1, 1:] - py)
+    return np.sqrt(best, out=best), end
 
 
 def thin(points: np.ndarray, cell_m: float) -> np.ndarray:
@@ -259,9 +311,11 @@ class VelocityObstacleLaw:
             rng = np.hypot(static_xy[:, 0], static_xy[:, 1])
             pts = thin(static_xy[rng <= reach], p.thin_cell_m)
             if pts.shape[0]:
-                path, end = body_distances(pts, np.zeros(2), path_long)
+                path, end = static_distances(pts, path_long, need + p.margin_m + 0.5)
                 self._fold(clear, score, path, end, np.hypot(pts[:, 0], pts[:, 1]), 0.0)
         if target_xy.shape[0]:
+            if target_xy.shape[0] > TARGET_THIN_ABOVE:  # a quay taken for the target: as few points as a wall
+                target_xy = thin(target_xy, p.thin_cell_m)
             horizon = p.target_horizon_s if target_horizon_s is None else target_horizon_s
             short = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon)
             path, end = body_distances(target_xy, np.asarray(target_v, float), short)
@@ -281,6 +335,17 @@ class VelocityObstacleLaw:
                 allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
             elif ves.rule in ("crossing-stand-on", "overtaken") and _on_port_side(ves, psi_0):
                 allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > 0.17)  # rule 17(c): no turn to port
+                if ves.rule == "crossing-stand-on":
+                    # once acting (17b), let it pass ahead: do not race it across its bow (its path)
+                    w = v_c - vel[None, :]
+                    cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
+                    if path_colreg is None:
+                        path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s,
+                                               p.colreg_horizon_s)
+                    near, _ = body_distances(pos, vel, path_colreg)
+                    ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
+                    ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
+                    allowed &= ~ahead
         clear_hull = clear - p.own_radius_m
         safe = clear_hull >= p.clearance_m
         # the setpoint wins outright with half the margin to spare (the whole once keeping clear):
@@ -308,7 +373,8 @@ class VelocityObstacleLaw:
                 + p.w_heading * np.abs(np.angle(np.exp(1j * (psi - psi_d)))) / np.pi)
         if target_bearing_world_rad is not None:
             off = np.abs(np.angle(np.exp(1j * (target_bearing_world_rad - psi))))
-            cost += p.w_fov * np.maximum(0.0, off - p.fov_rad) / np.pi
+            # leaving the camera's view at all costs a step (a lost target stops the boat), then by how far
+            cost += p.w_fov * (FOV_STEP * (off > p.fov_rad) + np.maximum(0.0, off - p.fov_rad) / np.pi)
         cost += p.w_margin * np.clip((p.clearance_m + p.margin_m - clear_hull) / p.margin_m, 0.0, 1.0)
         if waited_s > 0:
             cost += p.w_wait * min(1.0, waited_s / p.wait_s) * (np.abs(u) < STILL_M_S)

@@ -344,7 +344,7 @@ class AvoidanceSettings(_Section):
     )
     segment_max_skip: int = Field(3, ge=0, le=20, description="beams without a return that do not split a cluster")
     clutter_min_points: int = Field(
-        3, ge=1, le=50, description="fewer returns than this (where an object would give more) is spray"
+        5, ge=1, le=50, description="fewer returns than this (where an object would give more) is spray"
     )
     target_gate_rad: float = Field(
         0.2, gt=0, le=1.0, description="rad; a cluster this close in bearing may be the target"

@@ -80,6 +80,21 @@ def test_tracks_are_born_after_m_of_n_hits_die_after_misses_and_keep_their_ids()
     assert all(t.confirmed for t in tr.tracks)
 
 
+def test_a_few_spray_returns_side_by_side_are_clutter_with_the_default_settings() -> None:
+    """Found in a 120 s storm trial: three spray returns within four beams, 0.3-0.4 m off the
+    sensor, passed a 3-point test and made avoidance kick the boat for two periods. An object 0.3 m
+    across that close gives over a hundred beams; four adjacent returns are spray."""
+    from usvdash.config import AvoidanceSettings
+
+    need = AvoidanceSettings().clutter_min_points
+    world = World(circles=[Circle(9.0, 0.0, 0.15)])  # 0.3 m across at 9 m: 5 beams
+    sc = world.scan(0.0, 0.0, 0.0)
+    r = sc.ranges_m.copy()
+    r[[100, 102, 103, 104]] = (0.36, 0.34, 0.35, 0.33)  # spray, side by side
+    cl = segment(type(sc)(0.0, sc.angle_min_rad, sc.angle_step_rad, r, 0.05, 30.0), min_points=need)
+    assert cl.n == 1 and cl.nearest_m[0] == pytest.approx(8.85, abs=0.05)  # only the small post is real
+
+
 def test_spray_returns_next_to_the_hull_are_clutter_not_obstacles() -> None:
     world = World(circles=[Circle(10.0, 0.0, 1.0)])
     sc = world.scan(0.0, 0.0, 0.0)

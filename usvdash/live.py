@@ -143,7 +143,6 @@ class LiveLoop:
         self.perception = Perception(self.tracker, Guidance(pipe.guidance))
         self.avoidance = Avoidance(pipe.avoidance) if pipe.avoidance.enabled else None
         self._avoidance_views = AvoidanceViews(pipe.avoidance.clearance_m)
-        self._desired: Setpoint | None = None  # guidance's setpoint before avoidance (the page shows both)
         self._avoidance_decision: AvoidanceDecision | None = None
         self.control = ControlLoop(
             self._make_controller, settings.control.controller, Mixer.from_settings(limits),
@@ -236,7 +235,6 @@ class LiveLoop:
             self._faults.pop("navigation", None)
         latest = self._latest
         setpoint = latest.guidance.setpoint if latest is not None else None
-        self._desired = setpoint
         if self.avoidance is not None and nav is not None and nav.scan is not None:
             setpoint = self._avoid(nav, latest, setpoint, now_s)
         out = self.control.step(nav, setpoint, self.health(now_s), dt_s)
@@ -597,7 +595,8 @@ class LiveLoop:
         av = self._avoidance_decision
         if av is None or nav is None or self.avoidance is None:
             return None
-        return self._avoidance_views.view(av, nav, self._desired, self.avoidance.own_xy_m)
+        # guidance's setpoint before avoidance changed it: the page shows both
+        return self._avoidance_views.view(av, nav, self.setpoint, self.avoidance.own_xy_m)
 
 
 def _finite_or_none(value: float) -> float | None:

@@ -1,4 +1,4 @@
-"""Mixer: per-side limits, yaw authority first, never NaN."""
+"""Mixer: per-side limits, yaw authority first, never surge the other way than asked, never NaN."""
 
 from __future__ import annotations
 
@@ -32,9 +32,35 @@ def test_output_always_finite_and_within_limits(t1: float, t2: float) -> None:
 
 @given(FINITE, st.floats(min_value=-75.0, max_value=75.0))
 def test_yaw_authority_kept_first(t1: float, t2: float) -> None:
-    """Any reachable T2 is delivered exactly, whatever the surge demand."""
+    """Any T2 reachable without forward surge beyond the demand (``|T2| <= max(T1, 0) + 50``) is
+    delivered exactly, whatever the surge demand."""
     got = Mixer(-25.0, 50.0).mix_info(Wrench(t1, t2)).achieved
-    assert got.t2_n == pytest.approx(t2, abs=1e-9)
+    assert got.t2_n == pytest.approx(max(-(max(t1, 0.0) + 50.0), min(t2, max(t1, 0.0) + 50.0)), abs=1e-9)
+
+
+@given(FINITE, FINITE)
+def test_yaw_never_drives_the_boat_against_the_surge_demand(t1: float, t2: float) -> None:
+    """Full yaw with -25..+50 N used to force T1 = +25 N: a boat asked to back off while turning
+    hard gathered way forward. Surge never exceeds ``max(T1, 0)`` nor falls below ``min(T1, 0)``."""
+    got = Mixer(-25.0, 50.0).mix_info(Wrench(t1, t2)).achieved
+    assert got.t1_n <= max(t1, 0.0) + 1e-9
+    assert got.t1_n >= min(t1, 0.0) - 1e-9
+
+
+def test_backing_while_turning_hard_turns_on_the_spot() -> None:
+    thrust = Mixer(-25.0, 50.0).mix(Wrench(-20.0, 200.0))
+    assert thrust.left_n + thrust.right_n == pytest.approx(0.0)
+    assert thrust.right_n - thrust.left_n == pytest.approx(50.0)
+    gentle = Mixer(-25.0, 50.0).mix(Wrench(-20.0, 20.0))   # within reach: exactly as asked
+    assert (gentle.left_n, gentle.right_n) == (pytest.approx(-20.0), pytest.approx(0.0))
+
+
+def test_mixer_is_continuous_in_the_surge_demand() -> None:
+    """No jump in thrust as T1 crosses zero under full yaw (a jump would chatter a sliding mode)."""
+    m = Mixer(-25.0, 50.0)
+    below, above = m.mix(Wrench(-1e-6, 500.0)), m.mix(Wrench(1e-6, 500.0))
+    assert below.left_n == pytest.approx(above.left_n, abs=1e-5)
+    assert below.right_n == pytest.approx(above.right_n, abs=1e-5)
 
 
 @given(FINITE, FINITE)

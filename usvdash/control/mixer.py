@@ -10,6 +10,17 @@ With each side in ``[min_n, max_n]`` the reachable set is a diamond. Yaw first m
     2 min_n + |T2| <= T1 <= 2 max_n - |T2|
 
 so a boat asked for full speed still turns (the surge demand gives way, not the heading).
+
+But yaw never drives the boat the other way than asked. With limits that are not symmetric
+(-25..+50 N) full yaw forces ``T1 = 2 min_n + (max_n - min_n) = +25 N``: a boat asked to back
+off while turning hard gathered way forward instead (backing away from a boat that turned
+towards us, it drove into it). So ``|T2|`` is also capped where the floor of ``T1`` would rise
+above ``max(T1_demand, 0)`` (and its ceiling fall below ``min(T1_demand, 0)``):
+
+    |T2| <= max(T1, 0) - 2 min_n,     |T2| <= 2 max_n - min(T1, 0)
+
+continuous in the demand: backing with full yaw gives ``T1 = 0`` (a turn on the spot), a small
+forward demand gets exactly what it asked.
 """
 
 from __future__ import annotations
@@ -63,6 +74,12 @@ class Mixer:
         if not (math.isfinite(t1) and math.isfinite(t2)):
             return 0.0, 0.0, True
         t2m = self.t2_max_n
+        floor_cap = (t1 if t1 > 0.0 else 0.0) - 2.0 * self.min_n
+        ceiling_cap = 2.0 * self.max_n - (t1 if t1 < 0.0 else 0.0)
+        if floor_cap < t2m:
+            t2m = floor_cap
+        if ceiling_cap < t2m:
+            t2m = ceiling_cap
         t2c = -t2m if t2 < -t2m else (t2m if t2 > t2m else t2)
         a = t2c if t2c >= 0 else -t2c
         lo = 2.0 * self.min_n + a

@@ -11,7 +11,7 @@ Hydrodynamics and Motion Control*, sections 7.2 and 12.2):
 ``d_eff < 0`` (``K, T < 0``) is a straight-line unstable hull. In newtons of ``T2``:
 ``J = I_eff / l`` (N s^2/rad) and ``D = d_eff / l`` (N s/rad), so ``J r' + D r = T2``.
 
-The thrust budget at cruise: ``T1c = D_u(U)`` holds the speed, and yaw-first mixing leaves
+The thrust budget at cruise: ``T1c = D_u(U)`` holds the speed, and yaw-first mixing (``Mixer``) leaves
 ``T2_avail = min(max - min, 2 max - T1c, T1c - 2 min)`` for turning.
 
 Design rules (docs/control.md, "Gains from the model"):

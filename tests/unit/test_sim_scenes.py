@@ -12,7 +12,7 @@ from usvdash.config import ENCOUNTER_RULES, ENCOUNTER_SCENARIOS, OBSTACLE_SCENAR
 from usvdash.sim import World, expected_rule
 from usvdash.sim.obstacles import hull_corners
 from usvdash.sim.scan import rectangle_corners
-from usvdash.sim.scenes import NOMINAL_CLEARANCE_M, NOMINAL_STANDOFF_M, scene
+from usvdash.sim.scenes import NOMINAL_CLEARANCE_M, NOMINAL_STANDOFF_M, OVERTAKEN_T_S, scene
 from usvdash.types import Thrust, wrap_angle
 
 DT_S = 0.1
@@ -78,7 +78,50 @@ def test_encounter_geometry_matches_its_name() -> None:
     b, c, ratio = _relative("overtaking")
     assert abs(b) < 22.5 and abs(c) < 1 and ratio < 1  # slower, ahead, same course
     b, c, ratio = _relative("overtaken")
-    assert abs(b) > 112.5 and abs(c) < 1 and ratio > 1  # from more than 22.5 deg abaft the beam
+    # faster, from the starboard quarter (more than 22.5 deg abaft the beam, inside the 270 deg
+    # scanner's view), on a course converging with ours
+    assert -135 < b < -112.5 and 10 < c < 80 and ratio > 1
+
+
+def _vessel_seen(w: World, x_m: float, y_m: float, psi_rad: float) -> bool:
+    """The scan from this pose has returns on the (single) vessel's hull."""
+    (v,) = w.vessels
+    w._state = (x_m, y_m, psi_rad, 0.0, 0.0, 0.0)
+    pts = w.scan().points_body()
+    c, s = math.cos(psi_rad), math.sin(psi_rad)
+    wx, wy = x_m + c * pts[:, 0] - s * pts[:, 1], y_m + s * pts[:, 0] + c * pts[:, 1]
+    return int(np.sum(np.hypot(wx - v.x_m, wy - v.y_m) <= v.look.length_m / 2 + 0.2)) >= 3
+
+
+def test_the_overtaker_is_in_view_abaft_the_beam_all_the_way_in() -> None:
+    """On its collision course with the nominal follower the overtaker's bearing holds: once
+    within the LiDAR's range it is seen on every scan, from the rule-13 sector, until alongside."""
+    w = _world("overtaken")
+    (v,) = w.vessels
+    t = w.settings.target
+    seen = 0
+    for k in range(int(OVERTAKEN_T_S / 0.5)):  # until it meets the follower
+        x = t.start_distance_m - NOMINAL_STANDOFF_M + t.speed_m_s * 0.5 * k
+        rng = math.hypot(v.x_m - x, v.y_m)
+        if 4.0 < rng < w.settings.lidar.range_max_m - 2.0:
+            bearing = math.degrees(math.atan2(v.y_m, v.x_m - x))
+            assert -135 < bearing < -112.5, f"t = {0.5 * k:.1f} s: bearing {bearing:.1f} deg"
+            assert _vessel_seen(w, x, 0.0, 0.0), f"t = {0.5 * k:.1f} s: unseen {rng:.1f} m off"
+            seen += 1
+        w.step(Thrust.zero(), 0.5)
+    assert seen >= 30  # 15 s and more in view before it draws level
+
+
+@pytest.mark.parametrize(("astern_m", "seen"), [(25.0, False), (10.0, False), (5.0, False), (4.0, True)])
+def test_a_vessel_straight_up_the_wake_is_unseen_until_close(astern_m: float, seen: bool) -> None:
+    """A documented limit, not a scene: the 270 deg scanner is blind +-45 deg astern, so a vessel
+    up our wake 1.6 m off our line (the `overtaken` scene before) shows only once its bow is about
+    2 m behind us: too late for a stand-on vessel to open the clearance."""
+    w = World(SimSettings.model_validate({
+        "target": {"scenario": "line"},
+        "vessels": [{"x_m": -astern_m, "y_m": -1.6, "psi_rad": 0.0, "speed_m_s": 0.0, "beam_m": 1.2}]}))
+    assert w.settings.lidar.fov_deg == 270.0
+    assert _vessel_seen(w, 0.0, 0.0, 0.0) is seen
 
 
 def test_every_encounter_has_its_rule_and_obstacle_scenes_have_none() -> None:

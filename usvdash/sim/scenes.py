@@ -11,7 +11,7 @@ its clearance), ``slalom`` (buoys just off the target's line), ``pier`` (the tar
 end close in). Encounter family (one vessel on a straight course that does not give way; the
 USV's role under COLREG rules 13-17 in ``expected_rule``): ``crossing-starboard`` (give way),
 ``crossing-port`` (stand on), ``head-on``, ``overtaking`` (the USV overtakes a slower vessel),
-``overtaken`` (a faster vessel overtakes the USV).
+``overtaken`` (a faster vessel comes up from the starboard quarter on a converging course).
 """
 
 from __future__ import annotations
@@ -111,11 +111,32 @@ def _overtaking(t: TargetSettings) -> Scene:
                  rule="overtaking")
 
 
+OVERTAKEN_BEARING_RAD = -math.radians(123.75)
+"""Where the overtaker comes up from, off the nominal follower's bow: the starboard quarter, half
+way between the rule-13 sector's edge (112.5 deg) and the edge of the LiDAR's view (135 deg)."""
+OVERTAKEN_T_S = 45.0
+"""When the overtaker meets the nominal follower: it comes within the LiDAR's 30 m about 24 s
+before, once the USV has caught up with its station behind the target."""
+
+
 def _overtaken(t: TargetSettings) -> Scene:
-    speed = t.speed_m_s + 1.0
-    x0 = nominal_x_m(t, ENCOUNTER_T_S) - speed * ENCOUNTER_T_S
-    return Scene(vessels=(VesselSettings(x_m=x0, y_m=-1.6, psi_rad=0.0, speed_m_s=speed, beam_m=1.2),),
-                 rule="overtaken")
+    """A faster vessel comes up from the starboard quarter on a course converging with ours and does
+    not keep out of the way (it would run the nominal follower down): the USV stands on (rule 17a)
+    and acts only when the clearance would be breached (17b).
+
+    On a collision course the bearing stays put, so the vessel is in the scanner's view, abaft the
+    beam, all the way in. Its velocity ``v`` is the follower's plus a relative velocity pointing
+    from its start at the follower: ``v = (u_t, 0) - k (cos b, sin b)``, ``|v| = speed``, so
+    ``k = u_t cos b + sqrt(speed^2 - u_t^2 sin^2 b)``. (A vessel straight up our wake, the scene
+    before, is unseen by a 270 deg scanner until about 1.6 m behind: ``test_sim_scenes``.)
+    """
+    speed, b, u_t = t.speed_m_s + 1.0, OVERTAKEN_BEARING_RAD, t.speed_m_s
+    k = u_t * math.cos(b) + math.sqrt(speed**2 - (u_t * math.sin(b)) ** 2)
+    vx, vy = u_t - k * math.cos(b), -k * math.sin(b)
+    x_meet = nominal_x_m(t, OVERTAKEN_T_S)
+    vessel = VesselSettings(x_m=x_meet - vx * OVERTAKEN_T_S, y_m=-vy * OVERTAKEN_T_S, psi_rad=math.atan2(vy, vx),
+                            speed_m_s=speed, beam_m=1.2)
+    return Scene(vessels=(vessel,), rule="overtaken")
 
 
 SCENES: dict[str, Callable[[TargetSettings], Scene]] = {

@@ -1,7 +1,7 @@
 """COLREG rules 13-17 for a small power-driven vessel: which encounter is this, and who gives way.
 
 Only an encounter counts: closest point of approach at the present velocities ``CPA < cpa_m``
-and ``0 < TCPA < horizon_s``, with (relative position ``p``, our velocity relative to the other
+and ``MIN_TCPA_S < TCPA < horizon_s``, with (relative position ``p``, our velocity relative to the other
 ``w = v_own - v_other``)
 
     TCPA = p . w / |w|^2,    CPA = |p - w TCPA|.
@@ -9,17 +9,24 @@ and ``0 < TCPA < horizon_s``, with (relative position ``p``, our velocity relati
 With ``beta`` the other vessel's bearing off our bow (> 0 port), ``beta'`` ours off its bow and
 ``dpsi`` its course minus ours (angles wrapped to (-pi, pi]):
 
-- rule 13, ``overtaking``: we come up from more than 22.5 deg abaft its beam (``|beta'| > 112.5``),
-  faster than it; ``overtaken``: it comes up so on us (``|beta| > 112.5``).
+- rule 13, ``overtaking``: we come up on it (closing, ``TCPA > 0``) from more than 22.5 deg abaft
+  its beam (``|beta'| > 112.5``); ``overtaken``: it comes up so on us (``|beta| > 112.5``). Rule
+  13(b) defines overtaking by that bearing alone: no speed is compared (ours is not the one that
+  counts while we are still gathering way, and closing already says who comes up on whom).
 - rule 14, ``head-on``: nearly reciprocal courses (``|dpsi| > 180 - 15 deg``) and it lies ahead
   (``|beta| < 20 deg``): both alter to starboard.
 - rule 15, crossing: it is on our starboard side (``beta < 0``): ``crossing-give-way`` (keep out of
   its way, pass astern); on our port side: ``crossing-stand-on`` (rule 17: keep course and speed).
 
-``RuleBook`` keeps each track's rule until its CPA is passed (TCPA <= 0, or the vessel no longer
-closes within ``2 horizon_s``): the COLREG decision is taken once per encounter, and the geometry
-our own manoeuvre changes (a head-on vessel that, once we alter to starboard, lies on our port
-bow as if crossing) does not classify it again.
+``RuleBook`` decides an encounter's rule once its geometry is steady: the same rule, the track's
+velocity within ``STEADY_M_S`` (or ``STEADY_FRACTION`` of its speed) of where it was, on every scan
+for ``decide_s`` while the track is a moving vessel (a track that was the target, or still, for a
+scan starts again: the followed boat's track, its velocity thrown by a cluster that split from a
+vessel's, is no crossing vessel). It then keeps the rule until the CPA is passed (TCPA <= 0, or
+the vessel no longer closes within ``2 horizon_s``): the COLREG decision is taken once per
+encounter, and the geometry our own manoeuvre changes (a head-on vessel that, once we alter to
+starboard, lies on our port bow as if crossing) does not classify it again (rule 13(d) for an
+overtaking vessel).
 """
 
 from __future__ import annotations
@@ -32,6 +39,9 @@ from usvdash.types import wrap_angle
 ABAFT_RAD = math.radians(112.5)
 HEAD_ON_COURSE_RAD = math.radians(165.0)
 HEAD_ON_BEARING_RAD = math.radians(20.0)
+
+STILL_M_S = 0.05
+"""A vessel slower than this has no course, hence no beam to be abaft of."""
 
 GIVE_WAY: frozenset[ColregRule] = frozenset({"head-on", "crossing-give-way", "overtaking"})
 """Rules under which we must keep out of the way (the side constraints of ``law``)."""
@@ -54,14 +64,27 @@ def classify(
     psi_other = math.atan2(vy_m_s, vx_m_s)
     speed_other = math.hypot(vx_m_s, vy_m_s)
     beta_other = wrap_angle(math.atan2(-py, -px) - psi_other)  # our bearing off its bow
-    if abs(beta_other) > ABAFT_RAD and u_own_m_s > speed_other:
+    # closing: the range falls at the present velocities (TCPA > 0)
+    closing = px * (u_own_m_s * math.cos(psi_own_rad) - vx_m_s) + py * (u_own_m_s * math.sin(psi_own_rad) - vy_m_s) > 0
+    if closing and abs(beta_other) > ABAFT_RAD and speed_other > STILL_M_S:
         return "overtaking"
-    if abs(beta) > ABAFT_RAD and speed_other > u_own_m_s:
+    if closing and abs(beta) > ABAFT_RAD:
         return "overtaken"
     if abs(wrap_angle(psi_other - psi_own_rad)) > HEAD_ON_COURSE_RAD and abs(beta) < HEAD_ON_BEARING_RAD:
         return "head-on"
     return "crossing-give-way" if beta < 0 else "crossing-stand-on"
 
+
+DECIDE_S = 1.0
+"""An encounter's geometry is steady this long (s) before its rule is decided (``RuleBook``)."""
+STEADY_M_S = 0.3
+"""...the track's velocity staying within this (m/s) of where it was when the wait began..."""
+STEADY_FRACTION = 0.25
+"""...or within this fraction of its speed, whichever is more."""
+
+MIN_TCPA_S = 2.0
+"""A new encounter's CPA is at least this far ahead (s): one closer is being passed, not met (a
+vessel that crossed ahead and goes away abaft our beam); the clearance still holds for it."""
 
 INHERIT_M = 4.0
 """A new track this close (m) to where a ruled vessel's track died is that vessel: same rule."""
@@ -77,14 +100,18 @@ class RuleBook:
     most ``INHERIT_S`` ago) inherits its rule instead of being classified again mid-manoeuvre.
     """
 
-    def __init__(self, cpa_m: float, horizon_s: float) -> None:
-        self.cpa_m, self.horizon_s = cpa_m, horizon_s
+    def __init__(self, cpa_m: float, horizon_s: float, decide_s: float = DECIDE_S) -> None:
+        self.cpa_m, self.horizon_s, self.decide_s = cpa_m, horizon_s, decide_s
         self._rules: dict[int, ColregRule] = {}
+        self._pending: dict[int, tuple[ColregRule, float, float, float]] = {}  # rule, since, vx, vy
+        self._touched: set[int] = set()
         self._seen: dict[int, tuple[float, float, float, float, float]] = {}
         self._orphans: list[tuple[ColregRule, float, float, float, float, float]] = []
 
     def reset(self) -> None:
         self._rules.clear()
+        self._pending.clear()
+        self._touched.clear()
         self._seen.clear()
         self._orphans.clear()
 
@@ -93,7 +120,8 @@ class RuleBook:
         vx_m_s: float, vy_m_s: float, *, world_xy: tuple[float, float] = (0.0, 0.0), t_s: float = 0.0,
         settled: bool = True,
     ) -> ColregRule | None:
-        """The rule of this vessel now (None: no encounter); a new rule only for a ``settled`` track."""
+        """The rule of this vessel now (None: no encounter, or not yet decided); a new rule only for
+        a ``settled`` track whose geometry has been steady for ``decide_s``."""
         wx = u_own_m_s * math.cos(psi_own_rad) - vx_m_s
         wy = u_own_m_s * math.sin(psi_own_rad) - vy_m_s
         cpa, tcpa = cpa_tcpa(px, py, wx, wy)
@@ -110,12 +138,21 @@ class RuleBook:
                 return None
             self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
             return held
-        if settled and cpa < self.cpa_m and 0 < tcpa < self.horizon_s:
-            rule = classify(px, py, psi_own_rad, u_own_m_s, vx_m_s, vy_m_s)
-            self._rules[track_id] = rule
-            self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
-            return rule
-        return None
+        if not (settled and cpa < self.cpa_m and MIN_TCPA_S < tcpa < self.horizon_s):
+            self._pending.pop(track_id, None)
+            return None
+        rule = classify(px, py, psi_own_rad, u_own_m_s, vx_m_s, vy_m_s)
+        self._touched.add(track_id)
+        pend = self._pending.get(track_id)
+        if pend is None or pend[0] != rule or math.hypot(vx_m_s - pend[2], vy_m_s - pend[3]) > max(
+                STEADY_M_S, STEADY_FRACTION * math.hypot(pend[2], pend[3])):
+            pend = self._pending[track_id] = (rule, t_s, vx_m_s, vy_m_s)  # (again) from here
+        if t_s - pend[1] < self.decide_s - 1e-9:
+            return None
+        del self._pending[track_id]
+        self._rules[track_id] = rule
+        self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
+        return rule
 
     def held(self, track_id: int) -> bool:
         """This track's encounter has a rule that still holds (its CPA not yet passed)."""
@@ -135,7 +172,12 @@ class RuleBook:
         return None
 
     def forget(self, alive: set[int]) -> None:
-        """Drop the rules of tracks that died (kept a while for a track born again)."""
+        """Once per scan, after ``rule`` for each vessel: drop the rules of tracks that died (kept a
+        while for a track born again), and the waits of tracks not asked this scan (the target's,
+        a still one's: their geometry was not steady)."""
+        for k in [k for k in self._pending if k not in self._touched]:
+            del self._pending[k]
+        self._touched.clear()
         for k in [k for k in self._rules if k not in alive]:
             seen = self._seen.pop(k, None)
             if seen is not None:

@@ -255,6 +255,24 @@ def _on_port_side(ves: Vessel, psi_0: float) -> bool:
     return math.sin(math.atan2(ves.py_m, ves.px_m) - psi_0) > 0
 
 
+TURN_RAD = 0.17
+"""A candidate heading more than this (rad) off the present one is a turn (10 deg)."""
+
+
+def _turns_towards(ves: Vessel, psi_0: float, psi: np.ndarray, *, away: bool = False) -> np.ndarray:
+    """Candidates that turn towards the vessel's side (``away``: away from it).
+
+    Towards: what an overtaken (stand-on) vessel that acts does not do (rule 17b with rule 8: the
+    overtaker comes up that side and passes ahead or abeam of us there; an alteration away from
+    it, or a change of speed, opens the CPA); rule 17(c), no turn to port for a vessel on the port
+    side, is the crossing case of it. Away: what a give-way vessel in a crossing does not do (rule
+    15: it passes astern of a vessel on its starboard side by altering to starboard or slowing; a
+    turn to port runs alongside it and leaves it on a course that closes)."""
+    turn = np.angle(np.exp(1j * (psi - psi_0)))
+    port = _on_port_side(ves, psi_0) != away
+    return turn > TURN_RAD if port else turn < -TURN_RAD
+
+
 class VelocityObstacleLaw:
     """Choose a heading and speed: ``choose`` once per scan."""
 
@@ -333,19 +351,22 @@ class VelocityObstacleLaw:
                     path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
                 near, _ = body_distances(pos, vel, path_colreg)
                 allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
-            elif ves.rule in ("crossing-stand-on", "overtaken") and _on_port_side(ves, psi_0):
-                allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > 0.17)  # rule 17(c): no turn to port
-                if ves.rule == "crossing-stand-on":
-                    # once acting (17b), let it pass ahead: do not race it across its bow (its path)
-                    w = v_c - vel[None, :]
-                    cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
-                    if path_colreg is None:
-                        path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s,
-                                               p.colreg_horizon_s)
-                    near, _ = body_distances(pos, vel, path_colreg)
-                    ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
-                    ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
-                    allowed &= ~ahead
+                if ves.rule == "crossing-give-way":
+                    allowed &= ~_turns_towards(ves, psi_0, psi, away=True)  # to starboard or slower (rule 15)
+            elif ves.rule == "crossing-stand-on" and _on_port_side(ves, psi_0):
+                allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > TURN_RAD)  # rule 17(c): no turn to port
+                # once acting (17b), let it pass ahead: do not race it across its bow (its path)
+                w = v_c - vel[None, :]
+                cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
+                if path_colreg is None:
+                    path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s,
+                                           p.colreg_horizon_s)
+                near, _ = body_distances(pos, vel, path_colreg)
+                ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
+                ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
+                allowed &= ~ahead
+            elif ves.rule == "overtaken":
+                allowed &= ~_turns_towards(ves, psi_0, psi)
         clear_hull = clear - p.own_radius_m
         safe = clear_hull >= p.clearance_m
         # the setpoint wins outright with half the margin to spare (the whole once keeping clear):

@@ -22,7 +22,7 @@ def _world(name: str) -> World:
     return World(SimSettings.model_validate({"target": {"scenario": name}}))
 
 
-def _nominal_run(name: str, duration_s: float = 70.0) -> tuple[float, float, float]:
+def _nominal_run(name: str, duration_s: float = 80.0) -> tuple[float, float, float]:
     """(least USV clearance to obstacles and vessels, least target clearance to them, least USV
     clearance to the target) with the USV on the target's track ``NOMINAL_STANDOFF_M`` behind."""
     w = _world(name)
@@ -52,6 +52,13 @@ def test_following_without_avoiding_breaks_the_clearance_but_the_target_gets_thr
     assert usv_target > 4.0
 
 
+def test_the_target_passes_the_overtaken_slow_vessel_wide() -> None:
+    """Farther than the avoidance layer's 2 m join distance (hull to hull): else the slow vessel
+    is taken for a piece of the target while the USV overtakes it."""
+    _, target, _ = _nominal_run("overtaking")
+    assert target > 2.5
+
+
 def test_gap_is_too_narrow_for_the_usv_and_wide_enough_for_the_target() -> None:
     a, b = (o.settings for o in _world("gap").obstacles)
     gap_m = abs(a.y_m - b.y_m) - (a.beam_m + b.beam_m) / 2  # type: ignore[union-attr]
@@ -76,7 +83,7 @@ def test_encounter_geometry_matches_its_name() -> None:
     b, c, _ = _relative("head-on")
     assert abs(b) < 6 and abs(c) > 174  # Rule 14: ahead, reciprocal course
     b, c, ratio = _relative("overtaking")
-    assert abs(b) < 22.5 and abs(c) < 1 and ratio < 1  # slower, ahead, same course
+    assert 0 < b < 45 and -20 < c < -5 and ratio < 1  # slower, ahead on the port bow, converging
     b, c, ratio = _relative("overtaken")
     # faster, from the starboard quarter (more than 22.5 deg abaft the beam, inside the 270 deg
     # scanner's view), on a course converging with ours

@@ -10,7 +10,8 @@ Obstacle family (static): ``gap`` (two moored boats, a gap the target fits but t
 its clearance), ``slalom`` (buoys just off the target's line), ``pier`` (the target rounds a pier
 end close in). Encounter family (one vessel on a straight course that does not give way; the
 USV's role under COLREG rules 13-17 in ``expected_rule``): ``crossing-starboard`` (give way),
-``crossing-port`` (stand on), ``head-on``, ``overtaking`` (the USV overtakes a slower vessel),
+``crossing-port`` (stand on), ``head-on``, ``overtaking`` (the USV overtakes a slower vessel that
+converges a little from port),
 ``overtaken`` (a faster vessel comes up from the starboard quarter on a converging course).
 """
 
@@ -104,11 +105,29 @@ def _head_on(t: TargetSettings) -> Scene:
                  rule="head-on")
 
 
+OVERTAKING_ABEAM_M = 2.6
+"""How far to port of the nominal follower's line the slow vessel is when the follower draws level."""
+OVERTAKING_TARGET_ABEAM_M = 5.0
+"""...and of the target's line when the target, a stand-off ahead, draws level with it."""
+OVERTAKING_T_S = 40.0
+"""When the nominal follower draws level with the slow vessel (the target about 13 s in)."""
+
+
 def _overtaking(t: TargetSettings) -> Scene:
-    speed = 0.3 * t.speed_m_s / 0.8
-    x0 = nominal_x_m(t, ENCOUNTER_T_S) - speed * ENCOUNTER_T_S
-    return Scene(vessels=(VesselSettings(x_m=x0, y_m=1.6, psi_rad=0.0, speed_m_s=speed, beam_m=1.2),),
-                 rule="overtaking")
+    """A slow vessel ahead, its course converging a little with ours from port: the target passes it
+    ``OVERTAKING_TARGET_ABEAM_M`` off, the nominal follower ``OVERTAKING_ABEAM_M`` off (hull to hull within the
+    clearance), so the USV overtakes it (rule 13) and keeps out of its way.
+
+    A vessel that the target passes within the avoidance layer's 2 m join distance is taken for a
+    piece of the target (the scene before: a parallel course 1.6 m off, joined for the whole
+    overtake; its rule was named, in 6 of 9 runs, only by a new track's velocity error)."""
+    vx = 0.5 * t.speed_m_s / 0.8
+    lag_s = NOMINAL_STANDOFF_M / (t.speed_m_s - vx)  # the follower draws level this long after the target
+    vy = -(OVERTAKING_TARGET_ABEAM_M - OVERTAKING_ABEAM_M) / lag_s
+    x0 = nominal_x_m(t, OVERTAKING_T_S) - vx * OVERTAKING_T_S
+    y0 = OVERTAKING_ABEAM_M - vy * OVERTAKING_T_S
+    return Scene(vessels=(VesselSettings(x_m=x0, y_m=y0, psi_rad=math.atan2(vy, vx), speed_m_s=math.hypot(vx, vy),
+                                         beam_m=1.2),), rule="overtaking")
 
 
 OVERTAKEN_BEARING_RAD = -math.radians(123.75)

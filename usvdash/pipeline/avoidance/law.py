@@ -259,18 +259,12 @@ TURN_RAD = 0.17
 """A candidate heading more than this (rad) off the present one is a turn (10 deg)."""
 
 
-def _turns_towards(ves: Vessel, psi_0: float, psi: np.ndarray, *, away: bool = False) -> np.ndarray:
-    """Candidates that turn towards the vessel's side (``away``: away from it).
-
-    Towards: what an overtaken (stand-on) vessel that acts does not do (rule 17b with rule 8: the
-    overtaker comes up that side and passes ahead or abeam of us there; an alteration away from
-    it, or a change of speed, opens the CPA); rule 17(c), no turn to port for a vessel on the port
-    side, is the crossing case of it. Away: what a give-way vessel in a crossing does not do (rule
-    15: it passes astern of a vessel on its starboard side by altering to starboard or slowing; a
-    turn to port runs alongside it and leaves it on a course that closes)."""
+def _turns_away(ves: Vessel, psi_0: float, psi: np.ndarray) -> np.ndarray:
+    """Candidates that turn away from the vessel's side: what a give-way vessel in a crossing does
+    not do (rule 15: it passes astern of a vessel on its starboard side by altering to starboard or
+    slowing; a turn to port runs alongside it on a course that still closes)."""
     turn = np.angle(np.exp(1j * (psi - psi_0)))
-    port = _on_port_side(ves, psi_0) != away
-    return turn > TURN_RAD if port else turn < -TURN_RAD
+    return turn < -TURN_RAD if _on_port_side(ves, psi_0) else turn > TURN_RAD
 
 
 class VelocityObstacleLaw:
@@ -352,7 +346,7 @@ class VelocityObstacleLaw:
                 near, _ = body_distances(pos, vel, path_colreg)
                 allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
                 if ves.rule == "crossing-give-way":
-                    allowed &= ~_turns_towards(ves, psi_0, psi, away=True)  # to starboard or slower (rule 15)
+                    allowed &= ~_turns_away(ves, psi_0, psi)  # to starboard or slower (rule 15)
             elif ves.rule == "crossing-stand-on" and _on_port_side(ves, psi_0):
                 allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > TURN_RAD)  # rule 17(c): no turn to port
                 # once acting (17b), let it pass ahead: do not race it across its bow (its path)
@@ -365,8 +359,9 @@ class VelocityObstacleLaw:
                 ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
                 ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
                 allowed &= ~ahead
-            elif ves.rule == "overtaken":
-                allowed &= ~_turns_towards(ves, psi_0, psi)
+            # overtaken: stand on (17a) until the clearance needs acting (17b), then any manoeuvre
+            # that keeps it: 17(c)'s "no turn to port" is the crossing rule, and turning back
+            # towards the course that keeps the target in view must stay open
         clear_hull = clear - p.own_radius_m
         safe = clear_hull >= p.clearance_m
         # the setpoint wins outright with half the margin to spare (the whole once keeping clear):

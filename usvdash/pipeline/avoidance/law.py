@@ -359,9 +359,17 @@ class VelocityObstacleLaw:
                 ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
                 ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
                 allowed &= ~ahead
-            # overtaken: stand on (17a) until the clearance needs acting (17b), then any manoeuvre
-            # that keeps it: 17(c)'s "no turn to port" is the crossing rule, and turning back
-            # towards the course that keeps the target in view must stay open
+            elif ves.rule == "overtaken":
+                # stand on (17a) until the clearance needs acting (17b), then a manoeuvre that keeps
+                # clear of it until it has passed, not only over the horizon: one that weaves ahead
+                # of a vessel coming up on a converging course is caught a few seconds later. Any
+                # direction: 17(c)'s "no turn to port" is the crossing rule.
+                if path_colreg is None:
+                    path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
+                near, _ = body_distances(pos, vel, path_colreg)
+                caught = near[:, 0] - ves.radius_m - p.own_radius_m < p.clearance_m + 0.5 * p.margin_m
+                caught[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
+                allowed &= ~caught
         clear_hull = clear - p.own_radius_m
         safe = clear_hull >= p.clearance_m
         # the setpoint wins outright with half the margin to spare (the whole once keeping clear):

@@ -22,10 +22,8 @@ With ``beta`` the other vessel's bearing off our bow (> 0 port), ``beta'`` ours 
 velocity within ``STEADY_M_S`` (or ``STEADY_FRACTION`` of its speed) of where it was, on every scan
 for ``decide_s`` while the track is a moving vessel (a track that was the target, or still, for a
 scan starts again: the followed boat's track, its velocity thrown by a cluster that split from a
-vessel's, is no crossing vessel). It then keeps the rule until the vessel is passed: the range
-opening (TCPA <= 0, or no closing within ``2 horizon_s``) and the vessel on the other side of our
-beam than when the rule was decided, or farther than ``cpa_m`` (a boat backing off before a
-head-on vessel, the range holding, is still in that encounter): the COLREG decision is taken once per
+vessel's, is no crossing vessel). It then keeps the rule until the CPA is passed (TCPA <= 0, or
+the vessel no longer closes within ``2 horizon_s``): the COLREG decision is taken once per
 encounter, and the geometry our own manoeuvre changes (a head-on vessel that, once we alter to
 starboard, lies on our port bow as if crossing) does not classify it again (rule 13(d) for an
 overtaking vessel).
@@ -88,11 +86,6 @@ MIN_TCPA_S = 2.0
 """A new encounter's CPA is at least this far ahead (s): one closer is being passed, not met (a
 vessel that crossed ahead and goes away abaft our beam); the clearance still holds for it."""
 
-def _forward_of_beam(px: float, py: float, psi_own_rad: float) -> bool:
-    """The vessel at ``p`` lies forward of our beam."""
-    return px * math.cos(psi_own_rad) + py * math.sin(psi_own_rad) > 0
-
-
 INHERIT_M = 4.0
 """A new track this close (m) to where a ruled vessel's track died is that vessel: same rule."""
 INHERIT_S = 5.0
@@ -112,7 +105,6 @@ class RuleBook:
         self._rules: dict[int, ColregRule] = {}
         self._pending: dict[int, tuple[ColregRule, float, float, float]] = {}  # rule, since, vx, vy
         self._touched: set[int] = set()
-        self._forward: dict[int, bool] = {}  # the vessel forward of our beam when its rule was decided
         self._seen: dict[int, tuple[float, float, float, float, float]] = {}
         self._orphans: list[tuple[ColregRule, float, float, float, float, float]] = []
 
@@ -120,7 +112,6 @@ class RuleBook:
         self._rules.clear()
         self._pending.clear()
         self._touched.clear()
-        self._forward.clear()
         self._seen.clear()
         self._orphans.clear()
 
@@ -139,15 +130,10 @@ class RuleBook:
             held = self._inherit(world_xy, t_s)
             if held is not None:
                 self._rules[track_id] = held
-        forward = _forward_of_beam(px, py, psi_own_rad)
         if held is not None:
-            # our own manoeuvre widens the CPA: the rule holds until the vessel is passed, the range
-            # opening and the vessel past our beam (or out of the encounter's range)
-            side = self._forward.setdefault(track_id, forward)
-            opening = tcpa <= 0 or tcpa > 2 * self.horizon_s
-            if opening and (forward != side or math.hypot(px, py) > self.cpa_m):
+            # our own manoeuvre widens the CPA: the rule holds until the vessel is passed
+            if tcpa <= 0 or tcpa > 2 * self.horizon_s:
                 del self._rules[track_id]
-                self._forward.pop(track_id, None)
                 self._seen.pop(track_id, None)
                 return None
             self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
@@ -165,7 +151,6 @@ class RuleBook:
             return None
         del self._pending[track_id]
         self._rules[track_id] = rule
-        self._forward[track_id] = forward
         self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
         return rule
 
@@ -198,4 +183,3 @@ class RuleBook:
             if seen is not None:
                 self._orphans.append((self._rules[k], *seen))
             del self._rules[k]
-            self._forward.pop(k, None)

@@ -267,6 +267,13 @@ def _turns_away(ves: Vessel, psi_0: float, psi: np.ndarray) -> np.ndarray:
     return turn < -TURN_RAD if _on_port_side(ves, psi_0) else turn > TURN_RAD
 
 
+def _towards_past(ves: Vessel, psi_0: float, psi: np.ndarray, psi_d: float) -> np.ndarray:
+    """Candidates heading more than ``TURN_RAD`` off the follow heading ``psi_d`` towards the vessel's
+    side (measured from the setpoint, not our heading: turning back to it stays open)."""
+    off = np.angle(np.exp(1j * (psi - psi_d)))
+    return off > TURN_RAD if _on_port_side(ves, psi_0) else off < -TURN_RAD
+
+
 class VelocityObstacleLaw:
     """Choose a heading and speed: ``choose`` once per scan."""
 
@@ -362,8 +369,10 @@ class VelocityObstacleLaw:
             elif ves.rule == "overtaken":
                 # stand on (17a) until the clearance needs acting (17b), then a manoeuvre that keeps
                 # clear of it until it has passed, not only over the horizon: one that weaves ahead
-                # of a vessel coming up on a converging course is caught a few seconds later. Any
-                # direction: 17(c)'s "no turn to port" is the crossing rule.
+                # of a vessel coming up on a converging course is caught a few seconds later; and
+                # no turn past the follow heading towards it (across its path, the target out of
+                # view): slowing, stopping, or away
+                allowed &= ~_towards_past(ves, psi_0, psi, psi_d)
                 if path_colreg is None:
                     path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
                 near, _ = body_distances(pos, vel, path_colreg)

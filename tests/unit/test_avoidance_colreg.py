@@ -60,7 +60,7 @@ class Outcome:
     first_psi: float | None
     astern: bool | None
     turns: list[float]
-    """The setpoint's heading off ours (rad, > 0 port) at each period while acting under a rule."""
+    """The setpoint's heading off the follow heading (rad, > 0 port) at each period acting under a rule."""
     first_active_s: float | None = None
 
 
@@ -84,7 +84,7 @@ def roll_out(world: World, boat: Boat, psi_d: float, u_d: float, seconds: float)
             first_active_psi = dec.setpoint.psi_rad - boat.psi_rad
             first_active_s = t
         if dec.active and dec.rule is not None:
-            turns.append(math.remainder(dec.setpoint.psi_rad - boat.psi_rad, 2 * math.pi))
+            turns.append(math.remainder(dec.setpoint.psi_rad - psi_d, 2 * math.pi))
         for _ in range(10):
             prev_dx = ves.x_m - boat.x_m
             boat.step(dec.setpoint.psi_rad, dec.setpoint.u_m_s, 0.01)
@@ -101,7 +101,7 @@ def test_a_vessel_crossing_from_starboard_is_given_way_to() -> None:
     out = roll_out(world, Boat(u_m_s=1.5), 0.0, 1.5, 30.0)
     assert set(out.rules) == {"crossing-give-way"}
     assert out.first_psi is not None and out.first_psi <= 0  # slows or alters to starboard
-    assert out.turns and min(out.turns) < -0.1 and max(out.turns) < 0.2  # never to port (rule 15; 0.2: a grid step)
+    assert out.turns and min(out.turns) < -0.1 and max(out.turns) <= 0.17  # never to port (rule 15)
     assert out.astern is True
     assert out.closest >= S.clearance_m - 0.1
 
@@ -208,4 +208,5 @@ def test_an_overtaker_from_the_starboard_quarter_is_stood_on_for_then_avoided() 
     # stood on from the rule (about 2 s in) for 6 s and more, acting only once the setpoint's own
     # predicted clearance (6 s horizon) loses its margin, before the CPA (20.4 s)
     assert out.rules and out.first_active_s is not None and 8.0 < out.first_active_s < 20.4
+    assert min(out.turns) >= -0.18  # never past the follow heading towards it (to starboard)
     assert out.closest >= S.clearance_m - 0.1

@@ -259,12 +259,13 @@ TURN_RAD = 0.17
 """A candidate heading more than this (rad) off the present one is a turn (10 deg)."""
 
 
-def _turns_away(ves: Vessel, psi_0: float, psi: np.ndarray) -> np.ndarray:
-    """Candidates that turn away from the vessel's side: what a give-way vessel in a crossing does
-    not do (rule 15: it passes astern of a vessel on its starboard side by altering to starboard or
-    slowing; a turn to port runs alongside it on a course that still closes)."""
-    turn = np.angle(np.exp(1j * (psi - psi_0)))
-    return turn < -TURN_RAD if _on_port_side(ves, psi_0) else turn > TURN_RAD
+def _away_past(ves: Vessel, psi_0: float, psi: np.ndarray, psi_d: float) -> np.ndarray:
+    """Candidates heading more than ``TURN_RAD`` off the follow heading ``psi_d`` away from the vessel's
+    side: what a give-way vessel in a crossing does not do (rule 15: it passes astern of a vessel on
+    its starboard side by altering to starboard or slowing; a turn to port runs alongside it on a
+    course that still closes). From the setpoint, not our heading: turning back to it stays open."""
+    off = np.angle(np.exp(1j * (psi - psi_d)))
+    return off < -TURN_RAD if _on_port_side(ves, psi_0) else off > TURN_RAD
 
 
 def _towards_past(ves: Vessel, psi_0: float, psi: np.ndarray, psi_d: float) -> np.ndarray:
@@ -353,7 +354,7 @@ class VelocityObstacleLaw:
                 near, _ = body_distances(pos, vel, path_colreg)
                 allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
                 if ves.rule == "crossing-give-way":
-                    allowed &= ~_turns_away(ves, psi_0, psi)  # to starboard or slower (rule 15)
+                    allowed &= ~_away_past(ves, psi_0, psi, psi_d)  # to starboard or slower (rule 15)
             elif ves.rule == "crossing-stand-on" and _on_port_side(ves, psi_0):
                 allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > TURN_RAD)  # rule 17(c): no turn to port
                 # once acting (17b), let it pass ahead: do not race it across its bow (its path)

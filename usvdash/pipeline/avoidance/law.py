@@ -370,10 +370,14 @@ class VelocityObstacleLaw:
             elif ves.rule == "overtaken":
                 # stand on (17a) until the clearance needs acting (17b), then a manoeuvre that keeps
                 # clear of it until it has passed, not only over the horizon: one that weaves ahead
-                # of a vessel coming up on a converging course is caught a few seconds later; and
-                # no turn past the follow heading towards it (across its path, the target out of
-                # view): slowing, stopping, or away
+                # of a vessel coming up on a converging course is caught a few seconds later; no
+                # turn past the follow heading towards it (across its path, the target out of
+                # view), and no racing it (faster than the setpoint: into the followed boat, and
+                # undone the next scan): slowing, stopping, or away
                 allowed &= ~_towards_past(ves, psi_0, psi, psi_d)
+                racing = u > max(u_d, 0.0) + 0.1
+                racing[0] = False
+                allowed &= ~racing
                 if path_colreg is None:
                     path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
                 near, _ = body_distances(pos, vel, path_colreg)

@@ -210,3 +210,19 @@ def test_an_overtaker_from_the_starboard_quarter_is_stood_on_for_then_avoided() 
     assert out.rules and out.first_active_s is not None and 8.0 < out.first_active_s < 20.4
     assert min(out.turns) >= -0.18  # never past the follow heading towards it (to starboard)
     assert out.closest >= S.clearance_m - 0.1
+
+
+def test_a_vessel_that_closes_again_before_it_is_past_keeps_its_rule() -> None:
+    """We back off before a head-on vessel: the range opens (rule released), and it closes again
+    fine on our bow after we turned (crossing by the geometry) before it got past our beam: the same encounter."""
+    book = RuleBook(cpa_m=10.0, horizon_s=30.0, decide_s=0.0)
+    assert book.rule(1, 14.0, 1.8, 0.0, 0.5, -1.0, 0.0, t_s=0.0) == "head-on"
+    assert book.rule(1, 9.3, 1.8, 0.4, -1.1, -1.0, 0.0, t_s=5.0) is None  # backing faster than it comes
+    book.forget({1})
+    assert classify(8.6, 2.5, 0.4, -0.5, -1.0, 0.0) == "crossing-give-way"
+    assert book.rule(1, 8.6, 2.5, 0.4, -0.5, -1.0, 0.0, t_s=25.0) == "head-on"
+    # another vessel, or the same one much later, is classified afresh
+    book2 = RuleBook(cpa_m=10.0, horizon_s=30.0, decide_s=0.0)
+    assert book2.rule(1, 14.0, 1.8, 0.0, 0.5, -1.0, 0.0, t_s=0.0) == "head-on"
+    assert book2.rule(1, 9.3, 1.8, 0.4, -1.1, -1.0, 0.0, t_s=5.0) is None
+    assert book2.rule(1, 8.6, 2.5, 0.4, -0.5, -1.0, 0.0, t_s=40.0) == "crossing-give-way"

@@ -26,7 +26,8 @@ vessel's, is no crossing vessel). It then keeps the rule until the CPA is passed
 the vessel no longer closes within ``2 horizon_s``): the COLREG decision is taken once per
 encounter, and the geometry our own manoeuvre changes (a head-on vessel that, once we alter to
 starboard, lies on our port bow as if crossing) does not classify it again (rule 13(d) for an
-overtaking vessel).
+overtaking vessel); nor does a vessel that closes again within ``RECALL_S`` before it got past our
+beam (we backed off before it, the range opened for a while).
 """
 
 from __future__ import annotations
@@ -86,6 +87,16 @@ MIN_TCPA_S = 2.0
 """A new encounter's CPA is at least this far ahead (s): one closer is being passed, not met (a
 vessel that crossed ahead and goes away abaft our beam); the clearance still holds for it."""
 
+RECALL_S = 30.0
+"""A vessel whose rule was released (the range opening: we backed off before it) and that closes
+again within this long (s), still on the same side of our beam, is the same encounter: same rule."""
+
+
+def _forward_of_beam(px: float, py: float, psi_own_rad: float) -> bool:
+    """The vessel at ``p`` (world axes, relative) lies forward of our beam."""
+    return px * math.cos(psi_own_rad) + py * math.sin(psi_own_rad) > 0
+
+
 INHERIT_M = 4.0
 """A new track this close (m) to where a ruled vessel's track died is that vessel: same rule."""
 INHERIT_S = 5.0
@@ -105,6 +116,7 @@ class RuleBook:
         self._rules: dict[int, ColregRule] = {}
         self._pending: dict[int, tuple[ColregRule, float, float, float]] = {}  # rule, since, vx, vy
         self._touched: set[int] = set()
+        self._released: dict[int, tuple[ColregRule, float, bool]] = {}  # rule, when, forward of the beam
         self._seen: dict[int, tuple[float, float, float, float, float]] = {}
         self._orphans: list[tuple[ColregRule, float, float, float, float, float]] = []
 
@@ -112,6 +124,7 @@ class RuleBook:
         self._rules.clear()
         self._pending.clear()
         self._touched.clear()
+        self._released.clear()
         self._seen.clear()
         self._orphans.clear()
 
@@ -135,12 +148,19 @@ class RuleBook:
             if tcpa <= 0 or tcpa > 2 * self.horizon_s:
                 del self._rules[track_id]
                 self._seen.pop(track_id, None)
+                self._released[track_id] = (held, t_s, _forward_of_beam(px, py, psi_own_rad))
                 return None
             self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
             return held
         if not (settled and cpa < self.cpa_m and MIN_TCPA_S < tcpa < self.horizon_s):
             self._pending.pop(track_id, None)
             return None
+        back = self._released.pop(track_id, None)
+        if back is not None and t_s - back[1] <= RECALL_S and back[2] == _forward_of_beam(px, py, psi_own_rad):
+            # the same vessel closing again before it got past our beam: the same encounter
+            self._rules[track_id] = back[0]
+            self._seen[track_id] = (*world_xy, vx_m_s, vy_m_s, t_s)
+            return back[0]
         rule = classify(px, py, psi_own_rad, u_own_m_s, vx_m_s, vy_m_s)
         self._touched.add(track_id)
         pend = self._pending.get(track_id)
@@ -177,6 +197,8 @@ class RuleBook:
         a still one's: their geometry was not steady)."""
         for k in [k for k in self._pending if k not in self._touched]:
             del self._pending[k]
+        for k in [k for k in self._released if k not in alive]:
+            del self._released[k]
         self._touched.clear()
         for k in [k for k in self._rules if k not in alive]:
             seen = self._seen.pop(k, None)

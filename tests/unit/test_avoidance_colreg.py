@@ -214,7 +214,7 @@ def test_an_overtaker_from_the_starboard_quarter_is_stood_on_for_then_avoided() 
 
 def test_a_vessel_that_closes_again_before_it_is_past_keeps_its_rule() -> None:
     """We back off before a head-on vessel: the range opens (rule released), and it closes again
-    fine on our bow after we turned (crossing by the geometry) before it got past our beam: the same encounter."""
+    on our starboard bow after we turned (crossing by the geometry), not yet past our beam: the same encounter."""
     book = RuleBook(cpa_m=10.0, horizon_s=30.0, decide_s=0.0)
     assert book.rule(1, 14.0, 1.8, 0.0, 0.5, -1.0, 0.0, t_s=0.0) == "head-on"
     assert book.rule(1, 9.3, 1.8, 0.4, -1.1, -1.0, 0.0, t_s=5.0) is None  # backing faster than it comes

@@ -255,6 +255,26 @@ def _on_port_side(ves: Vessel, psi_0: float) -> bool:
     return math.sin(math.atan2(ves.py_m, ves.px_m) - psi_0) > 0
 
 
+TURN_RAD = 0.17
+"""A candidate heading more than this (rad) off the present one is a turn (10 deg)."""
+
+
+def _away_past(ves: Vessel, psi_0: float, psi: np.ndarray, psi_d: float) -> np.ndarray:
+    """Candidates heading more than ``TURN_RAD`` off the follow heading ``psi_d`` away from the vessel's
+    side: what a give-way vessel in a crossing does not do (rule 15: it passes astern of a vessel on
+    its starboard side by altering to starboard or slowing; a turn to port runs alongside it on a
+    course that still closes). From the setpoint, not our heading: turning back to it stays open."""
+    off = np.angle(np.exp(1j * (psi - psi_d)))
+    return off < -TURN_RAD if _on_port_side(ves, psi_0) else off > TURN_RAD
+
+
+def _towards_past(ves: Vessel, psi_0: float, psi: np.ndarray, psi_d: float) -> np.ndarray:
+    """Candidates heading more than ``TURN_RAD`` off the follow heading ``psi_d`` towards the vessel's
+    side (measured from the setpoint, not our heading: turning back to it stays open)."""
+    off = np.angle(np.exp(1j * (psi - psi_d)))
+    return off > TURN_RAD if _on_port_side(ves, psi_0) else off < -TURN_RAD
+
+
 class VelocityObstacleLaw:
     """Choose a heading and speed: ``choose`` once per scan."""
 
@@ -333,19 +353,37 @@ class VelocityObstacleLaw:
                     path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
                 near, _ = body_distances(pos, vel, path_colreg)
                 allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
-            elif ves.rule in ("crossing-stand-on", "overtaken") and _on_port_side(ves, psi_0):
-                allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > 0.17)  # rule 17(c): no turn to port
-                if ves.rule == "crossing-stand-on":
-                    # once acting (17b), let it pass ahead: do not race it across its bow (its path)
-                    w = v_c - vel[None, :]
-                    cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
-                    if path_colreg is None:
-                        path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s,
-                                               p.colreg_horizon_s)
-                    near, _ = body_distances(pos, vel, path_colreg)
-                    ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
-                    ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
-                    allowed &= ~ahead
+                if ves.rule == "crossing-give-way":
+                    allowed &= ~_away_past(ves, psi_0, psi, psi_d)  # to starboard or slower (rule 15)
+            elif ves.rule == "crossing-stand-on" and _on_port_side(ves, psi_0):
+                allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > TURN_RAD)  # rule 17(c): no turn to port
+                # once acting (17b), let it pass ahead: do not race it across its bow (its path)
+                w = v_c - vel[None, :]
+                cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
+                if path_colreg is None:
+                    path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s,
+                                           p.colreg_horizon_s)
+                near, _ = body_distances(pos, vel, path_colreg)
+                ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
+                ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
+                allowed &= ~ahead
+            elif ves.rule == "overtaken":
+                # stand on (17a) until the clearance needs acting (17b), then a manoeuvre that keeps
+                # clear of it until it has passed, not only over the horizon: one that weaves ahead
+                # of a vessel coming up on a converging course is caught a few seconds later; no
+                # turn past the follow heading towards it (across its path, the target out of
+                # view), and no racing it (faster than the setpoint: into the followed boat, and
+                # undone the next scan): slowing, stopping, or away
+                allowed &= ~_towards_past(ves, psi_0, psi, psi_d)
+                racing = u > max(u_d, 0.0) + 0.1
+                racing[0] = False
+                allowed &= ~racing
+                if path_colreg is None:
+                    path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
+                near, _ = body_distances(pos, vel, path_colreg)
+                caught = near[:, 0] - ves.radius_m - p.own_radius_m < p.clearance_m + 0.5 * p.margin_m
+                caught[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
+                allowed &= ~caught
         clear_hull = clear - p.own_radius_m
         safe = clear_hull >= p.clearance_m
         # the setpoint wins outright with half the margin to spare (the whole once keeping clear):

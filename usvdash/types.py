@@ -179,11 +179,13 @@ class ImuReading:
 
 @dataclass(frozen=True)
 class DvlReading:
-    """Surge speed over ground from the DVL (bottom track), and through the water (water track)."""
+    """Surge speed over ground from the DVL (bottom track), and surge and sway through the water
+    (water track; sway > 0 to the left, as the body frame)."""
 
     u_m_s: float
     t_s: float = 0.0
     u_water_m_s: float | None = None
+    v_water_m_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -271,6 +273,8 @@ class NavState:
     ``u_m_s`` surge through the water (DVL, or speed over ground when nothing better exists),
     ``sog_m_s`` speed over ground when known; ``stw_m_s`` surge through the water when a
     water-track DVL or a log gives it (controllers use it for the drag feed-forward);
+    ``sway_water_m_s`` sway through the water (DVL water track, > 0 to the left) when known
+    (``usvdash identify`` fits the sway-yaw model with it);
     ``x_m``/``y_m`` position when known; the range
     sensor's target return (``range_m`` and its body bearing, > 0 left) and other returns
     ``obstacles`` as ``(range_m, bearing_rad)``. ``ages_s`` gives each group's age in seconds
@@ -285,6 +289,7 @@ class NavState:
     u_m_s: float = 0.0
     sog_m_s: float | None = None
     stw_m_s: float | None = None
+    sway_water_m_s: float | None = None
     x_m: float | None = None
     y_m: float | None = None
     range_m: float | None = None
@@ -324,6 +329,6 @@ class NavState:
         return cls(
             t_s=imu.t_s if t_s is None else t_s, psi_rad=imu.yaw_rad, r_rad_s=imu.yaw_rate_rad_s,
             roll_rad=imu.roll_rad, pitch_rad=imu.pitch_rad, u_m_s=dvl.u_m_s,
-            stw_m_s=dvl.u_water_m_s, range_m=lidar.range_m, range_bearing_rad=lidar.bearing_rad,
+            stw_m_s=dvl.u_water_m_s, sway_water_m_s=dvl.v_water_m_s, range_m=lidar.range_m, range_bearing_rad=lidar.bearing_rad,
             obstacles=lidar.obstacles, ages_s=fresh,
         )

@@ -39,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from usvdash.control.registry import controller_class
     from usvdash.identify.model import identified_vehicle, true_parameters
-    from usvdash.identify.run import identify_in_sim, identify_series, read_log
+    from usvdash.identify.run import identify_in_sim, identify_series, read_log, rigid_fraction_of
 
     settings = load_settings(getattr(args, "config", None))
     truth = None
@@ -48,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("give both --log-step and --log-zigzag (or neither: the simulator)")
         try:
             fit = identify_series(read_log(Path(args.log_step)), read_log(Path(args.log_zigzag)),
-                                  settings.vehicle.thrusters.lag_s)
+                                  settings.vehicle.thrusters.lag_s,
+                                  rigid_fraction=rigid_fraction_of(settings.vehicle))
         except (OSError, ValueError) as exc:
             raise ConfigError(str(exc)) from None
         raw = None

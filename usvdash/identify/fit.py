@@ -77,9 +77,11 @@ def _ci(res: object, n_obs: int) -> np.ndarray:
         return np.full(jac.shape[1], math.inf)
 
 
-def _simulate_surge(p: np.ndarray, t: np.ndarray, t1: np.ndarray, u0: float) -> np.ndarray:
+def _simulate_surge(p: np.ndarray, t: np.ndarray, t1: np.ndarray, u0: float,
+                    vr: np.ndarray | None = None, rigid_fraction: float = 0.0) -> np.ndarray:
     m, d1, d2 = (float(x) for x in p)
-    tt, f1 = t.tolist(), t1.tolist()
+    tt = t.tolist()
+    f1 = (t1 if vr is None else t1 + rigid_fraction * m * vr).tolist()
     out = [float(u0)]
     uk = float(u0)
     for k in range(len(tt) - 1):
@@ -91,13 +93,20 @@ def _simulate_surge(p: np.ndarray, t: np.ndarray, t1: np.ndarray, u0: float) -> 
     return np.asarray(out)
 
 
-def fit_surge(t_s: np.ndarray, t1_n: np.ndarray, u_m_s: np.ndarray) -> SurgeFit:
-    """``m, d1, d2`` of ``m u' = T1 - d1 u - d2 |u| u`` from one speed step (or more)."""
+def fit_surge(t_s: np.ndarray, t1_n: np.ndarray, u_m_s: np.ndarray,
+              vr_m2_s2: np.ndarray | None = None, rigid_fraction: float = 0.0) -> SurgeFit:
+    """``m, d1, d2`` of ``m u' = T1 - d1 u - d2 |u| u`` from one speed step (or more).
+
+    With the measured ``v r`` (``vr_m2_s2``, a DVL's sway), the model has the centripetal term
+    ``+ m_rigid v r`` too, ``m_rigid = rigid_fraction m`` (the prior's ratio: fitted freely it
+    trades against the drag): a straight-line unstable hull turns and skids during the step,
+    and without the term that force would be read as drag.
+    """
     u0 = float(u_m_s[0])
 
     def resid(p: np.ndarray) -> np.ndarray:
         with np.errstate(all="ignore"):
-            out = _simulate_surge(p, t_s, t1_n, u0) - u_m_s
+            out = _simulate_surge(p, t_s, t1_n, u0, vr_m2_s2, rigid_fraction) - u_m_s
         return np.nan_to_num(out, nan=1e3, posinf=1e3, neginf=-1e3)
 
     res = least_squares(resid, x0=[40.0, 15.0, 5.0], bounds=([1.0, 0.0, 0.0], [1e4, 1e4, 1e4]),

@@ -21,6 +21,7 @@ from usvdash.trials.manoeuvre import open_loop
 from usvdash.types import Thrust, wrap_angle
 
 ZIGZAG_DEG = 10.0
+DELTA_FRAC = 0.5
 
 
 def speed_step(settings: Settings, *, seed: int = 0, leg_s: float = 20.0) -> dict[str, np.ndarray]:
@@ -36,15 +37,16 @@ def speed_step(settings: Settings, *, seed: int = 0, leg_s: float = 20.0) -> dic
 
 def zigzag(settings: Settings, *, seed: int = 0, approach_s: float = 15.0,
            duration_s: float = 60.0, t1_n: float | None = None,
-           delta_frac: float = 0.5) -> dict[str, np.ndarray]:
+           delta_frac: float | None = None, bound_deg: float | None = None) -> dict[str, np.ndarray]:
     """``t1_n``: the total thrust (default ``max_n``; ``identify_in_sim`` gives the cruise drag
     from the speed step's fit, so K and T are found at the cruise speed)."""
     lim = settings.vehicle.thrusters
     t1 = lim.max_n if t1_n is None else min(max(t1_n, 0.2 * lim.max_n), 1.6 * lim.max_n)
+    delta_frac = DELTA_FRAC if delta_frac is None else delta_frac
     delta = min(delta_frac * lim.max_n, 2.0 * lim.max_n - t1, t1 - 2.0 * lim.min_n)
     psi0: list[float] = []
     sign = [1.0]
-    bound = math.radians(ZIGZAG_DEG)
+    bound = math.radians(ZIGZAG_DEG if bound_deg is None else bound_deg)
 
     def thrust(t_s: float, nav: Any) -> Thrust:
         if t_s < approach_s:

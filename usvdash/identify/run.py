@@ -7,47 +7,85 @@ from pathlib import Path
 
 import numpy as np
 
-from usvdash.config import Settings
+from usvdash.config import Settings, VehicleSettings
 from usvdash.identify.fit import fit_surge, fit_yaw, lagged
 from usvdash.identify.manoeuvres import speed_step, zigzag
 from usvdash.identify.model import Identified
+from usvdash.identify.swaymeasured import fit_measured
 from usvdash.identify.swayyaw import decimated, fit_sway_yaw
 
 LOG_COLUMNS = ("t_s", "psi_rad", "r_rad_s", "u_m_s", "thrust_left_n", "thrust_right_n")
-"""A telemetry log: one row per control period, these columns (``u_water_m_s`` optional)."""
+"""A telemetry log: one row per control period, these columns (``u_water_m_s`` and
+``sway_water_m_s``, a DVL's water track, optional)."""
+
+
+def rigid_fraction_of(v: VehicleSettings) -> float:
+    """``m / (m + m11)`` of the prior settings ``v`` (the surge fit's ``m v r`` term)."""
+    return v.mass_kg / (v.mass_kg + v.added_mass_surge_kg)
+
+
+def _measured(d: dict[str, np.ndarray], key: str) -> bool:
+    return key in d and bool(np.all(np.isfinite(d[key])))
+
+
+def rate_bias(d: dict[str, np.ndarray]) -> float:
+    """The gyro's constant bias: its yaw rate integrated over the manoeuvre less the heading's
+    change (the heading has no bias; its noise averages out over a minute)."""
+    t, psi = d["t"], np.unwrap(d["psi"])
+    if t.size < 2 or t[-1] <= t[0]:
+        return 0.0
+    return float((np.trapezoid(d["r"], t) - (psi[-1] - psi[0])) / (t[-1] - t[0]))
 
 
 def identify_series(step: dict[str, np.ndarray], zz: dict[str, np.ndarray], lag_s: float,
-                    approach_s: float = 15.0) -> Identified:
+                    approach_s: float = 15.0, rigid_fraction: float | None = None,
+                    use_sway: bool = True) -> Identified:
     """Fit surge (speed step) and yaw (zig-zag after ``approach_s``, plus the step): the first-order
-    Nomoto model, then the second-order sway-yaw model started from it."""
+    Nomoto model, then the second-order sway-yaw model started from it (with the measured
+    sway when both series have ``v_water``, unless ``use_sway`` is False:
+    ``usvdash.identify.swaymeasured``)."""
+    if rigid_fraction is None:
+        rigid_fraction = rigid_fraction_of(VehicleSettings())
+    t_total = sum(d["t"][-1] - d["t"][0] for d in (step, zz))
+    bias = sum(rate_bias(d) * (d["t"][-1] - d["t"][0]) for d in (step, zz)) / max(t_total, 1e-9)
     for d in (step, zz):
         d["left"] = lagged(d["t"], d["left"], lag_s)
         d["right"] = lagged(d["t"], d["right"], lag_s)
-    u = step["u_water"] if np.all(np.isfinite(step["u_water"])) else step["u"]
-    surge = fit_surge(step["t"], step["left"] + step["right"], u)
+        d["r"] = d["r"] - bias
+    sway = use_sway and _measured(step, "v_water") and _measured(zz, "v_water")
+    u = step["u_water"] if _measured(step, "u_water") else step["u"]
+    surge = fit_surge(step["t"], step["left"] + step["right"], u,
+                      step["v_water"] * step["r"] if sway else None, rigid_fraction)
     m = zz["t"] >= approach_s
     segs = [(zz["t"][m], (zz["left"] + zz["right"])[m], (zz["right"] - zz["left"])[m], zz["r"][m]),
             (step["t"], step["left"] + step["right"], step["right"] - step["left"], step["r"])]
     yaw = fit_yaw(segs)
-    uz = zz["u_water"] if np.all(np.isfinite(zz["u_water"])) else zz["u"]
+    uz = zz["u_water"] if _measured(zz, "u_water") else zz["u"]
     speed = float(np.mean(uz[m]))
-    sway_yaw = fit_sway_yaw([(*segs[0], uz[m]), decimated((*segs[1], u), 5)], speed, yaw)
-    return Identified(surge, yaw, speed, sway_yaw)
+    if sway:
+        sway_yaw = fit_measured([(*segs[0], uz[m], zz["v_water"][m]),
+                                 decimated((*segs[1], u, step["v_water"]), 5)], speed, yaw)
+    else:
+        sway_yaw = fit_sway_yaw([(*segs[0], uz[m]), decimated((*segs[1], u), 5)], speed, yaw)
+    return Identified(surge, yaw, speed, sway_yaw, rate_bias_rad_s=bias)
 
 
-def identify_in_sim(settings: Settings, *, seed: int = 0) -> tuple[Identified, dict[str, dict[str, np.ndarray]]]:
+def identify_in_sim(settings: Settings, *, seed: int = 0, use_sway: bool = True
+                    ) -> tuple[Identified, dict[str, dict[str, np.ndarray]]]:
     """Run the speed step and the zig-zag 10/10 on ``settings.simulated_vehicle`` and fit."""
     step = speed_step(settings, seed=seed)
     lag = settings.vehicle.thrusters.lag_s
-    u = step["u_water"] if np.all(np.isfinite(step["u_water"])) else step["u"]
-    surge = fit_surge(step["t"], lagged(step["t"], step["left"] + step["right"], lag), u)
+    u = step["u_water"] if _measured(step, "u_water") else step["u"]
+    vr = step["v_water"] * step["r"] if use_sway and _measured(step, "v_water") else None
+    rf = rigid_fraction_of(settings.vehicle)
+    surge = fit_surge(step["t"], lagged(step["t"], step["left"] + step["right"], lag), u, vr, rf)
     cruise = settings.vehicle.cruise_speed_m_s
     t1 = surge.d1_n_s_m.value * cruise + surge.d2_n_s2_m2.value * cruise * cruise
     zz = zigzag(settings, seed=seed + 1, t1_n=t1)
     raw = {"speed_step": {k: v.copy() for k, v in step.items()},
            "zigzag": {k: v.copy() for k, v in zz.items()}}
-    return identify_series(step, zz, settings.vehicle.thrusters.lag_s), raw
+    return identify_series(step, zz, settings.vehicle.thrusters.lag_s, rigid_fraction=rf,
+                           use_sway=use_sway), raw
 
 
 def read_log(path: Path) -> dict[str, np.ndarray]:
@@ -60,6 +98,8 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
     if missing:
         raise ValueError(f"log '{path}' lacks column(s) {', '.join(missing)}; needs {', '.join(LOG_COLUMNS)}")
     col = {c: np.array([float(r[c]) for r in rows]) for c in LOG_COLUMNS}
-    water = np.array([float(r.get("u_water_m_s") or "nan") for r in rows])
+    water = {c: np.array([float(r.get(c) or "nan") for r in rows])
+             for c in ("u_water_m_s", "sway_water_m_s")}
     return {"t": col["t_s"], "psi": col["psi_rad"], "r": col["r_rad_s"], "u": col["u_m_s"],
-            "u_water": water, "left": col["thrust_left_n"], "right": col["thrust_right_n"]}
+            "u_water": water["u_water_m_s"], "v_water": water["sway_water_m_s"],
+            "left": col["thrust_left_n"], "right": col["thrust_right_n"]}

@@ -37,6 +37,21 @@ Segment = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 @dataclass(frozen=True)
+class MeasuredSway:
+    """What the fit with the measured sway adds (``usvdash.identify.swaymeasured``)."""
+
+    kv_1_m: Estimate
+    """Quadratic sway drag over the sway inertia, ``d_vv / m22``."""
+    mass_ratio: Estimate
+    """``e = m / m22`` (the rigid mass over the sway inertia)."""
+    c_over_i_1_m2: Estimate
+    """``h = c / I``; ``g = e h U^2``."""
+    delay_s: Estimate
+    """Thrust delay (< 0: it leads) beyond the thrusters' known lag."""
+    rms_m_s: float
+
+
+@dataclass(frozen=True)
 class SwayYawFit:
     """The six parameters (module docstring) with 95% half-intervals, and what follows from them."""
 
@@ -48,6 +63,8 @@ class SwayYawFit:
     asymmetry: Estimate
     speed_m_s: float
     rms_rad_s: float
+    sway: MeasuredSway | None = None
+    """Set when the sway was measured and fitted (then ``g = e h U^2``)."""
 
     @property
     def det_1_s2(self) -> float:

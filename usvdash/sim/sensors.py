@@ -63,12 +63,19 @@ class Imu:
 
 class Dvl:
     """Surge speed over ground (water-relative surge plus the current's along-bow part) + noise,
-    and the water track (surge through the water, the same noise draw)."""
+    and the water track: surge through the water (the same noise draw) and sway through the
+    water (``v``, > 0 to the left) with noise of the same size.
+
+    The sway noise has its own stream (the DVL's generator jumped ahead, which leaves that
+    generator untouched), so the surge readings are the same draw for draw as without it.
+    """
 
     def __init__(self, s: DvlSettings, rng: np.random.Generator) -> None:
         self.s, self.rng = s, rng
+        self.rng_sway = np.random.Generator(rng.bit_generator.jumped())
 
     def read(self, usv: VehicleState, current_m_s: tuple[float, float]) -> DvlReading:
         along = current_m_s[0] * math.cos(usv.psi_rad) + current_m_s[1] * math.sin(usv.psi_rad)
         noise = self.s.noise_m_s * float(self.rng.standard_normal())
-        return DvlReading(usv.u_m_s + along + noise, usv.t_s, usv.u_m_s + noise)
+        sway = usv.v_m_s + self.s.noise_m_s * float(self.rng_sway.standard_normal())
+        return DvlReading(usv.u_m_s + along + noise, usv.t_s, usv.u_m_s + noise, sway)

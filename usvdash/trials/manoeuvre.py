@@ -121,10 +121,11 @@ def step_metrics(err: np.ndarray, step_rad: float, dt_s: float) -> StepResult:
 
 def open_loop(settings: Settings, thrust_at: Callable[[float, Any], Thrust], duration_s: float,
               *, seed: int = 0) -> dict[str, np.ndarray]:
-    """Drive the boat with ``thrust_at(t_s, nav)`` (commanded per side); the navigation's series."""
+    """Drive the boat with ``thrust_at(t_s, nav)`` (commanded per side); the navigation's series
+    (``u_water``, ``v_water``: the DVL's water track, NaN where the navigation has none)."""
     run = _Run(settings, None, {}, seed)
     n = int(round(duration_s / CONTROL_DT_S))
-    cols = {k: np.empty(n) for k in ("t", "psi", "r", "u", "u_water", "left", "right")}
+    cols = {k: np.empty(n) for k in ("t", "psi", "r", "u", "u_water", "v_water", "left", "right")}
     try:
         b = run.backend
         for k in range(n):
@@ -132,6 +133,7 @@ def open_loop(settings: Settings, thrust_at: Callable[[float, Any], Thrust], dur
             thrust = thrust_at(nav.t_s, nav)
             row = (nav.t_s, nav.psi_rad, nav.r_rad_s, nav.u_m_s,
                    nav.stw_m_s if nav.stw_m_s is not None else math.nan,
+                   nav.sway_water_m_s if nav.sway_water_m_s is not None else math.nan,
                    thrust.left_n, thrust.right_n)
             for key, value in zip(cols, row, strict=True):
                 cols[key][k] = value

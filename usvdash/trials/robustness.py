@@ -29,16 +29,18 @@ from usvdash.trials.manoeuvre import calm_settings, heading_step
 CONTROLLERS = ("pid", "smc", "lqr")
 
 
-def identified_model(boat: FamilyBoat) -> tuple[VehicleSettings, dict[str, float]]:
+def identified_model(boat: FamilyBoat, sway: bool = True) -> tuple[VehicleSettings, dict[str, float]]:
     """The boat as ``usvdash identify`` sees it: zig-zag + speed step, fitted on a prior that
-    knows only the thrusters' data sheet (limits, lag) and the cruise speed."""
+    knows only the thrusters' data sheet (limits, lag) and the cruise speed (``sway``: with the
+    DVL's measured sway; False: from ``r`` alone). Errors in % of the truth
+    (``usvdash.identify.model.true_parameters``, windage included; ``*~hull``: of the hull alone)."""
     from usvdash.identify.model import identified_vehicle, true_parameters
     from usvdash.identify.run import identify_in_sim
 
     true = model_of(boat)
     prior = VehicleSettings(thrusters=true.thrusters, cruise_speed_m_s=true.cruise_speed_m_s)
     fit, _ = identify_in_sim(calm_settings(boat.vehicle, prior, boat.current_m_s, seed=boat.index),
-                             seed=boat.index)
+                             seed=boat.index, use_sway=sway)
     vehicle = identified_vehicle(fit, prior)
     truth = true_parameters(boat.vehicle, fit.speed_m_s)
     est = {"m_kg": fit.surge.m_kg.value, "d1_n_s_m": fit.surge.d1_n_s_m.value,
@@ -53,22 +55,31 @@ def identified_model(boat: FamilyBoat) -> tuple[VehicleSettings, dict[str, float
                     "b_rad_s2_n": sy.b_rad_s2_n.value, "a11_1_s": sy.a11_1_s.value,
                     "a22_1_s": sy.a22_1_s.value, "g_1_s2": sy.g_1_s2.value,
                     "beta_1_rad": sy.beta_1_rad.value})
+        if sy.sway is not None:
+            est.update({"kv_1_m": sy.sway.kv_1_m.value, "mass_ratio": sy.sway.mass_ratio.value,
+                        "c_over_i_1_m2": sy.sway.c_over_i_1_m2.value})
     est["k_over_t_rad_s2_n"] = est.get("k_rad_s_n", first["k_rad_s_n"]) / est.get("t_s", first["t_s"])
     est["asymmetry"] = (sy.asymmetry if sy is not None else fit.yaw.asymmetry).value
     errors = {k: (v - truth[k]) / abs(truth[k]) * 100.0 for k, v in est.items()
               if truth[k] and k != "asymmetry"}
     errors["asymmetry_abs"] = est["asymmetry"] - truth["asymmetry"]
+    hull = true_parameters(boat.vehicle, fit.speed_m_s, windage=False)
+    errors.update({f"{k}~hull": (est[k] - hull[k]) / abs(hull[k]) * 100.0
+                   for k in ("d2_n_s2_m2", "k_rad_s_n", "t_s") if k in est and hull[k]})
+    if sy is not None:  # det = a11 a22 - g, in % of a11 a22: finite through the stability boundary
+        scale = truth["a11_1_s"] * truth["a22_1_s"]
+        errors["det_pct_of_a11_a22"] = (sy.det_1_s2 - (scale - truth["g_1_s2"])) / scale * 100.0
     model = vehicle.model_copy(update={
         "thrusters": vehicle.thrusters.model_copy(update={"asymmetry": 0.0})})
     return model, errors
 
 
-def run_boat(boat: FamilyBoat, identified: bool = False) -> dict[str, Any]:
+def run_boat(boat: FamilyBoat, identified: bool = False, sway: bool = True) -> dict[str, Any]:
     """Every controller's heading step on one boat (model: the truth, or identified)."""
     errors = None
     model = model_of(boat)
     if identified:
-        model, errors = identified_model(boat)
+        model, errors = identified_model(boat, sway)
     settings = calm_settings(boat.vehicle, model, boat.current_m_s, seed=boat.index)
     out: dict[str, Any] = {"boat": boat.index, "unstable": boat.unstable,
                            "kappa": _kappa(boat.vehicle),
@@ -122,10 +133,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--identified", action="store_true",
                    help="identify each boat first (usvdash identify) and derive the gains from that")
+    p.add_argument("--no-sway", action="store_true",
+                   help="with --identified: fit from r alone (ignore the DVL's measured sway)")
     p.add_argument("--out", default=None, help="write the per-boat rows and the table (JSON)")
     args = p.parse_args(argv)
     boats = sample_family(args.boats, args.seed)
-    job = partial(run_boat, identified=args.identified)
+    job = partial(run_boat, identified=args.identified, sway=not args.no_sway)
     if args.workers > 1:
         with cf.ProcessPoolExecutor(args.workers) as pool:
             rows = list(pool.map(job, boats, chunksize=4))

@@ -55,7 +55,8 @@ class SimNav:
             scan = w.scan()
         return NavState(
             t_s=t_s, psi_rad=imu.yaw_rad, r_rad_s=imu.yaw_rate_rad_s, roll_rad=imu.roll_rad,
-            pitch_rad=imu.pitch_rad, u_m_s=dvl.u_m_s, stw_m_s=dvl.u_water_m_s, sog_m_s=math.hypot(usv.u_m_s, usv.v_m_s),
+            pitch_rad=imu.pitch_rad, u_m_s=dvl.u_m_s, stw_m_s=dvl.u_water_m_s,
+            sway_water_m_s=dvl.v_water_m_s, sog_m_s=math.hypot(usv.u_m_s, usv.v_m_s),
             x_m=usv.x_m, y_m=usv.y_m, range_m=lidar.range_m, range_bearing_rad=lidar.bearing_rad,
             obstacles=lidar.obstacles, ages_s=(*_FRESH, ("scan", max(0.0, t_s - scan.t_s))), scan=scan,
         )

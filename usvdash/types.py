@@ -329,6 +329,7 @@ class NavState:
         return cls(
             t_s=imu.t_s if t_s is None else t_s, psi_rad=imu.yaw_rad, r_rad_s=imu.yaw_rate_rad_s,
             roll_rad=imu.roll_rad, pitch_rad=imu.pitch_rad, u_m_s=dvl.u_m_s,
-            stw_m_s=dvl.u_water_m_s, sway_water_m_s=dvl.v_water_m_s, range_m=lidar.range_m, range_bearing_rad=lidar.bearing_rad,
+            stw_m_s=dvl.u_water_m_s, sway_water_m_s=dvl.v_water_m_s, range_m=lidar.range_m,
+            range_bearing_rad=lidar.bearing_rad,
             obstacles=lidar.obstacles, ages_s=fresh,
         )

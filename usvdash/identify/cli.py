@@ -6,10 +6,12 @@
 
 In the simulator the manoeuvres run through the world backend (open loop on the thrusters,
 bounded: at most full forward thrust, +-10 deg zig-zag, 60 s + 75 s). A log is a CSV with
-``t_s, psi_rad, r_rad_s, u_m_s, thrust_left_n, thrust_right_n`` (+ ``u_water_m_s``), one row per
-control period. Prints each parameter with its 95% interval (and, in the simulator, the true
-value and the error), and writes ``identified.yaml`` (the identified ``vehicle`` and the gains
-derived from it, loadable with ``--config``), ``fit.json`` and ``fit.png``.
+``t_s, psi_rad, r_rad_s, u_m_s, thrust_left_n, thrust_right_n`` (+ ``u_water_m_s`` and
+``sway_water_m_s``, a DVL's water track: with the sway the sway-yaw model is fitted on it too,
+``usvdash.identify.swaymeasured``), one row per control period. Prints each parameter with its
+95% interval (and, in the simulator, the true value and the error), and writes
+``identified.yaml`` (the identified ``vehicle`` and the gains derived from it, loadable with
+``--config``), ``fit.json`` and ``fit.png``.
 """
 
 from __future__ import annotations
@@ -83,7 +85,10 @@ def run(args: argparse.Namespace) -> int:
         "parameters": [dict(zip(("name", "value", "ci95", "true", "error_pct"), r, strict=True))
                        for r in rows],
         "zigzag_speed_m_s": fit.speed_m_s,
-        "rms": {"surge_m_s": fit.surge.rms_m_s, "yaw_rad_s": fit.yaw.rms_rad_s}}, indent=1))
+        "gyro_bias_rad_s": fit.rate_bias_rad_s,
+        "rms": {"surge_m_s": fit.surge.rms_m_s, "yaw_rad_s": fit.yaw.rms_rad_s,
+                **({"sway_m_s": fit.sway_yaw.sway.rms_m_s}
+                   if fit.sway_yaw is not None and fit.sway_yaw.sway is not None else {})}}, indent=1))
     if raw is not None:
         _plot(raw, fit, settings.vehicle.thrusters.lag_s, out / "fit.png")
     print(f"-> {out / 'identified.yaml'} (use with --config), {out / 'fit.json'}")
@@ -108,6 +113,10 @@ def _rows(fit: Any, truth: dict[str, float] | None) -> list[tuple[str, float, fl
                           ("a22_1_s", sy.a22_1_s), ("g_1_s2", sy.g_1_s2),
                           ("beta_1_rad", sy.beta_1_rad), ("asymmetry", sy.asymmetry)):
             rows.append(_row(name, est.value, est.ci95, truth))
+        if sy.sway is not None:
+            for name, est in (("kv_1_m", sy.sway.kv_1_m), ("mass_ratio", sy.sway.mass_ratio),
+                              ("c_over_i_1_m2", sy.sway.c_over_i_1_m2), ("delay_s", sy.sway.delay_s)):
+                rows.append(_row(name, est.value, est.ci95, truth))
         for name, value in (("k_rad_s_n", sy.k_rad_s_n), ("t_s", sy.t_s), ("n_s_rad", sy.n_s_rad)):
             rows.append(_row(name, value, math.nan, truth))
         y = sy.as_first_order()

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -34,6 +35,9 @@ from usvdash.identify.fit import Estimate, YawFit
 
 Segment = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 """``(t_s, T1_n, T2_n, r_rad_s, u_m_s)`` of one manoeuvre."""
+
+
+S = TypeVar("S", bound=tuple[np.ndarray, ...])
 
 
 @dataclass(frozen=True)
@@ -118,7 +122,7 @@ def simulate(p: np.ndarray, seg: Segment, speed_m_s: float) -> np.ndarray:
     return np.asarray(out)
 
 
-def decimated(seg: Segment, every: int) -> Segment:
+def decimated(seg: S, every: int) -> S:
     """Every ``every``-th sample (a slow segment: Euler keeps the steady states exactly)."""
     return tuple(x[::every] for x in seg)  # type: ignore[return-value]
 

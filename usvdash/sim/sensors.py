@@ -72,7 +72,9 @@ class Dvl:
 
     def __init__(self, s: DvlSettings, rng: np.random.Generator) -> None:
         self.s, self.rng = s, rng
-        self.rng_sway = np.random.Generator(rng.bit_generator.jumped())
+        jumped = getattr(rng.bit_generator, "jumped", None)  # PCG64 (default_rng) has it
+        self.rng_sway = (np.random.Generator(jumped()) if jumped is not None
+                         else np.random.default_rng(int(rng.integers(2**63))))
 
     def read(self, usv: VehicleState, current_m_s: tuple[float, float]) -> DvlReading:
         along = current_m_s[0] * math.cos(usv.psi_rad) + current_m_s[1] * math.sin(usv.psi_rad)

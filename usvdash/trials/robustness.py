@@ -1,6 +1,8 @@
 """Robustness over a family of boats: a 30 deg heading step at cruise speed in current, per controller.
 
     python -m usvdash.trials.robustness --boats 200 --seed 0 [--workers 2] [--out robust.json]
+    python -m usvdash.trials.robustness --identified [--no-sway] ...   # gains from usvdash identify
+    python -m usvdash.trials.robustness --tables robust.json           # the tables of a saved run
 
 Each boat of ``family:N:SEED`` (``usvdash.trials.family``) is given to the controllers as it
 truly is (derived gains: the model is the true vehicle, less the thrust asymmetry, which no model
@@ -126,6 +128,40 @@ def markdown(summary: dict[str, dict[str, float]], label: str) -> str:
     return "\n".join(lines)
 
 
+IDENT_ROWS = (("m_kg", "surge inertia `m`"), ("d1_n_s_m", "surge drag `d1`"),
+              ("d2_n_s2_m2", "surge drag `d2`"), ("b_rad_s2_n", "`b = l / I`"),
+              ("a22_1_s", "`a22 = d_r / I`"), ("beta_1_rad", "`beta = d_r2 / I`"),
+              ("a11_1_s", "`a11 = d_v / m22`"), ("g_1_s2", "`g` (coupling)"),
+              ("k_rad_s_n", "Nomoto `K`"), ("t_s", "Nomoto `T`"), ("k_over_t_rad_s2_n", "`K / T`"),
+              ("k_rad_s_n~hull", "`K`, hull-only truth"), ("t_s~hull", "`T`, hull-only truth"),
+              ("k_rad_s_n@1", "`K`, first-order fit"), ("t_s@1", "`T`, first-order fit"))
+
+
+def ident_markdown(rows: list[dict[str, Any]]) -> str:
+    """Share of boats with each identified parameter within 10% (median |error|), by group."""
+    groups = {"all": rows, "stable": [r for r in rows if not r["unstable"]],
+              "unstable": [r for r in rows if r["unstable"]],
+              "kappa 0-0.25": [r for r in rows if r["kappa"] < 0.25],
+              "0.25-0.5": [r for r in rows if 0.25 <= r["kappa"] < 0.5],
+              "0.5-0.9": [r for r in rows if 0.5 <= r["kappa"] < 0.9],
+              "0.9-1.1": [r for r in rows if 0.9 <= r["kappa"] < 1.1],
+              "1.1-1.2": [r for r in rows if r["kappa"] >= 1.1]}
+    lines = ["| parameter | " + " | ".join(f"{g} ({len(rs)})" for g, rs in groups.items()) + " |",
+             "|---" * (len(groups) + 1) + "|"]
+    for key, label in IDENT_ROWS + (("det_pct_of_a11_a22", "`det` (% of `a11 a22`)"),):
+        cells = []
+        for rs in groups.values():
+            errs = [abs(r["ident_error_pct"][key]) for r in rs if key in (r["ident_error_pct"] or {})]
+            cells.append(f"{100 * sum(e <= 10 for e in errs) / len(errs):.0f} % ({statistics.median(errs):.1f} %)"
+                         if errs else "")
+        if any(cells):
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    asym = [abs(r["ident_error_pct"]["asymmetry_abs"]) for r in rows]
+    lines.append(f"\nthrust mismatch `a`: {100 * sum(a <= 0.01 for a in asym) / len(asym):.0f} % within 0.01"
+                 f" (median {statistics.median(asym):.4f})")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--boats", type=int, default=200)
@@ -136,7 +172,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-sway", action="store_true",
                    help="with --identified: fit from r alone (ignore the DVL's measured sway)")
     p.add_argument("--out", default=None, help="write the per-boat rows and the table (JSON)")
+    p.add_argument("--tables", default=None, metavar="FILE",
+                   help="print the tables of an earlier --out file (runs nothing)")
     args = p.parse_args(argv)
+    if args.tables:
+        doc = json.loads(Path(args.tables).read_text())
+        rows = doc["rows"]
+        ident = rows[0]["ident_error_pct"] is not None
+        print(markdown(table(rows), "identified, then derived" if ident else "derived gains"))
+        if ident:
+            print(ident_markdown(rows))
+        return 0
     boats = sample_family(args.boats, args.seed)
     job = partial(run_boat, identified=args.identified, sway=not args.no_sway)
     if args.workers > 1:
@@ -146,6 +192,8 @@ def main(argv: list[str] | None = None) -> int:
         rows = [job(b) for b in boats]
     summary = table(rows)
     print(markdown(summary, "identified, then derived" if args.identified else "derived gains"))
+    if args.identified:
+        print(ident_markdown(rows))
     if args.out:
         Path(args.out).write_text(json.dumps({"family": f"family:{args.boats}:{args.seed}",
                                               "summary": summary, "rows": rows}, indent=1))

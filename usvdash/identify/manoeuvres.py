@@ -39,7 +39,9 @@ def zigzag(settings: Settings, *, seed: int = 0, approach_s: float = 15.0,
            duration_s: float = 60.0, t1_n: float | None = None,
            delta_frac: float | None = None, bound_deg: float | None = None) -> dict[str, np.ndarray]:
     """``t1_n``: the total thrust (default ``max_n``; ``identify_in_sim`` gives the cruise drag
-    from the speed step's fit, so K and T are found at the cruise speed)."""
+    from the speed step's fit, so K and T are found at the cruise speed). ``delta_frac``: ``T2``
+    as a share of ``max_n`` (default ``DELTA_FRAC``); ``bound_deg``: the heading that reverses it
+    (default ``ZIGZAG_DEG``)."""
     lim = settings.vehicle.thrusters
     t1 = lim.max_n if t1_n is None else min(max(t1_n, 0.2 * lim.max_n), 1.6 * lim.max_n)
     delta_frac = DELTA_FRAC if delta_frac is None else delta_frac

@@ -4,11 +4,12 @@ With ``v`` measured, the two equations of the hull (``usvdash.identify.swayyaw``
 their own scale, the sway equation included:
 
     v' = -a11 v - kv |v| v - e u r                           a11 = d_v / m22, kv = d_vv / m22, e = m / m22
-    r' = -h u v - a22 r - beta |r| r + b (T2 + a T1)          h = c / I
+    r' = -h u v - a22 r - beta |r| r + b (T2 + a T1)(t - tau)      h = c / I
 
-nine numbers: ``a11, kv, e`` from the sway equation, ``b, a22, h, beta, a`` from the yaw
-equation, and the coupling of the linear model at the zig-zag speed ``U`` follows as
-``g = e h U^2`` (so ``K = b a11 / (a11 a22 - g)`` and ``T`` as in ``swayyaw``). Each equation is
+nine numbers: ``a11, kv, e`` from the sway equation, ``b, a22, h, beta, a`` and the thrust's
+timing ``tau`` beyond the known lag (a few ms; the simulator's thrusters step at 100 Hz, a real
+boat has latency) from the yaw equation; the coupling of the linear model at the zig-zag
+speed ``U`` follows as ``g = e h U^2`` (so ``K = b a11 / (a11 a22 - g)`` and ``T`` as in ``swayyaw``). Each equation is
 fitted by simulation error on its own state, the other state (measured) as its input: the sway
 over the measured ``u r``, the yaw over the measured ``u v`` and the thrust. That keeps each fit
 one stable first-order system (an unstable hull's coupled model diverges in open loop) with few

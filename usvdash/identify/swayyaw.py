@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -34,6 +35,24 @@ from usvdash.identify.fit import Estimate, YawFit
 
 Segment = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 """``(t_s, T1_n, T2_n, r_rad_s, u_m_s)`` of one manoeuvre."""
+
+
+S = TypeVar("S", bound=tuple[np.ndarray, ...])
+
+
+@dataclass(frozen=True)
+class MeasuredSway:
+    """What the fit with the measured sway adds (``usvdash.identify.swaymeasured``)."""
+
+    kv_1_m: Estimate
+    """Quadratic sway drag over the sway inertia, ``d_vv / m22``."""
+    mass_ratio: Estimate
+    """``e = m / m22`` (the rigid mass over the sway inertia)."""
+    c_over_i_1_m2: Estimate
+    """``h = c / I``; ``g = e h U^2``."""
+    delay_s: Estimate
+    """Thrust delay (< 0: it leads) beyond the thrusters' known lag."""
+    rms_m_s: float
 
 
 @dataclass(frozen=True)
@@ -48,6 +67,8 @@ class SwayYawFit:
     asymmetry: Estimate
     speed_m_s: float
     rms_rad_s: float
+    sway: MeasuredSway | None = None
+    """Set when the sway was measured and fitted (then ``g = e h U^2``)."""
 
     @property
     def det_1_s2(self) -> float:
@@ -101,7 +122,7 @@ def simulate(p: np.ndarray, seg: Segment, speed_m_s: float) -> np.ndarray:
     return np.asarray(out)
 
 
-def decimated(seg: Segment, every: int) -> Segment:
+def decimated(seg: S, every: int) -> S:
     """Every ``every``-th sample (a slow segment: Euler keeps the steady states exactly)."""
     return tuple(x[::every] for x in seg)  # type: ignore[return-value]
 

@@ -52,7 +52,7 @@ def test_backing_while_turning_hard_turns_on_the_spot() -> None:
     assert thrust.left_n + thrust.right_n == pytest.approx(0.0)
     assert thrust.right_n - thrust.left_n == pytest.approx(50.0)
     gentle = Mixer(-25.0, 50.0).mix(Wrench(-20.0, 20.0))   # within reach: exactly as asked
-    assert (gentle.left_n, gentle.right_n) == (pytest.approx(-20.0), pytest.approx(0.0))
+    assert gentle.left_n == pytest.approx(-20.0) and gentle.right_n == pytest.approx(0.0)
 
 
 def test_mixer_is_continuous_in_the_surge_demand() -> None:

@@ -51,30 +51,36 @@ def _mid(x: list[float]) -> list[float]:
     return [0.5 * (a + b) for a, b in zip(x[:-1], x[1:], strict=True)]
 
 
-def simulate_sway(p: np.ndarray, seg: SwaySegment, v0: float) -> np.ndarray:
-    """``v`` of ``v' = -a11 v - kv |v| v - e u r`` over the measured ``u r`` (``p = a11, kv, e``)."""
-    a11, kv, e = (float(x) for x in p)
-    t, _, _, r, u, _ = seg
-    f = (-e * u * r).tolist()
+def _rk4_damped(t: np.ndarray, force: np.ndarray, lin: float, quad: float, x0: float) -> np.ndarray:
+    """``x' = force(t) - lin x - quad |x| x`` by RK4 at the log's steps (the force linear between
+    samples); a diverging run is cut to 1e6 so the least squares sees a large, finite residual."""
+    f = force.tolist()
     fm, tt = _mid(f), t.tolist()
-    out = [float(v0)]
-    x = float(v0)
+    out = [float(x0)]
+    x = float(x0)
     for k in range(len(tt) - 1):
         h = tt[k + 1] - tt[k]
         f0, f1, f2 = f[k], fm[k], f[k + 1]
-        k1 = f0 - a11 * x - kv * abs(x) * x
+        k1 = f0 - lin * x - quad * abs(x) * x
         y = x + 0.5 * h * k1
-        k2 = f1 - a11 * y - kv * abs(y) * y
+        k2 = f1 - lin * y - quad * abs(y) * y
         y = x + 0.5 * h * k2
-        k3 = f1 - a11 * y - kv * abs(y) * y
+        k3 = f1 - lin * y - quad * abs(y) * y
         y = x + h * k3
-        k4 = f2 - a11 * y - kv * abs(y) * y
+        k4 = f2 - lin * y - quad * abs(y) * y
         x += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         if not -1e6 < x < 1e6:
             out.extend([1e6] * (len(tt) - 1 - k))
             break
         out.append(x)
     return np.asarray(out)
+
+
+def simulate_sway(p: np.ndarray, seg: SwaySegment, v0: float) -> np.ndarray:
+    """``v`` of ``v' = -a11 v - kv |v| v - e u r`` over the measured ``u r`` (``p = a11, kv, e``)."""
+    a11, kv, e = (float(x) for x in p)
+    t, _, _, r, u, _ = seg
+    return _rk4_damped(t, -e * u * r, a11, kv, v0)
 
 
 def simulate_yaw(p: np.ndarray, seg: SwaySegment, r0: float) -> np.ndarray:
@@ -85,26 +91,7 @@ def simulate_yaw(p: np.ndarray, seg: SwaySegment, r0: float) -> np.ndarray:
     thrust = b * (t2 + a * t1)
     if tau != 0.0:
         thrust = np.interp(t - tau, t, thrust)
-    f = (thrust - hc * u * v).tolist()
-    fm, tt = _mid(f), t.tolist()
-    out = [float(r0)]
-    x = float(r0)
-    for k in range(len(tt) - 1):
-        h = tt[k + 1] - tt[k]
-        f0, f1, f2 = f[k], fm[k], f[k + 1]
-        k1 = f0 - a22 * x - beta * abs(x) * x
-        y = x + 0.5 * h * k1
-        k2 = f1 - a22 * y - beta * abs(y) * y
-        y = x + 0.5 * h * k2
-        k3 = f1 - a22 * y - beta * abs(y) * y
-        y = x + h * k3
-        k4 = f2 - a22 * y - beta * abs(y) * y
-        x += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        if not -1e6 < x < 1e6:
-            out.extend([1e6] * (len(tt) - 1 - k))
-            break
-        out.append(x)
-    return np.asarray(out)
+    return _rk4_damped(t, thrust - hc * u * v, a22, beta, r0)
 
 
 def simulate_coupled(p: np.ndarray, seg: SwaySegment, v0: float, r0: float

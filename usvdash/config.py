@@ -325,6 +325,10 @@ class AvoidanceSettings(_Section):
     turn_rate_rad_s: float = Field(
         0.8, gt=0, le=10.0, description="rad/s; the present velocity lasts |heading change| / this longer"
     )
+    accel_m_s2: float | None = Field(
+        0.8, gt=0, le=20.0,
+        description="m/s^2; how fast the own path's speed changes (None: at once after the turn)",
+    )
     margin_m: float = Field(1.5, ge=0.01, le=20.0, description="m; beyond the clearance, closer costs more")
     w_margin: float = Field(1.0, ge=0, le=100.0, description="cost weight: clearance inside the margin")
     u_max_m_s: float = Field(2.0, gt=0, le=10.0, description="m/s; the fastest candidate speed")

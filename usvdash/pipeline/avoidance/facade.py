@@ -52,6 +52,7 @@ class Avoidance:
         self.law = VelocityObstacleLaw(LawParams(
             clearance_m=s.clearance_m, own_radius_m=s.own_radius_m, horizon_s=s.horizon_s,
             target_horizon_s=s.target_horizon_s, reaction_s=s.reaction_s, turn_rate_rad_s=s.turn_rate_rad_s,
+            accel_m_s2=s.accel_m_s2,
             margin_m=s.margin_m, w_margin=s.w_margin, w_wait=s.w_wait, wait_s=s.wait_s, u_max_m_s=s.u_max_m_s,
             u_reverse_m_s=s.u_reverse_m_s, n_headings=s.n_headings, n_speeds=s.n_speeds,
             fov_rad=s.fov_rad, w_velocity=s.w_velocity, w_heading=s.w_heading, w_fov=s.w_fov,

@@ -40,12 +40,15 @@ keeps the most otherwise, turning the way it turned before unless that is clearl
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from usvdash.pipeline.avoidance.decision import ColregRule
 from usvdash.types import wrap_angle
+
+_Profile = Callable[[np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -68,6 +71,7 @@ class LawParams:
     target_horizon_s: float = 1.5
     reaction_s: float = 0.5
     turn_rate_rad_s: float = 0.8
+    accel_m_s2: float | None = 0.8
     margin_m: float = 1.5
     w_margin: float = 1.0
     thin_cell_m: float = 0.4
@@ -135,31 +139,46 @@ candidate with the same heading, so they are computed once per heading)."""
 
 def own_path(
     psi_0: float, u_0: float, psi: np.ndarray, u: np.ndarray, reaction_s: float, turn_rate_rad_s: float,
-    horizon_s: float,
+    horizon_s: float, accel_m_s2: float | None = None,
 ) -> list[Segment]:
     """The USV's predicted path per candidate, cut at ``horizon_s``.
 
     ``reaction_s`` at the present velocity, then the turn to ``psi_c`` as two chords (headings
-    ``psi_0 + dpsi/4`` and ``psi_0 + 3 dpsi/4``, half the turn time each, at ``turn_rate_rad_s``)
-    at ``(u_0 + max(u_c, 0)) / 2`` (the speed changes on the way), then the candidate's velocity
-    (backing off keeps the heading: no turn). Legs are computed once per distinct
-    ``(dpsi, speed)``.
+    ``psi_0 + dpsi/4`` and ``psi_0 + 3 dpsi/4``, half the turn time each, at ``turn_rate_rad_s``),
+    then the candidate's velocity (backing off keeps the heading: no turn). The speed goes from
+    ``u_0`` to the candidate's at ``accel_m_s2`` from the end of the reaction (each chord at its
+    mean speed, and a last leg on the new heading while the speed is still changing); with
+    ``accel_m_s2`` None it is half way during the turn and the candidate's at once after it (a
+    boat backing at 0.8 m/s taken to be at 2 m/s ahead a second later ran into what it fled).
+    Legs are computed once per distinct ``(dpsi, speed)``.
     """
     n = psi.shape[0]
     dpsi_all = np.where(u < 0, 0.0, np.angle(np.exp(1j * (psi - psi_0))))
-    # while turning the speed goes from u_0 towards the candidate's: half way, on average
-    u_turn_all = np.where(dpsi_all == 0.0, u_0, 0.5 * (u_0 + np.maximum(u, 0.0)))
-    pairs, row = np.unique(np.column_stack((np.round(dpsi_all, 9), np.round(u_turn_all, 9))), axis=0,
+    # without a speed model the turn runs half way between u_0 and the candidate's speed
+    half_way = np.where(dpsi_all == 0.0, u_0, 0.5 * (u_0 + np.maximum(u, 0.0)))
+    u_key = half_way if accel_m_s2 is None else u
+    pairs, row = np.unique(np.column_stack((np.round(dpsi_all, 9), np.round(u_key, 9))), axis=0,
                            return_inverse=True)
     row = row.ravel()
-    dpsi, u_turn = pairs[:, 0], pairs[:, 1]
+    dpsi, u_pair = pairs[:, 0], pairs[:, 1]
     k = dpsi.shape[0]
     half = np.abs(dpsi) / turn_rate_rad_s / 2.0
-    legs = [
-        (np.full(k, reaction_s), np.full(k, psi_0), np.full(k, u_0)),
-        (half, psi_0 + dpsi / 4.0, u_turn),
-        (half, psi_0 + 3.0 * dpsi / 4.0, u_turn),
-    ]
+    if accel_m_s2 is None:
+        legs = [
+            (np.full(k, reaction_s), np.full(k, psi_0), np.full(k, u_0)),
+            (half, psi_0 + dpsi / 4.0, u_pair),
+            (half, psi_0 + 3.0 * dpsi / 4.0, u_pair),
+        ]
+    else:
+        ramp = _ramp(u_0, u_pair, accel_m_s2)
+        rest = np.maximum(np.abs(u_pair - u_0) / accel_m_s2 - 2.0 * half, 0.0)
+        zero = np.zeros(k)
+        legs = [
+            (np.full(k, reaction_s), np.full(k, psi_0), np.full(k, u_0)),
+            (half, psi_0 + dpsi / 4.0, _mean_speed(ramp, zero, half)),
+            (half, psi_0 + 3.0 * dpsi / 4.0, _mean_speed(ramp, half, 2.0 * half)),
+            (rest, psi_0 + dpsi, _mean_speed(ramp, 2.0 * half, 2.0 * half + rest)),
+        ]
     segs: list[Segment] = []
     t0 = np.zeros(k)
     pos = np.zeros((k, 2))
@@ -177,6 +196,29 @@ def own_path(
     vel = np.column_stack((u * np.cos(psi), u * np.sin(psi)))
     segs.append((t0_c, pos_c, d, vel, np.arange(n)))
     return segs
+
+
+def _ramp(u_0: float, u_1: np.ndarray, accel_m_s2: float) -> tuple[_Profile, _Profile]:
+    """Distance run and speed ``tau`` seconds into a speed change from ``u_0`` to ``u_1``."""
+    delta = u_1 - u_0
+    ramp_s = np.abs(delta) / accel_m_s2
+    sign = np.sign(delta)
+
+    def dist(tau: np.ndarray) -> np.ndarray:
+        tr = np.minimum(tau, ramp_s)
+        return u_0 * tau + sign * (0.5 * accel_m_s2 * tr * tr + np.abs(delta) * (tau - tr))
+
+    def speed(tau: np.ndarray) -> np.ndarray:
+        return u_0 + sign * np.minimum(accel_m_s2 * tau, np.abs(delta))
+
+    return dist, speed
+
+
+def _mean_speed(ramp: tuple[_Profile, _Profile], t_a: np.ndarray, t_b: np.ndarray) -> np.ndarray:
+    """Mean speed between ``t_a`` and ``t_b`` into the speed change (the speed at ``t_a`` over no time)."""
+    dist, speed = ramp
+    span = t_b - t_a
+    return np.where(span > 1e-9, (dist(t_b) - dist(t_a)) / np.where(span > 1e-9, span, 1.0), speed(t_a))
 
 
 def body_distances(pts: np.ndarray, v_o: np.ndarray, segs: list[Segment]) -> tuple[np.ndarray, np.ndarray]:
@@ -281,9 +323,16 @@ class VelocityObstacleLaw:
     def __init__(self, params: LawParams | None = None) -> None:
         self.params = params or LawParams()
         self._prev_psi: float | None = None
+        self._now: tuple[float, float, np.ndarray, np.ndarray] = (0.0, 0.0, np.zeros(0), np.zeros(0))
 
     def reset(self) -> None:
         self._prev_psi = None
+
+    def _path(self, horizon_s: float) -> list[Segment]:
+        """``own_path`` of this choice's candidates over ``horizon_s`` (set by ``choose``)."""
+        p = self.params
+        psi_0, u_0, psi, u = self._now
+        return own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon_s, p.accel_m_s2)
 
     def candidates(self, psi_d: float, u_d: float, psi_0: float) -> tuple[np.ndarray, np.ndarray]:
         """Headings and speeds: the setpoint first, then the grid around it, then backing off
@@ -320,9 +369,10 @@ class VelocityObstacleLaw:
         """
         p = self.params
         psi, u = self.candidates(psi_d, u_d, psi_0)
+        self._now = (psi_0, u_0, psi, u)
         v_c = np.column_stack((u * np.cos(psi), u * np.sin(psi)))
         n = psi.shape[0]
-        path_long = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.horizon_s)
+        path_long = self._path(p.horizon_s)
         need = p.clearance_m + p.own_radius_m
         clear = np.full(n, np.inf)   # least predicted centre-to-return distance over the horizon
         score = np.full(n, np.inf)   # blocked ranking: the end distance for what is already too close
@@ -337,7 +387,7 @@ class VelocityObstacleLaw:
             if target_xy.shape[0] > TARGET_THIN_ABOVE:  # a quay taken for the target: as few points as a wall
                 target_xy = thin(target_xy, p.thin_cell_m)
             horizon = p.target_horizon_s if target_horizon_s is None else target_horizon_s
-            short = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon)
+            short = self._path(horizon)
             path, end = body_distances(target_xy, np.asarray(target_v, float), short)
             self._fold(clear, score, path, end, np.hypot(target_xy[:, 0], target_xy[:, 1]), 0.0)
         allowed = np.ones(n, bool)
@@ -350,7 +400,7 @@ class VelocityObstacleLaw:
                 w = v_c - vel[None, :]
                 cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
                 if path_colreg is None:
-                    path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
+                    path_colreg = self._path(p.colreg_horizon_s)
                 near, _ = body_distances(pos, vel, path_colreg)
                 allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
                 if ves.rule == "crossing-give-way":
@@ -361,8 +411,7 @@ class VelocityObstacleLaw:
                 w = v_c - vel[None, :]
                 cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
                 if path_colreg is None:
-                    path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s,
-                                           p.colreg_horizon_s)
+                    path_colreg = self._path(p.colreg_horizon_s)
                 near, _ = body_distances(pos, vel, path_colreg)
                 ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
                 ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
@@ -379,7 +428,7 @@ class VelocityObstacleLaw:
                 racing[0] = False
                 allowed &= ~racing
                 if path_colreg is None:
-                    path_colreg = own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, p.colreg_horizon_s)
+                    path_colreg = self._path(p.colreg_horizon_s)
                 near, _ = body_distances(pos, vel, path_colreg)
                 caught = near[:, 0] - ves.radius_m - p.own_radius_m < p.clearance_m + 0.5 * p.margin_m
                 caught[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting

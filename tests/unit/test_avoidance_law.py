@@ -5,13 +5,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from tests.unit.avoidance_world import Boat, Circle, Wall, World
 from usvdash.config import AvoidanceSettings
 from usvdash.pipeline.avoidance import Avoidance, AvoidanceDecision, TargetFix
-from usvdash.pipeline.avoidance.law import LawParams, VelocityObstacleLaw
+from usvdash.pipeline.avoidance.law import LawParams, VelocityObstacleLaw, own_path
 from usvdash.types import Setpoint, wrap_angle
 
 S = AvoidanceSettings()
@@ -30,28 +31,30 @@ def decide(world: World, desired: Setpoint, *, u_m_s: float = 1.0, psi_rad: floa
 
 def path_clearance(world: World, psi_rad: float, u_m_s: float, u0_m_s: float = 1.0,
                    psi0_rad: float = 0.0, horizon_s: float = S.horizon_s) -> float:
-    """Hull-to-surface clearance along the law's motion model, sampled every 0.02 s.
-
-    The model (``law.own_path``): the present velocity for ``reaction_s``, the turn as two chords
-    at the mean of the present and the new speed, then the candidate's velocity.
-    """
-    x = y = 0.0
+    """Hull-to-surface clearance along the law's motion model (``law.own_path``: the present
+    velocity for ``reaction_s``, the turn as two chords while the speed changes at
+    ``accel_m_s2``, then the candidate's velocity), sampled every 0.02 s against the true bodies."""
+    segs = own_path(psi0_rad, u0_m_s, np.array([psi_rad]), np.array([u_m_s]), S.reaction_s,
+                    S.turn_rate_rad_s, horizon_s, S.accel_m_s2)
     best = math.inf
-    dpsi = 0.0 if u_m_s < 0 else float(np.angle(np.exp(1j * (psi_rad - psi0_rad))))  # the law's turn side
-    half = abs(dpsi) / S.turn_rate_rad_s / 2
-    u_turn = u0_m_s if dpsi == 0 else 0.5 * (u0_m_s + max(u_m_s, 0.0))
-    legs = [(S.reaction_s, psi0_rad, u0_m_s), (half, psi0_rad + dpsi / 4, u_turn),
-            (half, psi0_rad + 3 * dpsi / 4, u_turn), (math.inf, psi_rad, u_m_s)]
-    t, dt = 0.0, 0.02
-    for dur, psi, u in legs:
-        end = min(t + dur, horizon_s)
-        while t < end - 1e-12:
-            step = min(dt, end - t)
-            best = min(best, world.min_clearance_m(x, y) - S.own_radius_m)
-            x += u * math.cos(psi) * step
-            y += u * math.sin(psi) * step
-            t += step
-    return min(best, world.min_clearance_m(x, y) - S.own_radius_m)
+    for _t0, pos0, dur, vel, row in segs:
+        j = int(row[0])
+        (x0, y0), (vx, vy), d = pos0[j], vel[j], float(dur[j])
+        for tau in np.append(np.arange(0.0, d, 0.02), d):
+            best = min(best, world.min_clearance_m(x0 + vx * tau, y0 + vy * tau) - S.own_radius_m)
+    return best
+
+
+def test_the_own_path_changes_speed_at_the_boats_acceleration() -> None:
+    """Backing at 0.8 m/s, a candidate ahead at 2 m/s is not 2 m/s a second later: 4.6 s to get
+    there at 0.8 m/s^2 after the 0.5 s reaction (it ran into what it fled when taken at once)."""
+    psi, u = np.array([0.0]), np.array([2.0])
+    segs = own_path(0.0, -0.8, psi, u, 0.5, 0.8, 6.0, 0.8)
+    end = sum(float(seg[3][seg[4]][0, 0] * seg[2][seg[4]][0]) for seg in segs)
+    # -0.4 m in the reaction, then from -0.8 to 2 m/s in 3.5 s (-0.4 m back, +2.5 m ahead), 2 s at 2 m/s
+    assert end == pytest.approx(-0.4 + (-0.8 * 3.5 + 0.4 * 3.5**2) + 2.0 * 2.0, abs=1e-6)
+    at_once = own_path(0.0, -0.8, psi, u, 0.5, 0.8, 6.0, None)
+    assert sum(float(seg[3][seg[4]][0, 0] * seg[2][seg[4]][0]) for seg in at_once) > end + 3.0
 
 
 def test_open_water_leaves_the_setpoint_alone() -> None:
@@ -145,7 +148,9 @@ def test_the_chosen_candidate_never_breaches_the_clearance(
     if dec.blocked:
         return
     sp = dec.setpoint
-    assert path_clearance(world, sp.psi_rad, sp.u_m_s, u0) >= S.clearance_m - 0.05
+    # 0.1 m: the law sees returns, the near face of each body, 0.375 deg apart; a turn past a small
+    # buoy's flank (r 0.22 m, 4 m off, passed on its far side) comes 6 cm nearer than its returns
+    assert path_clearance(world, sp.psi_rad, sp.u_m_s, u0) >= S.clearance_m - 0.1
 
 
 def test_blocked_backs_away_from_what_is_too_close() -> None:

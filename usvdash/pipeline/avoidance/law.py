@@ -171,14 +171,17 @@ def own_path(
         ]
     else:
         ramp = _ramp(u_0, u_pair, accel_m_s2)
-        rest = np.maximum(np.abs(u_pair - u_0) / accel_m_s2 - 2.0 * half, 0.0)
-        zero = np.zeros(k)
-        legs = [
-            (np.full(k, reaction_s), np.full(k, psi_0), np.full(k, u_0)),
-            (half, psi_0 + dpsi / 4.0, _mean_speed(ramp, zero, half)),
-            (half, psi_0 + 3.0 * dpsi / 4.0, _mean_speed(ramp, half, 2.0 * half)),
-            (rest, psi_0 + dpsi, _mean_speed(ramp, 2.0 * half, 2.0 * half + rest)),
-        ]
+        ramp_end = np.maximum(np.abs(u_pair - u_0) / accel_m_s2, 2.0 * half)
+        # where the speed passes zero the boat turns back along its track: a leg's mean speed
+        # would hide how far it went first (backing from 1 m/s ahead runs 0.6 m on), so split there
+        stop = np.where(u_pair * u_0 < 0, abs(u_0) / accel_m_s2, np.inf)
+        legs = [(np.full(k, reaction_s), np.full(k, psi_0), np.full(k, u_0))]
+        for t_a, t_b, heading in ((np.zeros(k), half, psi_0 + dpsi / 4.0),
+                                  (half, 2.0 * half, psi_0 + 3.0 * dpsi / 4.0),
+                                  (2.0 * half, ramp_end, psi_0 + dpsi)):
+            t_m = np.clip(stop, t_a, t_b)
+            legs.append((t_m - t_a, heading, _mean_speed(ramp, t_a, t_m)))
+            legs.append((t_b - t_m, heading, _mean_speed(ramp, t_m, t_b)))
     segs: list[Segment] = []
     t0 = np.zeros(k)
     pos = np.zeros((k, 2))

@@ -327,7 +327,7 @@ class AvoidanceSettings(_Section):
     )
     accel_m_s2: float | None = Field(
         0.8, gt=0, le=20.0,
-        description="m/s^2; how fast the own path's speed changes (None: at once after the turn)",
+        description="m/s^2; when blocked, escapes are judged with the speed changing this fast (None: at once)",
     )
     margin_m: float = Field(1.5, ge=0.01, le=20.0, description="m; beyond the clearance, closer costs more")
     w_margin: float = Field(1.0, ge=0, le=100.0, description="cost weight: clearance inside the margin")

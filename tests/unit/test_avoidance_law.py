@@ -31,11 +31,12 @@ def decide(world: World, desired: Setpoint, *, u_m_s: float = 1.0, psi_rad: floa
 
 def path_clearance(world: World, psi_rad: float, u_m_s: float, u0_m_s: float = 1.0,
                    psi0_rad: float = 0.0, horizon_s: float = S.horizon_s) -> float:
-    """Hull-to-surface clearance along the law's motion model (``law.own_path``: the present
-    velocity for ``reaction_s``, the turn as two chords while the speed changes at
-    ``accel_m_s2``, then the candidate's velocity), sampled every 0.02 s against the true bodies."""
+    """Hull-to-surface clearance along the law's motion model for a choice that is not blocked
+    (``law.own_path``: the present velocity for ``reaction_s``, the turn as two chords at the mean
+    of the present and the new speed, then the candidate's velocity), sampled every 0.02 s
+    against the true bodies."""
     segs = own_path(psi0_rad, u0_m_s, np.array([psi_rad]), np.array([u_m_s]), S.reaction_s,
-                    S.turn_rate_rad_s, horizon_s, S.accel_m_s2)
+                    S.turn_rate_rad_s, horizon_s, None)
     best = math.inf
     for _t0, pos0, dur, vel, row in segs:
         j = int(row[0])

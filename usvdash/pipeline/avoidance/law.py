@@ -2,8 +2,10 @@
 
 Candidates are heading x speed pairs ``(psi_c, u_c)``, ``v_c = u_c [cos psi_c, sin psi_c]``, plus
 the follow setpoint itself and backing off on the present heading. The USV keeps its present
-velocity ``v_0`` for ``t_r = reaction_s + |psi_c - psi_0| / turn_rate_rad_s`` (it cannot turn at
-once), then ``v_c`` until the horizon ``T``;
+velocity ``v_0`` for ``reaction_s``, turns for ``|psi_c - psi_0| / turn_rate_rad_s`` (it cannot
+turn at once) at the mean of ``u_0`` and ``u_c``, then holds ``v_c`` until the horizon ``T``; when
+no candidate is safe (blocked) the escapes are judged again with the speed changing at
+``accel_m_s2`` (it cannot change speed at once either: from backing to full ahead takes seconds);
 an obstacle at ``p`` moving at ``v_o`` is then, relative to us, on two straight segments
 
     p -> p + (v_o - v_0) t_r -> ... (the turn, as two chords) -> ... + (v_o - v_c)(T - t)
@@ -327,6 +329,7 @@ class VelocityObstacleLaw:
         self.params = params or LawParams()
         self._prev_psi: float | None = None
         self._now: tuple[float, float, np.ndarray, np.ndarray] = (0.0, 0.0, np.zeros(0), np.zeros(0))
+        self._speed_limited = False  # the own path's speed change at accel_m_s2: when blocked
 
     def reset(self) -> None:
         self._prev_psi = None
@@ -335,7 +338,8 @@ class VelocityObstacleLaw:
         """``own_path`` of this choice's candidates over ``horizon_s`` (set by ``choose``)."""
         p = self.params
         psi_0, u_0, psi, u = self._now
-        return own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon_s, p.accel_m_s2)
+        accel = p.accel_m_s2 if self._speed_limited else None
+        return own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon_s, accel)
 
     def candidates(self, psi_d: float, u_d: float, psi_0: float) -> tuple[np.ndarray, np.ndarray]:
         """Headings and speeds: the setpoint first, then the grid around it, then backing off
@@ -448,6 +452,16 @@ class VelocityObstacleLaw:
         reason = "keeping clear"
         if not ok.any() and safe.any():
             ok, reason = safe, "no rule-abiding candidate: clearance first"
+        if not ok.any() and p.accel_m_s2 is not None and not self._speed_limited:
+            # blocked: an escape is judged with the speed changing at the boat's acceleration (an
+            # own path that goes from backing to full ahead at once ran into the boat it fled)
+            self._speed_limited = True
+            try:
+                return self.choose(psi_0, u_0, psi_d, u_d, static_xy, vessels, target_xy, target_v,
+                                   target_bearing_world_rad, target_horizon_s=target_horizon_s,
+                                   waited_s=waited_s)
+            finally:
+                self._speed_limited = False
         if not ok.any():
             ranked = np.where(np.isfinite(score), score, 1e9)
             best = int(np.argmax(ranked + 1e-3 * (u <= 0)))

@@ -306,20 +306,21 @@ TURN_RAD = 0.17
 """A candidate heading more than this (rad) off the present one is a turn (10 deg)."""
 
 
-def _away_past(ves: Vessel, psi_0: float, psi: np.ndarray, psi_d: float) -> np.ndarray:
-    """Candidates heading more than ``TURN_RAD`` off the follow heading ``psi_d`` away from the vessel's
-    side: what a give-way vessel in a crossing does not do (rule 15: it passes astern of a vessel on
-    its starboard side by altering to starboard or slowing; a turn to port runs alongside it on a
-    course that still closes). From the setpoint, not our heading: turning back to it stays open."""
+def _turned_past(ves: Vessel, psi_0: float, psi: np.ndarray, psi_d: float, *, towards: bool) -> np.ndarray:
+    """Candidates heading more than ``TURN_RAD`` off the follow heading ``psi_d`` towards the
+    vessel's side (``towards``) or away from it. Away is what a give-way vessel in a crossing does
+    not do (rule 15: it passes astern of a vessel on its starboard side by altering to starboard or
+    slowing; a turn to port runs alongside it on a course that still closes). From the setpoint,
+    not our heading: turning back to it stays open."""
     off = np.angle(np.exp(1j * (psi - psi_d)))
-    return off < -TURN_RAD if _on_port_side(ves, psi_0) else off > TURN_RAD
+    to_port = _on_port_side(ves, psi_0) == towards
+    return off > TURN_RAD if to_port else off < -TURN_RAD
 
 
-def _towards_past(ves: Vessel, psi_0: float, psi: np.ndarray, psi_d: float) -> np.ndarray:
-    """Candidates heading more than ``TURN_RAD`` off the follow heading ``psi_d`` towards the vessel's
-    side (measured from the setpoint, not our heading: turning back to it stays open)."""
-    off = np.angle(np.exp(1j * (psi - psi_d)))
-    return off > TURN_RAD if _on_port_side(ves, psi_0) else off < -TURN_RAD
+def _crosses(ves: Vessel, v_c: np.ndarray) -> np.ndarray:
+    """``cross(p, v_c - v_o)`` per candidate: > 0 leaves the vessel on our starboard side."""
+    w = v_c - np.array([ves.vx_m_s, ves.vy_m_s])[None, :]
+    return ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
 
 
 class VelocityObstacleLaw:
@@ -328,18 +329,9 @@ class VelocityObstacleLaw:
     def __init__(self, params: LawParams | None = None) -> None:
         self.params = params or LawParams()
         self._prev_psi: float | None = None
-        self._now: tuple[float, float, np.ndarray, np.ndarray] = (0.0, 0.0, np.zeros(0), np.zeros(0))
-        self._speed_limited = False  # the own path's speed change at accel_m_s2: when blocked
 
     def reset(self) -> None:
         self._prev_psi = None
-
-    def _path(self, horizon_s: float) -> list[Segment]:
-        """``own_path`` of this choice's candidates over ``horizon_s`` (set by ``choose``)."""
-        p = self.params
-        psi_0, u_0, psi, u = self._now
-        accel = p.accel_m_s2 if self._speed_limited else None
-        return own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon_s, accel)
 
     def candidates(self, psi_d: float, u_d: float, psi_0: float) -> tuple[np.ndarray, np.ndarray]:
         """Headings and speeds: the setpoint first, then the grid around it, then backing off
@@ -374,12 +366,35 @@ class VelocityObstacleLaw:
         ``waited_s``: how long the boat has been held still by avoiding while guidance asks it
         to go; stopping costs ``w_wait`` more as that reaches ``wait_s`` (out of a dead end).
         """
+        return self._choose(psi_0, u_0, psi_d, u_d, static_xy, vessels, target_xy, target_v,
+                            target_bearing_world_rad, target_horizon_s, waited_s, None)
+
+    def _choose(
+        self, psi_0: float, u_0: float, psi_d: float, u_d: float, static_xy: np.ndarray,
+        vessels: list[Vessel], target_xy: np.ndarray, target_v: tuple[float, float],
+        target_bearing_world_rad: float | None, target_horizon_s: float | None, waited_s: float,
+        accel_m_s2: float | None,
+    ) -> LawResult:
+        """``choose`` with the own path's speed changing at ``accel_m_s2`` (None: at once)."""
         p = self.params
         psi, u = self.candidates(psi_d, u_d, psi_0)
-        self._now = (psi_0, u_0, psi, u)
+
+        def path_for(horizon_s: float) -> list[Segment]:
+            return own_path(psi_0, u_0, psi, u, p.reaction_s, p.turn_rate_rad_s, horizon_s, accel_m_s2)
+
+        colreg_path: list[list[Segment]] = []  # computed once, for the first vessel under a rule
+
+        def colreg_hull_m(ves: Vessel) -> np.ndarray:
+            """Closest hull-to-hull distance to the vessel over ``colreg_horizon_s``, per candidate."""
+            if not colreg_path:
+                colreg_path.append(path_for(p.colreg_horizon_s))
+            near, _ = body_distances(np.array([[ves.px_m, ves.py_m]]), np.array([ves.vx_m_s, ves.vy_m_s]),
+                                     colreg_path[0])
+            return near[:, 0] - ves.radius_m - p.own_radius_m
+
         v_c = np.column_stack((u * np.cos(psi), u * np.sin(psi)))
         n = psi.shape[0]
-        path_long = self._path(p.horizon_s)
+        path_long = path_for(p.horizon_s)
         need = p.clearance_m + p.own_radius_m
         clear = np.full(n, np.inf)   # least predicted centre-to-return distance over the horizon
         score = np.full(n, np.inf)   # blocked ranking: the end distance for what is already too close
@@ -394,33 +409,22 @@ class VelocityObstacleLaw:
             if target_xy.shape[0] > TARGET_THIN_ABOVE:  # a quay taken for the target: as few points as a wall
                 target_xy = thin(target_xy, p.thin_cell_m)
             horizon = p.target_horizon_s if target_horizon_s is None else target_horizon_s
-            short = self._path(horizon)
+            short = path_for(horizon)
             path, end = body_distances(target_xy, np.asarray(target_v, float), short)
             self._fold(clear, score, path, end, np.hypot(target_xy[:, 0], target_xy[:, 1]), 0.0)
         allowed = np.ones(n, bool)
-        path_colreg: list[Segment] | None = None
         for ves in vessels:
             pos, vel = np.array([[ves.px_m, ves.py_m]]), np.array([ves.vx_m_s, ves.vy_m_s])
             path, end = body_distances(pos, vel, path_long)
             self._fold(clear, score, path, end, np.array([math.hypot(ves.px_m, ves.py_m)]), ves.radius_m)
             if ves.rule in ("head-on", "crossing-give-way"):
-                w = v_c - vel[None, :]
-                cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
-                if path_colreg is None:
-                    path_colreg = self._path(p.colreg_horizon_s)
-                near, _ = body_distances(pos, vel, path_colreg)
-                allowed &= ~((cross > 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m))
-                if ves.rule == "crossing-give-way":
-                    allowed &= ~_away_past(ves, psi_0, psi, psi_d)  # to starboard or slower (rule 15)
+                allowed &= ~((_crosses(ves, v_c) > 0) & (colreg_hull_m(ves) < p.colreg_cpa_m))
+                if ves.rule == "crossing-give-way":  # to starboard or slower (rule 15)
+                    allowed &= ~_turned_past(ves, psi_0, psi, psi_d, towards=False)
             elif ves.rule == "crossing-stand-on" and _on_port_side(ves, psi_0):
                 allowed &= ~(np.angle(np.exp(1j * (psi - psi_0))) > TURN_RAD)  # rule 17(c): no turn to port
                 # once acting (17b), let it pass ahead: do not race it across its bow (its path)
-                w = v_c - vel[None, :]
-                cross = ves.px_m * w[:, 1] - ves.py_m * w[:, 0]
-                if path_colreg is None:
-                    path_colreg = self._path(p.colreg_horizon_s)
-                near, _ = body_distances(pos, vel, path_colreg)
-                ahead = (cross < 0) & (near[:, 0] - ves.radius_m - p.own_radius_m < p.colreg_cpa_m)
+                ahead = (_crosses(ves, v_c) < 0) & (colreg_hull_m(ves) < p.colreg_cpa_m)
                 ahead[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
                 allowed &= ~ahead
             elif ves.rule == "overtaken":
@@ -430,14 +434,11 @@ class VelocityObstacleLaw:
                 # turn past the follow heading towards it (across its path, the target out of
                 # view), and no racing it (faster than the setpoint: into the followed boat, and
                 # undone the next scan): slowing, stopping, or away
-                allowed &= ~_towards_past(ves, psi_0, psi, psi_d)
+                allowed &= ~_turned_past(ves, psi_0, psi, psi_d, towards=True)
                 racing = u > max(u_d, 0.0) + 0.1
                 racing[0] = False
                 allowed &= ~racing
-                if path_colreg is None:
-                    path_colreg = self._path(p.colreg_horizon_s)
-                near, _ = body_distances(pos, vel, path_colreg)
-                caught = near[:, 0] - ves.radius_m - p.own_radius_m < p.clearance_m + 0.5 * p.margin_m
+                caught = colreg_hull_m(ves) < p.clearance_m + 0.5 * p.margin_m
                 caught[0] = False  # standing on (the setpoint) is the rule until the clearance needs acting
                 allowed &= ~caught
         clear_hull = clear - p.own_radius_m
@@ -452,16 +453,11 @@ class VelocityObstacleLaw:
         reason = "keeping clear"
         if not ok.any() and safe.any():
             ok, reason = safe, "no rule-abiding candidate: clearance first"
-        if not ok.any() and p.accel_m_s2 is not None and not self._speed_limited:
+        if not ok.any() and accel_m_s2 is None and p.accel_m_s2 is not None:
             # blocked: an escape is judged with the speed changing at the boat's acceleration (an
             # own path that goes from backing to full ahead at once ran into the boat it fled)
-            self._speed_limited = True
-            try:
-                return self.choose(psi_0, u_0, psi_d, u_d, static_xy, vessels, target_xy, target_v,
-                                   target_bearing_world_rad, target_horizon_s=target_horizon_s,
-                                   waited_s=waited_s)
-            finally:
-                self._speed_limited = False
+            return self._choose(psi_0, u_0, psi_d, u_d, static_xy, vessels, target_xy, target_v,
+                                target_bearing_world_rad, target_horizon_s, waited_s, p.accel_m_s2)
         if not ok.any():
             ranked = np.where(np.isfinite(score), score, 1e9)
             best = int(np.argmax(ranked + 1e-3 * (u <= 0)))

@@ -486,6 +486,11 @@ class SafetySettings(_Section):
         2.0, ge=0, allow_inf_nan=False,
         description="s; after a loss, coast on the target filter this long, then hold",
     )
+    range_follow_s: float = Field(
+        15.0, ge=0, allow_inf_nan=False,
+        description="s; after a loss, follow the range sensor's track of the same boat at most this"
+                    " long (0: never), then hold",
+    )
     max_frame_age_s: float = Field(
         0.5, gt=0, allow_inf_nan=False,
         description="s; a setpoint from an older frame (from capture) gives zero thrust",

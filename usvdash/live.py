@@ -39,10 +39,11 @@ from usvdash.control.supervisor import Supervisor, TrackingHealth
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.payloads import AvoidanceView, Pose, RecordingStatus, Status, Telemetry, ThrustPayload, VideoMeta
 from usvdash.pipeline.avoidance import Avoidance, AvoidanceDecision, TargetFix
+from usvdash.pipeline.avoidance.decision import FixSource
 from usvdash.pipeline.avoidance.view import AvoidanceViews
 from usvdash.pipeline.calibration import load_calibration
 from usvdash.pipeline.encode import encode_jpeg, encode_video_message, pack_video_message
-from usvdash.pipeline.guidance import Guidance
+from usvdash.pipeline.guidance import Guidance, RangeFix
 from usvdash.pipeline.nav import make_nav
 from usvdash.pipeline.perception import Perceived, Perception
 from usvdash.pipeline.proposal import propose_box
@@ -140,8 +141,8 @@ class LiveLoop:
         )
         pipe = settings.pipeline
         self.tracker = tracker or SwitchableTracker(pipe.tracker, **pipe.tracker_params)
-        self.perception = Perception(self.tracker, Guidance(pipe.guidance))
         self.avoidance = Avoidance(pipe.avoidance) if pipe.avoidance.enabled else None
+        self.perception = Perception(self.tracker, Guidance(pipe.guidance), range_fix=self._range_fix)
         self._avoidance_views = AvoidanceViews(pipe.avoidance.clearance_m)
         self._avoidance_decision: AvoidanceDecision | None = None
         self.control = ControlLoop(
@@ -257,7 +258,8 @@ class LiveLoop:
         """Guidance's setpoint kept clear of the scan's returns; a failure holds, never crashes the loop."""
         assert self.avoidance is not None
         g = latest.guidance if latest is not None else None
-        fix = TargetFix(g.range_m, g.bearing_rad) if g is not None and g.bearing_rad is not None else None
+        fix = (TargetFix(g.range_m, g.bearing_rad, _FIX_SOURCE.get(g.mode, "predicted"))
+               if g is not None and g.bearing_rad is not None else None)
         try:
             decision = self.avoidance.update(nav, setpoint, fix, now_s)
         except Exception as exc:  # no avoidance means no autonomy: hold, report, keep the loop alive
@@ -267,6 +269,9 @@ class LiveLoop:
         self._faults.pop("avoidance", None)
         self._avoidance_decision = decision
         return decision.setpoint
+
+    def _range_fix(self) -> RangeFix | None:
+        return self.avoidance.target_range_fix if self.avoidance is not None else None
 
     @property
     def avoidance_decision(self) -> AvoidanceDecision | None:
@@ -286,7 +291,8 @@ class LiveLoop:
             return TrackingHealth("none", None, 0.0, 0, self.camera_hz.hz)
         age = max(0.0, now_s - p.stamp_s)
         lost_for = p.lost_for_s + age if p.verdict == "lost" else 0.0
-        return TrackingHealth(p.verdict, age, lost_for, p.confirmed_frames, self.camera_hz.hz)
+        return TrackingHealth(p.verdict, age, lost_for, p.confirmed_frames, self.camera_hz.hz,
+                              range_tracked=p.guidance.ranged)
 
     # ------------------------------------------------------------------ threads (serve)
     def start(self) -> None:
@@ -597,6 +603,10 @@ class LiveLoop:
             return None
         # guidance's setpoint before avoidance changed it: the page shows both
         return self._avoidance_views.view(av, nav, self.setpoint, self.avoidance.own_xy_m)
+
+
+_FIX_SOURCE: dict[str, FixSource] = {"track": "camera", "range": "range"}
+"""Guidance's mode -> where its fix of the target comes from (coast and search: predicted)."""
 
 
 def _finite_or_none(value: float) -> float | None:

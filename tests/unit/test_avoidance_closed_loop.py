@@ -14,6 +14,8 @@ import pytest
 
 from usvdash.config import load_settings
 from usvdash.trials import TrialSpec, run_one
+from usvdash.trials.metrics import compute_metrics
+from usvdash.trials.runner import GATE_MODES
 
 SETTINGS = load_settings()
 CLEARANCE_M = SETTINGS.pipeline.avoidance.clearance_m
@@ -37,3 +39,35 @@ def test_the_live_loop_keeps_the_clearance_from_the_buoys() -> None:
     # measured 0.56 s blocked (stopping short of the first buoy) in 32 s: a short stop, not a stall
     assert with_avoid["ctl_blocked"].sum() * float(with_avoid["meta_ctl_dt_s"]) <= 2.0
     assert with_avoid["ctl_fault"].sum() == 0
+
+
+@cache
+def overtaken(range_follow_s: float) -> dict[str, np.ndarray]:
+    safety = SETTINGS.safety.model_copy(update={"range_follow_s": range_follow_s})
+    return run_one(TrialSpec("overtaken", "calm", "pid", "oracle", 0, 60.0),
+                   SETTINGS.model_copy(update={"safety": safety}))
+
+
+@pytest.mark.slow
+def test_a_detour_that_turns_the_camera_off_the_target_follows_its_lidar_track_back() -> None:
+    """``overtaken``: giving way to the vessel coming up from the starboard quarter turns the bow
+    60+ deg off the target at about t = 47 s. The LiDAR's track of the target steers the bow back
+    and the camera confirms it; without that rule the same run holds, pointing away."""
+    mode = {name: i for i, name in enumerate(GATE_MODES)}
+    ranged = overtaken(SETTINGS.safety.range_follow_s)
+    gate = ranged["ctl_gate"]
+    assert (gate == mode["range"]).any(), "the detour must take the camera off the target"
+    assert not (gate == mode["hold"]).any()
+    last_range = int(np.flatnonzero(gate == mode["range"])[-1])
+    assert (gate[last_range:] == mode["auto"]).any(), "following on the camera again after it"
+    assert gate[-1] == mode["auto"]
+    assert ranged["ctl_clear_target"].min() >= CLEARANCE_M
+    assert ranged["ctl_clear_vessels"].min() >= CLEARANCE_M
+    held = overtaken(0.0)["ctl_gate"]
+    assert (held == mode["hold"]).any() and held[-1] == mode["hold"]
+    # the trial metrics say the same
+    m_ranged, m_held = compute_metrics(ranged), compute_metrics(overtaken(0.0))
+    assert m_ranged["following_end"] == 1.0 and m_held["following_end"] == 0.0
+    assert m_ranged["range_follow_time_s"] == pytest.approx(
+        float((gate == mode["range"]).sum() * ranged["meta_ctl_dt_s"]))
+    assert m_ranged["range_follow_time_s"] > 0 and m_held["range_follow_time_s"] == 0.0

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from usvdash.config import GuidanceSettings
 from usvdash.errors import UnknownNameError
-from usvdash.pipeline.guidance import Guidance, pixel_bearing
+from usvdash.pipeline.guidance import Guidance, RangeFix, pixel_bearing
 from usvdash.pipeline.speed_laws import SpeedInput, paper_speed, speed_law, standoff_speed
 from usvdash.types import (
     Box,
@@ -190,3 +190,53 @@ def test_setpoint_heading_is_the_filtered_compass() -> None:
         psi_d.append(out.setpoint.psi_rad)
     assert float(np.std(psi_d[300:])) < 0.2 * 0.005
     assert float(np.mean(psi_d[300:])) == pytest.approx(0.5, abs=0.001)
+
+
+def _tracked_for_1s(g: Guidance) -> float:
+    """One second of a target dead ahead at 12 m (the compass says 0.5 rad); returns the time."""
+    t = 0.0
+    for _ in range(30):
+        g.update(box_at(320.0), _nav(LidarReading(12.0, 0.0)), t)
+        t += 1 / 30
+    return t
+
+
+def test_range_sensor_track_steers_while_the_camera_has_lost_the_target() -> None:
+    g = Guidance(GuidanceSettings(coast_s=2.0), K)
+    t = _tracked_for_1s(g)
+    modes = []
+    for _ in range(300):  # 10 s out of the camera's view, the range sensor's track 0.15 rad to port
+        fix = RangeFix(t - 0.02, 12.5, 0.5 + 0.15)
+        out = g.update(None, _nav(NO_LIDAR), t, range_fix=fix)
+        modes.append(out.mode)
+        t += 1 / 30
+    assert set(modes) == {"range"}, "well past coast_s, the range sensor's track keeps guidance going"
+    assert out.ranged and out.setpoint is not None
+    assert out.bearing_rad == pytest.approx(0.15, abs=0.01)
+    assert out.setpoint.psi_rad == pytest.approx(0.65, abs=0.01)  # the bow is turned back to it
+    assert out.range_m == pytest.approx(12.5, abs=0.1)
+    # the range fixes stop: a normal coast on the filter from the last one, then search
+    out = g.update(None, _nav(NO_LIDAR), t)
+    assert out.mode == "coast" and out.ranged
+    out = g.update(None, _nav(NO_LIDAR), t + 2.5)
+    assert out.mode == "search" and not out.ranged
+
+
+@pytest.mark.parametrize(
+    ("fix_range_m", "fix_bearing_rad", "fix_age_s"),
+    [(7.0, 0.5, 0.0),      # 5 m nearer than the filter's 12 m: another object (a pier before it)
+     (12.0, 0.5 + 0.4, 0.0),  # 0.4 rad off the filter's bearing (gate 0.2)
+     (12.0, 0.5, 1.0)],       # a second old
+)
+def test_range_fix_not_where_the_filter_expects_is_not_used(
+    fix_range_m: float, fix_bearing_rad: float, fix_age_s: float
+) -> None:
+    g = Guidance(GuidanceSettings(coast_s=2.0), K)
+    t = _tracked_for_1s(g)
+    out = g.update(None, _nav(NO_LIDAR), t, range_fix=RangeFix(t - fix_age_s, fix_range_m, fix_bearing_rad))
+    assert out.mode == "coast" and not out.ranged
+
+
+def test_range_fix_before_the_camera_ever_saw_the_target_is_ignored() -> None:
+    out = Guidance(GuidanceSettings(), K).update(None, _nav(NO_LIDAR), 0.0, range_fix=RangeFix(0.0, 10.0, 0.5))
+    assert out.mode == "hold" and out.setpoint is None

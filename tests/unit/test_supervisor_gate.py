@@ -152,12 +152,40 @@ def test_rule9_lost_within_coast_coasts_on_the_filter() -> None:
     assert gate(driving(health=h, coast_s=1.0), LIMITS).mode == "hold"
 
 
-def test_rule10_no_auto_thrust_gives_zero() -> None:
+def test_rule10_range_sensor_track_drives_within_range_follow_s() -> None:
+    h = health(verdict="lost", lost_for_s=9.0, confirmed_frames=0, range_tracked=True)
+    d = gate(driving(health=h, range_follow_s=15.0), LIMITS)
+    assert d.thrust == AUTO and d.mode == "range" and not d.hold
+    assert "following its range-sensor track (at most 15.0 s)" in d.reason
+    d = gate(driving(health=h, range_follow_s=15.0, auto_thrust=None), LIMITS)
+    assert d.thrust == ZERO and d.mode == "range"
+    # within the coast it is a coast, whatever the range sensor says
+    assert gate(driving(health=dataclasses.replace(h, lost_for_s=1.0), range_follow_s=15.0), LIMITS).mode == "coast"
+
+
+@pytest.mark.parametrize(
+    ("lost_for_s", "range_tracked", "range_follow_s"),
+    [(15.01, True, 15.0), (math.nan, True, 15.0), (9.0, False, 15.0), (9.0, True, 0.0), (2.5, True, 2.0)],
+)
+def test_rule7_range_sensor_track_is_bounded(lost_for_s: float, range_tracked: bool, range_follow_s: float) -> None:
+    h = health(verdict="lost", lost_for_s=lost_for_s, confirmed_frames=0, range_tracked=range_tracked)
+    d = gate(driving(health=h, range_follow_s=range_follow_s), LIMITS)
+    assert d.thrust == ZERO and d.mode == "hold" and d.hold
+    assert ("range-sensor limit" if range_tracked else "coast limit") in d.reason
+
+
+def test_rule8_a_latched_hold_is_not_left_on_the_range_sensor() -> None:
+    h = health(verdict="lost", lost_for_s=3.0, confirmed_frames=0, range_tracked=True)
+    d = gate(driving(health=h, holding=True, range_follow_s=15.0), LIMITS)
+    assert d.thrust == ZERO and d.mode == "hold"
+
+
+def test_rule11_no_auto_thrust_gives_zero() -> None:
     d = gate(driving(auto_thrust=None), LIMITS)
     assert d.thrust == ZERO and d.mode == "auto" and "no fresh setpoint" in d.reason
 
 
-def test_rule11_doubtful_still_drives() -> None:
+def test_rule12_doubtful_still_drives() -> None:
     assert gate(driving(health=health(verdict="doubtful")), LIMITS).thrust == AUTO
 
 

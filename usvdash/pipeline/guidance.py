@@ -22,7 +22,13 @@ and without a return it is held. The world bearing ``psi_hat + bearing - b_cam``
 a constant-velocity Kalman filter (``target_filter``). Modes:
 
 - ``track``: the tracker has the target this frame.
-- ``coast``: lost for <= ``coast_s``: the filter's prediction steers, at the speed law's speed.
+- ``range``: the camera has lost the target (a detour turned it out of the view), but the range
+  sensor still tracks the same boat (``RangeFix``: the avoidance layer's LiDAR track of the target,
+  kept by the track's identity): the filter is fed the track's bearing and range, and steers as in
+  ``track``, turning the bow back until the camera sees the target again. How long the supervisor
+  lets this drive is ``safety.range_follow_s``.
+- ``coast``: lost (and no range fix) for <= ``coast_s`` since the last fix of either sensor: the
+  filter's prediction steers, at the speed law's speed.
 - ``search``: then for ``search_s``: turn to ``last bearing + search_turn_rad`` toward the side the
   target was last seen, at ``search_speed_m_s``.
 - ``hold``: then (or before any target was seen): no setpoint, zero thrust.
@@ -43,10 +49,35 @@ from usvdash.pipeline.speed_laws import SpeedInput, speed_law
 from usvdash.pipeline.target_filter import TargetFilter
 from usvdash.types import CameraIntrinsics, NavState, Setpoint, TrackResult, wrap_angle
 
-GuidanceMode = Literal["track", "coast", "search", "hold"]
+GuidanceMode = Literal["track", "coast", "search", "hold", "range"]
+
+RANGE_FIX_MAX_AGE_S = 0.25
+"""A range-sensor fix older than this (s) is not used (a LiDAR sweep comes every 0.03-0.1 s)."""
+
+RANGE_FIX_GATE_M = 2.0
+RANGE_FIX_GATE_FRACTION = 0.25
+"""A range-sensor fix more than ``max(2 m, 25 %)`` off the filter's range (or ``lidar_gate_rad``
+off its bearing) is not the boat the filter has followed: it is not used."""
 
 OFFSET_TAU_S = 3.0
 """Time constant of the camera-vs-range-sensor bearing offset (``b_cam``)."""
+
+
+@dataclass(frozen=True)
+class RangeFix:
+    """The range sensor's own track of the followed boat: where it is, seen from us, at ``t_s``.
+
+    ``bearing_world_rad`` is ENU (the heading's frame); ``range_m`` is to the track's centre.
+    """
+
+    t_s: float
+    range_m: float
+    bearing_world_rad: float
+
+    def fresh(self, t_s: float) -> bool:
+        """Whether this fix may feed the filter at ``t_s`` (finite, not from the future, recent)."""
+        return (math.isfinite(self.range_m) and math.isfinite(self.bearing_world_rad)
+                and -RANGE_FIX_MAX_AGE_S <= t_s - self.t_s <= RANGE_FIX_MAX_AGE_S)
 
 
 @dataclass(frozen=True)
@@ -55,7 +86,8 @@ class GuidanceOutput:
 
     ``bearing_rad``: body-frame bearing of the target (> 0 left); ``pixel_error_px``: box centre
     minus principal point (x right, y down); ``heading_error_rad``: ``wrap(psi_d - yaw)``;
-    ``range_error_m``: ``range - standoff``.
+    ``range_error_m``: ``range - standoff``; ``ranged``: the range sensor's track of the target
+    feeds the filter (mode ``range``, or ``coast`` within ``coast_s`` of its last fix).
     """
 
     setpoint: Setpoint | None
@@ -65,6 +97,7 @@ class GuidanceOutput:
     heading_error_rad: float | None = None
     range_m: float | None = None
     range_error_m: float | None = None
+    ranged: bool = False
 
 
 def pixel_bearing(
@@ -123,6 +156,8 @@ class Guidance:
         self.filter.reset()
         self.heading.reset()
         self._last_seen_s: float | None = None
+        self._last_fix_s: float | None = None  # the camera's or the range sensor's
+        self._last_fix_ranged = False  # that last fix was the range sensor's
         self._last_side = 1.0
         self._t_prev_s: float | None = None
         self.camera_offset_rad = 0.0
@@ -134,11 +169,13 @@ class Guidance:
         nav: NavState,
         t_s: float,
         intrinsics: CameraIntrinsics | None = None,
+        range_fix: RangeFix | None = None,
     ) -> GuidanceOutput:
         """One step. ``track`` None (or not ok) counts as a missed frame.
 
         ``intrinsics`` are the frame's own (its size and calibration); by default the ones given
-        at construction.
+        at construction. ``range_fix``: the range sensor's track of the target, used only while
+        the camera has no box, and only once the camera has seen the target.
         """
         s = self.settings
         intrinsics = intrinsics or self.intrinsics
@@ -163,17 +200,25 @@ class Guidance:
                                                        + dt_s / (self.offset_tau_s + dt_s) * off))
             bearing = wrap_angle(bearing - self.camera_offset_rad)
             self.filter.update(t_s, wrap_angle(yaw + bearing), range_m)
-            self._last_seen_s = t_s
+            self._last_seen_s = self._last_fix_s = t_s
+            self._last_fix_ranged = False
             self._last_side = 1.0 if bearing >= 0 else -1.0
             mode: GuidanceMode = "track"
+        elif self._last_seen_s is not None and self._range_fix_agrees(range_fix, t_s):
+            assert range_fix is not None
+            self.filter.update(t_s, range_fix.bearing_world_rad, range_fix.range_m)
+            self._last_fix_s = t_s
+            self._last_fix_ranged = True
+            self._last_side = 1.0 if wrap_angle(range_fix.bearing_world_rad - yaw) >= 0 else -1.0
+            mode = "range"
         else:
-            if self._last_seen_s is None or not self.filter.initialised:
+            if self._last_fix_s is None or not self.filter.initialised:
                 return GuidanceOutput(None, "hold")
             predicted = self.filter.estimate(t_s)
             assert predicted is not None
             body = wrap_angle(predicted.bearing_world_rad - yaw)
             self.filter.update(t_s, None, self._lidar_range(nav, body))
-            lost_s = t_s - self._last_seen_s
+            lost_s = t_s - self._last_fix_s
             if lost_s <= s.coast_s:
                 mode = "coast"
             elif lost_s <= s.coast_s + s.search_s:
@@ -202,7 +247,19 @@ class Guidance:
             heading_error_rad=wrap_angle(setpoint.psi_rad - yaw),
             range_m=range_m,
             range_error_m=range_error,
+            ranged=self._last_fix_ranged and mode in ("range", "coast"),
         )
+
+    def _range_fix_agrees(self, fix: RangeFix | None, t_s: float) -> bool:
+        """Whether ``fix`` is fresh and where the filter expects the target."""
+        est = self.filter.estimate(t_s)
+        if fix is None or est is None or not fix.fresh(t_s):
+            return False
+        if abs(wrap_angle(fix.bearing_world_rad - est.bearing_world_rad)) > self.settings.lidar_gate_rad:
+            return False
+        if est.range_m is None:
+            return True
+        return abs(fix.range_m - est.range_m) <= max(RANGE_FIX_GATE_M, RANGE_FIX_GATE_FRACTION * est.range_m)
 
     def _lidar_range(self, nav: NavState, bearing_body_rad: float) -> float | None:
         """The range return if it is the target (within the gate of the camera bearing)."""

@@ -8,6 +8,11 @@ consistent again AND the box lies where the target filter expects the target (wi
 ``gate_rad + gate_growth_rad_s * time lost`` of the predicted bearing): a look-alike elsewhere is
 not the target.
 
+While lost, the range sensor may still hold the target (``range_fix``, the avoidance layer's LiDAR
+track of it): guidance then follows that track (mode ``range``), so a detour that swung the
+camera off the target turns the bow back to it; the verdict stays ``lost`` until the camera
+confirms the target where the track says it is.
+
 Thread safety: ``select_target``/``clear_target`` come from the API's thread, ``step`` from the
 perception thread; a generation number makes sure a pick that was pending when the operator
 cleared the target is dropped, never applied after the clear.
@@ -19,10 +24,11 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from usvdash.pipeline.guidance import Guidance, GuidanceOutput, pixel_bearing
+from usvdash.pipeline.guidance import Guidance, GuidanceOutput, RangeFix, pixel_bearing
 from usvdash.pipeline.trackers.switching import SwitchableTracker
 from usvdash.types import Box, CameraFrame, CameraIntrinsics, NavState, TrackResult, wrap_angle
 
@@ -74,11 +80,14 @@ class Perception:
     """The tracker, the loss verdict and guidance for one target."""
 
     def __init__(
-        self, tracker: SwitchableTracker, guidance: Guidance, params: ReacquireParams | None = None
+        self, tracker: SwitchableTracker, guidance: Guidance, params: ReacquireParams | None = None,
+        range_fix: Callable[[], RangeFix | None] | None = None,
     ) -> None:
+        """``range_fix``: the range sensor's newest fix of the target (None: no range sensor)."""
         self.tracker = tracker
         self.guidance = guidance
         self.params = params or ReacquireParams()
+        self.range_fix = range_fix
         self._lock = threading.Lock()
         self._generation = 0
         self._pending: tuple[int, Box] | None = None
@@ -144,7 +153,8 @@ class Perception:
         tracker_ms = (time.perf_counter() - started) * 1000.0
         verdict, reason = self._verdict(selected, crashed, track, frame.intrinsics, nav, stamp_s)
         steer = track if verdict in ("tracking", "doubtful") else None
-        out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics)
+        fix = self.range_fix() if self.range_fix is not None and selected and verdict == "lost" else None
+        out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics, fix)
         self._seq += 1
         lost_for = 0.0 if self._lost_since_s is None else max(0.0, stamp_s - self._lost_since_s)
         return Perceived(

@@ -43,8 +43,12 @@ footing. With ``e(t)`` a signal sampled every ``dt``:
   its decision is the first rule named for ``RULE_SETTLE_S`` on end: the decision COLREG asks for
   is taken once, and a stretch where no rule lasts that long (a track born for a scan or two) is
   no encounter (unless no stretch of the run has a settled rule: then each one's first rule).
-- in view at the end: % of the frames of the last ``end_s`` (10 s) with the target in view
-  (re-acquired after a detour).
+- in view at the end: % of the frames of the last ``end_s`` (10 s) with the target in view.
+- following at the end: 1 when the run ends with the camera's track steering (guidance's last
+  mode ``track``, the supervisor's last mode ``auto``), else 0: the target was re-acquired after
+  every detour and loss.
+- range-sensor time: time the supervisor let guidance follow the LiDAR's track of the target
+  while the camera had lost it (gate mode ``range``), s.
 """
 
 from __future__ import annotations
@@ -54,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usvdash.trials.runner import GATE_MODES, RULES, VIS_CODES
+from usvdash.trials.runner import GATE_MODES, MODES, RULES, VIS_CODES
 
 METRIC_UNITS: dict[str, str] = {
     "heading_iae_rad_s": "rad s",
@@ -85,6 +89,8 @@ METRIC_UNITS: dict[str, str] = {
     "time_avoiding_s": "s",
     "rule_matches": "0/1",
     "in_view_end_pct": "%",
+    "following_end": "0/1",
+    "range_follow_time_s": "s",
 }
 """Every metric a run reports, with its unit (the CSV and report use this order)."""
 
@@ -180,13 +186,17 @@ def _avoidance_metrics(series: dict[str, np.ndarray], dt_c: float, end_s: float)
     cam_t, vis = series["cam_t"], series["cam_vis"]
     end = cam_t >= (cam_t[-1] - end_s) if len(cam_t) else np.zeros(0, bool)
     in_view_end = float(np.mean(vis[end] != VIS_CODES["out_of_view"]) * 100.0) if end.any() else math.nan
+    gate, modes = series.get("ctl_gate", np.zeros(0)), series.get("cam_mode", np.zeros(0))
+    following = float(len(gate) > 0 and len(modes) > 0 and gate[-1] == GATE_MODES.index("auto")
+                      and modes[-1] == MODES.index("track"))
+    end = {"in_view_end_pct": in_view_end, "following_end": following,
+           "range_follow_time_s": float(np.sum(gate == GATE_MODES.index("range")) * dt_c)}
     if "ctl_avoid" not in series:  # a run file from before the avoidance layer
-        return {"time_avoiding_s": math.nan, "rule_matches": math.nan, "in_view_end_pct": in_view_end}
+        return {"time_avoiding_s": math.nan, "rule_matches": math.nan, **end}
     expected = {str(r) for r in series.get("meta_vessel_rules", np.asarray([], dtype=np.str_)) if r}
     named = set(encounter_decisions(series["ctl_t"], series["ctl_rule"]))
     matches = math.nan if not expected else float(bool(named) and named <= expected)
-    return {"time_avoiding_s": float(series["ctl_avoid"].sum() * dt_c), "rule_matches": matches,
-            "in_view_end_pct": in_view_end}
+    return {"time_avoiding_s": float(series["ctl_avoid"].sum() * dt_c), "rule_matches": matches, **end}
 
 
 @dataclass(frozen=True)

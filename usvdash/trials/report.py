@@ -129,7 +129,8 @@ def _write_csv(path: Path, rows: list[dict[str, Any]], summary: list[dict[str, A
 
 TABLE = ("heading_iae_rad_s", "pixel_iae_px_s", "range_rms_m", "settling_time_s", "overshoot_pct",
          "thrust_tv_n", "energy_n_s", "time_saturated_s", "in_view_pct", "max_loss_s", "min_distance_m",
-         "supervisor_losses", "holds", "hold_time_s", "min_clearance_m", "min_clearance_obstacles_m",
+         "supervisor_losses", "holds", "hold_time_s", "range_follow_time_s", "following_end",
+         "min_clearance_m", "min_clearance_obstacles_m",
          "collisions", "rule_violations")
 
 
@@ -148,9 +149,13 @@ def _markdown(doc: dict[str, Any], rows: list[dict[str, Any]], summary: list[dic
         lines += [f"Wall time of this trial: {doc['wall_s']:.1f} s.", ""]
     losses = sum(int(r["metrics"].get("supervisor_losses", 0)) for r in rows)
     holds = sum(int(r["metrics"].get("holds", 0)) for r in rows)
+    ranged = sum(float(r["metrics"].get("range_follow_time_s", 0.0)) > 0 for r in rows)
+    following = sum(float(r["metrics"].get("following_end", 0.0)) == 1.0 for r in rows)
     lines += ["## Supervisor", "",
               f"Every run goes through the live loop's supervisor: {losses} track losses and {holds}"
-              " holds (zero thrust on a lost track after `safety.coast_s`) over all runs.", ""]
+              " holds (zero thrust on a lost track after `safety.coast_s`, or after"
+              f" `safety.range_follow_s` on the LiDAR's track of the target: {ranged} runs used it)"
+              f" over all runs; {following}/{len(rows)} runs end following the target on the camera.", ""]
     lines += ["## Checks per run", ""]
     for label, ok in CHECKS:
         passed = sum(bool(ok(r["metrics"], standoff_m)) for r in rows)

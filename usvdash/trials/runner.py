@@ -28,13 +28,13 @@ from usvdash.errors import ConfigError
 from usvdash.trials.scenarios import TrialSpec, sim_settings_for
 from usvdash.types import wrap_angle
 
-MODES = ("track", "coast", "search", "hold")
+MODES = ("track", "coast", "search", "hold", "range")
 """Guidance modes, stored by index in ``cam_mode``."""
 
 VERDICTS = ("none", "tracking", "doubtful", "lost")
 """Perception verdicts, stored by index in ``cam_verdict``."""
 
-GATE_MODES = ("estop", "idle", "manual", "auto", "coast", "hold", "stale")
+GATE_MODES = ("estop", "idle", "manual", "auto", "coast", "hold", "stale", "range")
 """Supervisor gate modes, stored by index in ``ctl_gate``."""
 
 VIS_CODES = {"visible": 0, "partly_out_of_view": 1, "too_small": 2, "out_of_view": 3}

@@ -70,7 +70,7 @@ export interface AvoidanceView {
 export interface Telemetry {
   type: "telemetry";
   t_s: number;
-  mode: "estop" | "idle" | "manual" | "auto" | "coast" | "hold" | "stale";
+  mode: "estop" | "idle" | "manual" | "auto" | "coast" | "hold" | "stale" | "range";
   frame_t_s: number | null;
   pixel_error_x_px: number | null;
   heading_error_rad: number | null;
@@ -99,7 +99,7 @@ export interface RecordingStatus {
 
 /** The loop's state for ``GET /api/status`` and the status socket. */
 export interface Status {
-  mode: "estop" | "idle" | "manual" | "auto" | "coast" | "hold" | "stale";
+  mode: "estop" | "idle" | "manual" | "auto" | "coast" | "hold" | "stale" | "range";
   armed: boolean;
   estop: boolean;
   tracker: string;

@@ -2,7 +2,7 @@
 // video frame's metadata (docs/api.md). Any mode string the server sends is shown; modes this page
 // has no style for get a neutral "other" style instead of being hidden.
 
-const STYLED_MODES = ['idle', 'manual', 'auto', 'lost', 'estop', 'coast', 'hold', 'stale'];
+const STYLED_MODES = ['idle', 'manual', 'auto', 'lost', 'estop', 'coast', 'hold', 'stale', 'range'];
 // Display names by client id, from the REST status (the 20 Hz telemetry status carries only the id).
 const NAMES = new Map();
 

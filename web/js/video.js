@@ -159,7 +159,7 @@ export class VideoView {
       const colour = QUALITY_COLOURS[quality] || QUALITY_COLOURS.doubtful;
       ctx.strokeStyle = colour;
       ctx.lineWidth = 2 * lw;
-      if (quality === 'lost' || state === 'coast') ctx.setLineDash([6 * lw, 4 * lw]);
+      if (quality === 'lost' || state === 'coast' || state === 'range') ctx.setLineDash([6 * lw, 4 * lw]);
       ctx.strokeRect(x, y, w, h);
       ctx.setLineDash([]);
       // Pixel-error vector: image centre -> box centre (the error the guidance turns into a bearing).

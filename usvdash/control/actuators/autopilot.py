@@ -36,7 +36,7 @@ from usvdash.mavlink.rover import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODES, is_a
 
 log = logging.getLogger(__name__)
 
-DRIVING = ("auto", "coast", "manual", "stale")
+DRIVING = ("auto", "coast", "manual", "stale", "range")
 
 
 @dataclass(frozen=True)

@@ -10,13 +10,16 @@ rule is tested by building a ``GateInputs``. Rules, first match wins (docs/safet
 4. not armed -> zero ("idle");
 5. no target selected (verdict "none") -> zero ("idle");
 6. no frame behind the setpoint, or it is older than ``max_frame_age_s`` -> zero, stale ("stale");
-7. verdict "lost" for more than ``coast_s`` -> zero, hold ("hold");
+7. verdict "lost" for more than ``coast_s``, unless the range sensor still tracks the target and
+   it is lost for at most ``range_follow_s`` -> zero, hold ("hold");
 8. a latched hold, until the verdict is "tracking" with ``confirmed_frames >= resume_frames``
    -> zero, hold ("hold");
 9. verdict "lost" within ``coast_s`` -> the auto thrust: guidance coasts on the target
    filter ("coast");
-10. no auto thrust (no fresh setpoint, or a controller fault) -> zero ("auto");
-11. otherwise the auto thrust ("auto").
+10. verdict "lost", the range sensor tracking the target, within ``range_follow_s`` -> the auto
+   thrust: guidance follows the range sensor's track back to the target ("range");
+11. no auto thrust (no fresh setpoint, or a controller fault) -> zero ("auto");
+12. otherwise the auto thrust ("auto").
 
 Any thrust passed through is clipped per side to ``[min_n, max_n]``; a non-finite side gives
 zero on BOTH sides, never one.
@@ -31,7 +34,7 @@ from typing import Literal
 from usvdash.control.supervisor.health import TrackingHealth
 from usvdash.types import Thrust
 
-Mode = Literal["estop", "idle", "manual", "auto", "coast", "hold", "stale"]
+Mode = Literal["estop", "idle", "manual", "auto", "coast", "hold", "stale", "range"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +73,7 @@ class GateInputs:
     coast_s: float = 2.0
     max_frame_age_s: float = 0.5
     resume_frames: int = 3
+    range_follow_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -153,11 +157,15 @@ def gate(inputs: GateInputs, limits: ThrustLimits) -> GateDecision:
             _ZERO, "stale", f"{shown} (limit {i.max_frame_age_s} s): thrust zeroed", stale=True
         )
     lost = health.verdict == "lost"
-    if lost and not (health.lost_for_s <= i.coast_s):  # NaN counts as too long
+    coasting = lost and health.lost_for_s <= i.coast_s  # NaN counts as too long
+    ranged = lost and health.range_tracked and health.lost_for_s <= i.range_follow_s
+    if lost and not (coasting or ranged):
+        limit = (f"range-sensor limit {i.range_follow_s} s" if health.range_tracked
+                 else f"coast limit {i.coast_s} s")
         return GateDecision(
             _ZERO,
             "hold",
-            f"target lost for {health.lost_for_s:.1f} s (coast limit {i.coast_s} s):"
+            f"target lost for {health.lost_for_s:.1f} s ({limit}):"
             " holding until the track is confirmed again",
             hold=True,
         )
@@ -172,13 +180,16 @@ def gate(inputs: GateInputs, limits: ThrustLimits) -> GateDecision:
             hold=True,
         )
     if lost:
+        mode: Mode = "coast" if coasting else "range"
         reason = (
             f"target lost for {health.lost_for_s:.1f} s: coasting on the target filter"
-            f" (at most {i.coast_s} s)"
+            f" (at most {i.coast_s} s)" if coasting else
+            f"target out of the camera's view for {health.lost_for_s:.1f} s: following its"
+            f" range-sensor track (at most {i.range_follow_s} s)"
         )
         if i.auto_thrust is None:
-            return GateDecision(_ZERO, "coast", reason)
-        return _pass(i.auto_thrust, limits, "coast", "auto", reason)
+            return GateDecision(_ZERO, mode, reason)
+        return _pass(i.auto_thrust, limits, mode, "auto", reason)
     if i.auto_thrust is None:
         return GateDecision(_ZERO, "auto", "no fresh setpoint from guidance and the controller")
     return _pass(i.auto_thrust, limits, "auto", "auto", "")

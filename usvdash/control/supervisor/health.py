@@ -36,6 +36,8 @@ class TrackingHealth:
         lost_for_s: how long the verdict has been "lost", in seconds; 0 otherwise.
         confirmed_frames: consecutive good frames since the last loss or re-acquisition.
         camera_hz: the measured camera frame rate (for status and reports; 0 when unknown).
+        range_tracked: while "lost", guidance follows the range sensor's track of the same boat
+            (a detour turned the camera off it); the gate lets that drive for ``range_follow_s``.
     """
 
     verdict: Verdict = "none"
@@ -43,6 +45,7 @@ class TrackingHealth:
     lost_for_s: float = 0.0
     confirmed_frames: int = 0
     camera_hz: float = 0.0
+    range_tracked: bool = False
 
     def __post_init__(self) -> None:
         check_verdict(self.verdict)

@@ -39,7 +39,7 @@ from usvdash.control.supervisor.teleop import Teleop, check_axis
 from usvdash.errors import ConfigError
 from usvdash.types import Thrust
 
-_ARMED_MODES = ("auto", "coast", "hold", "stale")
+_ARMED_MODES = ("auto", "coast", "hold", "stale", "range")
 """Modes only an armed boat can be in."""
 
 
@@ -289,6 +289,7 @@ class Supervisor:
                     coast_s=s.coast_s,
                     max_frame_age_s=s.max_frame_age_s,
                     resume_frames=s.resume_frames,
+                    range_follow_s=s.range_follow_s,
                 ),
                 self.limits,
             )
@@ -301,8 +302,9 @@ class Supervisor:
                 self._event(
                     now, f"hold ended: track confirmed over {health.confirmed_frames} frames"
                 )
-            if decision.mode == "coast" and self._last.mode != "coast":
-                self._event(now, f"coasting: {decision.reason}")
+            if decision.mode in ("coast", "range") and self._last.mode != decision.mode:
+                self._event(now, f"{'coasting' if decision.mode == 'coast' else 'range sensor'}:"
+                                 f" {decision.reason}")
             self._last = decision
             return decision
 

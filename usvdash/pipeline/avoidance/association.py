@@ -16,9 +16,13 @@ from usvdash.pipeline.avoidance.segment import Clusters
 
 
 def target_cluster(
-    clusters: Clusters, fix: TargetFix | None, gate_rad: float, gate_m: float
+    clusters: Clusters, fix: TargetFix | None, gate_rad: float, gate_m: float,
+    exclude: np.ndarray | None = None,
 ) -> int | None:
     """Index of the target's cluster, or None (no fix, or nothing inside the gates).
+
+    ``exclude``: clusters that are never the target (another vessel's, with its COLREG rule: one
+    meeting us head-on passes within the target's gates).
 
     A cluster's bearing error is measured to its nearest angular edge (``radius / range`` wide),
     so a long hull seen from close by still matches; among the candidates the smallest normalised
@@ -35,6 +39,8 @@ def target_cluster(
         d_range = np.maximum(0.0, np.abs(clusters.range_m - fix.range_m) - clusters.radius_m)
         inside &= d_range <= gate_m
         cost = cost + d_range / gate_m
+    if exclude is not None:
+        inside &= ~exclude
     if not inside.any():
         return None
     cost = np.where(inside, cost, np.inf)

@@ -7,6 +7,9 @@ from typing import Literal
 
 from usvdash.types import Setpoint
 
+FixSource = Literal["camera", "predicted", "range"]
+"""Where guidance's fix of the target comes from (``TargetFix.source``)."""
+
 ColregRule = Literal["head-on", "crossing-give-way", "crossing-stand-on", "overtaking", "overtaken"]
 """COLREG rules 13-17 as seen from the USV: ``overtaking`` = we overtake, ``overtaken`` = we are."""
 
@@ -16,10 +19,15 @@ COLREG_RULES: tuple[ColregRule, ...] = (
 
 @dataclass(frozen=True)
 class TargetFix:
-    """What guidance knows of the followed boat, body frame: range (None: unknown), bearing (> 0 left)."""
+    """What guidance knows of the followed boat, body frame: range (None: unknown), bearing (> 0 left).
+
+    ``source``: ``camera`` (the camera has the target), ``predicted`` (guidance coasts on its
+    filter after a loss), ``range`` (guidance follows the range sensor's own track of the target).
+    """
 
     range_m: float | None
     bearing_rad: float
+    source: FixSource = "camera"
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,9 @@
 Per scan: segment (``segment``), pick the target's cluster (``association``), track clusters in
 the world frame (``tracks``; the position fix when the navigation has one, else odometry dead
 reckoned from heading and surge), give each moving vessel its COLREG rule (``colreg``), then let
-the velocity-obstacle law choose (``law``). Between scans the last choice holds; a hold from
+the velocity-obstacle law choose (``law``). The target's own track is also given back to guidance
+(``target_range_fix``): while a detour has turned the camera off the target, the range sensor keeps
+following the same boat. Between scans the last choice holds; a hold from
 guidance (None) stays a hold. ``events`` logs when avoiding starts and stops, and each rule change
 (the supervisor's log takes only its own events; the live loop shows both).
 """
@@ -22,6 +24,7 @@ from usvdash.pipeline.avoidance.decision import AvoidanceDecision, ColregRule, O
 from usvdash.pipeline.avoidance.law import STILL_M_S, LawParams, LawResult, VelocityObstacleLaw, Vessel
 from usvdash.pipeline.avoidance.segment import Clusters, segment
 from usvdash.pipeline.avoidance.tracks import ObstacleTracker, Track, TrackerParams, to_world
+from usvdash.pipeline.guidance import RangeFix
 from usvdash.types import LaserScan, NavState, Setpoint, wrap_angle
 
 TARGET_JOIN_M = 2.0
@@ -73,6 +76,14 @@ class Avoidance:
         return self._log.items()
 
     @property
+    def target_range_fix(self) -> RangeFix | None:
+        """The target's cluster on the newest sweep, when its track is the target's (else None).
+
+        Read from another thread (perception): one reference, replaced whole each sweep.
+        """
+        return self._range_fix
+
+    @property
     def own_xy_m(self) -> tuple[float, float] | None:
         """The USV's position in the tracks' frame at the last update (None before the first)."""
         return self._own_xy_m
@@ -87,6 +98,8 @@ class Avoidance:
         self._scan_t_s: float | None = None
         self._last: LawResult | None = None
         self._target_track: int | None = None
+        self._range_fix: RangeFix | None = None
+        self._range_track: int | None = None  # the track that may give range fixes (see _fix_of)
         self._fix_t_s: float | None = None
         self._tracks: tuple[ObstacleTrack, ...] = ()
         self._nearest_m: float | None = None
@@ -107,6 +120,7 @@ class Avoidance:
             self._process(scan, nav, x_m, y_m, desired, target)
         elif scan is None:
             self._last, self._tracks, self._nearest_m, self._rule = None, (), None, None
+            self._range_fix = None
         res = self._last
         if desired is None:
             dec = AvoidanceDecision(t_s, None, False, False, self._rule, self._nearest_m, None,
@@ -156,19 +170,26 @@ class Avoidance:
         pts_w = to_world(cl.points, 0.0, 0.0, psi)            # relative to us, world axes
         cen_w = to_world(cl.centroid, 0.0, 0.0, psi)
         self.tracker.step(scan.t_s, cen_w + np.array([x_m, y_m]), cl.radius_m)
-        j_target = target_cluster(cl, target, s.target_gate_rad, s.target_gate_m)
         by_cluster = {tr.cluster: tr for tr in self.tracker.tracks if tr.cluster is not None}
+        ruled = np.zeros(cl.n, bool)
+        ruled[[j for j, tr in by_cluster.items() if self.rules.held(tr.track_id)]] = True
+        j_target = target_cluster(cl, target, s.target_gate_rad, s.target_gate_m, exclude=ruled)
         if target is not None:
             self._fix_t_s = scan.t_s
         kept = self._fix_t_s is not None and scan.t_s - self._fix_t_s <= TARGET_KEEP_S
         if not kept:
             self._target_track = None  # lost a while: its returns are obstacles like any (a vessel may be there)
-        if j_target is None and self._target_track is not None:  # no fix this scan: keep the track's
+        if target is None and self._target_track is not None:  # no fix this scan: keep the track's
+            # (with a fix that nothing matches, the range sensor does not see the target: a pier
+            # between us hides it, and the track that had it may have been fed the pier's returns)
             j_target = next((tr.cluster for tr in self.tracker.tracks
                              if tr.track_id == self._target_track and tr.cluster is not None), None)
         target_tr = by_cluster.get(j_target) if j_target is not None else None
         self._target_track = target_tr.track_id if target_tr is not None else (
             self._target_track if target is None else None)
+        if target is not None and target.source != "range" and target_tr is not None:
+            self._range_track = target_tr.track_id
+        self._range_fix = self._fix_of(target_tr, cen_w, j_target, scan.t_s)
         parts = target_parts(cl, j_target, TARGET_JOIN_M) if j_target is not None else np.zeros(cl.n, bool)
         for j, tr in by_cluster.items():  # a vessel passing close by the target is not a piece of it
             if parts[j] and j != j_target and self._other_vessel(tr, target_tr):
@@ -212,6 +233,17 @@ class Avoidance:
         held = res.active and abs(nav.u_m_s) < STILL_M_S and desired.u_m_s > 2 * STILL_M_S
         self._waited_s = self._waited_s + dt if held else max(0.0, self._waited_s - dt)
         self._waited_t_s = scan.t_s
+
+    def _fix_of(self, target_tr: Track | None, cen_w: np.ndarray, j: int | None, t_s: float) -> RangeFix | None:
+        """The target's cluster as a fix, from the track matched to the camera's fix (or to guidance's
+        prediction within its coast after a loss): while guidance follows the range sensor, only
+        that same track id gives fixes, never one picked by position from the fixes it gave itself.
+        It must be confirmed, have got a cluster this sweep and carry no COLREG rule."""
+        if (target_tr is None or j is None or not target_tr.confirmed or self.rules.held(target_tr.track_id)
+                or target_tr.track_id != self._range_track):
+            return None
+        dx, dy = (float(v) for v in cen_w[j])
+        return RangeFix(t_s, math.hypot(dx, dy), math.atan2(dy, dx))
 
     def _other_vessel(self, tr: Track, target_tr: Track | None) -> bool:
         """A confirmed track with a COLREG rule, or moving unlike the target's: another vessel."""

@@ -258,8 +258,8 @@ class LiveLoop:
         """Guidance's setpoint kept clear of the scan's returns; a failure holds, never crashes the loop."""
         assert self.avoidance is not None
         g = latest.guidance if latest is not None else None
-        fix = (TargetFix(g.range_m, g.bearing_rad, _FIX_SOURCE.get(g.mode, "predicted"))
-               if g is not None and g.bearing_rad is not None else None)
+        fix = (TargetFix(g.range_m, g.bearing_rad, _FIX_SOURCE.get(g.mode, "predicted"), latest.pick)
+               if latest is not None and g is not None and g.bearing_rad is not None else None)
         try:
             decision = self.avoidance.update(nav, setpoint, fix, now_s)
         except Exception as exc:  # no avoidance means no autonomy: hold, report, keep the loop alive

@@ -84,40 +84,122 @@ class JumpsToSea:
         return real
 
 
-def test_a_confident_jump_onto_the_sea_holds_within_coast_s_and_never_steers_there() -> None:
-    loop, backend = _sim_loop()
+def _jump_to_sea(**overrides: Any) -> tuple[list[Step], LiveLoop, JumpsToSea, float, float]:
+    """A confident 250 px jump onto open sea at 3 s, the real target back in the box at 8 s.
+
+    Returns the steps, the loop, the jumping tracker, the time the loss was declared and the
+    heading setpoint then."""
+    loop, backend = _sim_loop(**overrides)
     fps = loop.settings.sim.camera.fps
     jump = JumpsToSea(loop.tracker._tracker, after_frames=int(3 * fps), dx_px=-250.0,
                       back_after_frames=int(8 * fps))
     loop.tracker._tracker = jump
     loop.select_target(OP, backend.truth_box())
     steps = _run(loop, 12.0)
-    coast_s, period = loop.settings.safety.coast_s, 1.0 / loop.settings.control.rate_hz
+    period = 1.0 / loop.settings.control.rate_hz
     assert steps[int(2.5 / period)].mode == "auto", "armed and following before the jump"
     lost = [s for s in steps if s.verdict == "lost"]
     assert lost, "the jump was not detected"
     t_jump = lost[0].t_s
-    # where the false box points, in the world, at the jump
-    k = backend.world.intrinsics
     assert jump.spot is not None
+    # where the false box points, in the world, at the jump: well away from the target
+    k = backend.world.intrinsics
+    false_bearing = pixel_bearing(jump.spot.center[0], jump.spot.center[1], k)
+    true_bearing = pixel_bearing(jump.spot.center[0] + 250.0, jump.spot.center[1], k)
+    assert abs(false_bearing - true_bearing) > 0.35
     psi_at_jump = next(s for s in steps if s.t_s >= t_jump).psi_d
     assert psi_at_jump is not None
+    # the real target back in the tracker's box: confirmed, then the boat follows again
+    resumed = [s for s in steps if s.t_s > 8.0 + 0.5 and s.mode == "auto"]
+    assert resumed, "never resumed after the real target came back"
+    assert loop.supervisor.losses >= 1
+    return steps, loop, jump, t_jump, psi_at_jump
+
+
+def test_a_confident_jump_onto_the_sea_holds_within_coast_s_and_never_steers_there() -> None:
+    """With the range sensor's track not allowed to steer: coast, then hold at zero."""
+    steps, loop, _, t_jump, psi_at_jump = _jump_to_sea(**{"safety.range_follow_s": 0.0})
+    coast_s, period = loop.settings.safety.coast_s, 1.0 / loop.settings.control.rate_hz
     coast = [s for s in steps if t_jump <= s.t_s <= t_jump + coast_s - period]
     hold = [s for s in steps if t_jump + coast_s + 2 * period <= s.t_s < t_jump + 4.9]
     assert coast and all(s.mode in ("coast", "auto") for s in coast)
     assert all(s.mode == "hold" and s.left_n == 0.0 and s.right_n == 0.0 for s in hold), \
         {s.mode for s in hold}
     # while coasting, guidance steers on the prediction, never towards the false box
-    false_bearing = pixel_bearing(jump.spot.center[0], jump.spot.center[1], k)
-    true_bearing = pixel_bearing(jump.spot.center[0] + 250.0, jump.spot.center[1], k)
-    assert abs(false_bearing - true_bearing) > 0.35
     for s in coast:
         assert s.psi_d is not None
         assert abs(wrap_angle(s.psi_d - psi_at_jump)) < 0.2, "coast heading moved to the false box"
-    # the real target back in the tracker's box: confirmed, then the boat follows again
-    resumed = [s for s in steps if s.t_s > 8.0 + 0.5 and s.mode == "auto"]
-    assert resumed, "never resumed after the real target came back"
-    assert loop.supervisor.holds >= 1 and loop.supervisor.losses >= 1
+    assert loop.supervisor.holds >= 1
+
+
+def test_a_confident_jump_onto_the_sea_follows_the_lidar_track_never_the_false_box() -> None:
+    """With the default ``range_follow_s``: the LiDAR still tracks the target, so after the coast
+    the boat follows that track (mode ``range``), steering at the target, never at the box."""
+    steps, loop, _, t_jump, psi_at_jump = _jump_to_sea()
+    back = [s for s in steps if t_jump <= s.t_s < 8.0]
+    assert {s.mode for s in back} <= {"coast", "range", "auto"}
+    assert any(s.mode == "range" for s in back), "the LiDAR's track did not take over"
+    assert loop.supervisor.holds == 0
+    for s in back:
+        assert s.psi_d is not None
+        assert abs(wrap_angle(s.psi_d - psi_at_jump)) < 0.2, "steered towards the false box"
+
+
+class DriftsAway:
+    """Follows the real tracker, then slides ``px_per_frame`` to the left of it, confidently:
+    too smooth for the loss detector's jump test (a template tracker walking onto a wave)."""
+
+    def __init__(self, inner: Any, after_frames: int, px_per_frame: float) -> None:
+        self.inner, self.after, self.rate = inner, after_frames, px_per_frame
+        self.frames = 0
+
+    def init(self, frame: np.ndarray, box: Box) -> None:
+        self.inner.init(frame, box)
+        self.frames = 0
+
+    def update(self, frame: np.ndarray) -> TrackResult:
+        self.frames += 1
+        real = self.inner.update(frame)
+        if self.frames > self.after and real.box is not None:
+            b = real.box
+            return TrackResult(Box(b.x - self.rate * (self.frames - self.after), b.y, b.w, b.h), 0.99, True)
+        return real
+
+
+def test_a_box_that_slides_off_the_lidar_track_of_the_target_is_lost() -> None:
+    loop, backend = _sim_loop()
+    fps = loop.settings.sim.camera.fps
+    loop.tracker._tracker = DriftsAway(loop.tracker._tracker, after_frames=int(3 * fps), px_per_frame=4.0)
+    loop.select_target(OP, backend.truth_box())
+    reasons: list[str | None] = []
+    modes: list[str] = []
+    dt = 1.0 / loop.settings.control.rate_hz
+    lost_px: float | None = None
+    for _ in range(int(9.0 / dt)):
+        p = loop.perceive_once()
+        if p is not None:
+            if not loop.supervisor.armed and p.verdict == "tracking":
+                loop.arm(OP)
+            if p.verdict == "lost" and lost_px is None and p.track is not None and p.track.box is not None:
+                truth = backend.truth_box()
+                lost_px = truth.center[0] - p.track.box.center[0] if truth is not None else None
+            reasons.append(p.reason)
+        loop.heartbeat(OP)
+        modes.append(loop.control_once(dt).decision.mode)
+    assert "the box is off the LiDAR's track of the target" in reasons
+    # lost once the box was about the gate (0.2 rad, ~110 px) plus the hull's width off the target
+    assert lost_px is not None and 100.0 < lost_px < 200.0
+    assert loop.supervisor.losses >= 1
+    # guidance starts again from the LiDAR's track (the box had dragged its filter along) and follows it
+    assert "range" in modes[modes.index("auto"):] and "hold" not in modes
+    assert loop.perception.guidance.filter.estimate(backend.now_s()) is not None
+    est = loop.perception.guidance.filter.estimate(backend.now_s())
+    truth = backend.truth_box()
+    assert est is not None and truth is not None
+    k = backend.world.intrinsics
+    nav = backend.nav.read(backend.now_s())
+    true_world = nav.psi_rad + pixel_bearing(truth.center[0], truth.center[1], k)
+    assert abs(wrap_angle(est.bearing_world_rad - true_world)) < 0.1
 
 
 def test_manual_driving_stops_at_the_next_period_when_the_socket_closes() -> None:

@@ -68,7 +68,8 @@ def test_a_new_track_where_guidance_points_gives_no_range_fix() -> None:
 def test_what_takes_over_the_hidden_targets_track_is_an_obstacle_not_the_target() -> None:
     """The camera sees the target over a low pier that hides it from the LiDAR; the pier's end,
     where the target was, feeds the target's track. With the camera's fix (20 m) matching nothing,
-    that track's returns (11 m) are an obstacle, and give guidance no range fix."""
+    that track's returns (11 m) are an obstacle; its fix says it no longer moves (guidance's gate
+    then refuses it: 11 m is not the filter's 20 m)."""
     world = World(circles=[Circle(12.0, 0.0, 1.0)])
     av = Avoidance(S)
     t = _run(av, world, 0.0, 2.0, "camera")
@@ -77,5 +78,40 @@ def test_what_takes_over_the_hidden_targets_track_is_an_obstacle_not_the_target(
     for _ in range(20):
         dec = av.update(world.nav(0.0, 0.0, 0.0, 0.0, t), FOLLOW, TargetFix(20.0, 0.0, "camera"), t)
         t += 0.1
-    assert av.target_range_fix is None
+    fix = av.target_range_fix
+    assert fix is None or (not fix.moving and fix.range_m < 12.0)
     assert not any(tr.is_target for tr in dec.tracks)
+
+
+def test_a_camera_box_on_another_boat_leaves_the_fix_on_the_target() -> None:
+    """The tracker has walked onto another boat while the target's track lives: the fix stays
+    with the target (so perception can see the box is off it), not with the boat the box is on."""
+    world = World(circles=[Circle(12.0, 0.0, 1.0, vy_m_s=0.5), Circle(10.0, -5.0, 1.0)])
+    av = Avoidance(S)
+    t = _run(av, world, 0.0, 2.0, "camera")
+    other = world.circles[1]
+    for _ in range(10):
+        fix = TargetFix(math.hypot(other.x_m, other.y_m), math.atan2(other.y_m, other.x_m), "camera")
+        av.update(world.nav(0.0, 0.0, 0.0, 0.0, t), FOLLOW, fix, t)
+        world.step(0.1)
+        t += 0.1
+    rf = av.target_range_fix
+    target = world.circles[0]
+    assert rf is not None and rf.moving
+    assert rf.bearing_world_rad == pytest.approx(math.atan2(target.y_m, target.x_m), abs=0.05)
+
+
+def test_a_new_pick_takes_the_new_boats_track() -> None:
+    """The operator picks another boat: the fix follows it, not the first target's living track."""
+    world = World(circles=[Circle(12.0, 0.0, 1.0, vy_m_s=0.5), Circle(10.0, -5.0, 1.0)])
+    av = Avoidance(S)
+    t = _run(av, world, 0.0, 2.0, "camera")
+    other = world.circles[1]
+    for _ in range(10):
+        fix = TargetFix(math.hypot(other.x_m, other.y_m), math.atan2(other.y_m, other.x_m), "camera", pick=1)
+        av.update(world.nav(0.0, 0.0, 0.0, 0.0, t), FOLLOW, fix, t)
+        world.step(0.1)
+        t += 0.1
+    rf = av.target_range_fix
+    assert rf is not None
+    assert rf.bearing_world_rad == pytest.approx(math.atan2(other.y_m, other.x_m), abs=0.05)

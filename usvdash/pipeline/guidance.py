@@ -67,12 +67,16 @@ OFFSET_TAU_S = 3.0
 class RangeFix:
     """The range sensor's own track of the followed boat: where it is, seen from us, at ``t_s``.
 
-    ``bearing_world_rad`` is ENU (the heading's frame); ``range_m`` is to the track's centre.
+    ``bearing_world_rad`` is ENU (the heading's frame); ``range_m`` is to the middle of its
+    returns; ``radius_m`` their half-extent; ``moving``: the track moves (a boat under way, not
+    a pier end that took over the track of a boat it hid).
     """
 
     t_s: float
     range_m: float
     bearing_world_rad: float
+    radius_m: float = 0.0
+    moving: bool = True
 
     def fresh(self, t_s: float) -> bool:
         """Whether this fix may feed the filter at ``t_s`` (finite, not from the future, recent)."""
@@ -249,6 +253,13 @@ class Guidance:
             range_error_m=range_error,
             ranged=self._last_fix_ranged and mode in ("range", "coast"),
         )
+
+    def follow_range_fix(self, fix: RangeFix, t_s: float) -> None:
+        """Start the filter again from the range sensor's track: the camera's box was found on
+        something else, so the filter (fed by that box) no longer knows where the target is."""
+        self.filter.reset()
+        self.filter.update(fix.t_s, fix.bearing_world_rad, fix.range_m)
+        self.filter.update(t_s, None, None)
 
     def _range_fix_agrees(self, fix: RangeFix | None, t_s: float) -> bool:
         """Whether ``fix`` is fresh and where the filter expects the target."""

@@ -11,7 +11,11 @@ not the target.
 While lost, the range sensor may still hold the target (``range_fix``, the avoidance layer's LiDAR
 track of it): guidance then follows that track (mode ``range``), so a detour that swung the
 camera off the target turns the bow back to it; the verdict stays ``lost`` until the camera
-confirms the target where the track says it is.
+confirms the target where the track says it is. The same track checks the camera while it
+tracks: a box that stays off the moving LiDAR track of the target (more than ``range_gate_rad``
+plus the track's angular half-width, ``range_disagree_frames`` frames in a row) is on something
+else, and the target is lost (a template tracker keeps a confident score on a wave or another
+boat once the target has left the frame).
 
 Thread safety: ``select_target``/``clear_target`` come from the API's thread, ``step`` from the
 perception thread; a generation number makes sure a pick that was pending when the operator
@@ -43,12 +47,18 @@ class ReacquireParams:
 
     gate_rad: float = 0.1
     gate_growth_rad_s: float = 0.05
+    range_gate_rad: float = 0.2
+    """A tracked box this far (plus the track's half-width) off the LiDAR's track of the target disagrees."""
+    range_disagree_frames: int = 6
+    """This many disagreeing frames in a row: the box is on something else, the target is lost."""
 
     def __post_init__(self) -> None:
-        for name in ("gate_rad", "gate_growth_rad_s"):
+        for name in ("gate_rad", "gate_growth_rad_s", "range_gate_rad"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"ReacquireParams.{name} must be a finite number >= 0, got {value!r}")
+        if self.range_disagree_frames < 1:
+            raise ValueError(f"ReacquireParams.range_disagree_frames must be >= 1, got {self.range_disagree_frames!r}")
 
 
 @dataclass(frozen=True)
@@ -70,6 +80,8 @@ class Perceived:
     truth_box: Box | None = None
     """The simulator's ground truth for this frame (trials score against it); None elsewhere."""
     truth_visibility: str | None = None
+    pick: int = 0
+    """Which operator pick this frame's target is (1, 2, ...): a new pick is a new boat."""
 
     @property
     def frame_size(self) -> tuple[int, int]:
@@ -94,11 +106,13 @@ class Perception:
         self._selected = False
         self._crashed: str | None = None
         self._seq = 0
+        self._picks = 0
         self._reset_track_state()
 
     def _reset_track_state(self) -> None:
         self._lost_since_s: float | None = None
         self._confirmed = 0
+        self._disagree = 0
 
     # ------------------------------------------------------------------ operator side
     def select_target(self, box: Box) -> None:
@@ -141,6 +155,7 @@ class Perception:
                     selected, crashed = self._selected, crash
             self.guidance.reset()
             self._reset_track_state()
+            self._picks += 1
         elif selected and crashed is None:
             try:
                 track = self.tracker.update(frame.image)
@@ -151,17 +166,23 @@ class Perception:
                     if self._generation == generation:
                         self._crashed = crashed = crash
         tracker_ms = (time.perf_counter() - started) * 1000.0
+        fix = self.range_fix() if self.range_fix is not None and selected else None
         verdict, reason = self._verdict(selected, crashed, track, frame.intrinsics, nav, stamp_s)
+        off = self._box_off_range_track(track, fix, frame.intrinsics, nav, stamp_s) \
+            if verdict in ("tracking", "doubtful") else None
+        if off is not None:
+            verdict, reason = self._lose(stamp_s, "the box is off the LiDAR's track of the target")
+            self.guidance.follow_range_fix(off, stamp_s)  # the filter followed the box: start it on the track
         steer = track if verdict in ("tracking", "doubtful") else None
-        fix = self.range_fix() if self.range_fix is not None and selected and verdict == "lost" else None
-        out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics, fix)
+        out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics,
+                                   fix if verdict == "lost" else None)
         self._seq += 1
         lost_for = 0.0 if self._lost_since_s is None else max(0.0, stamp_s - self._lost_since_s)
         return Perceived(
             seq=self._seq, stamp_s=stamp_s, intrinsics=frame.intrinsics, track=track,
             verdict=verdict, reason=reason, guidance=out, lost_for_s=lost_for,
             confirmed_frames=self._confirmed, tracker_ms=tracker_ms, crashed=crash,
-            truth_box=frame.gt_box, truth_visibility=frame.visibility,
+            truth_box=frame.gt_box, truth_visibility=frame.visibility, pick=self._picks,
         )
 
     def _verdict(
@@ -190,6 +211,21 @@ class Perception:
             self._lost_since_s = stamp_s
         self._confirmed = 0
         return "lost", reason
+
+    def _box_off_range_track(
+        self, track: TrackResult | None, fix: RangeFix | None, intrinsics: CameraIntrinsics, nav: NavState,
+        stamp_s: float,
+    ) -> RangeFix | None:
+        """``fix`` once the box has been off that moving LiDAR track of the target long enough, else None."""
+        if track is None or track.box is None or fix is None or not fix.moving or not fix.fresh(stamp_s):
+            self._disagree = 0
+            return None
+        cx, cy = track.box.center
+        bearing = nav.psi_rad + pixel_bearing(cx, cy, intrinsics, nav.roll_rad, nav.pitch_rad)
+        half_width = math.atan2(fix.radius_m, max(fix.range_m, 1e-6))
+        off = abs(wrap_angle(bearing - fix.bearing_world_rad)) > self.params.range_gate_rad + half_width
+        self._disagree = self._disagree + 1 if off else 0
+        return fix if self._disagree >= self.params.range_disagree_frames else None
 
     def _where_expected(
         self, track: TrackResult | None, intrinsics: CameraIntrinsics, nav: NavState, stamp_s: float

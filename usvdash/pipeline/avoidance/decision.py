@@ -28,6 +28,8 @@ class TargetFix:
     range_m: float | None
     bearing_rad: float
     source: FixSource = "camera"
+    pick: int = 0
+    """Which operator pick the target is: a new pick forgets the old target's track."""
 
 
 @dataclass(frozen=True)

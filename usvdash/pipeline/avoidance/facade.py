@@ -100,6 +100,7 @@ class Avoidance:
         self._target_track: int | None = None
         self._range_fix: RangeFix | None = None
         self._range_track: int | None = None  # the track that may give range fixes (see _fix_of)
+        self._pick = 0
         self._fix_t_s: float | None = None
         self._tracks: tuple[ObstacleTrack, ...] = ()
         self._nearest_m: float | None = None
@@ -176,6 +177,8 @@ class Avoidance:
         j_target = target_cluster(cl, target, s.target_gate_rad, s.target_gate_m, exclude=ruled)
         if target is not None:
             self._fix_t_s = scan.t_s
+            if target.pick != self._pick:  # another boat: its track is yet to be found
+                self._pick, self._target_track, self._range_track = target.pick, None, None
         kept = self._fix_t_s is not None and scan.t_s - self._fix_t_s <= TARGET_KEEP_S
         if not kept:
             self._target_track = None  # lost a while: its returns are obstacles like any (a vessel may be there)
@@ -187,9 +190,11 @@ class Avoidance:
         target_tr = by_cluster.get(j_target) if j_target is not None else None
         self._target_track = target_tr.track_id if target_tr is not None else (
             self._target_track if target is None else None)
-        if target is not None and target.source != "range" and target_tr is not None:
+        alive = {tr.track_id for tr in self.tracker.tracks}  # a rule lives as long as its track
+        if (target is not None and target.source != "range" and target_tr is not None
+                and self._range_track not in alive):  # the target's track died: the camera's is the new one
             self._range_track = target_tr.track_id
-        self._range_fix = self._fix_of(target_tr, cen_w, j_target, scan.t_s)
+        self._range_fix = self._fix_of(cl, cen_w, by_cluster, scan.t_s)
         parts = target_parts(cl, j_target, TARGET_JOIN_M) if j_target is not None else np.zeros(cl.n, bool)
         for j, tr in by_cluster.items():  # a vessel passing close by the target is not a piece of it
             if parts[j] and j != j_target and self._other_vessel(tr, target_tr):
@@ -198,7 +203,6 @@ class Avoidance:
         keep = ~parts[cl.label] if cl.n else np.ones(0, bool)
         vessels: list[Vessel] = []
         tracks: list[ObstacleTrack] = []
-        alive = {tr.track_id for tr in self.tracker.tracks}  # a rule lives as long as its track
         for tr in self.tracker.confirmed():
             is_target = tr.track_id == self._target_track or tr.track_id in target_ids
             # a ruled vessel stays one while its speed estimate dips (it slows, its track is re-fed)
@@ -234,16 +238,22 @@ class Avoidance:
         self._waited_s = self._waited_s + dt if held else max(0.0, self._waited_s - dt)
         self._waited_t_s = scan.t_s
 
-    def _fix_of(self, target_tr: Track | None, cen_w: np.ndarray, j: int | None, t_s: float) -> RangeFix | None:
-        """The target's cluster as a fix, from the track matched to the camera's fix (or to guidance's
-        prediction within its coast after a loss): while guidance follows the range sensor, only
-        that same track id gives fixes, never one picked by position from the fixes it gave itself.
-        It must be confirmed, have got a cluster this sweep and carry no COLREG rule."""
-        if (target_tr is None or j is None or not target_tr.confirmed or self.rules.held(target_tr.track_id)
-                or target_tr.track_id != self._range_track):
+    def _fix_of(self, cl: Clusters, cen_w: np.ndarray, by_cluster: dict[int, Track], t_s: float) -> RangeFix | None:
+        """The target's LiDAR track as a fix: the track the camera's fix was matched to (or guidance's
+        prediction within its coast after a loss), followed by its id for as long as it lives.
+        A new track is taken only once that one has died, never while guidance follows the range
+        sensor (its fixes would pick whatever lies where they point), and never while the camera's
+        box sits on another object: the fix then shows where the target really is. It must be
+        confirmed, have got a cluster this sweep and carry no COLREG rule."""
+        j = next((j for j, tr in by_cluster.items() if tr.track_id == self._range_track), None)
+        if j is None:
+            return None
+        tr = by_cluster[j]
+        if not tr.confirmed or self.rules.held(tr.track_id):
             return None
         dx, dy = (float(v) for v in cen_w[j])
-        return RangeFix(t_s, math.hypot(dx, dy), math.atan2(dy, dx))
+        return RangeFix(t_s, math.hypot(dx, dy), math.atan2(dy, dx), float(cl.radius_m[j]),
+                        self.tracker.is_moving(tr))
 
     def _other_vessel(self, tr: Track, target_tr: Track | None) -> bool:
         """A confirmed track with a COLREG rule, or moving unlike the target's: another vessel."""

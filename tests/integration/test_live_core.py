@@ -61,13 +61,12 @@ def _run(loop: LiveLoop, duration_s: float, *, arm: bool = True) -> list[Step]:
     return steps
 
 
-class JumpsToSea:
-    """Follows the real tracker, then jumps ``dx_px`` onto open sea and stays there, confidently."""
+class Wrapped:
+    """A tracker wrapped to fail at its edge: ``bad`` turns the real result into a false one."""
 
-    def __init__(self, inner: Any, after_frames: int, dx_px: float, back_after_frames: int) -> None:
-        self.inner, self.after, self.dx, self.back = inner, after_frames, dx_px, back_after_frames
+    def __init__(self, inner: Any, after_frames: int) -> None:
+        self.inner, self.after = inner, after_frames
         self.frames = 0
-        self.spot: Box | None = None
 
     def init(self, frame: np.ndarray, box: Box) -> None:
         self.inner.init(frame, box)
@@ -76,7 +75,23 @@ class JumpsToSea:
     def update(self, frame: np.ndarray) -> TrackResult:
         self.frames += 1
         real = self.inner.update(frame)
-        if self.after <= self.frames < self.back and real.box is not None:
+        return self.bad(real) if self.frames > self.after and real.box is not None else real
+
+    def bad(self, real: TrackResult) -> TrackResult:
+        raise NotImplementedError
+
+
+class JumpsToSea(Wrapped):
+    """Follows the real tracker, then jumps ``dx_px`` onto open sea and stays there, confidently."""
+
+    def __init__(self, inner: Any, after_frames: int, dx_px: float, back_after_frames: int) -> None:
+        super().__init__(inner, after_frames - 1)
+        self.dx, self.back = dx_px, back_after_frames
+        self.spot: Box | None = None
+
+    def bad(self, real: TrackResult) -> TrackResult:
+        assert real.box is not None
+        if self.frames < self.back:
             if self.spot is None:
                 b = real.box
                 self.spot = Box(b.x + self.dx, b.y, b.w, b.h)
@@ -145,37 +160,34 @@ def test_a_confident_jump_onto_the_sea_follows_the_lidar_track_never_the_false_b
         assert abs(wrap_angle(s.psi_d - psi_at_jump)) < 0.2, "steered towards the false box"
 
 
-class DriftsAway:
-    """Follows the real tracker, then slides ``px_per_frame`` to the left of it, confidently:
-    too smooth for the loss detector's jump test (a template tracker walking onto a wave)."""
+class DriftsAway(Wrapped):
+    """Follows the real tracker, then slides ``px_per_frame`` to the left of it (up to ``max_px``)
+    and stays there, confidently: too smooth for the loss detector's jump test (a template tracker
+    walking onto a wave next to the target)."""
 
-    def __init__(self, inner: Any, after_frames: int, px_per_frame: float) -> None:
-        self.inner, self.after, self.rate = inner, after_frames, px_per_frame
-        self.frames = 0
+    def __init__(self, inner: Any, after_frames: int, px_per_frame: float, max_px: float) -> None:
+        super().__init__(inner, after_frames)
+        self.rate, self.max_px = px_per_frame, max_px
 
-    def init(self, frame: np.ndarray, box: Box) -> None:
-        self.inner.init(frame, box)
-        self.frames = 0
-
-    def update(self, frame: np.ndarray) -> TrackResult:
-        self.frames += 1
-        real = self.inner.update(frame)
-        if self.frames > self.after and real.box is not None:
-            b = real.box
-            return TrackResult(Box(b.x - self.rate * (self.frames - self.after), b.y, b.w, b.h), 0.99, True)
-        return real
+    def bad(self, real: TrackResult) -> TrackResult:
+        assert real.box is not None
+        b = real.box
+        dx = min(self.max_px, self.rate * (self.frames - self.after))
+        return TrackResult(Box(b.x - dx, b.y, b.w, b.h), 0.99, True)
 
 
 def test_a_box_that_slides_off_the_lidar_track_of_the_target_is_lost() -> None:
     loop, backend = _sim_loop()
     fps = loop.settings.sim.camera.fps
-    loop.tracker._tracker = DriftsAway(loop.tracker._tracker, after_frames=int(3 * fps), px_per_frame=4.0)
+    loop.tracker._tracker = DriftsAway(loop.tracker._tracker, after_frames=int(3 * fps), px_per_frame=4.0,
+                                      max_px=200.0)
     loop.select_target(OP, backend.truth_box())
     reasons: list[str | None] = []
+    verdicts: list[str] = []
     modes: list[str] = []
     dt = 1.0 / loop.settings.control.rate_hz
     lost_px: float | None = None
-    for _ in range(int(9.0 / dt)):
+    for _ in range(int(22.0 / dt)):
         p = loop.perceive_once()
         if p is not None:
             if not loop.supervisor.armed and p.verdict == "tracking":
@@ -184,15 +196,21 @@ def test_a_box_that_slides_off_the_lidar_track_of_the_target_is_lost() -> None:
                 truth = backend.truth_box()
                 lost_px = truth.center[0] - p.track.box.center[0] if truth is not None else None
             reasons.append(p.reason)
+            verdicts.append(p.verdict)
         loop.heartbeat(OP)
         modes.append(loop.control_once(dt).decision.mode)
     assert "the box is off the LiDAR's track of the target" in reasons
     # lost once the box was about the gate (0.2 rad, ~110 px) plus the hull's width off the target
     assert lost_px is not None and 100.0 < lost_px < 200.0
     assert loop.supervisor.losses >= 1
-    # guidance starts again from the LiDAR's track (the box had dragged its filter along) and follows it
-    assert "range" in modes[modes.index("auto"):] and "hold" not in modes
-    assert loop.perception.guidance.filter.estimate(backend.now_s()) is not None
+    # guidance starts again from the LiDAR's track (the box had dragged its filter along) and follows it;
+    # the box, still 200 px (0.35 rad) off that track, is never taken back, though after 5 s it lies
+    # within the re-acquisition gate of the filter's bearing: the supervisor's bound holds, a hold
+    # range_follow_s (15 s) after the loss
+    assert "range" in modes[modes.index("auto"):]
+    first_lost = verdicts.index("lost")
+    assert set(verdicts[first_lost:]) == {"lost"}
+    assert modes[-1] == "hold" and loop.supervisor.holds == 1
     est = loop.perception.guidance.filter.estimate(backend.now_s())
     truth = backend.truth_box()
     assert est is not None and truth is not None

@@ -167,7 +167,7 @@ class Perception:
                         self._crashed = crashed = crash
         tracker_ms = (time.perf_counter() - started) * 1000.0
         fix = self.range_fix() if self.range_fix is not None and selected else None
-        verdict, reason = self._verdict(selected, crashed, track, frame.intrinsics, nav, stamp_s)
+        verdict, reason = self._verdict(selected, crashed, track, frame.intrinsics, nav, stamp_s, fix)
         off = self._box_off_range_track(track, fix, frame.intrinsics, nav, stamp_s) \
             if verdict in ("tracking", "doubtful") else None
         if off is not None:
@@ -187,7 +187,7 @@ class Perception:
 
     def _verdict(
         self, selected: bool, crashed: str | None, track: TrackResult | None,
-        intrinsics: CameraIntrinsics, nav: NavState, stamp_s: float,
+        intrinsics: CameraIntrinsics, nav: NavState, stamp_s: float, fix: RangeFix | None,
     ) -> tuple[Verdict, str | None]:
         if not selected:
             self._reset_track_state()
@@ -199,6 +199,8 @@ class Perception:
         if self._lost_since_s is not None:  # the detector is happy again: is it the target?
             if not self._where_expected(track, intrinsics, nav, stamp_s):
                 return self._lose(stamp_s, "re-acquired box is not where the target should be")
+            if self._off(track, fix, intrinsics, nav, stamp_s):
+                return self._lose(stamp_s, "re-acquired box is off the LiDAR's track of the target")
             self._lost_since_s = None
         if self.tracker.doubtful:
             self._confirmed = 0
@@ -217,15 +219,21 @@ class Perception:
         stamp_s: float,
     ) -> RangeFix | None:
         """``fix`` once the box has been off that moving LiDAR track of the target long enough, else None."""
+        off = self._off(track, fix, intrinsics, nav, stamp_s)
+        self._disagree = self._disagree + 1 if off else 0
+        return fix if off and self._disagree >= self.params.range_disagree_frames else None
+
+    def _off(
+        self, track: TrackResult | None, fix: RangeFix | None, intrinsics: CameraIntrinsics, nav: NavState,
+        stamp_s: float,
+    ) -> bool:
+        """Whether the box lies off a fresh, moving LiDAR track of the target on this frame."""
         if track is None or track.box is None or fix is None or not fix.moving or not fix.fresh(stamp_s):
-            self._disagree = 0
-            return None
+            return False
         cx, cy = track.box.center
         bearing = nav.psi_rad + pixel_bearing(cx, cy, intrinsics, nav.roll_rad, nav.pitch_rad)
         half_width = math.atan2(fix.radius_m, max(fix.range_m, 1e-6))
-        off = abs(wrap_angle(bearing - fix.bearing_world_rad)) > self.params.range_gate_rad + half_width
-        self._disagree = self._disagree + 1 if off else 0
-        return fix if self._disagree >= self.params.range_disagree_frames else None
+        return abs(wrap_angle(bearing - fix.bearing_world_rad)) > self.params.range_gate_rad + half_width
 
     def _where_expected(
         self, track: TrackResult | None, intrinsics: CameraIntrinsics, nav: NavState, stamp_s: float

@@ -191,9 +191,8 @@ class Avoidance:
         self._target_track = target_tr.track_id if target_tr is not None else (
             self._target_track if target is None else None)
         alive = {tr.track_id for tr in self.tracker.tracks}  # a rule lives as long as its track
-        if (target is not None and target.source != "range" and target_tr is not None
-                and self._range_track not in alive):  # the target's track died: the camera's is the new one
-            self._range_track = target_tr.track_id
+        if target is not None and target.source != "range" and target_tr is not None and not self._under_way():
+            self._range_track = target_tr.track_id  # the target's track died or stopped: the camera's is the new one
         self._range_fix = self._fix_of(cl, cen_w, by_cluster, scan.t_s)
         parts = target_parts(cl, j_target, TARGET_JOIN_M) if j_target is not None else np.zeros(cl.n, bool)
         for j, tr in by_cluster.items():  # a vessel passing close by the target is not a piece of it
@@ -238,12 +237,18 @@ class Avoidance:
         self._waited_s = self._waited_s + dt if held else max(0.0, self._waited_s - dt)
         self._waited_t_s = scan.t_s
 
+    def _under_way(self) -> bool:
+        """Whether the target's range track lives and moves (a buoy or a pier end that took over the
+        track of a boat passing close by it stands still)."""
+        tr = next((tr for tr in self.tracker.tracks if tr.track_id == self._range_track), None)
+        return tr is not None and self.tracker.is_moving(tr)
+
     def _fix_of(self, cl: Clusters, cen_w: np.ndarray, by_cluster: dict[int, Track], t_s: float) -> RangeFix | None:
         """The target's LiDAR track as a fix: the track the camera's fix was matched to (or guidance's
         prediction within its coast after a loss), followed by its id for as long as it lives.
-        A new track is taken only once that one has died, never while guidance follows the range
-        sensor (its fixes would pick whatever lies where they point), and never while the camera's
-        box sits on another object: the fix then shows where the target really is. It must be
+        A new track is taken only once that one has died or stopped, never while guidance follows the
+        range sensor (its fixes would pick whatever lies where they point), and never while the
+        camera's box sits on another object: the fix then shows where the target really is. It must be
         confirmed, have got a cluster this sweep and carry no COLREG rule."""
         j = next((j for j, tr in by_cluster.items() if tr.track_id == self._range_track), None)
         if j is None:

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import get_args
 
 import pytest
 from pydantic import ValidationError
 
-from usvdash.payloads import Status, Telemetry, VideoMeta, typescript
+from usvdash.control.supervisor.gate import Mode
+from usvdash.payloads import GateMode, Status, Telemetry, VideoMeta, typescript
 
 GENERATED = Path(__file__).resolve().parents[2] / "web" / "js" / "payloads.d.ts"
 
@@ -24,7 +26,11 @@ def test_every_field_is_declared_with_its_type() -> None:
         assert f"export interface {model.__name__} {{" in text
         for name in model.model_fields:
             assert f"  {name}: " in text, (model.__name__, name)
-    assert 'mode: "estop" | "idle" | "manual" | "auto" | "coast" | "hold" | "stale";' in text
+    # the page gets every mode the gate can decide, in the gate's own words
+    modes = get_args(Mode)
+    assert set(get_args(GateMode)) == set(modes)
+    assert "mode: " + " | ".join(f'"{m}"' for m in get_args(GateMode)) + ";" in text
+    assert "range" in modes
 
 
 def test_payloads_refuse_unknown_fields_and_bad_values() -> None:

@@ -192,6 +192,8 @@ class Guidance:
         if box is not None and not (box.is_finite() and box.w > 0 and box.h > 0):
             box = None
         pixel_error: tuple[float, float] | None = None
+        fix = range_fix if box is None and self._last_seen_s is not None and self._range_fix_agrees(range_fix, t_s) \
+            else None
         if box is not None:
             cx, cy = box.center
             pixel_error = (cx - intrinsics.cx_px, cy - intrinsics.cy_px)
@@ -208,12 +210,11 @@ class Guidance:
             self._last_fix_ranged = False
             self._last_side = 1.0 if bearing >= 0 else -1.0
             mode: GuidanceMode = "track"
-        elif self._last_seen_s is not None and self._range_fix_agrees(range_fix, t_s):
-            assert range_fix is not None
-            self.filter.update(t_s, range_fix.bearing_world_rad, range_fix.range_m)
+        elif fix is not None:
+            self.filter.update(t_s, fix.bearing_world_rad, fix.range_m)
             self._last_fix_s = t_s
             self._last_fix_ranged = True
-            self._last_side = 1.0 if wrap_angle(range_fix.bearing_world_rad - yaw) >= 0 else -1.0
+            self._last_side = 1.0 if wrap_angle(fix.bearing_world_rad - yaw) >= 0 else -1.0
             mode = "range"
         else:
             if self._last_fix_s is None or not self.filter.initialised:

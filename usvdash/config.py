@@ -342,6 +342,13 @@ class AvoidanceSettings(_Section):
     w_wait: float = Field(1.0, ge=0, le=100.0, description="cost weight: standing still while guidance asks to go")
     wait_s: float = Field(4.0, gt=0, le=120.0, description="s; standing still costs w_wait in full after this")
     w_hysteresis: float = Field(0.3, ge=0, le=100.0, description="cost weight: heading off the last choice")
+    detour: bool = Field(
+        True, description="plan a way round static obstacles that stand between us and the target",
+    )
+    detour_speed_m_s: float = Field(
+        1.0, ge=0, le=10.0,
+        description="m/s; at least this fast on a way round an obstacle (the target nearer than the way is long)",
+    )
     segment_gap_m: float = Field(0.5, gt=0, le=10.0, description="m; breakpoint: base gap between adjacent returns")
     segment_gap_ratio: float = Field(
         0.05, ge=0, le=1.0, description="breakpoint growth with range (adaptive threshold: gap + ratio * r)"
@@ -490,6 +497,11 @@ class SafetySettings(_Section):
         15.0, ge=0, allow_inf_nan=False,
         description="s; after a loss, follow the range sensor's track of the same boat at most this"
                     " long (0: never), then hold",
+    )
+    detour_coast_s: float = Field(
+        10.0, ge=0, allow_inf_nan=False,
+        description="s; after a loss, coast on the target filter at most this long while the avoidance"
+                    " layer's way round an obstacle turns the camera off the target (0: never), then hold",
     )
     max_frame_age_s: float = Field(
         0.5, gt=0, allow_inf_nan=False,

@@ -142,7 +142,8 @@ class LiveLoop:
         pipe = settings.pipeline
         self.tracker = tracker or SwitchableTracker(pipe.tracker, **pipe.tracker_params)
         self.avoidance = Avoidance(pipe.avoidance) if pipe.avoidance.enabled else None
-        self.perception = Perception(self.tracker, Guidance(pipe.guidance), range_fix=self._range_fix)
+        self.perception = Perception(self.tracker, Guidance(pipe.guidance), range_fix=self._range_fix,
+                                     detouring=self._detouring)
         self._avoidance_views = AvoidanceViews(pipe.avoidance.clearance_m)
         self._avoidance_decision: AvoidanceDecision | None = None
         self.control = ControlLoop(
@@ -273,6 +274,9 @@ class LiveLoop:
     def _range_fix(self) -> RangeFix | None:
         return self.avoidance.target_range_fix if self.avoidance is not None else None
 
+    def _detouring(self) -> bool:
+        return self.avoidance.detouring if self.avoidance is not None else False
+
     @property
     def avoidance_decision(self) -> AvoidanceDecision | None:
         """The newest avoidance decision (None before the first scan, or with avoidance off)."""
@@ -292,7 +296,7 @@ class LiveLoop:
         age = max(0.0, now_s - p.stamp_s)
         lost_for = p.lost_for_s + age if p.verdict == "lost" else 0.0
         return TrackingHealth(p.verdict, age, lost_for, p.confirmed_frames, self.camera_hz.hz,
-                              range_tracked=p.guidance.ranged)
+                              range_tracked=p.guidance.ranged, detouring=p.guidance.detoured)
 
     # ------------------------------------------------------------------ threads (serve)
     def start(self) -> None:

@@ -71,3 +71,32 @@ def test_a_detour_that_turns_the_camera_off_the_target_follows_its_lidar_track_b
     assert m_ranged["range_follow_time_s"] == pytest.approx(
         float((gate == mode["range"]).sum() * ranged["meta_ctl_dt_s"]))
     assert m_ranged["range_follow_time_s"] > 0 and m_held["range_follow_time_s"] == 0.0
+
+
+@cache
+def pier(detour: bool) -> dict[str, np.ndarray]:
+    pipe = SETTINGS.pipeline.model_copy(update={
+        "avoidance": SETTINGS.pipeline.avoidance.model_copy(update={"detour": detour})})
+    return run_one(TrialSpec("pier", "calm", "pid", "oracle", 0, 60.0), SETTINGS.model_copy(update={"pipeline": pipe}))
+
+
+@pytest.mark.slow
+def test_the_way_round_the_pier_end_brings_the_target_back_into_view() -> None:
+    """``pier``: the target turns north along the pier's far side. The velocity-obstacle law alone
+    waits in the corner the pier makes, seeing the target over it until it leaves the view (a
+    hold); the detour planner takes the boat round the pier's end, the camera off the target for
+    a while, and it follows on the camera again beyond."""
+    mode = {name: i for i, name in enumerate(GATE_MODES)}
+    round_ = pier(True)
+    gate = round_["ctl_gate"]
+    assert not (gate == mode["hold"]).any()
+    assert (gate != mode["auto"]).any(), "rounding the end takes the camera off the target"
+    assert gate[-1] == mode["auto"] and compute_metrics(round_)["following_end"] == 1.0
+    assert round_["ctl_clear_obstacles"].min() >= CLEARANCE_M
+    assert round_["ctl_clear_target"].min() >= CLEARANCE_M
+    x_end = float(round_["ctl_x"].max())
+    assert x_end > 36.0 + 0.85  # east of the pier (its east face at x = 36 m)
+    held = pier(False)
+    assert (held["ctl_gate"] == mode["hold"]).any() and held["ctl_gate"][-1] == mode["hold"]
+    assert float(held["ctl_x"].max()) < 34.0  # never past the pier's west face
+    assert compute_metrics(held)["following_end"] == 0.0

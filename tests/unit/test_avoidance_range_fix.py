@@ -11,7 +11,7 @@ import math
 
 import pytest
 
-from tests.unit.avoidance_world import Circle, World
+from tests.unit.avoidance_world import Circle, Wall, World
 from usvdash.config import AvoidanceSettings
 from usvdash.pipeline.avoidance import Avoidance, TargetFix
 from usvdash.pipeline.avoidance.decision import FixSource
@@ -115,3 +115,17 @@ def test_a_new_pick_takes_the_new_boats_track() -> None:
     rf = av.target_range_fix
     assert rf is not None
     assert rf.bearing_world_rad == pytest.approx(math.atan2(other.y_m, other.x_m), abs=0.05)
+
+
+def test_a_pier_the_camera_sees_the_target_over_is_never_the_target() -> None:
+    """The target is behind a pier (hidden from the LiDAR, seen by the camera over it): the pier's
+    returns lie where the fix points, but a body larger than any vessel is an obstacle, not the target."""
+    world = World(walls=[Wall(6.0, -20.0, 6.0, 20.0)], circles=[Circle(12.0, 3.0, 0.5)])
+    av = Avoidance(S)
+    for k in range(20):
+        t = 0.1 * k
+        av.update(world.nav(0.0, 0.0, 0.0, 0.0, t), FOLLOW, _fix(world), t)
+    tracks = av.update(world.nav(0.0, 0.0, 0.0, 0.0, 2.0), FOLLOW, _fix(world), 2.0).tracks
+    assert tracks and not any(tr.is_target for tr in tracks)
+    assert av.target_range_fix is None
+    assert av.detouring is False  # no way round a wall wider than the grid: nothing planned

@@ -222,6 +222,23 @@ def test_range_sensor_track_steers_while_the_camera_has_lost_the_target() -> Non
     assert out.mode == "search" and not out.ranged
 
 
+def test_a_blind_detour_keeps_the_coast_going_past_coast_s() -> None:
+    g = Guidance(GuidanceSettings(coast_s=2.0, search_s=3.0), K)
+    t = _tracked_for_1s(g)
+    modes = []
+    for _ in range(240):  # 8 s out of the camera's view while the avoidance layer goes round a pier
+        out = g.update(None, _nav(NO_LIDAR), t, detour=True)
+        modes.append((out.mode, out.detoured))
+        t += 1 / 30
+    assert {m for m, _ in modes} == {"coast"}
+    assert not any(d for _, d in modes[:55]) and all(d for _, d in modes[65:])  # detoured past coast_s only
+    assert out.setpoint is not None and not out.ranged
+    # the detour is over (the way is straight again), the camera still off the target: the lost
+    # plan goes on from the loss, 8 s ago (past coast_s + search_s): hold
+    out = g.update(None, _nav(NO_LIDAR), t)
+    assert out.mode == "hold" and out.setpoint is None and not out.detoured
+
+
 @pytest.mark.parametrize(
     ("fix_range_m", "fix_bearing_rad", "fix_age_s"),
     [(7.0, 0.5, 0.0),      # 5 m nearer than the filter's 12 m: another object (a pier before it)

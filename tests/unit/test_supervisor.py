@@ -356,6 +356,19 @@ def test_lost_coasts_then_holds_and_resumes_only_after_confirmed_frames(sup: Sup
     assert "hold ended: track confirmed over 3 frames" in log
 
 
+def test_a_blind_detour_coasts_past_coast_s_then_holds_at_detour_coast_s(sup: Supervisor) -> None:
+    armed(sup)
+    step(sup)
+    going_round = [dataclasses.replace(lost(t), detouring=True) for t in (0.5, 2.5, 9.9, 10.1)]
+    modes = [sup.step(AUTO, h, MIXER) for h in going_round]
+    assert [d.mode for d in modes] == ["coast", "coast", "coast", "hold"]
+    assert [d.thrust for d in modes] == [AUTO, AUTO, AUTO, ZERO] and sup.holding
+    log = texts(sup)
+    assert sum(t.startswith("coasting: ") for t in log) == 2  # the plain coast, then the detour's
+    assert any("going round an obstacle" in t and "(at most 10.0 s)" in t for t in log)
+    assert any(t.startswith("hold started: target lost for 10.1 s (detour limit 10.0 s)") for t in log)
+
+
 def test_a_new_loss_during_a_hold_keeps_holding(sup: Supervisor) -> None:
     armed(sup)
     step(sup, health=lost(3.0))

@@ -180,6 +180,33 @@ def test_rule8_a_latched_hold_is_not_left_on_the_range_sensor() -> None:
     assert d.thrust == ZERO and d.mode == "hold"
 
 
+def test_rule9_a_blind_detour_coasts_within_detour_coast_s() -> None:
+    """The avoidance layer's way round a pier turned the camera off the target: coast, bounded."""
+    h = health(verdict="lost", lost_for_s=7.0, confirmed_frames=0, detouring=True)
+    d = gate(driving(health=h, detour_coast_s=10.0), LIMITS)
+    assert d.thrust == AUTO and d.mode == "coast" and not d.hold
+    assert "going round an obstacle" in d.reason and "(at most 10.0 s)" in d.reason
+    # the range sensor on the target too: its rule, the longer one, is the one shown
+    ranged = dataclasses.replace(h, range_tracked=True)
+    assert gate(driving(health=ranged, detour_coast_s=10.0, range_follow_s=15.0), LIMITS).mode == "range"
+
+
+@pytest.mark.parametrize(
+    ("lost_for_s", "detouring", "detour_coast_s"),
+    [(10.01, True, 10.0), (math.nan, True, 10.0), (7.0, False, 10.0), (7.0, True, 0.0)],
+)
+def test_rule7_a_blind_detour_is_bounded(lost_for_s: float, detouring: bool, detour_coast_s: float) -> None:
+    h = health(verdict="lost", lost_for_s=lost_for_s, confirmed_frames=0, detouring=detouring)
+    d = gate(driving(health=h, detour_coast_s=detour_coast_s), LIMITS)
+    assert d.thrust == ZERO and d.mode == "hold" and d.hold
+    assert ("detour limit" if detouring else "coast limit") in d.reason
+
+
+def test_rule8_a_latched_hold_is_not_left_on_a_detour() -> None:
+    h = health(verdict="lost", lost_for_s=3.0, confirmed_frames=0, detouring=True)
+    assert gate(driving(health=h, holding=True, detour_coast_s=10.0), LIMITS).mode == "hold"
+
+
 def test_rule11_no_auto_thrust_gives_zero() -> None:
     d = gate(driving(auto_thrust=None), LIMITS)
     assert d.thrust == ZERO and d.mode == "auto" and "no fresh setpoint" in d.reason

@@ -28,7 +28,10 @@ a constant-velocity Kalman filter (``target_filter``). Modes:
   ``track``, turning the bow back until the camera sees the target again. How long the supervisor
   lets this drive is ``safety.range_follow_s``.
 - ``coast``: lost (and no range fix) for <= ``coast_s`` since the last fix of either sensor: the
-  filter's prediction steers, at the speed law's speed.
+  filter's prediction steers, at the speed law's speed. Also, for as long as ``detour`` is
+  given, when the avoidance layer's way round an obstacle (a pier between us and the target) has
+  turned the camera off the target (``detoured``; how long the supervisor lets this drive is
+  ``safety.detour_coast_s``).
 - ``search``: then for ``search_s``: turn to ``last bearing + search_turn_rad`` toward the side the
   target was last seen, at ``search_speed_m_s``.
 - ``hold``: then (or before any target was seen): no setpoint, zero thrust.
@@ -91,7 +94,8 @@ class GuidanceOutput:
     ``bearing_rad``: body-frame bearing of the target (> 0 left); ``pixel_error_px``: box centre
     minus principal point (x right, y down); ``heading_error_rad``: ``wrap(psi_d - yaw)``;
     ``range_error_m``: ``range - standoff``; ``ranged``: the range sensor's track of the target
-    feeds the filter (mode ``range``, or ``coast`` within ``coast_s`` of its last fix).
+    feeds the filter (mode ``range``, or ``coast`` within ``coast_s`` of its last fix);
+    ``detoured``: coasting through a detour (mode ``coast``, the avoidance layer going round).
     """
 
     setpoint: Setpoint | None
@@ -102,6 +106,7 @@ class GuidanceOutput:
     range_m: float | None = None
     range_error_m: float | None = None
     ranged: bool = False
+    detoured: bool = False
 
 
 def pixel_bearing(
@@ -174,12 +179,14 @@ class Guidance:
         t_s: float,
         intrinsics: CameraIntrinsics | None = None,
         range_fix: RangeFix | None = None,
+        detour: bool = False,
     ) -> GuidanceOutput:
         """One step. ``track`` None (or not ok) counts as a missed frame.
 
         ``intrinsics`` are the frame's own (its size and calibration); by default the ones given
         at construction. ``range_fix``: the range sensor's track of the target, used only while
-        the camera has no box, and only once the camera has seen the target.
+        the camera has no box, and only once the camera has seen the target. ``detour``: the
+        avoidance layer's way round an obstacle has turned the camera off the target (coast on).
         """
         s = self.settings
         intrinsics = intrinsics or self.intrinsics
@@ -192,6 +199,7 @@ class Guidance:
         if box is not None and not (box.is_finite() and box.w > 0 and box.h > 0):
             box = None
         pixel_error: tuple[float, float] | None = None
+        detoured = False
         fix = range_fix if box is None and self._last_seen_s is not None and self._range_fix_agrees(range_fix, t_s) \
             else None
         if box is not None:
@@ -224,7 +232,8 @@ class Guidance:
             body = wrap_angle(predicted.bearing_world_rad - yaw)
             self.filter.update(t_s, None, self._lidar_range(nav, body))
             lost_s = t_s - self._last_fix_s
-            if lost_s <= s.coast_s:
+            detoured = detour and lost_s > s.coast_s
+            if lost_s <= s.coast_s or detoured:
                 mode = "coast"
             elif lost_s <= s.coast_s + s.search_s:
                 mode = "search"
@@ -253,6 +262,7 @@ class Guidance:
             range_m=range_m,
             range_error_m=range_error,
             ranged=self._last_fix_ranged and mode in ("range", "coast"),
+            detoured=mode == "coast" and detoured,
         )
 
     def follow_range_fix(self, fix: RangeFix, t_s: float) -> None:

@@ -94,12 +94,16 @@ class Perception:
     def __init__(
         self, tracker: SwitchableTracker, guidance: Guidance, params: ReacquireParams | None = None,
         range_fix: Callable[[], RangeFix | None] | None = None,
+        detouring: Callable[[], bool] | None = None,
     ) -> None:
-        """``range_fix``: the range sensor's newest fix of the target (None: no range sensor)."""
+        """``range_fix``: the range sensor's newest fix of the target (None: no range sensor);
+        ``detouring``: whether the avoidance layer's way round an obstacle has turned the camera
+        off the target (None: no avoidance)."""
         self.tracker = tracker
         self.guidance = guidance
         self.params = params or ReacquireParams()
         self.range_fix = range_fix
+        self.detouring = detouring
         self._lock = threading.Lock()
         self._generation = 0
         self._pending: tuple[int, Box] | None = None
@@ -174,8 +178,10 @@ class Perception:
             verdict, reason = self._lose(stamp_s, "the box is off the LiDAR's track of the target")
             self.guidance.follow_range_fix(off, stamp_s)  # the filter followed the box: start it on the track
         steer = track if verdict in ("tracking", "doubtful") else None
+        lost = verdict == "lost"
         out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics,
-                                   fix if verdict == "lost" else None)
+                                   fix if lost else None,
+                                   detour=lost and self.detouring is not None and self.detouring())
         self._seq += 1
         lost_for = 0.0 if self._lost_since_s is None else max(0.0, stamp_s - self._lost_since_s)
         return Perceived(

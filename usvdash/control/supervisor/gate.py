@@ -11,11 +11,12 @@ rule is tested by building a ``GateInputs``. Rules, first match wins (docs/safet
 5. no target selected (verdict "none") -> zero ("idle");
 6. no frame behind the setpoint, or it is older than ``max_frame_age_s`` -> zero, stale ("stale");
 7. verdict "lost" for more than ``coast_s``, unless the range sensor still tracks the target and
-   it is lost for at most ``range_follow_s`` -> zero, hold ("hold");
+   it is lost for at most ``range_follow_s``, or the avoidance layer's way round an obstacle
+   turned the camera off it and it is lost for at most ``detour_coast_s`` -> zero, hold ("hold");
 8. a latched hold, until the verdict is "tracking" with ``confirmed_frames >= resume_frames``
    -> zero, hold ("hold");
-9. verdict "lost" within ``coast_s`` -> the auto thrust: guidance coasts on the target
-   filter ("coast");
+9. verdict "lost" within ``coast_s`` (or ``detour_coast_s`` while detouring) -> the auto thrust:
+   guidance coasts on the target filter ("coast");
 10. verdict "lost", the range sensor tracking the target, within ``range_follow_s`` -> the auto
    thrust: guidance follows the range sensor's track back to the target ("range");
 11. no auto thrust (no fresh setpoint, or a controller fault) -> zero ("auto");
@@ -74,6 +75,7 @@ class GateInputs:
     max_frame_age_s: float = 0.5
     resume_frames: int = 3
     range_follow_s: float = 0.0
+    detour_coast_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -158,9 +160,11 @@ def gate(inputs: GateInputs, limits: ThrustLimits) -> GateDecision:
         )
     lost = health.verdict == "lost"
     coasting = lost and health.lost_for_s <= i.coast_s  # NaN counts as too long
+    detour = lost and not coasting and health.detouring and health.lost_for_s <= i.detour_coast_s
     ranged = lost and health.range_tracked and health.lost_for_s <= i.range_follow_s
-    if lost and not (coasting or ranged):
+    if lost and not (coasting or detour or ranged):
         limit = (f"range-sensor limit {i.range_follow_s} s" if health.range_tracked
+                 else f"detour limit {i.detour_coast_s} s" if health.detouring
                  else f"coast limit {i.coast_s} s")
         return GateDecision(
             _ZERO,
@@ -180,13 +184,15 @@ def gate(inputs: GateInputs, limits: ThrustLimits) -> GateDecision:
             hold=True,
         )
     if lost:
-        mode: Mode = "coast" if coasting else "range"
-        reason = (
-            f"target lost for {health.lost_for_s:.1f} s: coasting on the target filter"
-            f" (at most {i.coast_s} s)" if coasting else
-            f"target out of the camera's view for {health.lost_for_s:.1f} s: following its"
-            f" range-sensor track (at most {i.range_follow_s} s)"
-        )
+        mode: Mode = "range" if ranged and not coasting else "coast"
+        if coasting:
+            reason = f"target lost for {health.lost_for_s:.1f} s: coasting on the target filter (at most {i.coast_s} s)"
+        elif mode == "range":
+            reason = (f"target out of the camera's view for {health.lost_for_s:.1f} s: following its"
+                      f" range-sensor track (at most {i.range_follow_s} s)")
+        else:
+            reason = (f"target out of the camera's view for {health.lost_for_s:.1f} s going round an obstacle:"
+                      f" coasting on the target filter (at most {i.detour_coast_s} s)")
         if i.auto_thrust is None:
             return GateDecision(_ZERO, mode, reason)
         return _pass(i.auto_thrust, limits, mode, "auto", reason)

@@ -38,6 +38,9 @@ class TrackingHealth:
         camera_hz: the measured camera frame rate (for status and reports; 0 when unknown).
         range_tracked: while "lost", guidance follows the range sensor's track of the same boat
             (a detour turned the camera off it); the gate lets that drive for ``range_follow_s``.
+        detouring: while "lost", the avoidance layer's way round a static obstacle (a pier between
+            us and the target) turns the camera off the target; guidance coasts through it and the
+            gate lets that drive for ``detour_coast_s``.
     """
 
     verdict: Verdict = "none"
@@ -46,6 +49,7 @@ class TrackingHealth:
     confirmed_frames: int = 0
     camera_hz: float = 0.0
     range_tracked: bool = False
+    detouring: bool = False
 
     def __post_init__(self) -> None:
         check_verdict(self.verdict)

@@ -96,6 +96,7 @@ class Supervisor:
         self._holds = 0
         self._losses = 0
         self._last = GateDecision(Thrust.zero(), "idle", "nobody holds the control lease")
+        self._last_detour = False  # the last coast was through a detour (rule 9's longer limit)
 
     @classmethod
     def from_settings(
@@ -290,6 +291,7 @@ class Supervisor:
                     max_frame_age_s=s.max_frame_age_s,
                     resume_frames=s.resume_frames,
                     range_follow_s=s.range_follow_s,
+                    detour_coast_s=s.detour_coast_s,
                 ),
                 self.limits,
             )
@@ -302,10 +304,12 @@ class Supervisor:
                 self._event(
                     now, f"hold ended: track confirmed over {health.confirmed_frames} frames"
                 )
-            if decision.mode in ("coast", "range") and self._last.mode != decision.mode:
+            detour = decision.mode == "coast" and health.detouring and health.lost_for_s > s.coast_s
+            if decision.mode in ("coast", "range") and (self._last.mode != decision.mode
+                                                        or detour != self._last_detour):
                 self._event(now, f"{'coasting' if decision.mode == 'coast' else 'range sensor'}:"
                                  f" {decision.reason}")
-            self._last = decision
+            self._last, self._last_detour = decision, detour
             return decision
 
     # ------------------------------------------------------------------ state

@@ -21,6 +21,7 @@ from usvdash.control.supervisor.events import EventLog
 from usvdash.pipeline.avoidance.association import target_cluster, target_parts
 from usvdash.pipeline.avoidance.colreg import RuleBook
 from usvdash.pipeline.avoidance.decision import AvoidanceDecision, ColregRule, ObstacleTrack, TargetFix
+from usvdash.pipeline.avoidance.detour import Detour, DetourParams, DetourPlanner, TargetPlace
 from usvdash.pipeline.avoidance.law import STILL_M_S, LawParams, LawResult, VelocityObstacleLaw, Vessel
 from usvdash.pipeline.avoidance.segment import Clusters, segment
 from usvdash.pipeline.avoidance.tracks import ObstacleTracker, Track, TrackerParams, to_world
@@ -39,6 +40,15 @@ passing vessel whose returns its track may take) everything is an obstacle."""
 
 OTHER_VESSEL_DV_M_S = 1.0
 """A moving piece next to the target this much faster than it (relative, m/s) is another vessel."""
+
+BARRIER_RADIUS_FACTOR = 2.0
+"""The detour starts for a body whose half-extent is this many times ``vessel_max_radius_m`` (a pier,
+a quay) standing in the straight way to the target: the law alone goes round smaller ones keeping
+the target in view, and waits in the corner a long one makes."""
+
+DETOUR_KEEP_S = 1.0
+"""A blind detour (``detouring``) is still on this long (s) after the last scan that planned one: a
+plan given up for a scan (the target's predicted place moved) does not stop the coast."""
 
 RULE_MIN_AGE_S = 1.0
 """A vessel's track is this old (s) before its encounter is classified (its velocity has settled)."""
@@ -67,6 +77,9 @@ class Avoidance:
             vessel_max_radius_m=s.vessel_max_radius_m,
         ))
         self.rules = RuleBook(s.colreg_cpa_m, s.colreg_horizon_s)
+        reach = s.own_radius_m + s.clearance_m
+        self.planner = DetourPlanner(DetourParams(reach_m=reach, margin_m=s.margin_m, goal_radius_m=reach + 1.0))
+        self.target_place = TargetPlace()
         self._log = EventLog(200)
         self.reset()
 
@@ -84,6 +97,21 @@ class Avoidance:
         return self._range_fix
 
     @property
+    def detouring(self) -> bool:
+        """Whether the way to the target goes round a static obstacle with the target out of the
+        camera's view on it (a pier between us): guidance coasts through it (``safety.detour_coast_s``).
+
+        Read from another thread (perception): one bool, replaced whole each sweep.
+        """
+        return self._blind_t_s is not None and self._scan_t_s is not None \
+            and self._scan_t_s - self._blind_t_s <= DETOUR_KEEP_S
+
+    @property
+    def detour(self) -> Detour | None:
+        """The newest sweep's detour (None: the straight way is open)."""
+        return self._detour
+
+    @property
     def own_xy_m(self) -> tuple[float, float] | None:
         """The USV's position in the tracks' frame at the last update (None before the first)."""
         return self._own_xy_m
@@ -94,6 +122,8 @@ class Avoidance:
         self.tracker.reset()
         self.rules.reset()
         self.law.reset()
+        self.planner.reset()
+        self.target_place.reset()
         self._odo: tuple[float, float, float] | None = None  # (t_s, x_m, y_m) without a position fix
         self._scan_t_s: float | None = None
         self._last: LawResult | None = None
@@ -108,6 +138,9 @@ class Avoidance:
         self._state: tuple[bool, bool, ColregRule | None] = (False, False, None)
         self._waited_s = 0.0
         self._waited_t_s: float | None = None
+        self._detour: Detour | None = None
+        self._going_round = False
+        self._blind_t_s: float | None = None  # the last sweep whose detour turned the camera off the target
 
     # ------------------------------------------------------------------ the public step
     def update(
@@ -141,6 +174,11 @@ class Avoidance:
         self._state = state
         if dec.rule != was_rule:
             self._log.add(dec.t_s, f"avoidance: rule {dec.rule}" if dec.rule else "avoidance: encounter passed")
+        going_round = self._detour is not None
+        if going_round != self._going_round:
+            self._going_round = going_round
+            self._log.add(dec.t_s, "avoidance: going round an obstacle to the target" if going_round
+                          else "avoidance: the straight way to the target is open")
         if dec.blocked and not was_blocked:
             self._log.add(dec.t_s, "avoidance: blocked, no heading keeps the clearance")
         elif dec.active and not was_active:
@@ -174,11 +212,16 @@ class Avoidance:
         by_cluster = {tr.cluster: tr for tr in self.tracker.tracks if tr.cluster is not None}
         ruled = np.zeros(cl.n, bool)
         ruled[[j for j, tr in by_cluster.items() if self.rules.held(tr.track_id)]] = True
-        j_target = target_cluster(cl, target, s.target_gate_rad, s.target_gate_m, exclude=ruled)
+        # a ruled vessel is not the target, nor is anything larger than a vessel: the camera sees the
+        # target over a pier, whose returns lie where its bearing points
+        never = ruled | (cl.radius_m > s.vessel_max_radius_m)
+        j_target = target_cluster(cl, target, s.target_gate_rad, s.target_gate_m, exclude=never)
         if target is not None:
             self._fix_t_s = scan.t_s
             if target.pick != self._pick:  # another boat: its track is yet to be found
                 self._pick, self._target_track, self._range_track = target.pick, None, None
+                self.target_place.reset()
+                self.planner.reset()
         kept = self._fix_t_s is not None and scan.t_s - self._fix_t_s <= TARGET_KEEP_S
         if not kept:
             self._target_track = None  # lost a while: its returns are obstacles like any (a vessel may be there)
@@ -223,19 +266,52 @@ class Avoidance:
         self._rule = next((r for r in _RULE_ORDER if r in rules), None)
         self._nearest_m = _nearest(cl, scan, s.own_radius_m)
         if desired is None:
-            self._last = None
+            self._last, self._detour = None, None
             return
         target_xy = pts_w[parts[cl.label]] if j_target is not None else np.zeros((0, 2))
         target_v = target_tr.v if target_tr is not None and target_tr.confirmed else (0.0, 0.0)
         target_v = self._turning_back(target_xy, target_v)
         bearing_w = wrap_angle(psi + target.bearing_rad) if target is not None else None
+        static_xy = pts_w[keep]
+        goal = self._goal(target, psi, x_m, y_m, scan.t_s)
+        # a barrier is a pier or a quay: twice the largest vessel (hulls moored either side of a gap the
+        # target passes through make one cluster with it, as long as a vessel and a half)
+        barrier = (cl.radius_m > BARRIER_RADIUS_FACTOR * s.vessel_max_radius_m)[cl.label] & keep \
+            if cl.n else np.zeros(0, bool)
+        # the planner sees the target's returns too: a hull it passes close by can share its cluster
+        self._detour = detour = self.planner.step(
+            (x_m, y_m), np.vstack((static_xy, target_xy)), pts_w[barrier], goal) if s.detour else None
+        psi_d, u_d, fov_w = desired.psi_rad, desired.u_m_s, bearing_w
+        if detour is not None and bearing_w is not None:
+            # guidance's speed is for the straight range; the way round is longer
+            psi_d, u_d = detour.heading_rad, max(u_d, s.detour_speed_m_s)
+            if abs(wrap_angle(bearing_w - psi_d)) > s.fov_rad:  # the way round turns the camera off it:
+                fov_w = None  # keeping it in view costs nothing (guidance coasts, supervisor-bounded)
         self._last = res = self.law.choose(
-            psi, nav.u_m_s, desired.psi_rad, desired.u_m_s, pts_w[keep], vessels, target_xy, target_v, bearing_w,
+            psi, nav.u_m_s, psi_d, u_d, static_xy, vessels, target_xy, target_v, fov_w,
             target_horizon_s=self._target_horizon(target_xy, target_v), waited_s=self._waited_s)
+        if detour is not None and not res.active:  # the law took the detour's heading as it was
+            res = LawResult(res.psi_rad, res.u_m_s, True, False, res.clearance_m, "going round an obstacle")
+            self._last = res
+        if detour is not None and bearing_w is not None and max(
+                abs(wrap_angle(bearing_w - psi)), abs(wrap_angle(bearing_w - res.psi_rad))) > s.fov_rad:
+            self._blind_t_s = scan.t_s  # going round has the camera (or will have it) off the target
         dt = 0.0 if self._waited_t_s is None else max(0.0, scan.t_s - self._waited_t_s)
         held = res.active and abs(nav.u_m_s) < STILL_M_S and desired.u_m_s > 2 * STILL_M_S
         self._waited_s = self._waited_s + dt if held else max(0.0, self._waited_s - dt)
         self._waited_t_s = scan.t_s
+
+    def _goal(
+        self, target: TargetFix | None, psi: float, x_m: float, y_m: float, t_s: float
+    ) -> tuple[float, float] | None:
+        """Where the target is now, relative to us (world axes), for the detour (``TargetPlace``)."""
+        if target is None:
+            return None
+        if target.source != "predicted" and target.range_m is not None and math.isfinite(target.range_m):
+            b = psi + target.bearing_rad
+            self.target_place.fix(t_s, x_m + target.range_m * math.cos(b), y_m + target.range_m * math.sin(b))
+        place = self.target_place.at(t_s)
+        return None if place is None else (place[0] - x_m, place[1] - y_m)
 
     def _under_way(self) -> bool:
         """Whether the target's range track lives and moves (a buoy or a pier end that took over the

@@ -7,6 +7,8 @@ Prints JSON: median and 90th percentile in ms of
 - ``tracker``: one ``ObstacleTracker.step`` with 10 confirmed tracks (predict, Mahalanobis costs,
   assignment, update);
 - ``update``: the whole ``Avoidance.update`` (all of the above) on the dense scan;
+- ``detour``: one ``detour.plan`` round the simulator's ``pier`` (its scan from the corner west of the
+  pier end, the target beyond it), the grid and Dijkstra;
 with the machine, its CPU count and the 1-minute load.
 """
 
@@ -24,10 +26,12 @@ import numpy as np
 from usvdash.config import AvoidanceSettings, SimSettings, TargetSettings
 from usvdash.pipeline.avoidance import Avoidance, TargetFix
 from usvdash.pipeline.avoidance.association import target_cluster
+from usvdash.pipeline.avoidance.detour import DetourParams, plan
 from usvdash.pipeline.avoidance.law import LawParams, VelocityObstacleLaw
 from usvdash.pipeline.avoidance.segment import segment
 from usvdash.pipeline.avoidance.tracks import ObstacleTracker, to_world
 from usvdash.sim import World
+from usvdash.sim.scan import Scanner
 from usvdash.types import LaserScan, NavState, Setpoint
 
 
@@ -95,6 +99,17 @@ def main() -> None:
 
     del nav
     u_med, u_p90 = _time(full, 200)
+    pier = World(SimSettings(target=TargetSettings(scenario="pier")))
+    x_end = pier.settings.target.start_distance_m + 20.0  # the pier's end (scenes._pier)
+    scanner = Scanner(pier.settings.lidar, np.random.default_rng(2))
+    corner = scanner.sweep(x_end - 4.0, 0.5, 1.0, 0.0, pier.shapes(), 0.0)  # west of the end, facing the target
+    cl = segment(corner, s.segment_gap_m, s.segment_gap_ratio)
+    pier_pts = to_world(cl.points, 0.0, 0.0, 1.0)
+    params = DetourParams(reach_m=s.own_radius_m + s.clearance_m, margin_m=s.margin_m,
+                          goal_radius_m=s.own_radius_m + s.clearance_m + 1.0)
+    goal = (11.0, 11.0)
+    assert plan(pier_pts, goal, params) is not None
+    p_med, p_p90 = _time(lambda: plan(pier_pts, goal, params), 200)
     n_cand = 1 + (s.n_headings + 1) * s.n_speeds + 4
     print(json.dumps({
         "bench": "avoidance", "beams": 720, "candidates": n_cand,
@@ -102,6 +117,7 @@ def main() -> None:
         "scan_sim_gap_ms_median": s_med, "scan_sim_gap_ms_p90": s_p90,
         "tracker_10_tracks_ms_median": t_med, "tracker_10_tracks_ms_p90": t_p90,
         "update_dense_ms_median": u_med, "update_dense_ms_p90": u_p90,
+        "detour_pier_ms_median": p_med, "detour_pier_ms_p90": p_p90, "detour_pier_returns": len(pier_pts),
         "machine": platform.machine(), "cpus": os.cpu_count(), "load_1m": os.getloadavg()[0],
     }))
 

@@ -143,7 +143,7 @@ class LiveLoop:
         self.tracker = tracker or SwitchableTracker(pipe.tracker, **pipe.tracker_params)
         self.avoidance = Avoidance(pipe.avoidance) if pipe.avoidance.enabled else None
         self.perception = Perception(self.tracker, Guidance(pipe.guidance), range_fix=self._range_fix,
-                                     detouring=self._detouring)
+                                     detour_fix=self._detour_fix)
         self._avoidance_views = AvoidanceViews(pipe.avoidance.clearance_m)
         self._avoidance_decision: AvoidanceDecision | None = None
         self.control = ControlLoop(
@@ -274,8 +274,8 @@ class LiveLoop:
     def _range_fix(self) -> RangeFix | None:
         return self.avoidance.target_range_fix if self.avoidance is not None else None
 
-    def _detouring(self) -> bool:
-        return self.avoidance.detouring if self.avoidance is not None else False
+    def _detour_fix(self) -> RangeFix | None:
+        return self.avoidance.detour_fix if self.avoidance is not None else None
 
     @property
     def avoidance_decision(self) -> AvoidanceDecision | None:

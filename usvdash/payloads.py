@@ -104,6 +104,9 @@ class AvoidanceView(_Payload):
     """The heading avoidance gave the controller, relative to the bow."""
     tracks: list[TrackView]
     scan: ScanView | None
+    detour_m: list[tuple[float, float]] = []
+    """The planned way round an obstacle to the target, body frame (x forward, y left), at most 40
+    points; empty: the straight way is open."""
 
 
 class Telemetry(_Payload):

@@ -74,10 +74,14 @@ def test_a_detour_that_turns_the_camera_off_the_target_follows_its_lidar_track_b
 
 
 @cache
-def pier(detour: bool) -> dict[str, np.ndarray]:
+def with_detour(scene: str, detour: bool) -> dict[str, np.ndarray]:
     pipe = SETTINGS.pipeline.model_copy(update={
         "avoidance": SETTINGS.pipeline.avoidance.model_copy(update={"detour": detour})})
-    return run_one(TrialSpec("pier", "calm", "pid", "oracle", 0, 60.0), SETTINGS.model_copy(update={"pipeline": pipe}))
+    return run_one(TrialSpec(scene, "calm", "pid", "oracle", 0, 60.0), SETTINGS.model_copy(update={"pipeline": pipe}))
+
+
+def pier(detour: bool) -> dict[str, np.ndarray]:
+    return with_detour("pier", detour)
 
 
 @pytest.mark.slow
@@ -100,3 +104,23 @@ def test_the_way_round_the_pier_end_brings_the_target_back_into_view() -> None:
     assert (held["ctl_gate"] == mode["hold"]).any() and held["ctl_gate"][-1] == mode["hold"]
     assert float(held["ctl_x"].max()) < 34.0  # never past the pier's west face
     assert compute_metrics(held)["following_end"] == 0.0
+
+
+@pytest.mark.slow
+def test_a_stall_behind_the_moored_hulls_is_gone_round() -> None:
+    """``gap``: the target passes between two moored hulls 3 m apart (x 30.5-35.5 m), too narrow for
+    us with the clearance. The law alone stops in front of the gap and watches the target run away
+    (on the camera all along: "following", 20 m and more behind); after ``wait_s`` of that the
+    detour takes the boat round a hull, and it follows beyond at the stand-off."""
+    mode = {name: i for i, name in enumerate(GATE_MODES)}
+    round_, alone = with_detour("gap", True), with_detour("gap", False)
+    for run in (round_, alone):
+        assert run["ctl_clear_obstacles"].min() >= CLEARANCE_M and run["ctl_clear_target"].min() >= CLEARANCE_M
+    assert float(alone["ctl_x"].max()) < 30.5  # never past the hulls
+    assert float(round_["ctl_x"].max()) > 35.5 + 0.85
+    assert not (round_["ctl_gate"] == mode["hold"]).any() and round_["ctl_gate"][-1] == mode["auto"]
+
+    def range_end_m(run: dict[str, np.ndarray]) -> float:
+        return float(np.hypot(run["ctl_tx"][-1] - run["ctl_x"][-1], run["ctl_ty"][-1] - run["ctl_y"][-1]))
+
+    assert range_end_m(round_) < 12.0 < 20.0 < range_end_m(alone)

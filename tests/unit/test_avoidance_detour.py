@@ -123,7 +123,7 @@ def _pier_roll_out(detour: bool) -> tuple[Boat, float, bool]:
         assert dec.setpoint is not None
         boat.step(dec.setpoint.psi_rad, dec.setpoint.u_m_s, 0.1)
         least = min(least, world.min_clearance_m(boat.x_m, boat.y_m) - S.own_radius_m)
-        blind |= av.detouring
+        blind |= av.detour_fix is not None
     return boat, least, blind
 
 

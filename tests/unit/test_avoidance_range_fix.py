@@ -128,4 +128,4 @@ def test_a_pier_the_camera_sees_the_target_over_is_never_the_target() -> None:
     tracks = av.update(world.nav(0.0, 0.0, 0.0, 0.0, 2.0), FOLLOW, _fix(world), 2.0).tracks
     assert tracks and not any(tr.is_target for tr in tracks)
     assert av.target_range_fix is None
-    assert av.detouring is False  # no way round a wall wider than the grid: nothing planned
+    assert av.detour_fix is None  # no way round a wall wider than the grid: nothing planned

@@ -49,6 +49,19 @@ def test_tracks_and_headings_are_given_relative_to_the_bow() -> None:
     assert no_fix.tracks == [] and no_fix.desired_rel_rad is None  # no frame to place tracks in
 
 
+def test_the_way_round_is_given_in_the_body_frame_and_thinned() -> None:
+    psi = math.pi / 2  # heading north: world east is to starboard
+    nav = NavState(t_s=1.0, psi_rad=psi, x_m=0.0, y_m=0.0, scan=_scan(np.full(720, np.nan, np.float32)))
+    way = tuple((0.5 * k, 0.0) for k in range(100))  # 50 m east
+    decision = AvoidanceDecision(1.0, Setpoint(0.0, 1.0), True, False, None, 5.0, 0.0, (), "going round", way)
+    view = AvoidanceViews(clearance_m=2.0).view(decision, nav, Setpoint(psi, 1.0), (0.0, 0.0))
+    assert 2 <= len(view.detour_m) <= 40
+    assert view.detour_m[0] == pytest.approx((0.0, 0.0))
+    assert view.detour_m[-1][0] == pytest.approx(0.0, abs=1e-6) and view.detour_m[-1][1] < -45.0  # to starboard
+    straight = AvoidanceDecision(1.0, Setpoint(0.0, 1.0), False, False, None, 5.0, 0.0, (), None)
+    assert AvoidanceViews(clearance_m=2.0).view(straight, nav, None, None).detour_m == []
+
+
 def test_the_sweep_is_thinned_once_per_sweep() -> None:
     views = AvoidanceViews(clearance_m=2.0)
     decision = AvoidanceDecision(1.0, None, False, False, None, None, None, (), None)

@@ -226,16 +226,18 @@ def test_a_blind_detour_keeps_the_coast_going_past_coast_s() -> None:
     g = Guidance(GuidanceSettings(coast_s=2.0, search_s=3.0), K)
     t = _tracked_for_1s(g)
     modes = []
-    for _ in range(240):  # 8 s out of the camera's view while the avoidance layer goes round a pier
-        out = g.update(None, _nav(NO_LIDAR), t, detour=True)
+    for _ in range(240):  # 8 s out of the camera's view while the avoidance layer goes round a pier,
+        # its prediction of the target's place turning to port (its own motion, not ours)
+        fix = RangeFix(t - 0.02, 12.0, 0.5 + 0.02 * (t - 1.0))
+        out = g.update(None, _nav(NO_LIDAR), t, detour=fix)
         modes.append((out.mode, out.detoured))
         t += 1 / 30
-    assert {m for m, _ in modes} == {"coast"}
-    assert not any(d for _, d in modes[:55]) and all(d for _, d in modes[65:])  # detoured past coast_s only
+    assert set(modes) == {("coast", True)}
     assert out.setpoint is not None and not out.ranged
-    # the detour is over (the way is straight again), the camera still off the target: the lost
-    # plan goes on from the loss, 8 s ago (past coast_s + search_s): hold
-    out = g.update(None, _nav(NO_LIDAR), t)
+    assert out.setpoint.psi_rad == pytest.approx(0.5 + 0.02 * (t - 1.0), abs=0.02)  # the filter followed it
+    # a stale prediction is not used: the plain lost plan, from the loss 8 s ago (past coast_s + search_s)
+    assert g.update(None, _nav(NO_LIDAR), t, detour=RangeFix(t - 1.0, 12.0, 0.6)).mode == "hold"
+    out = g.update(None, _nav(NO_LIDAR), t)  # the detour is over, the camera still off the target
     assert out.mode == "hold" and out.setpoint is None and not out.detoured
 
 

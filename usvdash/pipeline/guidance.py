@@ -28,10 +28,10 @@ a constant-velocity Kalman filter (``target_filter``). Modes:
   ``track``, turning the bow back until the camera sees the target again. How long the supervisor
   lets this drive is ``safety.range_follow_s``.
 - ``coast``: lost (and no range fix) for <= ``coast_s`` since the last fix of either sensor: the
-  filter's prediction steers, at the speed law's speed. Also, for as long as ``detour`` is
-  given, when the avoidance layer's way round an obstacle (a pier between us and the target) has
-  turned the camera off the target (``detoured``; how long the supervisor lets this drive is
-  ``safety.detour_coast_s``).
+  filter's prediction steers, at the speed law's speed. Also while a ``detour`` fix is given (the
+  avoidance layer's way round an obstacle, a pier between us and the target, has the camera off the
+  target): the filter follows that fix, the target's last seen place moved on at its velocity
+  (``detoured``; how long the supervisor lets this drive is ``safety.detour_coast_s``).
 - ``search``: then for ``search_s``: turn to ``last bearing + search_turn_rad`` toward the side the
   target was last seen, at ``search_speed_m_s``.
 - ``hold``: then (or before any target was seen): no setpoint, zero thrust.
@@ -179,14 +179,15 @@ class Guidance:
         t_s: float,
         intrinsics: CameraIntrinsics | None = None,
         range_fix: RangeFix | None = None,
-        detour: bool = False,
+        detour: RangeFix | None = None,
     ) -> GuidanceOutput:
         """One step. ``track`` None (or not ok) counts as a missed frame.
 
         ``intrinsics`` are the frame's own (its size and calibration); by default the ones given
         at construction. ``range_fix``: the range sensor's track of the target, used only while
-        the camera has no box, and only once the camera has seen the target. ``detour``: the
-        avoidance layer's way round an obstacle has turned the camera off the target (coast on).
+        the camera has no box, and only once the camera has seen the target. ``detour``: where the
+        target should be while the avoidance layer's way round an obstacle has the camera off it
+        (used like ``range_fix``, but as a coast: it is a prediction, not a sighting).
         """
         s = self.settings
         intrinsics = intrinsics or self.intrinsics
@@ -224,6 +225,9 @@ class Guidance:
             self._last_fix_ranged = True
             self._last_side = 1.0 if wrap_angle(fix.bearing_world_rad - yaw) >= 0 else -1.0
             mode = "range"
+        elif detour is not None and self._last_fix_s is not None and detour.fresh(t_s):
+            self.filter.update(t_s, detour.bearing_world_rad, detour.range_m)
+            mode, detoured = "coast", True
         else:
             if self._last_fix_s is None or not self.filter.initialised:
                 return GuidanceOutput(None, "hold")
@@ -232,8 +236,7 @@ class Guidance:
             body = wrap_angle(predicted.bearing_world_rad - yaw)
             self.filter.update(t_s, None, self._lidar_range(nav, body))
             lost_s = t_s - self._last_fix_s
-            detoured = detour and lost_s > s.coast_s
-            if lost_s <= s.coast_s or detoured:
+            if lost_s <= s.coast_s:
                 mode = "coast"
             elif lost_s <= s.coast_s + s.search_s:
                 mode = "search"
@@ -261,8 +264,8 @@ class Guidance:
             heading_error_rad=wrap_angle(setpoint.psi_rad - yaw),
             range_m=range_m,
             range_error_m=range_error,
-            ranged=self._last_fix_ranged and mode in ("range", "coast"),
-            detoured=mode == "coast" and detoured,
+            ranged=self._last_fix_ranged and (mode == "range" or (mode == "coast" and not detoured)),
+            detoured=detoured,
         )
 
     def follow_range_fix(self, fix: RangeFix, t_s: float) -> None:

@@ -94,16 +94,16 @@ class Perception:
     def __init__(
         self, tracker: SwitchableTracker, guidance: Guidance, params: ReacquireParams | None = None,
         range_fix: Callable[[], RangeFix | None] | None = None,
-        detouring: Callable[[], bool] | None = None,
+        detour_fix: Callable[[], RangeFix | None] | None = None,
     ) -> None:
         """``range_fix``: the range sensor's newest fix of the target (None: no range sensor);
-        ``detouring``: whether the avoidance layer's way round an obstacle has turned the camera
-        off the target (None: no avoidance)."""
+        ``detour_fix``: where the target should be while the avoidance layer's way round an
+        obstacle has the camera off it (None: no avoidance)."""
         self.tracker = tracker
         self.guidance = guidance
         self.params = params or ReacquireParams()
         self.range_fix = range_fix
-        self.detouring = detouring
+        self.detour_fix = detour_fix
         self._lock = threading.Lock()
         self._generation = 0
         self._pending: tuple[int, Box] | None = None
@@ -181,7 +181,7 @@ class Perception:
         lost = verdict == "lost"
         out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics,
                                    fix if lost else None,
-                                   detour=lost and self.detouring is not None and self.detouring())
+                                   detour=self.detour_fix() if lost and self.detour_fix is not None else None)
         self._seq += 1
         lost_for = 0.0 if self._lost_since_s is None else max(0.0, stamp_s - self._lost_since_s)
         return Perceived(

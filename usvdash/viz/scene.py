@@ -54,6 +54,7 @@ class Scene3D:
         self._trails: dict[str, deque[tuple[float, float, float]]] = {
             "usv": deque(maxlen=TRAIL_POINTS), "target": deque(maxlen=TRAIL_POINTS)}
         self._shown_tracks = 0
+        self._shown_detour = False
         self._period_s = 1.0 / rate_hz
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="usvdash-viz", daemon=True)
@@ -129,6 +130,15 @@ class Scene3D:
             scene.add_icosphere(f"/tracks/{i}", radius=max(0.3, float(t["radius_m"])), color=colour,
                                 opacity=0.35, position=(float(wx[0]), float(wy[0]), 0.3))
         self._shown_tracks = len(tracks)
+        way = view.get("detour_m") or []
+        if len(way) > 1:
+            wx, wy = world(np.asarray([p[0] for p in way]), np.asarray([p[1] for p in way]))
+            path = np.column_stack((wx, wy, np.full(wx.shape, 0.5)))
+            scene.add_line_segments("/detour", np.stack((path[:-1], path[1:]), axis=1).astype(np.float32),
+                                    colors=(242, 194, 48), thickness=0.08)
+        elif self._shown_detour:
+            scene.remove_by_name("/detour")
+        self._shown_detour = len(way) > 1
         chosen = view.get("chosen_rel_rad")
         if chosen is not None:
             ex, ey = world(np.asarray([6.0 * math.cos(chosen)]), np.asarray([6.0 * math.sin(chosen)]))

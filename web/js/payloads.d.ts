@@ -64,6 +64,7 @@ export interface AvoidanceView {
   chosen_rel_rad: number | null;
   tracks: TrackView[];
   scan: ScanView | null;
+  detour_m: [number, number][];
 }
 
 /** One control period, as the plots and the 3D view see it. */

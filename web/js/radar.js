@@ -1,7 +1,7 @@
 // The surroundings panel: a top-down view around the USV (bow up) from the telemetry's `avoidance`
 // part (payloads.d.ts AvoidanceView): the LiDAR returns, the obstacle tracks with their velocity, the
-// clearance ring, the camera's field of view, and the heading guidance asked for beside the one
-// avoidance chose, with the COLREG rule in force. All positions are in the body frame (x forward,
+// clearance ring, the camera's field of view, the heading guidance asked for beside the one
+// avoidance chose, the planned way round an obstacle to the target, and the COLREG rule in force. All positions are in the body frame (x forward,
 // y left), so the drawing needs no pose and works on a boat without a position fix.
 
 const RANGE_M = 30;            // the LiDAR's reach: the outer ring
@@ -26,6 +26,7 @@ export function avoidanceText(a) {
   if (!a) return 'no scan';
   if (a.blocked) return 'BLOCKED: no safe heading, stopping';
   const rule = a.rule ? RULE_TEXT[a.rule] || a.rule : null;
+  if (a.detour_m && a.detour_m.length) return `going round an obstacle to the target${rule ? ` - ${rule}` : ''}`;
   if (a.active) return `avoiding${rule ? ` - ${rule}` : ''}`;
   return rule ? `clear - ${rule}` : 'clear';
 }
@@ -118,10 +119,19 @@ export class RadarView {
         ctx.fillText(t.rule, px + 6, py - 6);
       }
     }
+    if (a.detour_m && a.detour_m.length > 1) {  // the planned way round, dashed in the chosen heading's colour
+      ctx.strokeStyle = COLOURS.chosen; ctx.lineWidth = 2; ctx.setLineDash([3, 3]);
+      ctx.beginPath();
+      a.detour_m.forEach(([x, y], i) => {
+        const [px, py] = this.toCanvas(x, y);
+        if (i === 0) ctx.moveTo(px, py); else ctx.lineTo(px, py);
+      });
+      ctx.stroke(); ctx.setLineDash([]);
+    }
     if (typeof a.desired_rel_rad === 'number') this.ray(ctx, a.desired_rel_rad, RANGE_M * 0.6, COLOURS.desired, [6, 4]);
     if (typeof a.chosen_rel_rad === 'number') this.ray(ctx, a.chosen_rel_rad, RANGE_M * 0.5, COLOURS.chosen);
     this.stats.radarDraws = (this.stats.radarDraws || 0) + 1;
     this.stats.radarLast = { tracks: (a.tracks || []).length, rule: a.rule, active: a.active, blocked: a.blocked,
-      returns: scan ? scan.ranges_cm.filter((c) => c > 0).length : 0 };
+      returns: scan ? scan.ranges_cm.filter((c) => c > 0).length : 0, detour: (a.detour_m || []).length };
   }
 }

@@ -66,3 +66,6 @@ class AvoidanceDecision:
     chosen_psi_rad: float | None
     tracks: tuple[ObstacleTrack, ...]
     reason: str | None
+    detour_xy_m: tuple[tuple[float, float], ...] = ()
+    """The planned way round an obstacle to the target, relative to the USV at the sweep, world
+    axes (empty: the straight way is open)."""

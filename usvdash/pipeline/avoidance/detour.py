@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -164,38 +166,58 @@ def _grid_graph(cost: np.ndarray, rows: int, cols: int, cell_m: float) -> csr_ma
 
 
 class TargetPlace:
-    """Where the followed boat is in the tracks' frame: its last camera or range fix, moved on at the
-    velocity of those fixes (low-passed over ``tau_s``) for at most ``predict_s`` after the last one.
+    """Where the followed boat is in the tracks' frame: a constant-velocity Kalman filter (filterpy)
+    on its camera and range fixes, predicted for at most ``predict_s`` after the last one.
 
     Guidance's own prediction is a bearing and a range from us, and our own detour bends it (it
     drifted 40 deg in 3 s round the pier); the LiDAR track's velocity is no better (a hull the
-    target passes close by shares its cluster and slows its track).
+    target passes close by shares its cluster and slows its track); differencing the fixes gave
+    1 m/s of error for each metre a fix jumped (the range sensor's and the camera's differ).
     """
 
-    def __init__(self, predict_s: float = 10.0, tau_s: float = 1.0) -> None:
+    def __init__(self, predict_s: float = 10.0, fix_sigma_m: float = 0.5, accel_sigma_m_s2: float = 0.3,
+                 speed_sigma_m_s: float = 2.0) -> None:
         self.predict_s = predict_s
-        self.tau_s = tau_s
+        self.fix_sigma_m = fix_sigma_m
+        self.accel_sigma_m_s2 = accel_sigma_m_s2
+        self.speed_sigma_m_s = speed_sigma_m_s
         self.reset()
 
     def reset(self) -> None:
-        self._last: tuple[float, float, float, float, float] | None = None  # t, x, y, vx, vy
+        self._kf: KalmanFilter | None = None
+        self._t_s = 0.0
+        self._fix_t_s = 0.0
+
+    def _predict(self, t_s: float) -> None:
+        assert self._kf is not None
+        dt = t_s - self._t_s
+        if dt > 0:
+            self._kf.F = np.array([[1.0, dt, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, dt], [0, 0, 0, 1.0]])
+            self._kf.Q = Q_discrete_white_noise(dim=2, dt=dt, var=self.accel_sigma_m_s2**2, block_size=2)
+            self._kf.predict()
+            self._t_s = t_s
 
     def fix(self, t_s: float, x_m: float, y_m: float) -> None:
         """A fix of the target at ``(x, y)`` (the tracks' frame) at ``t_s``."""
-        vx = vy = 0.0
-        if self._last is not None and 0.0 < t_s - self._last[0] <= self.tau_s:
-            t0, x0, y0, vx0, vy0 = self._last
-            dt = t_s - t0
-            k = dt / self.tau_s
-            vx, vy = (1 - k) * vx0 + k * (x_m - x0) / dt, (1 - k) * vy0 + k * (y_m - y0) / dt
-        self._last = (t_s, x_m, y_m, vx, vy)
+        if self._kf is None or t_s - self._fix_t_s > self.predict_s:
+            kf = KalmanFilter(dim_x=4, dim_z=2)
+            kf.x = np.array([[x_m], [0.0], [y_m], [0.0]])
+            kf.H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+            kf.R = np.eye(2) * self.fix_sigma_m**2
+            kf.P = np.diag([self.fix_sigma_m**2, self.speed_sigma_m_s**2] * 2)
+            self._kf, self._t_s = kf, t_s
+        else:
+            self._predict(t_s)
+            self._kf.update(np.array([[x_m], [y_m]]))
+        self._fix_t_s = t_s
 
     def at(self, t_s: float) -> tuple[float, float] | None:
         """The target's place at ``t_s`` (None: never fixed, or the last fix is too old)."""
-        if self._last is None or not 0.0 <= t_s - self._last[0] <= self.predict_s:
+        if self._kf is None or not 0.0 <= t_s - self._fix_t_s <= self.predict_s:
             return None
-        t0, x, y, vx, vy = self._last
-        return x + vx * (t_s - t0), y + vy * (t_s - t0)
+        x = self._kf.x[:, 0]
+        dt = max(0.0, t_s - self._t_s)
+        return float(x[0] + x[1] * dt), float(x[2] + x[3] * dt)
 
 
 class DetourPlanner:

@@ -47,8 +47,8 @@ a quay) standing in the straight way to the target: the law alone goes round sma
 the target in view, and waits in the corner a long one makes."""
 
 DETOUR_KEEP_S = 1.0
-"""A blind detour (``detouring``) is still on this long (s) after the last scan that planned one: a
-plan given up for a scan (the target's predicted place moved) does not stop the coast."""
+"""A blind detour (``detour_fix``) is still on this long (s) after the last sweep that planned one: a
+plan given up for a sweep (the target's predicted place moved) does not stop the coast."""
 
 RULE_MIN_AGE_S = 1.0
 """A vessel's track is this old (s) before its encounter is classified (its velocity has settled)."""
@@ -97,14 +97,16 @@ class Avoidance:
         return self._range_fix
 
     @property
-    def detouring(self) -> bool:
-        """Whether the way to the target goes round a static obstacle with the target out of the
-        camera's view on it (a pier between us): guidance coasts through it (``safety.detour_coast_s``).
+    def detour_fix(self) -> RangeFix | None:
+        """Where the target should be (``TargetPlace``, seen from us) while the way round an obstacle
+        has the camera off it (a pier between us), else None: guidance coasts on it, bounded by
+        ``safety.detour_coast_s``. Its own prediction, a bearing and a range from us, is bent by our
+        detour: after 10 s round two moored hulls it pointed 100 deg off, and refused the target's box
+        when the camera saw it again.
 
-        Read from another thread (perception): one bool, replaced whole each sweep.
+        Read from another thread (perception): one reference, replaced whole each sweep.
         """
-        return self._blind_t_s is not None and self._scan_t_s is not None \
-            and self._scan_t_s - self._blind_t_s <= DETOUR_KEEP_S
+        return self._detour_fix
 
     @property
     def detour(self) -> Detour | None:
@@ -141,6 +143,7 @@ class Avoidance:
         self._detour: Detour | None = None
         self._going_round = False
         self._blind_t_s: float | None = None  # the last sweep whose detour turned the camera off the target
+        self._detour_fix: RangeFix | None = None
 
     # ------------------------------------------------------------------ the public step
     def update(
@@ -154,7 +157,7 @@ class Avoidance:
             self._process(scan, nav, x_m, y_m, desired, target)
         elif scan is None:
             self._last, self._tracks, self._nearest_m, self._rule = None, (), None, None
-            self._range_fix = None
+            self._range_fix = self._detour_fix = None
         res = self._last
         if desired is None:
             dec = AvoidanceDecision(t_s, None, False, False, self._rule, self._nearest_m, None,
@@ -163,8 +166,9 @@ class Avoidance:
             dec = AvoidanceDecision(t_s, desired, False, False, self._rule, self._nearest_m,
                                     desired.psi_rad, self._tracks, None)
         else:
+            way = () if self._detour is None else tuple(map(tuple, self._detour.path_xy[::2].tolist()))
             dec = AvoidanceDecision(t_s, Setpoint(res.psi_rad, res.u_m_s), True, res.blocked, self._rule,
-                                    self._nearest_m, res.psi_rad, self._tracks, res.reason)
+                                    self._nearest_m, res.psi_rad, self._tracks, res.reason, way)
         self._note(dec)
         return dec
 
@@ -266,7 +270,7 @@ class Avoidance:
         self._rule = next((r for r in _RULE_ORDER if r in rules), None)
         self._nearest_m = _nearest(cl, scan, s.own_radius_m)
         if desired is None:
-            self._last, self._detour = None, None
+            self._last, self._detour, self._detour_fix = None, None, None
             return
         target_xy = pts_w[parts[cl.label]] if j_target is not None else np.zeros((0, 2))
         target_v = target_tr.v if target_tr is not None and target_tr.confirmed else (0.0, 0.0)
@@ -274,13 +278,18 @@ class Avoidance:
         bearing_w = wrap_angle(psi + target.bearing_rad) if target is not None else None
         static_xy = pts_w[keep]
         goal = self._goal(target, psi, x_m, y_m, scan.t_s)
-        # a barrier is a pier or a quay: twice the largest vessel (hulls moored either side of a gap the
-        # target passes through make one cluster with it, as long as a vessel and a half)
+        # the detour starts for a barrier in the straight way, a pier or a quay: twice the largest vessel
+        # (hulls moored either side of a gap the target passes through make one cluster with it, as
+        # long as a vessel and a half); or, once the law has held the boat still for wait_s, for any
+        # return there (it waits in front of a buoy with the target in view, and the target runs away)
         barrier = (cl.radius_m > BARRIER_RADIUS_FACTOR * s.vessel_max_radius_m)[cl.label] & keep \
             if cl.n else np.zeros(0, bool)
-        # the planner sees the target's returns too: a hull it passes close by can share its cluster
+        stalled = self._waited_s >= s.wait_s
+        # the planner routes round every return of this sweep: the target's own (a hull it passes
+        # close by can share its cluster) and the vessels' (a moored hull's track, its visible centroid
+        # sliding as we go round it, can look under way); the law keeps the clearance to their motion
         self._detour = detour = self.planner.step(
-            (x_m, y_m), np.vstack((static_xy, target_xy)), pts_w[barrier], goal) if s.detour else None
+            (x_m, y_m), pts_w, static_xy if stalled else pts_w[barrier], goal) if s.detour else None
         psi_d, u_d, fov_w = desired.psi_rad, desired.u_m_s, bearing_w
         if detour is not None and bearing_w is not None:
             # guidance's speed is for the straight range; the way round is longer
@@ -296,6 +305,9 @@ class Avoidance:
         if detour is not None and bearing_w is not None and max(
                 abs(wrap_angle(bearing_w - psi)), abs(wrap_angle(bearing_w - res.psi_rad))) > s.fov_rad:
             self._blind_t_s = scan.t_s  # going round has the camera (or will have it) off the target
+        blind = self._blind_t_s is not None and scan.t_s - self._blind_t_s <= DETOUR_KEEP_S
+        self._detour_fix = RangeFix(scan.t_s, math.hypot(*goal), math.atan2(goal[1], goal[0])) \
+            if blind and goal is not None else None
         dt = 0.0 if self._waited_t_s is None else max(0.0, scan.t_s - self._waited_t_s)
         held = res.active and abs(nav.u_m_s) < STILL_M_S and desired.u_m_s > 2 * STILL_M_S
         self._waited_s = self._waited_s + dt if held else max(0.0, self._waited_s - dt)

@@ -16,6 +16,7 @@ from usvdash.pipeline.avoidance.decision import AvoidanceDecision
 from usvdash.types import LaserScan, NavState, Setpoint, wrap_angle
 
 MAX_BEAMS = 240
+MAX_DETOUR_POINTS = 40
 
 
 def scan_view(scan: LaserScan, max_beams: int = MAX_BEAMS) -> ScanView:
@@ -56,9 +57,11 @@ class AvoidanceViews:
                     vx_m_s=c * t.vx_m_s + s * t.vy_m_s, vy_m_s=-s * t.vx_m_s + c * t.vy_m_s,
                     radius_m=t.radius_m, moving=t.moving, is_target=t.is_target, rule=t.rule))
         chosen = decision.setpoint.psi_rad if decision.setpoint is not None else None
+        way = decision.detour_xy_m[:: max(1, math.ceil(len(decision.detour_xy_m) / MAX_DETOUR_POINTS))]
+        detour = [(round(c * x + s * y, 2), round(-s * x + c * y, 2)) for x, y in way]
         return AvoidanceView(
             active=decision.active, blocked=decision.blocked, rule=decision.rule,
             nearest_m=decision.nearest_m, clearance_m=self.clearance_m,
             desired_rel_rad=None if desired is None else wrap_angle(desired.psi_rad - nav.psi_rad),
             chosen_rel_rad=None if chosen is None else wrap_angle(chosen - nav.psi_rad),
-            tracks=tracks, scan=sv)
+            tracks=tracks, scan=sv, detour_m=detour)

@@ -164,19 +164,27 @@ def test_rule10_range_sensor_track_drives_within_range_follow_s() -> None:
 
 
 @pytest.mark.parametrize(
-    ("lost_for_s", "range_tracked", "range_follow_s"),
-    [(15.01, True, 15.0), (math.nan, True, 15.0), (9.0, False, 15.0), (9.0, True, 0.0), (2.5, True, 2.0)],
+    ("lost_for_s", "flag", "limit_s", "why"),
+    [(15.01, "range_tracked", 15.0, "range-sensor limit"), (math.nan, "range_tracked", 15.0, "range-sensor limit"),
+     (9.0, None, 15.0, "coast limit"), (9.0, "range_tracked", 0.0, "range-sensor limit"),
+     (2.5, "range_tracked", 2.0, "range-sensor limit"),
+     (10.01, "detouring", 10.0, "detour limit"), (math.nan, "detouring", 10.0, "detour limit"),
+     (7.0, "detouring", 0.0, "detour limit")],
 )
-def test_rule7_range_sensor_track_is_bounded(lost_for_s: float, range_tracked: bool, range_follow_s: float) -> None:
-    h = health(verdict="lost", lost_for_s=lost_for_s, confirmed_frames=0, range_tracked=range_tracked)
-    d = gate(driving(health=h, range_follow_s=range_follow_s), LIMITS)
+def test_rule7_the_range_sensor_and_a_blind_detour_are_bounded(
+    lost_for_s: float, flag: str | None, limit_s: float, why: str
+) -> None:
+    """Past its own limit (0: never) neither the LiDAR's track nor a blind detour keeps the boat going."""
+    h = health(verdict="lost", lost_for_s=lost_for_s, confirmed_frames=0, **({flag: True} if flag else {}))
+    d = gate(driving(health=h, range_follow_s=limit_s, detour_coast_s=limit_s), LIMITS)
     assert d.thrust == ZERO and d.mode == "hold" and d.hold
-    assert ("range-sensor limit" if range_tracked else "coast limit") in d.reason
+    assert why in d.reason
 
 
-def test_rule8_a_latched_hold_is_not_left_on_the_range_sensor() -> None:
-    h = health(verdict="lost", lost_for_s=3.0, confirmed_frames=0, range_tracked=True)
-    d = gate(driving(health=h, holding=True, range_follow_s=15.0), LIMITS)
+@pytest.mark.parametrize("flag", ["range_tracked", "detouring"])
+def test_rule8_a_latched_hold_is_not_left_on_the_range_sensor_or_a_detour(flag: str) -> None:
+    h = health(verdict="lost", lost_for_s=3.0, confirmed_frames=0, **{flag: True})
+    d = gate(driving(health=h, holding=True, range_follow_s=15.0, detour_coast_s=10.0), LIMITS)
     assert d.thrust == ZERO and d.mode == "hold"
 
 
@@ -189,22 +197,6 @@ def test_rule9_a_blind_detour_coasts_within_detour_coast_s() -> None:
     # the range sensor on the target too: its rule, the longer one, is the one shown
     ranged = dataclasses.replace(h, range_tracked=True)
     assert gate(driving(health=ranged, detour_coast_s=10.0, range_follow_s=15.0), LIMITS).mode == "range"
-
-
-@pytest.mark.parametrize(
-    ("lost_for_s", "detouring", "detour_coast_s"),
-    [(10.01, True, 10.0), (math.nan, True, 10.0), (7.0, False, 10.0), (7.0, True, 0.0)],
-)
-def test_rule7_a_blind_detour_is_bounded(lost_for_s: float, detouring: bool, detour_coast_s: float) -> None:
-    h = health(verdict="lost", lost_for_s=lost_for_s, confirmed_frames=0, detouring=detouring)
-    d = gate(driving(health=h, detour_coast_s=detour_coast_s), LIMITS)
-    assert d.thrust == ZERO and d.mode == "hold" and d.hold
-    assert ("detour limit" if detouring else "coast limit") in d.reason
-
-
-def test_rule8_a_latched_hold_is_not_left_on_a_detour() -> None:
-    h = health(verdict="lost", lost_for_s=3.0, confirmed_frames=0, detouring=True)
-    assert gate(driving(health=h, holding=True, detour_coast_s=10.0), LIMITS).mode == "hold"
 
 
 def test_rule11_no_auto_thrust_gives_zero() -> None:

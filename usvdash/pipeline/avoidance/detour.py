@@ -1,14 +1,16 @@
-"""The detour: a path round the static returns to the target, when they stand in the straight way.
+"""The detour: a planned way round what stands between us and the target (docs/avoidance.md).
 
 The velocity-obstacle law (``law``) looks ``horizon_s`` ahead along straight candidates: with a
 pier between us and the target it finds no way forward that keeps the target in view, and waits
-in the corner the pier makes. Here the static returns (the target's own and the vessels' removed)
-go on a grid (``cell_m``) round us and the target; each cell costs by its distance to the nearest
-return (``cv2.distanceTransform``): ``blocked_cost`` inside ``reach_m`` (our radius plus the
-clearance), rising from 1 over the margin beyond it. Dijkstra (``scipy.sparse.csgraph``) from our
-cell gives the cheapest path to the cells within ``goal_radius_m`` of the target, and the
-follow heading becomes the bearing of the path ``lookahead_m`` along. Unseen space counts as free
-(a route behind the pier is tried, and given up as the scan shows it closed).
+in the corner the pier makes; in front of a buoy or two moored hulls it can stall with the target
+in view while the target runs away. Here every return of the sweep goes on a grid (``cell_m``)
+round us and the target; each cell costs by its distance to the nearest return
+(``cv2.distanceTransform``): ``blocked_cost`` inside ``reach_m`` (our radius plus the clearance),
+rising from 1 over the margin beyond it. Dijkstra (``scipy.sparse.csgraph``) from our cell gives
+the cheapest path to the cells within ``goal_radius_m`` of the target, and the follow heading
+becomes the bearing of the path ``lookahead_m`` along. Unseen space counts as free (a route behind
+the pier is tried, and given up as the scan shows it closed). ``DetourPlanner`` keeps the way from
+sweep to sweep; ``TargetPlace`` says where the target is while no sensor sees it.
 
 The law still keeps the clearance: the detour only changes where it is asked to go.
 """

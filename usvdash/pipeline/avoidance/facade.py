@@ -2,12 +2,14 @@
 
 Per scan: segment (``segment``), pick the target's cluster (``association``), track clusters in
 the world frame (``tracks``; the position fix when the navigation has one, else odometry dead
-reckoned from heading and surge), give each moving vessel its COLREG rule (``colreg``), then let
-the velocity-obstacle law choose (``law``). The target's own track is also given back to guidance
+reckoned from heading and surge), give each moving vessel its COLREG rule (``colreg``), plan a way
+round a pier, or round whatever the law has stalled behind (``detour``), then let the
+velocity-obstacle law choose (``law``). The target's own track is also given back to guidance
 (``target_range_fix``): while a detour has turned the camera off the target, the range sensor keeps
-following the same boat. Between scans the last choice holds; a hold from
-guidance (None) stays a hold. ``events`` logs when avoiding starts and stops, and each rule change
-(the supervisor's log takes only its own events; the live loop shows both).
+following the same boat; where nothing sees it, ``detour_fix`` says where it should be. Between
+scans the last choice holds; a hold from guidance (None) stays a hold. ``events`` logs when
+avoiding starts and stops, each detour and each rule change (the supervisor's log takes only its
+own events; the live loop shows both).
 """
 
 from __future__ import annotations

@@ -22,10 +22,11 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
+
+from usvdash.pipeline.avoidance.tracks import cv_filter, cv_predict
 
 
 @dataclass(frozen=True)
@@ -168,8 +169,9 @@ def _grid_graph(cost: np.ndarray, rows: int, cols: int, cell_m: float) -> csr_ma
 
 
 class TargetPlace:
-    """Where the followed boat is in the tracks' frame: a constant-velocity Kalman filter (filterpy)
-    on its camera and range fixes, predicted for at most ``predict_s`` after the last one.
+    """Where the followed boat is in the tracks' frame: the obstacle tracker's constant-velocity
+    Kalman filter (``tracks.cv_filter``) on its camera and range fixes, predicted for at most
+    ``predict_s`` after the last one.
 
     Guidance's own prediction is a bearing and a range from us, and our own detour bends it (it
     drifted 40 deg in 3 s round the pier); the LiDAR track's velocity is no better (a hull the
@@ -190,26 +192,13 @@ class TargetPlace:
         self._t_s = 0.0
         self._fix_t_s = 0.0
 
-    def _predict(self, t_s: float) -> None:
-        assert self._kf is not None
-        dt = t_s - self._t_s
-        if dt > 0:
-            self._kf.F = np.array([[1.0, dt, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, dt], [0, 0, 0, 1.0]])
-            self._kf.Q = Q_discrete_white_noise(dim=2, dt=dt, var=self.accel_sigma_m_s2**2, block_size=2)
-            self._kf.predict()
-            self._t_s = t_s
-
     def fix(self, t_s: float, x_m: float, y_m: float) -> None:
         """A fix of the target at ``(x, y)`` (the tracks' frame) at ``t_s``."""
         if self._kf is None or t_s - self._fix_t_s > self.predict_s:
-            kf = KalmanFilter(dim_x=4, dim_z=2)
-            kf.x = np.array([[x_m], [0.0], [y_m], [0.0]])
-            kf.H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
-            kf.R = np.eye(2) * self.fix_sigma_m**2
-            kf.P = np.diag([self.fix_sigma_m**2, self.speed_sigma_m_s**2] * 2)
-            self._kf, self._t_s = kf, t_s
+            self._kf, self._t_s = cv_filter((x_m, y_m), self.fix_sigma_m, self.speed_sigma_m_s), t_s
         else:
-            self._predict(t_s)
+            cv_predict(self._kf, t_s - self._t_s, self.accel_sigma_m_s2)
+            self._t_s = max(self._t_s, t_s)
             self._kf.update(np.array([[x_m], [y_m]]))
         self._fix_t_s = t_s
 

@@ -111,11 +111,6 @@ class Avoidance:
         return self._detour_fix
 
     @property
-    def detour(self) -> Detour | None:
-        """The newest sweep's detour (None: the straight way is open)."""
-        return self._detour
-
-    @property
     def own_xy_m(self) -> tuple[float, float] | None:
         """The USV's position in the tracks' frame at the last update (None before the first)."""
         return self._own_xy_m
@@ -143,6 +138,7 @@ class Avoidance:
         self._waited_s = 0.0
         self._waited_t_s: float | None = None
         self._detour: Detour | None = None
+        self._detour_way: tuple[tuple[float, float], ...] = ()  # the detour's path for the decision, per sweep
         self._going_round = False
         self._blind_t_s: float | None = None  # the last sweep whose detour turned the camera off the target
         self._detour_fix: RangeFix | None = None
@@ -168,9 +164,8 @@ class Avoidance:
             dec = AvoidanceDecision(t_s, desired, False, False, self._rule, self._nearest_m,
                                     desired.psi_rad, self._tracks, None)
         else:
-            way = () if self._detour is None else tuple(map(tuple, self._detour.path_xy[::2].tolist()))
             dec = AvoidanceDecision(t_s, Setpoint(res.psi_rad, res.u_m_s), True, res.blocked, self._rule,
-                                    self._nearest_m, res.psi_rad, self._tracks, res.reason, way)
+                                    self._nearest_m, res.psi_rad, self._tracks, res.reason, self._detour_way)
         self._note(dec)
         return dec
 
@@ -272,7 +267,7 @@ class Avoidance:
         self._rule = next((r for r in _RULE_ORDER if r in rules), None)
         self._nearest_m = _nearest(cl, scan, s.own_radius_m)
         if desired is None:
-            self._last, self._detour, self._detour_fix = None, None, None
+            self._last, self._detour, self._detour_fix, self._detour_way = None, None, None, ()
             return
         target_xy = pts_w[parts[cl.label]] if j_target is not None else np.zeros((0, 2))
         target_v = target_tr.v if target_tr is not None and target_tr.confirmed else (0.0, 0.0)
@@ -292,6 +287,7 @@ class Avoidance:
         # sliding as we go round it, can look under way); the law keeps the clearance to their motion
         self._detour = detour = self.planner.step(
             (x_m, y_m), pts_w, static_xy if stalled else pts_w[barrier], goal) if s.detour else None
+        self._detour_way = () if detour is None else tuple((x, y) for x, y in detour.path_xy[::2].tolist())
         psi_d, u_d, fov_w = desired.psi_rad, desired.u_m_s, bearing_w
         if detour is not None and bearing_w is not None:
             # guidance's speed is for the straight range; the way round is longer

@@ -26,6 +26,25 @@ VESSEL_MIN_RADIUS_M = 0.15
 _H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
 
 
+def cv_filter(xy: tuple[float, float], meas_sigma_m: float, speed_sigma_m_s: float) -> KalmanFilter:
+    """A constant-velocity filter ``[x, vx, y, vy]`` started at ``xy``, at rest within ``speed_sigma_m_s``."""
+    kf = KalmanFilter(dim_x=4, dim_z=2)
+    kf.x = np.array([[xy[0]], [0.0], [xy[1]], [0.0]])
+    kf.H = _H.copy()
+    kf.R = np.eye(2) * meas_sigma_m**2
+    kf.P = np.diag([meas_sigma_m**2, speed_sigma_m_s**2] * 2)
+    return kf
+
+
+def cv_predict(kf: KalmanFilter, dt_s: float, accel_sigma_m_s2: float) -> None:
+    """``kf`` (from ``cv_filter``) moved on ``dt_s`` seconds (white-noise acceleration)."""
+    if dt_s <= 0:
+        return
+    kf.F = np.array([[1.0, dt_s, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, dt_s], [0, 0, 0, 1.0]])
+    kf.Q = Q_discrete_white_noise(dim=2, dt=dt_s, var=accel_sigma_m_s2**2, block_size=2)
+    kf.predict()
+
+
 @dataclass(frozen=True)
 class TrackerParams:
     gate_chi2: float = 9.21
@@ -156,20 +175,11 @@ class ObstacleTracker:
         self.tracks = alive
 
     def _predict(self, tr: Track, dt: float) -> None:
-        if dt <= 0:
-            return
-        kf = tr.kf
-        kf.F = np.array([[1.0, dt, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, dt], [0, 0, 0, 1.0]])
-        kf.Q = Q_discrete_white_noise(dim=2, dt=dt, var=self.params.accel_sigma_m_s2**2, block_size=2)
-        kf.predict()
+        cv_predict(tr.kf, dt, self.params.accel_sigma_m_s2)
 
     def _birth(self, xy: np.ndarray, radius_m: float, cluster: int, t_s: float) -> Track:
-        kf = KalmanFilter(dim_x=4, dim_z=2)
-        kf.x = np.array([[xy[0]], [0.0], [xy[1]], [0.0]])
-        kf.H = _H.copy()
-        kf.R = np.eye(2) * self.params.meas_sigma_m**2
-        v0 = self.params.init_speed_sigma_m_s**2
-        kf.P = np.diag([self.params.meas_sigma_m**2, v0, self.params.meas_sigma_m**2, v0])
+        p = self.params
+        kf = cv_filter((float(xy[0]), float(xy[1])), p.meas_sigma_m, p.init_speed_sigma_m_s)
         tr = Track(self._next_id, kf, radius_m, cluster=cluster, born_t_s=t_s)
         self._next_id += 1
         if self.params.birth_hits <= 1:

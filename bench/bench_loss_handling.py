@@ -9,7 +9,8 @@ the box is on it (IoU > 0.5) / such frames; ``hidden_caught`` = hidden frames de
 frames; ``reacquire_s`` = per hidden stretch, the time from the target's return to the first frame
 with IoU > 0.5 (median over stretches; ``never`` counted apart). The loss detector is the tracker's
 own (``tracker.loss``) when it has one, else the shared ``LossDetector``. ``--scores`` saves every
-frame's (tracker, score, IoU, visible) for the score calibration (bench/fit_calibration.py).
+frame's (tracker, sequence index, score, IoU, visible) but the first, in frame order, for the score
+calibration (bench/fit_calibration.py).
 """
 
 from __future__ import annotations
@@ -90,17 +91,17 @@ def main() -> None:
     args = ap.parse_args()
     seqs = load_dataset(args.dataset).sequences
     out: dict[str, object] = {}
-    rows: list[tuple[str, float, float, bool]] = []
+    rows: list[tuple[str, int, float, float, bool]] = []
     for spec in args.trackers.split(","):
         runs = [run(spec, s) for s in seqs]
         out[spec] = summarise(runs, args.fps)
-        for r in runs:
-            rows += [(spec, float(s), float(v), bool(b)) for s, v, b in zip(r["score"][1:], r["iou"][1:],
-                                                                           r["visible"][1:], strict=True)]
+        for k, r in enumerate(runs):
+            rows += [(spec, k, float(s), float(v), bool(b)) for s, v, b in zip(r["score"][1:], r["iou"][1:],
+                                                                              r["visible"][1:], strict=True)]
     if args.scores:
-        names = np.array([r[0] for r in rows])
-        np.savez(args.scores, tracker=names, score=np.array([r[1] for r in rows]),
-                 iou=np.array([r[2] for r in rows]), visible=np.array([r[3] for r in rows]))
+        columns = list(zip(*rows, strict=True))
+        np.savez(args.scores, tracker=np.array(columns[0]), sequence=np.array(columns[1]),
+                 score=np.array(columns[2]), iou=np.array(columns[3]), visible=np.array(columns[4]))
     print(json.dumps(out, indent=2))
 
 

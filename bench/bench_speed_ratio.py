@@ -47,7 +47,8 @@ def one_repeat(specs: list[str], frames: list[np.ndarray], box: Box) -> dict[str
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trackers", nargs="+", default=["lightfc", "lightfc@graph=w8a8", "nanotrack3"],
+    ap.add_argument("--trackers", nargs="+",
+                    default=["lightfc", "lightfc@graph=w8a8", "lightfc@threads=2", "nanotrack3"],
                     help="tracker specs (name@key=value,...), space-separated")
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--repeat", type=int, default=3)

@@ -4,8 +4,10 @@
     python3 bench/bench_loss_handling.py SYNTH_OCC --trackers nanotrack3,nanotrack,vittrack,lightfc --scores s.npz
     python3 bench/fit_calibration.py s.npz          # prints TABLES = {...} to paste, and each table's ECE
 
-The scores must be the raw ones (run with the tables empty, or read ``raw_score``). A frame is a
-hit when IoU > 0.5 (hidden frames: misses). Per tracker: isotonic regression (``isotonic_fit``).
+The scores must be the raw ones (the bench's trackers are not wrapped). A frame is a hit when
+IoU > 0.5 (hidden frames: misses). Per tracker: each sequence's raw scores become relative scores
+(``relative_scores``), then isotonic regression (``isotonic_fit``). Give more npz files to see
+each table's ECE on them too (held-out sets); the first one is fitted.
 """
 
 from __future__ import annotations
@@ -17,25 +19,38 @@ from pathlib import Path
 import numpy as np
 
 from usvdash.bench.reliability import table
-from usvdash.pipeline.trackers.calibration import apply, isotonic_fit
+from usvdash.pipeline.trackers.calibration import apply, isotonic_fit, relative_scores
+
+
+def features(data: dict[str, np.ndarray], name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(raw scores, relative scores, hits) of tracker ``name``, sequence by sequence."""
+    sel = data["tracker"] == name
+    raw, seq, hits = data["score"][sel], data["sequence"][sel], data["iou"][sel] > 0.5
+    rel = np.empty_like(raw)
+    for k in np.unique(seq):
+        rel[seq == k] = relative_scores(raw[seq == k])
+    return raw, rel, hits
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scores", type=Path)
+    ap.add_argument("scores", type=Path, nargs="+", help="bench_loss_handling.py --scores files; the first is fitted")
     args = ap.parse_args()
-    data = np.load(args.scores)
-    tables, report = {}, {}
-    for name in sorted(set(data["tracker"].tolist())):
-        sel = data["tracker"] == name
-        raw, hits = data["score"][sel], data["iou"][sel] > 0.5
+    sets = [dict(np.load(path)) for path in args.scores]
+    tables: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {}
+    report: dict[str, dict[str, dict[str, object]]] = {}
+    for name in sorted(set(sets[0]["tracker"].tolist())):
+        raw, rel, hits = features(sets[0], name)
         if np.all(raw < 0):
             continue
-        knots = isotonic_fit(raw, hits)
+        knots = isotonic_fit(rel, hits)
         tables[name.split("@reacquire")[0]] = knots
-        cal = np.array([apply(knots, s) for s in raw])
-        report[name] = {"ece_raw": table(np.clip(raw, 0, 1), hits)["ece"], "ece_calibrated": table(cal, hits)["ece"],
-                        "frames": int(sel.sum())}
+        report[name] = {}
+        for path, data in zip(args.scores, sets, strict=True):
+            raw, rel, hits = features(data, name)
+            cal = np.array([apply(knots, s) for s in rel])
+            report[name][path.name] = {"ece_raw": table(np.clip(raw, 0, 1), hits)["ece"],
+                                       "ece_calibrated": table(cal, hits)["ece"], "frames": int(len(raw))}
     print("TABLES: dict[str, Table] = {")
     for name, (xs, ps) in tables.items():
         print(f'    "{name}": (\n        {xs},\n        {ps},\n    ),')

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from tests.unit.avoidance_world import Boat, Circle, Wall, World
@@ -139,6 +139,8 @@ def test_a_target_coming_at_us_is_avoided_with_the_clearance() -> None:
     st.lists(st.tuples(st.floats(-12, 12), st.floats(-12, 12), st.floats(0.2, 2.0)), min_size=1, max_size=6),
     st.floats(-math.pi, math.pi), st.floats(0.0, 2.0), st.floats(0.0, 2.0),
 )
+# found here: standing 1.88 m (hull) from a small buoy, thinning had dropped its nearest return
+@example(bodies=[(1.875, 2.3125, 0.25)], psi_d=0.0, u_d=0.0, u0=0.0)
 def test_the_chosen_candidate_never_breaches_the_clearance(
     bodies: list[tuple[float, float, float]], psi_d: float, u_d: float, u0: float,
 ) -> None:

@@ -1,13 +1,27 @@
-"""Score calibration: the isotonic fit, the tables' shape, and the wrapper make_tracker applies."""
+"""Score calibration: the isotonic fit, the tables' shape, the track's reference score, and the wrapper
+on real frames."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from usvdash.pipeline.trackers import make_tracker
 from usvdash.pipeline.trackers.base import NO_SCORE
-from usvdash.pipeline.trackers.calibration import TABLES, Calibrated, apply, calibrated, isotonic_fit
+from usvdash.pipeline.trackers.calibration import (
+    REFERENCE_FRAMES,
+    TABLES,
+    Calibrated,
+    ScoreReference,
+    apply,
+    calibrated,
+    isotonic_fit,
+    relative_scores,
+)
+from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames
+from usvdash.types import Box
 
 
 def test_isotonic_fit_is_monotone_and_matches_hit_rates() -> None:
@@ -30,6 +44,46 @@ def test_tables_are_monotone_probabilities(name: str) -> None:
 
 def test_no_score_stays_no_score() -> None:
     assert apply(TABLES["nanotrack3"], NO_SCORE) == NO_SCORE
+    assert ScoreReference().relative(NO_SCORE) == NO_SCORE
+
+
+def test_the_reference_is_the_median_of_the_first_frames_only() -> None:
+    raw = np.concatenate([np.full(REFERENCE_FRAMES, 0.4), [0.2, 0.1, 0.8, 0.4]])
+    rel = relative_scores(raw)
+    assert np.allclose(rel[:REFERENCE_FRAMES], 1.0)
+    assert rel[REFERENCE_FRAMES:] == pytest.approx([0.5, 0.25, 2.0, 1.0])  # the later ones do not move it
+    reference = ScoreReference(frames=3)
+    assert [reference.relative(v) for v in (0.9, 0.3, 0.6)] == pytest.approx([1.0, 0.3 / 0.6, 1.0])
+    assert reference.relative(5.0) == 2.0 and reference.reference == pytest.approx(0.6)  # clipped at 2
+
+
+@pytest.mark.models
+def test_a_low_raw_peak_on_real_water_reads_as_on_target_and_a_hidden_target_as_lost(sequences_dir: Path) -> None:
+    """LightFC's raw peak on this real sequence is below the synthetic data's; the calibrated score
+    still says "on the target" while it is, drops when the target is painted over, and starts again
+    from a new reference on a new init."""
+    paths, gt = load_otb(sequences_dir / "wakeboard4")
+    frames = list(read_frames(paths[:60]))
+    tracker = calibrated("lightfc", make_tracker("lightfc"))
+    assert isinstance(tracker, Calibrated)
+    tracker.init(frames[0], Box(*gt[0]))
+    seen, raw = [], []
+    for frame in frames[1:40]:
+        seen.append(tracker.update(frame).score)
+        raw.append(tracker.raw_score)
+    hidden = []
+    for frame, truth in zip(frames[40:50], gt[40:50], strict=True):
+        x, y, w, h = (int(v) for v in truth)
+        frame = frame.copy()
+        frame[max(y - h, 0): y + 2 * h, max(x - w, 0): x + 2 * w] = frame[:20].reshape(-1, 3).mean(axis=0)
+        hidden.append(tracker.update(frame).score)
+    old_table = ((0.2639, 0.5739, 0.7118, 0.798, 0.8423, 0.8534, 0.9478),  # the raw score's, fitted before
+                 (0.0, 0.0333, 0.1429, 0.2622, 0.3056, 0.4286, 1.0))
+    assert np.median([apply(old_table, r) for r in raw]) < 0.5  # the raw score's table called it doubtful
+    assert np.median(seen) > 0.8, seen
+    assert np.median(hidden) < 0.3, hidden
+    tracker.init(frames[50], Box(*gt[50]))
+    assert tracker.update(frames[51]).score > 0.8
 
 
 @pytest.mark.models

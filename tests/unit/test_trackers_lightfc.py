@@ -1,5 +1,5 @@
 """LightFC on real frames: it follows the boat, its score drops when the target is hidden, and the
-float32 rewrite of the W8A8 tracking graph decodes to the same boxes on real crops."""
+lookup-table rewrite of the W8A8 tracking graph gives the published graph's outputs on real crops."""
 
 from __future__ import annotations
 
@@ -50,25 +50,37 @@ def test_score_drops_when_the_target_is_painted_over(wakeboard7: tuple[list[np.n
     assert np.median(hidden) < 0.5 * np.median(seen), (seen, hidden)
 
 
-@pytest.mark.parametrize("graph", ["fused", "float32"])
-def test_rewritten_graphs_decode_like_the_published_one(graph: str, sequences_dir: Path) -> None:
-    """Neither rewrite is bit-exact: the fused graph rounds once where the published one rounds
-    twice (max |d score| ~0.02), the float32 one drops activation rounding (~0.03-0.07); so the
-    check is on what the tracker uses, the decoded box, and on the maps' mean difference."""
-    w8a8, f32 = make_tracker("lightfc", graph="w8a8"), make_tracker("lightfc", graph=graph)
-    assert isinstance(w8a8, LightFc) and isinstance(f32, LightFc)
-    for name in ("boat1", "wakeboard4", "Crossing"):
+def test_lookup_graph_gives_the_published_outputs_on_real_crops(sequences_dir: Path) -> None:
+    """The default graph's score, size and offset maps equal the published W8A8 graph's to 1e-3
+    (in fact to the bit) on search crops of real frames, the target moved off-centre included."""
+    published, lookup = make_tracker("lightfc", graph="w8a8"), make_tracker("lightfc", graph="lut")
+    assert isinstance(published, LightFc) and isinstance(lookup, LightFc)
+    compared = 0
+    for name in ("boat1", "wakeboard4", "wakeboard7", "Crossing"):
         paths, gt = load_otb(sequences_dir / name)
-        frames = list(read_frames([paths[0], paths[5]]))
-        for tracker in (w8a8, f32):
+        frames = list(read_frames([paths[0], paths[10], paths[30]]))
+        for tracker in (published, lookup):
             tracker.init(frames[0], Box(*gt[0]))
-        a, b = w8a8.update(frames[1]), f32.update(frames[1])
-        assert a.box is not None and b.box is not None
-        assert a.box.iou(b.box) > 0.85, (name, a.box, b.box)
-        assert abs(a.score - b.score) < 0.08
-        maps_a, maps_b = w8a8.last_maps, f32.last_maps
-        assert maps_a is not None and maps_b is not None
-        assert float(np.abs(maps_a[0] - maps_b[0]).mean()) < 0.01
+        for frame in frames[1:]:
+            published.update(frame)
+            lookup.update(frame)
+            assert published.last_maps is not None and lookup.last_maps is not None
+            for a, b in zip(published.last_maps, lookup.last_maps, strict=True):
+                assert a.shape == b.shape and float(np.abs(a - b).max()) <= 1e-3
+            compared += 1
+    assert compared == 8
+
+
+def test_lookup_rewrite_replaces_every_conv_activation_chain() -> None:
+    from usvdash.pipeline.trackers.lightfc import TRACKING
+    from usvdash.pipeline.trackers.lightfc_graph import LOOKUP_CHAINS, lookup_activations
+    from usvdash.pipeline.trackers.models import model_path
+
+    model, replaced = lookup_activations(str(model_path(TRACKING)))
+    ops = [n.op_type for n in model.graph.node]
+    assert replaced == LOOKUP_CHAINS == ops.count("QLinearLeakyRelu")
+    assert all(n.attribute[0].f == 0.0 for n in model.graph.node if n.op_type == "QLinearLeakyRelu")
+    assert ops.count("Clip") + ops.count("Relu") == 44 - LOOKUP_CHAINS  # those not between a conv and a quantise
 
 
 def test_crop_is_one_warp_with_pixel_centre_mapping() -> None:
@@ -83,7 +95,7 @@ def test_crop_is_one_warp_with_pixel_centre_mapping() -> None:
 
 
 def test_bad_params_name_the_field() -> None:
-    with pytest.raises(ConfigError, match="graph must be 'fused', 'w8a8' or 'float32'"):
+    with pytest.raises(ConfigError, match="graph must be one of 'lut', 'w8a8', got 'int4'"):
         make_tracker("lightfc", graph="int4")
     with pytest.raises(ConfigError, match="template_size/search_size are fixed"):
         make_tracker("lightfc", search_size=320)

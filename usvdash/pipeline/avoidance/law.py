@@ -287,14 +287,17 @@ def static_distances(pts: np.ndarray, segs: list[Segment], near_m: float) -> tup
 
 
 def thin(points: np.ndarray, cell_m: float) -> np.ndarray:
-    """One point per ``cell_m`` square (the first): a wall sampled every few centimetres costs
-    no more than one every ``cell_m``, and the clearance it gives changes by at most
-    ``sqrt(c^2 + cell^2 / 2) - c`` (1 cm at c = 2.85 m, cell = 0.4 m)."""
+    """One point per ``cell_m`` square, the one nearest us (points are relative to our position):
+    a wall sampled every few centimetres costs no more than one every ``cell_m``; the clearance
+    where we are is unchanged, and along a path it is over-stated by less than the cell's diagonal.
+    (The first point per cell instead could drop a small buoy's nearest return and let a boat
+    already inside the clearance stand as if clear.)"""
     if points.shape[0] == 0:
         return points
-    keys = np.floor(points / cell_m).astype(np.int64)
+    nearest_first = np.argsort(np.hypot(points[:, 0], points[:, 1]), kind="stable")
+    keys = np.floor(points[nearest_first] / cell_m).astype(np.int64)
     _, first = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
-    return points[np.sort(first)]
+    return points[np.sort(nearest_first[first])]
 
 
 def _on_port_side(ves: Vessel, psi_0: float) -> bool:

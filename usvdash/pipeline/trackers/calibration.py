@@ -1,15 +1,20 @@
-"""One meaning of ``score``: each family's raw confidence mapped to P(IoU > 0.5) (isotonic regression).
+"""One meaning of ``score``: each family's confidence mapped to P(IoU > 0.5) (isotonic regression).
+
+What is mapped is the *relative* score: the raw score over the track's own reference, the median of
+the raw scores of its first ``REFERENCE_FRAMES`` updates (of those seen so far before then), clipped
+to [0, 2]. A tracker's raw peak depends on the scene as much as on whether it is right: LightFC's is
+lower on real water than on our renders, so tables of the raw score fitted on synthetic data said
+"probably lost" on frames it had right (ECE 0.56 on the real dev set). Against the track's own first
+second the drop on a loss is what counts, and that transfers (docs/trackers.md has the figures).
+The reference assumes the operator's pick is on the target for its first second.
 
 The map is fitted offline on synthetic sequences with ground truth, hidden stretches included
 (``bench/fit_calibration.py``), by the pool-adjacent-violators algorithm: the non-decreasing step
-function ``f`` minimising ``sum_i (f(s_i) - y_i)^2`` with ``y_i = [IoU_i > 0.5]``. It is stored as
-knots (block-mean raw score, block hit rate) and applied by linear interpolation between knots,
+function ``f`` minimising ``sum_i (f(x_i) - y_i)^2`` with ``y_i = [IoU_i > 0.5]``. It is stored as
+knots (block-mean relative score, block hit rate) and applied by linear interpolation between knots,
 constant outside them. ``calibrated(name, tracker)`` wraps a tracker whose family has a table in
 ``Calibrated`` (``fusion`` does so for its members, the bench with ``name@calibrated=true``);
 trackers without a confidence keep ``NO_SCORE``. The raw score stays readable as ``raw_score``.
-``make_tracker`` does not wrap by default: on the real-water dev set the synthetic tables turned
-frames the trackers had right into false losses for the shared loss detector (nanotrack 0 -> 9.6 %,
-vittrack 0.3 -> 3.5 %, lightfc 0.2 -> 45 %), see docs/trackers.md.
 """
 
 from __future__ import annotations
@@ -23,27 +28,30 @@ from usvdash.types import Box, TrackResult
 
 Table = tuple[tuple[float, ...], tuple[float, ...]]
 
+REFERENCE_FRAMES = 30
+"""Updates after init whose raw scores make the track's reference (1 s at 30 fps)."""
+
 # Fitted on 8 synthetic sequences x 150 frames at 640 x 480 (``usvdash dataset synth --seed 14``), the
 # target painted over on frames 50-79 of each (bench/make_occlusion_set.py): 1,192 frames per tracker.
 TABLES: dict[str, Table] = {
     "lightfc": (
-        (0.2639, 0.5739, 0.7118, 0.798, 0.8423, 0.8534, 0.9478),
-        (0.0, 0.0333, 0.1429, 0.2622, 0.3056, 0.4286, 1.0),
+        (0.267, 0.6005, 0.7411, 0.8408, 0.8885, 0.8956, 0.9006, 0.9976),
+        (0.0, 0.0345, 0.1463, 0.2652, 0.2941, 0.3636, 0.8889, 1.0),
     ),
     "nanotrack": (
-        (0.6862, 0.9403, 0.9712, 0.98, 0.9898, 0.9925, 0.9931, 0.9935, 0.9938, 0.994, 0.9941, 0.9943, 0.9946),
-        (0.0, 0.0129, 0.0147, 0.2143, 0.6949, 0.7778, 0.7833, 0.8952, 0.92, 0.9388, 0.9394, 0.9753, 1.0),
+        (0.6905, 0.9465, 0.9773, 0.9856, 0.9889, 0.9968, 0.9988, 0.9992, 0.9994, 0.9997, 0.9998, 1.0, 1.0005),
+        (0.0, 0.0127, 0.0161, 0.2143, 0.5, 0.6064, 0.6552, 0.8382, 0.9, 0.9143, 0.9474, 0.9829, 1.0),
     ),
     "nanotrack3": (
-        (0.2812, 0.5506, 0.6155, 0.6898, 0.9842),
-        (0.0, 0.0244, 0.5, 0.6667, 1.0),
+        (0.2604, 0.56, 0.6263, 0.6951, 0.999),
+        (0.0, 0.0244, 0.5, 0.7143, 1.0),
     ),
     "vittrack": (
-        (0.0939, 0.4749, 0.805),
-        (0.0, 0.3333, 1.0),
+        (0.1095, 0.5539, 0.9514),
+        (0.0, 0.25, 1.0),
     ),
 }
-"""Registry name -> (raw score knots, P(IoU > 0.5) at them); written by bench/fit_calibration.py."""
+"""Registry name -> (relative score knots, P(IoU > 0.5) at them); written by bench/fit_calibration.py."""
 
 
 def isotonic_fit(scores: np.ndarray, hits: np.ndarray, *, max_knots: int = 24) -> Table:
@@ -64,11 +72,36 @@ def isotonic_fit(scores: np.ndarray, hits: np.ndarray, *, max_knots: int = 24) -
     return tuple(round(float(v), 4) for v in xs), tuple(round(float(v), 4) for v in ps)
 
 
-def apply(table: Table, raw: float) -> float:
-    """P(IoU > 0.5) for a raw score; ``NO_SCORE`` stays ``NO_SCORE``."""
-    if raw < 0:
+def apply(table: Table, relative: float) -> float:
+    """P(IoU > 0.5) for a relative score; ``NO_SCORE`` stays ``NO_SCORE``."""
+    if relative < 0:
         return NO_SCORE
-    return float(np.interp(raw, table[0], table[1]))
+    return float(np.interp(relative, table[0], table[1]))
+
+
+class ScoreReference:
+    """The track's reference score and the relative score of each update (module docstring)."""
+
+    def __init__(self, frames: int = REFERENCE_FRAMES) -> None:
+        self.frames = frames
+        self._first: list[float] = []
+        self.reference = float("nan")
+
+    def relative(self, raw: float) -> float:
+        """``raw`` over the reference (taking ``raw`` into it while it is still being formed), in [0, 2];
+        ``NO_SCORE`` for a tracker without a confidence."""
+        if raw < 0:
+            return NO_SCORE
+        if len(self._first) < self.frames:
+            self._first.append(raw)
+            self.reference = float(np.median(self._first))
+        return min(max(raw / max(self.reference, 1e-6), 0.0), 2.0)
+
+
+def relative_scores(raw: np.ndarray) -> np.ndarray:
+    """The relative scores of one track's raw scores in update order (for fitting and checks)."""
+    reference = ScoreReference()
+    return np.array([reference.relative(float(v)) for v in raw])
 
 
 class Calibrated:
@@ -78,14 +111,16 @@ class Calibrated:
         self.tracker = tracker
         self.table = table
         self.raw_score = NO_SCORE
+        self._reference = ScoreReference()
 
     def init(self, frame: np.ndarray, box: Box) -> None:
         self.tracker.init(frame, box)
+        self._reference = ScoreReference()
 
     def update(self, frame: np.ndarray) -> TrackResult:
         result = self.tracker.update(frame)
         self.raw_score = result.score
-        return TrackResult(result.box, apply(self.table, result.score), result.ok)
+        return TrackResult(result.box, apply(self.table, self._reference.relative(result.score)), result.ok)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.tracker, name)

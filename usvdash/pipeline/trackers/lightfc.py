@@ -3,7 +3,7 @@
 Two graphs: the template branch (``lightfc_backbone_fp32.onnx``: 1x3x128x128 -> 1x96x8x8, run once at
 init) and the tracking graph (template features + 1x3x256x256 search crop -> ``score_map`` 1x1x16x16,
 ``size_map`` 1x2x16x16, ``offset_map`` 1x2x16x16), W8A8-quantised; by default with its
-conv-activation chains fused, or rewritten in float32 (``lightfc_graph.py``). The decode follows the
+activations as byte lookups (the same outputs, faster: ``lightfc_graph.py``). The decode follows the
 deploy repository's own code:
 
 - Crops: a square of side ``ceil(sqrt(w h) * factor)`` around the box centre (factor 2 for the
@@ -41,6 +41,9 @@ _GAIN_BGR = (1.0 / (255.0 * _STD_RGB))[::-1].copy()
 _BIAS_BGR = (-_MEAN_RGB / _STD_RGB)[::-1].copy()
 
 
+_GRAPHS = ("lut", "w8a8")
+
+
 @dataclass(frozen=True)
 class LightFcParams:
     """LightFC decode settings (the deploy repository's), the graph variant and thread count."""
@@ -55,17 +58,17 @@ class LightFcParams:
     """The box is clipped to the frame minus this margin."""
     min_score: float = 0.0
     """``ok`` is False when the score map's maximum is below this."""
-    graph: Literal["fused", "w8a8", "float32"] = "fused"
-    """fused: the published W8A8 graph with its conv-activation chains folded (fastest here);
-    w8a8: the published graph as is; float32: its dequantised rewrite. The rewrites are built in
-    memory with the ``onnx`` package (lightfc_graph.py)."""
+    graph: Literal["lut", "w8a8"] = "lut"
+    """lut: the published W8A8 graph with its activations as byte lookups (the same outputs to the
+    bit, faster; built in memory with the ``onnx`` package, lightfc_graph.py); w8a8: the published
+    graph as is."""
     threads: int = 1
     """onnxruntime intra-op threads. 1 measured faster than 2 on the shared 2-core machine
     (bench/bench_speed_ratio.py); try 2 on an idle multi-core one."""
 
     def __post_init__(self) -> None:
-        if self.graph not in ("fused", "w8a8", "float32"):
-            raise ValueError(f"graph must be 'fused', 'w8a8' or 'float32', got {self.graph!r}")
+        if self.graph not in _GRAPHS:
+            raise ValueError(f"graph must be one of {', '.join(map(repr, _GRAPHS))}, got {self.graph!r}")
         if not (self.template_factor > 0 and self.search_factor > 0):
             raise ValueError(
                 f"template_factor and search_factor must be > 0, got {self.template_factor}, {self.search_factor}"
@@ -115,11 +118,10 @@ class LightFc:
         self.params = p = params
         self._backbone = session(str(model_path(BACKBONE)), p.threads)
         tracking_path = str(model_path(TRACKING))
-        if p.graph != "w8a8":
-            from usvdash.pipeline.trackers.lightfc_graph import float32_tracking_graph, fused_tracking_graph
+        if p.graph == "lut":
+            from usvdash.pipeline.trackers.lightfc_graph import lookup_tracking_graph
 
-            build = fused_tracking_graph if p.graph == "fused" else float32_tracking_graph
-            self._tracking = session(build(tracking_path), p.threads)
+            self._tracking = session(lookup_tracking_graph(tracking_path), p.threads)
         else:
             self._tracking = session(tracking_path, p.threads)
         hann = np.hanning(18)[1:-1]  # 16 points, none zero (torch.hann_window(16, periodic=False) has 0 ends)
@@ -191,5 +193,5 @@ def _clip(box: Box, shape: tuple[int, ...], margin_px: float) -> Box:
 
 
 def make_lightfc(**params: Any) -> LightFc:
-    """LightFC on onnxruntime (W8A8 tracking graph, activation-fused by default); params: LightFcParams."""
+    """LightFC on onnxruntime (W8A8 tracking graph, activations as lookups by default); params: LightFcParams."""
     return LightFc(build_params(LightFcParams, params, "lightfc"))

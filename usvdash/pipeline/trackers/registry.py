@@ -104,7 +104,8 @@ def make_tracker(name: str, **params: Any) -> Tracker:
     Returns:
         An uninitialised Tracker: call ``init(frame, box)`` first. Its ``score`` is the family's
         raw one; ``calibration.calibrated(name, tracker)`` maps it to P(IoU > 0.5) (not by default:
-        the synthetic tables raise false losses on real water, docs/trackers.md).
+        read by the loss detector, the calibrated scores still call 7-9 % of real on-target
+        frames lost for nanotrack and lightfc, docs/trackers.md).
     Raises:
         UnknownNameError listing the names; ConfigError naming unknown params (or a plug-in
         that cannot be imported);

@@ -6,7 +6,7 @@ actuator; only the tracker is wrapped where a fault must be injected at its edge
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -22,11 +22,15 @@ from usvdash.types import Box, TrackResult, wrap_angle
 OP = "operator"
 
 
-def _sim_loop(**overrides: Any) -> tuple[LiveLoop, Any]:
+def _sim_loop(*, tracker: str = "oracle", reaim: bool = True, **overrides: Any) -> tuple[LiveLoop, Any]:
+    """The live loop on the simulator; ``tracker`` other than the oracle runs on rendered frames;
+    ``reaim=False`` keeps the tracker where it is while lost (to test the other safeguards alone)."""
     settings = load_settings(**{"api.enable_viser": False, "sim.sea.state": "calm", **overrides})
-    backend: Any = build_backend(settings, render=False)
-    tracker = SwitchableTracker("oracle", ground_truth=backend.truth_box)
-    loop = LiveLoop(settings, backend=backend, clock=backend.now_s, tracker=tracker)
+    backend: Any = build_backend(settings, render=tracker != "oracle")
+    switchable = (SwitchableTracker("oracle", ground_truth=backend.truth_box) if tracker == "oracle"
+                  else SwitchableTracker(tracker))
+    loop = LiveLoop(settings, backend=backend, clock=backend.now_s, tracker=switchable)
+    loop.perception.params = replace(loop.perception.params, reaim=reaim)
     loop.acquire_lease(OP)
     loop.control_link_opened(OP)
     return loop, backend
@@ -103,8 +107,9 @@ def _jump_to_sea(**overrides: Any) -> tuple[list[Step], LiveLoop, JumpsToSea, fl
     """A confident 250 px jump onto open sea at 3 s, the real target back in the box at 8 s.
 
     Returns the steps, the loop, the jumping tracker, the time the loss was declared and the
-    heading setpoint then."""
-    loop, backend = _sim_loop(**overrides)
+    heading setpoint then. The tracker is not restarted on the LiDAR's track: the safeguards
+    tested here are the coast, the hold and the range-sensor following on their own."""
+    loop, backend = _sim_loop(reaim=False, **overrides)
     fps = loop.settings.sim.camera.fps
     jump = JumpsToSea(loop.tracker._tracker, after_frames=int(3 * fps), dx_px=-250.0,
                       back_after_frames=int(8 * fps))
@@ -177,7 +182,7 @@ class DriftsAway(Wrapped):
 
 
 def test_a_box_that_slides_off_the_lidar_track_of_the_target_is_lost() -> None:
-    loop, backend = _sim_loop()
+    loop, backend = _sim_loop(reaim=False)  # the check alone: a restart would put the box back
     fps = loop.settings.sim.camera.fps
     loop.tracker._tracker = DriftsAway(loop.tracker._tracker, after_frames=int(3 * fps), px_per_frame=4.0,
                                       max_px=200.0)
@@ -220,6 +225,63 @@ def test_a_box_that_slides_off_the_lidar_track_of_the_target_is_lost() -> None:
     assert abs(wrap_angle(est.bearing_world_rad - true_world)) < 0.1
 
 
+class StuckUntilRestarted(JumpsToSea):
+    """Jumps onto the sea like ``JumpsToSea`` and stays there until the tracker is initialised again;
+    from then on it is the real tracker (a template tracker's search window stuck on the sea)."""
+
+    def init(self, frame: np.ndarray, box: Box) -> None:
+        super().init(frame, box)
+        if self.spot is not None:
+            self.after = 10**9
+
+
+@pytest.mark.models
+def test_a_real_tracker_stuck_on_the_sea_is_restarted_on_the_lidar_track_and_follows_again() -> None:
+    """NanoTrack on rendered frames; at 3 s its box jumps 250 px onto open sea and stays there,
+    confidently. The loss is declared, the tracker is restarted where the LiDAR's track of the target
+    lies in the frame, and NanoTrack locks on the real boat from that box: the camera confirms the
+    target within 1 s of the restart, the boat follows it again and never holds or steers at the sea."""
+    loop, backend = _sim_loop(tracker="nanotrack")
+    fps = loop.settings.sim.camera.fps
+    jump = StuckUntilRestarted(loop.tracker._tracker, after_frames=int(3 * fps), dx_px=-250.0,
+                               back_after_frames=10**9)
+    loop.tracker._tracker = jump
+    loop.select_target(OP, backend.truth_box())
+    dt = 1.0 / loop.settings.control.rate_hz
+    frames: list[tuple[float, str, float]] = []  # (time, verdict, IoU with the truth)
+    first_reaim: float | None = None
+    psi_d: list[tuple[float, float]] = []
+    for _ in range(int(10.0 / dt)):
+        p = loop.perceive_once()
+        if p is not None:
+            if not loop.supervisor.armed and p.verdict == "tracking":
+                loop.arm(OP)
+            truth = backend.truth_box()
+            box = p.track.box if p.track is not None else None
+            frames.append((p.stamp_s, p.verdict, box.iou(truth) if box is not None and truth is not None else 0.0))
+            if first_reaim is None and loop.perception.reaims:
+                first_reaim = p.stamp_s
+        loop.heartbeat(OP)
+        sp = loop.setpoint
+        out = loop.control_once(dt)
+        assert out.decision.mode != "hold", f"held at {backend.now_s():.2f} s"
+        if sp is not None:
+            psi_d.append((backend.now_s(), sp.psi_rad))
+    lost = [t for t, v, _ in frames if v == "lost"]
+    assert lost and jump.spot is not None, "the jump was not detected"
+    assert first_reaim is not None and first_reaim - lost[0] < 1.0
+    back = [t for t, v, iou in frames if t > first_reaim and v == "tracking" and iou > 0.5]
+    assert back and back[0] - first_reaim < 1.0, "not confirmed on the boat within 1 s of the restart"
+    assert all(iou > 0.5 for t, _, iou in frames if t > back[0]), "lost the boat again"
+    assert loop.supervisor.holds == 0 and loop.perception.reaims <= 2
+    k = backend.world.intrinsics
+    sea = pixel_bearing(jump.spot.center[0], jump.spot.center[1], k)
+    boat = pixel_bearing(jump.spot.center[0] + 250.0, jump.spot.center[1], k)
+    assert abs(sea - boat) > 0.35
+    at_jump = next(v for t, v in psi_d if t >= lost[0])
+    assert all(abs(wrap_angle(v - at_jump)) < 0.2 for t, v in psi_d if lost[0] <= t <= back[0])
+
+
 def test_manual_driving_stops_at_the_next_period_when_the_socket_closes() -> None:
     loop, _ = _sim_loop()
     loop.manual(OP, 0.6, 0.0)
@@ -231,7 +293,8 @@ def test_manual_driving_stops_at_the_next_period_when_the_socket_closes() -> Non
 
 
 def test_teleop_and_autonomy_share_the_one_mixer_limits() -> None:
-    loop, _ = _sim_loop(**{"safety.manual_thrust_scale_n": 50.0})
+    overrides: dict[str, Any] = {"safety.manual_thrust_scale_n": 50.0}
+    loop, _ = _sim_loop(**overrides)
     loop.manual(OP, 1.0, 1.0)  # full surge and full yaw: the mixer keeps yaw authority
     out = loop.control_once(0.02)
     limits = loop.settings.vehicle.thrusters

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from usvdash.config import GuidanceSettings
 from usvdash.errors import UnknownNameError
-from usvdash.pipeline.guidance import Guidance, RangeFix, pixel_bearing
+from usvdash.pipeline.guidance import Guidance, RangeFix, bearing_pixel_x, pixel_bearing
 from usvdash.pipeline.speed_laws import SpeedInput, paper_speed, speed_law, standoff_speed
 from usvdash.types import (
     Box,
@@ -51,6 +51,20 @@ def test_bearing_sign_and_level_formula() -> None:
     assert pixel_bearing(320.0, 240.0, K) == 0.0
     assert pixel_bearing(500.0, 240.0, K) < 0 < pixel_bearing(100.0, 240.0, K)
     assert pixel_bearing(500.0, 100.0, K) == pytest.approx(-math.atan((500 - 320) / K.fx_px))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.0, 640.0), st.floats(0.0, 480.0), st.floats(-0.3, 0.3), st.floats(-0.2, 0.2),
+       st.sampled_from([(), (-0.3, 0.1, 0.0, 0.0, 0.0)]))
+def test_bearing_pixel_x_undoes_pixel_bearing(x: float, y: float, roll: float, pitch: float,
+                                               dist: tuple[float, ...]) -> None:
+    k = CameraIntrinsics(640, 480, 500.0, 505.0, 330.0, 235.0, dist)
+    bearing = pixel_bearing(x, y, k, roll, pitch)
+    found = bearing_pixel_x(bearing, y, k, roll, pitch)
+    assert found is not None and pixel_bearing(found, y, k, roll, pitch) == pytest.approx(bearing, abs=1e-4)
+    edge = pixel_bearing(0.0, y, k, roll, pitch)
+    assert bearing_pixel_x(edge + 0.01, y, k, roll, pitch) is None  # left of the frame
+    assert bearing_pixel_x(math.nan, y, k) is None
 
 
 @settings(max_examples=200, deadline=None)

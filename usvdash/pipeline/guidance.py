@@ -45,6 +45,7 @@ from typing import Literal
 
 import cv2
 import numpy as np
+from scipy.optimize import brentq
 
 from usvdash.config import GuidanceSettings
 from usvdash.control.heading_filter import HeadingFilter, heading_filter_rad_s
@@ -133,6 +134,21 @@ def pixel_bearing(
     cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
     fwd = cp * fwd + sp * up  # Ry(pitch), first row
     return math.atan2(left, fwd)
+
+
+def bearing_pixel_x(
+    bearing_rad: float, y_px: float, intrinsics: CameraIntrinsics, roll_rad: float = 0.0,
+    pitch_rad: float = 0.0,
+) -> float | None:
+    """The column on row ``y_px`` whose ``pixel_bearing`` is ``bearing_rad`` (body frame), or None
+    when that bearing lies outside the frame: ``pixel_bearing`` solved for x (it falls with x)."""
+    def gap(x_px: float) -> float:
+        return wrap_angle(pixel_bearing(x_px, y_px, intrinsics, roll_rad, pitch_rad) - bearing_rad)
+
+    left, right = gap(0.0), gap(float(intrinsics.width_px))
+    if not (math.isfinite(bearing_rad) and left >= 0.0 >= right):
+        return None
+    return float(brentq(gap, 0.0, float(intrinsics.width_px), xtol=0.01))
 
 
 class Guidance:

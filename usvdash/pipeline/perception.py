@@ -17,6 +17,17 @@ plus the track's angular half-width, ``range_disagree_frames`` frames in a row) 
 else, and the target is lost (a template tracker keeps a confident score on a wave or another
 boat once the target has left the frame).
 
+A template tracker that has lost the target does not find it again once it is far from where it
+was lost: its search window stays there. So while lost, when that LiDAR track puts the target
+inside the frame and the box is off it, the tracker is re-aimed: restarted on a box at the
+track's bearing, sized from the operator's pick scaled by the ranges (the pick's over now; the
+row likewise from the optical axis), if the patch there looks like the picked target (hue-saturation
+histograms, ``reaim_min_similarity``; the best of three rows half a box apart), at most every
+``reaim_every_s``. The pick, not the tracker's last box: that one may have drifted off the boat
+before the loss was declared. The restart is a candidate like any other: it counts only after the
+loss detector's consistent frames, where the target filter expects the target, and on the LiDAR
+track.
+
 Thread safety: ``select_target``/``clear_target`` come from the API's thread, ``step`` from the
 perception thread; a generation number makes sure a pick that was pending when the operator
 cleared the target is dropped, never applied after the clear.
@@ -32,7 +43,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from usvdash.pipeline.guidance import Guidance, GuidanceOutput, RangeFix, pixel_bearing
+from usvdash.pipeline.guidance import Guidance, GuidanceOutput, RangeFix, bearing_pixel_x, pixel_bearing
+from usvdash.pipeline.trackers.loss import Appearance
 from usvdash.pipeline.trackers.switching import SwitchableTracker
 from usvdash.types import Box, CameraFrame, CameraIntrinsics, NavState, TrackResult, wrap_angle
 
@@ -51,14 +63,37 @@ class ReacquireParams:
     """A tracked box this far (plus the track's half-width) off the LiDAR's track of the target disagrees."""
     range_disagree_frames: int = 6
     """This many disagreeing frames in a row: the box is on something else, the target is lost."""
+    reaim: bool = True
+    """While lost, restart the tracker where the LiDAR's track of the target lies in the frame."""
+    reaim_every_s: float = 0.5
+    """At most one restart this often: the tracker gets the frames to prove the new box."""
+    reaim_min_similarity: float = 0.45
+    """The patch there must look this much like the picked target (1 - Bhattacharyya distance of
+    hue-saturation histograms). In the simulator the target scores 0.22-0.63 at worst (median
+    0.66-0.78) against its pick, the sea beside it at most 0.40."""
+    reaim_edge_frac: float = 0.05
+    """The restarted box keeps this fraction of the frame's width from either edge."""
 
     def __post_init__(self) -> None:
-        for name in ("gate_rad", "gate_growth_rad_s", "range_gate_rad"):
+        for name in ("gate_rad", "gate_growth_rad_s", "range_gate_rad", "reaim_every_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"ReacquireParams.{name} must be a finite number >= 0, got {value!r}")
         if self.range_disagree_frames < 1:
             raise ValueError(f"ReacquireParams.range_disagree_frames must be >= 1, got {self.range_disagree_frames!r}")
+        for name in ("reaim_min_similarity", "reaim_edge_frac"):
+            if not 0.0 <= getattr(self, name) <= 0.5 + 0.5 * (name == "reaim_min_similarity"):
+                raise ValueError(f"ReacquireParams.{name} out of range, got {getattr(self, name)!r}")
+
+
+@dataclass
+class _Pick:
+    """What the operator picked, for re-aiming: its look, its box, and the LiDAR's range to it
+    (from the first frame the camera and the LiDAR agree on it)."""
+
+    appearance: Appearance
+    box: Box
+    range_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -111,12 +146,16 @@ class Perception:
         self._crashed: str | None = None
         self._seq = 0
         self._picks = 0
+        self._pick: _Pick | None = None
         self._reset_track_state()
 
     def _reset_track_state(self) -> None:
         self._lost_since_s: float | None = None
         self._confirmed = 0
         self._disagree = 0
+        self._reaimed_s = -math.inf
+        self.reaims = 0
+        """Restarts on the LiDAR's track since the pick (for trials and tests)."""
 
     # ------------------------------------------------------------------ operator side
     def select_target(self, box: Box) -> None:
@@ -159,6 +198,7 @@ class Perception:
                     selected, crashed = self._selected, crash
             self.guidance.reset()
             self._reset_track_state()
+            self._pick = _Pick(Appearance(frame.image, pending[1]), pending[1]) if crash is None else None
             self._picks += 1
         elif selected and crashed is None:
             try:
@@ -177,6 +217,12 @@ class Perception:
         if off is not None:
             verdict, reason = self._lose(stamp_s, "the box is off the LiDAR's track of the target")
             self.guidance.follow_range_fix(off, stamp_s)  # the filter followed the box: start it on the track
+        pick = self._pick
+        if pick is not None and pick.range_m is None and verdict == "tracking" and fix is not None \
+                and fix.moving and fix.fresh(stamp_s) and not self._off(track, fix, frame.intrinsics, nav, stamp_s):
+            pick.range_m = fix.range_m
+        if verdict == "lost" and crashed is None and self._reaim(frame, track, fix, nav, stamp_s):
+            reason = "the tracker was restarted on the LiDAR's track of the target"
         steer = track if verdict in ("tracking", "doubtful") else None
         lost = verdict == "lost"
         out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics,
@@ -213,6 +259,40 @@ class Perception:
             return "doubtful", "low score or low similarity"
         self._confirmed += 1
         return "tracking", None
+
+    def _reaim(
+        self, frame: CameraFrame, track: TrackResult | None, fix: RangeFix | None, nav: NavState, stamp_s: float,
+    ) -> bool:
+        """Restart the tracker where the LiDAR's track of the target lies in the frame (module docstring)."""
+        p, pick = self.params, self._pick
+        if not p.reaim or fix is None or pick is None or pick.range_m is None:
+            return False
+        if stamp_s - self._reaimed_s < p.reaim_every_s or not (fix.moving and fix.fresh(stamp_s)):
+            return False
+        if track is not None and track.box is not None and not self._off(track, fix, frame.intrinsics, nav, stamp_s):
+            return False  # the box is on the track already: the loss detector decides
+        intr = frame.intrinsics
+        scale = min(max(pick.range_m / max(fix.range_m, 0.1), 0.25), 4.0)
+        w, h = pick.box.w * scale, pick.box.h * scale
+        cy = intr.cy_px + (pick.box.center[1] - intr.cy_px) * scale
+        x = bearing_pixel_x(wrap_angle(fix.bearing_world_rad - nav.psi_rad), cy, intr, nav.roll_rad, nav.pitch_rad)
+        edge_px = p.reaim_edge_frac * intr.width_px + w / 2.0
+        if x is None or not edge_px <= x <= intr.width_px - edge_px:
+            return False
+        self._reaimed_s = stamp_s
+        rows = [cy + dy for dy in (0.0, -h / 2.0, h / 2.0) if h / 2.0 <= cy + dy <= intr.height_px - h / 2.0]
+        scored = [(pick.appearance.similarity(frame.image, box), box)
+                  for box in (Box(x - w / 2.0, row - h / 2.0, w, h) for row in rows)]
+        if not scored:
+            return False
+        similarity, box = max(scored, key=lambda sb: sb[0])
+        if similarity < p.reaim_min_similarity:
+            return False
+        self.tracker.reaim(frame.image, box)
+        self.reaims += 1
+        log.info("target lost: tracker restarted on the LiDAR's track at (%.0f, %.0f) px, similarity %.2f",
+                 *box.center, similarity)
+        return True
 
     def _lose(self, stamp_s: float, reason: str | None) -> tuple[Verdict, str | None]:
         if self._lost_since_s is None:

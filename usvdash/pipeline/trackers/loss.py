@@ -167,6 +167,12 @@ class LossDetector:
         self._prev = box
         return self.lost
 
+    def restart_from(self, box: Box) -> None:
+        """The tracker was restarted on ``box`` while lost (another sensor says the target is there):
+        the next box is compared with this one, and it must still prove itself for ``recover_frames``
+        frames. The target's last good box and appearance are kept."""
+        self._prev, self._good_streak = box, 0
+
     @property
     def doubtful(self) -> bool:
         """Not lost, but the last frame was bad (low score or similarity): the loss is pending."""

@@ -77,6 +77,17 @@ class SwitchableTracker:
         self._last_box = box
         self._initialised = True
 
+    def reaim(self, frame: np.ndarray, box: Box) -> None:
+        """Restart the tracker on ``box`` while the target is lost (where another sensor puts it).
+
+        Unlike ``init`` the loss detector stays lost and keeps the target's last good box and
+        appearance: the new track counts only once it has held for ``recover_frames`` frames.
+        """
+        box = check_box(box, check_frame(frame).shape)
+        self._tracker.init(frame, box)
+        self._loss.restart_from(box)
+        self._last_box = box
+
     def switch(self, name: str, **params: Any) -> None:
         """Use tracker ``name`` from the next ``update()`` on. Raises like ``make_tracker``."""
         tracker = make_tracker(name, **params)

@@ -282,6 +282,29 @@ def test_a_real_tracker_stuck_on_the_sea_is_restarted_on_the_lidar_track_and_fol
     assert all(abs(wrap_angle(v - at_jump)) < 0.2 for t, v in psi_d if lost[0] <= t <= back[0])
 
 
+class RaisesOnRestart(JumpsToSea):
+    """Jumps onto the sea like ``JumpsToSea``; initialising it again after that raises."""
+
+    def init(self, frame: np.ndarray, box: Box) -> None:
+        if self.spot is not None:
+            raise RuntimeError("restart refused")
+        super().init(frame, box)
+
+
+def test_a_tracker_that_raises_when_restarted_disarms_with_zero_thrust() -> None:
+    loop, backend = _sim_loop()
+    fps = loop.settings.sim.camera.fps
+    loop.tracker._tracker = RaisesOnRestart(loop.tracker._tracker, after_frames=int(2 * fps), dx_px=-250.0,
+                                            back_after_frames=10**9)
+    loop.select_target(OP, backend.truth_box())
+    steps = _run(loop, 4.0)
+    assert steps[int(1.5 * loop.settings.control.rate_hz)].mode == "auto", "armed before the jump"
+    assert not loop.supervisor.armed
+    assert "restart refused" in loop.status()["fault"]
+    after = [s for s in steps if s.t_s > 2.2]
+    assert after and all(s.left_n == 0.0 and s.right_n == 0.0 for s in after[2:])
+
+
 def test_manual_driving_stops_at_the_next_period_when_the_socket_closes() -> None:
     loop, _ = _sim_loop()
     loop.manual(OP, 0.6, 0.0)

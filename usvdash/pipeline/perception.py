@@ -81,9 +81,11 @@ class ReacquireParams:
                 raise ValueError(f"ReacquireParams.{name} must be a finite number >= 0, got {value!r}")
         if self.range_disagree_frames < 1:
             raise ValueError(f"ReacquireParams.range_disagree_frames must be >= 1, got {self.range_disagree_frames!r}")
-        for name in ("reaim_min_similarity", "reaim_edge_frac"):
-            if not 0.0 <= getattr(self, name) <= 0.5 + 0.5 * (name == "reaim_min_similarity"):
-                raise ValueError(f"ReacquireParams.{name} out of range, got {getattr(self, name)!r}")
+        if not 0.0 <= self.reaim_min_similarity <= 1.0:
+            raise ValueError(
+                f"ReacquireParams.reaim_min_similarity must be in [0, 1], got {self.reaim_min_similarity!r}")
+        if not 0.0 <= self.reaim_edge_frac < 0.5:
+            raise ValueError(f"ReacquireParams.reaim_edge_frac must be in [0, 0.5), got {self.reaim_edge_frac!r}")
 
 
 @dataclass
@@ -154,8 +156,7 @@ class Perception:
         self._confirmed = 0
         self._disagree = 0
         self._reaimed_s = -math.inf
-        self.reaims = 0
-        """Restarts on the LiDAR's track since the pick (for trials and tests)."""
+        self.reaims = 0  # restarts on the LiDAR's track since the pick (for trials and tests)
 
     # ------------------------------------------------------------------ operator side
     def select_target(self, box: Box) -> None:
@@ -221,8 +222,16 @@ class Perception:
         if pick is not None and pick.range_m is None and verdict == "tracking" and fix is not None \
                 and fix.moving and fix.fresh(stamp_s) and not self._off(track, fix, frame.intrinsics, nav, stamp_s):
             pick.range_m = fix.range_m
-        if verdict == "lost" and crashed is None and self._reaim(frame, track, fix, nav, stamp_s):
-            reason = "the tracker was restarted on the LiDAR's track of the target"
+        if verdict == "lost" and crashed is None:
+            try:
+                if self._reaim(frame, track, fix, nav, stamp_s):
+                    reason = "the tracker was restarted on the LiDAR's track of the target"
+            except Exception as exc:  # a tracker that cannot restart is a crashed tracker: never steer
+                log.exception("tracker restart failed")
+                crash = f"tracker {self.tracker.name}: {exc}"
+                with self._lock:
+                    if self._generation == generation:
+                        self._crashed = crash
         steer = track if verdict in ("tracking", "doubtful") else None
         lost = verdict == "lost"
         out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics,

@@ -63,8 +63,9 @@ class LightFcParams:
     bit, faster; built in memory with the ``onnx`` package, lightfc_graph.py); w8a8: the published
     graph as is."""
     threads: int = 1
-    """onnxruntime intra-op threads. 1 measured faster than 2 on the shared 2-core machine
-    (bench/bench_speed_ratio.py); try 2 on an idle multi-core one."""
+    """onnxruntime intra-op threads. On the 2-core machine, 2 took 0.88 of 1's time while it was
+    idle and longer while other jobs ran (bench/bench_speed_ratio.py); the live loop's other
+    threads need a core too, so 1."""
 
     def __post_init__(self) -> None:
         if self.graph not in _GRAPHS:

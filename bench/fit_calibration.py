@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from usvdash.bench.reliability import table
-from usvdash.pipeline.trackers.calibration import apply, isotonic_fit, relative_scores
+from usvdash.pipeline.trackers.calibration import Table, apply, isotonic_fit, relative_scores
 
 
 def features(data: dict[str, np.ndarray], name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -37,7 +37,7 @@ def main() -> None:
     ap.add_argument("scores", type=Path, nargs="+", help="bench_loss_handling.py --scores files; the first is fitted")
     args = ap.parse_args()
     sets = [dict(np.load(path)) for path in args.scores]
-    tables: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {}
+    tables: dict[str, Table] = {}
     report: dict[str, dict[str, dict[str, object]]] = {}
     for name in sorted(set(sets[0]["tracker"].tolist())):
         raw, rel, hits = features(sets[0], name)

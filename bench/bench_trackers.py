@@ -20,6 +20,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -52,7 +53,7 @@ def machine() -> dict[str, object]:
     }
 
 
-def parse_variant(variant: str) -> tuple[str, dict[str, str]]:
+def parse_variant(variant: str) -> tuple[str, dict[str, Any]]:
     """``"nanotrack@engine=onnxruntime"`` -> ("nanotrack", {"engine": "onnxruntime"})."""
     name, *pairs = variant.split("@")
     return name, dict(pair.split("=", 1) for pair in pairs)

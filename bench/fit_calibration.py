@@ -4,7 +4,8 @@
     python3 bench/bench_loss_handling.py SYNTH_OCC --trackers nanotrack3,nanotrack,vittrack,lightfc --scores s.npz
     python3 bench/fit_calibration.py s.npz          # prints TABLES = {...} to paste, and each table's ECE
 
-The scores must be the raw ones (the bench's trackers are not wrapped). A frame is a hit when
+The raw scores (``raw_score``; files written before it was saved hold them as ``score``) are fitted; a trackers spec's
+parameters other than ``engine`` are dropped from the table's name. A frame is a hit when
 IoU > 0.5 (hidden frames: misses). Per tracker: each sequence's raw scores become relative scores
 (``relative_scores``), then isotonic regression (``isotonic_fit``). Give more npz files to see
 each table's ECE on them too (held-out sets); the first one is fitted.
@@ -19,17 +20,25 @@ from pathlib import Path
 import numpy as np
 
 from usvdash.bench.reliability import table
+from usvdash.bench.runner import parse_tracker_spec
 from usvdash.pipeline.trackers.calibration import Table, apply, isotonic_fit, relative_scores
 
 
 def features(data: dict[str, np.ndarray], name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(raw scores, relative scores, hits) of tracker ``name``, sequence by sequence."""
     sel = data["tracker"] == name
-    raw, seq, hits = data["score"][sel], data["sequence"][sel], data["iou"][sel] > 0.5
+    raw = data.get("raw_score", data["score"])[sel]
+    seq, hits = data["sequence"][sel], data["iou"][sel] > 0.5
     rel = np.empty_like(raw)
     for k in np.unique(seq):
         rel[seq == k] = relative_scores(raw[seq == k])
     return raw, rel, hits
+
+
+def table_name(spec: str) -> str:
+    """The ``TABLES`` key of a bench spec: the name, with ``@engine=...`` when given (``calibrated()``)."""
+    name, params = parse_tracker_spec(spec)
+    return f"{name}@engine={params['engine']}" if "engine" in params else name
 
 
 def main() -> None:
@@ -44,7 +53,7 @@ def main() -> None:
         if np.all(raw < 0):
             continue
         knots = isotonic_fit(rel, hits)
-        tables[name.split("@reacquire")[0]] = knots
+        tables[table_name(name)] = knots
         report[name] = {}
         for path, data in zip(args.scores, sets, strict=True):
             raw, rel, hits = features(data, name)

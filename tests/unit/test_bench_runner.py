@@ -13,7 +13,7 @@ import pytest
 
 from usvdash.bench import cli as bench_cli
 from usvdash.bench.datasets import Sequence, load_dataset
-from usvdash.bench.runner import run_benchmark
+from usvdash.bench.runner import parse_tracker_spec, run_benchmark, split_tracker_specs
 from usvdash.bench.scoring import evaluate
 from usvdash.errors import ConfigError
 from usvdash.types import Box, TrackResult
@@ -188,3 +188,10 @@ def test_cli_run_then_score(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
         bench_cli.run(_parse(["bench", "--tracker", "kcf", "--out", str(tmp_path)]))
     with pytest.raises(ConfigError, match="tracker 'kcf2' unknown; choose one of: .*csrt"):
         bench_cli.run(_parse(["bench", "--tracker", "kcf2", "--dataset", data, "--out", str(tmp_path)]))
+
+
+def test_a_list_of_tracker_specs_keeps_each_specs_parameters() -> None:
+    specs = split_tracker_specs("nanotrack@calibrated=false, vittrack,nanotrack@engine=onnxruntime,calibrated=false,"
+                                "csrt")
+    assert specs == ["nanotrack@calibrated=false", "vittrack", "nanotrack@engine=onnxruntime,calibrated=false", "csrt"]
+    assert parse_tracker_spec(specs[2]) == ("nanotrack", {"engine": "onnxruntime", "calibrated": False})

@@ -4,10 +4,12 @@ on real frames."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
+from usvdash.errors import ConfigError
 from usvdash.pipeline.trackers import make_tracker
 from usvdash.pipeline.trackers.base import NO_SCORE
 from usvdash.pipeline.trackers.calibration import (
@@ -20,8 +22,9 @@ from usvdash.pipeline.trackers.calibration import (
     isotonic_fit,
     relative_scores,
 )
+from usvdash.pipeline.trackers.fusion import Fusion
 from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames
-from usvdash.types import Box
+from usvdash.types import Box, TrackResult
 
 
 def test_isotonic_fit_is_monotone_and_matches_hit_rates() -> None:
@@ -64,7 +67,7 @@ def test_a_low_raw_peak_on_real_water_reads_as_on_target_and_a_hidden_target_as_
     from a new reference on a new init."""
     paths, gt = load_otb(sequences_dir / "wakeboard4")
     frames = list(read_frames(paths[:60]))
-    tracker = calibrated("lightfc", make_tracker("lightfc"))
+    tracker = make_tracker("lightfc")
     assert isinstance(tracker, Calibrated)
     tracker.init(frames[0], Box(*gt[0]))
     seen, raw = [], []
@@ -87,9 +90,52 @@ def test_a_low_raw_peak_on_real_water_reads_as_on_target_and_a_hidden_target_as_
 
 
 @pytest.mark.models
-def test_calibrated_wraps_scored_families_only() -> None:
-    assert not isinstance(make_tracker("nanotrack3"), Calibrated)  # raw by default
-    assert isinstance(calibrated("nanotrack3", make_tracker("nanotrack3")), Calibrated)
-    assert not isinstance(calibrated("csrt", make_tracker("csrt")), Calibrated)
-    tracker = make_tracker("nanotrack", engine="onnxruntime")
-    assert not isinstance(calibrated("nanotrack", tracker, {"engine": "onnxruntime"}), Calibrated)  # no table
+@pytest.mark.parametrize(("name", "params"), [
+    ("nanotrack", {}), ("nanotrack", {"engine": "onnxruntime"}), ("nanotrack-sea", {}), ("vittrack", {}),
+    ("nanotrack3", {}), ("lightfc", {}), ("siamfc", {}),
+])
+def test_every_scored_family_is_calibrated_by_default(name: str, params: dict[str, Any]) -> None:
+    tracker = make_tracker(name, **params)
+    assert isinstance(tracker, Calibrated) and not isinstance(tracker.tracker, Calibrated)
+    assert not isinstance(make_tracker(name, calibrated=False, **params), Calibrated)  # the raw score, for fitting
+
+
+@pytest.mark.models
+def test_families_without_a_score_and_fusion_members_are_wrapped_as_they_should() -> None:
+    assert not isinstance(make_tracker("csrt"), Calibrated)  # no confidence: NO_SCORE stays
+    assert not isinstance(calibrated("csrt", make_tracker("csrt", calibrated=False)), Calibrated)
+    fusion = make_tracker("fusion")
+    assert isinstance(fusion, Fusion)  # not Calibrated: its score is already fused from calibrated members
+    assert all(isinstance(m, Calibrated) and not isinstance(m.tracker, Calibrated) for m in fusion.members)
+
+
+def test_calibrated_must_be_a_boolean() -> None:
+    with pytest.raises(ConfigError, match="calibrated must be true or false"):
+        make_tracker("csrt", calibrated="yes")  # type: ignore[arg-type]
+
+
+def test_a_restart_keeps_the_picks_reference_and_an_init_starts_a_new_one() -> None:
+    """The live core's re-aim restarts the tracker on the same target: the relative score stays against
+    the operator's pick, so a restart on the wrong thing cannot set its own (low) score as the norm."""
+
+    class Scripted:
+        """A tracker whose raw score is given per update (the box does not matter here)."""
+
+        def __init__(self) -> None:
+            self.raw = iter([0.9] * REFERENCE_FRAMES + [0.3, 0.3, 0.3])
+
+        def init(self, frame: np.ndarray, box: Box) -> None:
+            pass
+
+        def update(self, frame: np.ndarray) -> TrackResult:
+            return TrackResult(Box(1, 1, 4, 4), next(self.raw), True)
+
+    frame, box = np.zeros((8, 8, 3), np.uint8), Box(1, 1, 4, 4)
+    table = ((0.0, 0.5, 1.0), (0.0, 0.0, 1.0))
+    tracker = Calibrated(Scripted(), table)
+    tracker.init(frame, box)
+    assert all(tracker.update(frame).score == pytest.approx(1.0) for _ in range(REFERENCE_FRAMES))
+    tracker.restart(frame, box)
+    assert tracker.update(frame).score == pytest.approx(apply(table, 0.3 / 0.9))  # 0.33 of the pick's: lost
+    tracker.init(frame, box)
+    assert tracker.update(frame).score == pytest.approx(1.0)  # a new pick: a new reference

@@ -25,7 +25,7 @@ def wakeboard7(sequences_dir: Path) -> tuple[list[np.ndarray], np.ndarray]:
 
 def test_follows_a_small_target_on_real_frames(wakeboard7: tuple[list[np.ndarray], np.ndarray]) -> None:
     frames, gt = wakeboard7
-    tracker = make_tracker("lightfc")
+    tracker = make_tracker("lightfc", calibrated=False)  # the family itself
     assert isinstance(tracker, LightFc)
     tracker.init(frames[0], Box(*gt[0]))
     ious = []
@@ -38,7 +38,7 @@ def test_follows_a_small_target_on_real_frames(wakeboard7: tuple[list[np.ndarray
 
 def test_score_drops_when_the_target_is_painted_over(wakeboard7: tuple[list[np.ndarray], np.ndarray]) -> None:
     frames, gt = wakeboard7
-    tracker = make_tracker("lightfc")
+    tracker = make_tracker("lightfc", calibrated=False)
     tracker.init(frames[0], Box(*gt[0]))
     seen = [tracker.update(f).score for f in frames[1:10]]
     hidden = []
@@ -53,7 +53,7 @@ def test_score_drops_when_the_target_is_painted_over(wakeboard7: tuple[list[np.n
 def test_lookup_graph_gives_the_published_outputs_on_real_crops(sequences_dir: Path) -> None:
     """The default graph's score, size and offset maps equal the published W8A8 graph's to 1e-3
     (in fact to the bit) on search crops of real frames, the target moved off-centre included."""
-    published, lookup = make_tracker("lightfc", graph="w8a8"), make_tracker("lightfc", graph="lut")
+    published, lookup = (make_tracker("lightfc", calibrated=False, graph=g) for g in ("w8a8", "lut"))
     assert isinstance(published, LightFc) and isinstance(lookup, LightFc)
     compared = 0
     for name in ("boat1", "wakeboard4", "wakeboard7", "Crossing"):

@@ -86,16 +86,25 @@ def test_bad_loss_params_are_named() -> None:
         LossParams(bad_frames=0)
 
 
-@pytest.fixture(scope="module")
-def boat1_occluded(sequences_dir: Path) -> tuple[list[np.ndarray], np.ndarray]:
-    """boat1's first 110 frames; frames 40-59 have the boat painted over with the water's colour."""
-    paths, gt = load_otb(sequences_dir / "boat1")
+def occluded(sequence: Path) -> tuple[list[np.ndarray], np.ndarray]:
+    """A real sequence's first 110 frames; frames 40-59 have the boat painted over with the water's colour."""
+    paths, gt = load_otb(sequence)
     frames = list(read_frames(paths[:110]))
     water = frames[0][:, :200].reshape(-1, 3).mean(axis=0).astype(np.uint8)
     for i in range(40, 60):
         x, y, w, h = gt[i]
         frames[i][int(max(y - 0.6 * h, 0)):int(y + 1.6 * h), int(max(x - 0.6 * w, 0)):int(x + 1.6 * w)] = water
     return frames, gt[:110]
+
+
+@pytest.fixture(scope="module")
+def boat1_occluded(sequences_dir: Path) -> tuple[list[np.ndarray], np.ndarray]:
+    return occluded(sequences_dir / "boat1")
+
+
+@pytest.fixture(scope="module")
+def crossing_occluded(sequences_dir: Path) -> tuple[list[np.ndarray], np.ndarray]:
+    return occluded(sequences_dir / "Crossing")
 
 
 @pytest.mark.models
@@ -126,3 +135,41 @@ def test_vittrack_score_drop_is_detected(boat1_occluded: tuple) -> None:
     det.reset(Box(*gt[0]), frames[0])
     lost = [det.update(tracker.update(f), f) for f in frames[1:60]]
     assert not any(lost[:38]) and any(lost[40:58])
+
+
+def _verdicts(name: str, frames: list[np.ndarray], gt: np.ndarray, **params: object) -> tuple[np.ndarray, np.ndarray]:
+    """The shared detector's (default thresholds) verdicts and the box's IoU on frames 1.., as the live core runs."""
+    tracker, det = make_tracker(name, **params), LossDetector()  # type: ignore[arg-type]
+    tracker.init(frames[0], Box(*gt[0]))
+    det.reset(Box(*gt[0]), frames[0])
+    lost, ious = [], []
+    for frame, truth in zip(frames[1:], gt[1:], strict=True):
+        result = tracker.update(frame)
+        lost.append(det.update(result, frame))
+        ious.append(result.box.iou(Box(*truth)) if result.box is not None else 0.0)
+    return np.array(lost), np.array(ious)
+
+
+@pytest.mark.models
+def test_the_calibrated_score_tells_the_shared_detector_what_the_raw_one_cannot(crossing_occluded: tuple) -> None:
+    """Crossing with the boat painted over on frames 40-59. cv2.TrackerNano's raw score stays near 1
+    there; its calibrated score (the default) drops, so the hidden boat is declared lost."""
+    frames, gt = crossing_occluded
+    lost, _ = _verdicts("nanotrack", frames, gt)
+    assert not lost[:38].any(), "false loss before the occlusion"
+    assert lost[39:59].sum() >= 15, lost[39:59]
+    raw_lost, _ = _verdicts("nanotrack", frames, gt, calibrated=False)
+    assert not raw_lost[39:59].any()  # what the calibration is for: the raw score never says lost
+
+
+@pytest.mark.models
+def test_a_track_left_on_the_water_stays_lost_on_the_calibrated_score(crossing_occluded: tuple) -> None:
+    """LightFC stays on the water where the boat was painted over and does not find it again: the
+    calibrated score keeps it lost on every such frame; the raw score let it recover while still hidden."""
+    frames, gt = crossing_occluded
+    lost, ious = _verdicts("lightfc", frames, gt)
+    assert not lost[:38].any(), "false loss before the occlusion"
+    off = np.flatnonzero(ious < 0.1)
+    assert len(off) > 40 and off[0] >= 38 and lost[off[2:]].all()  # lost within 3 frames of leaving the boat
+    raw_lost, raw_ious = _verdicts("lightfc", frames, gt, calibrated=False)
+    assert (~raw_lost & (raw_ious < 0.1)).sum() > 30  # the raw score called the water "tracking"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -66,7 +67,7 @@ def test_runs_50_frames_of_boat1(name: str, boat1: tuple[list[np.ndarray], np.nd
     [("nanotrack", {}), ("nanotrack", {"engine": "onnxruntime"}), ("vittrack", {}), ("nanotrack3", {})],
 )
 def test_deep_trackers_reach_auc_80_on_boat1(
-    name: str, params: dict[str, str], boat1: tuple[list[np.ndarray], np.ndarray]
+    name: str, params: dict[str, Any], boat1: tuple[list[np.ndarray], np.ndarray]
 ) -> None:
     frames, gt = boat1
     assert len(frames) == 301

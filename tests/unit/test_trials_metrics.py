@@ -67,3 +67,22 @@ def test_summary_mean_and_sample_std_skip_nan() -> None:
     (g,) = summarise(rows)
     assert g["n"] == 3 and g["mean"]["range_rms_m"] == 2.0
     assert g["std"]["range_rms_m"] == pytest.approx(math.sqrt(2.0))
+
+
+def test_the_verdict_is_scored_against_the_boxs_overlap_with_the_truth() -> None:
+    """500 camera frames, the target in view for the first 375 (t < 15 s): the box on it for 300 of
+    them, of which 30 called lost; then off it for 200 frames (75 in view, 125 not), of which 50 still
+    called tracking, and steered on (2 s at 25 fps)."""
+    series = synthetic()
+    n = len(series["cam_t"])
+    iou = np.where(np.arange(n) < 300, 0.8, 0.0)
+    verdict = np.full(n, 3.0)  # lost
+    verdict[30:300] = 1.0  # tracking: frames 0-29 on the target are false losses
+    verdict[300:350] = 1.0  # tracking on a box off the target: missed losses
+    series.update(cam_iou=iou, cam_verdict=verdict)
+    m = compute_metrics(series, MetricOptions(lock_s=0.0))
+    assert m["box_on_target_pct"] == pytest.approx(300 / 375 * 100)
+    assert m["false_loss_pct"] == pytest.approx(30 / 300 * 100)
+    assert m["missed_loss_pct"] == pytest.approx(50 / 200 * 100)
+    assert m["steered_off_target_s"] == pytest.approx(50 * 0.04)
+    assert math.isnan(compute_metrics(synthetic(), MetricOptions(lock_s=0.0))["false_loss_pct"])  # older run files

@@ -71,20 +71,32 @@ def write(results_root: Path, seqs: Sequence[Seq], trackers: Sequence[str], out_
     (out_dir / "reliability.json").write_text(json.dumps(tables, indent=1) + "\n")
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(5.5, 5))
-    ax = fig.add_subplot()
-    ax.plot([0, 1], [0, 1], "k:", lw=1, label="calibrated")
-    for name, t in tables.items():
+    # one panel per tracker; a bin's marker area is its share of the frames, so a bin of three
+    # frames far off the diagonal does not look like a miscalibration
+    cols = min(len(tables), 4)
+    rows = -(-len(tables) // cols)
+    fig = Figure(figsize=(2.4 * cols, 2.4 * rows + 0.4))
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True, sharey=True)
+    for ax, (name, t) in zip(axes.flat, tables.items(), strict=False):
         bins = t["bins"]
         assert isinstance(bins, list)
-        ax.plot([b["mean_score"] for b in bins], [b["hit_rate"] for b in bins], "o-", ms=3,
-                label=f"{name} (ECE {t['ece']:.3f})")
-    ax.set_xlabel("score")
-    ax.set_ylabel("fraction of frames with IoU > 0.5")
-    ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1)
-    ax.legend(fontsize=7, loc="lower right")
-    ax.set_title("Score reliability")
+        x, y = [b["mean_score"] for b in bins], [b["hit_rate"] for b in bins]
+        frames = max(sum(b["n"] for b in bins), 1)
+        ax.plot([0, 1], [0, 1], "k:", lw=1)
+        ax.plot(x, y, "-", color="C0", lw=0.8, alpha=0.5)
+        ax.scatter(x, y, s=[6 + 300 * b["n"] / frames for b in bins], color="C0", alpha=0.8)
+        ax.set_title(f"{name}\nECE {t['ece']:.3f}, {frames} frames", fontsize=8)
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+    for k in range(len(tables), rows * cols):  # an empty panel: the one above it shows the x axis
+        axes.flat[k].set_visible(False)
+        axes.flat[k - cols].xaxis.set_tick_params(labelbottom=True)
+        axes.flat[k - cols].set_xlabel("score", fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("score", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("fraction IoU > 0.5", fontsize=8)
+    fig.suptitle("Score reliability (dotted: calibrated; marker area: frames in the bin)", fontsize=9)
     fig.savefig(out_dir / "reliability.png", dpi=110, bbox_inches="tight")
     lines = ["## Score reliability", "", "| Tracker | ECE | frames |", "|---|---|---|"]
     lines += [f"| {n} | {t['ece']:.3f} | {t['frames']} |" for n, t in tables.items()]

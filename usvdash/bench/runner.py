@@ -54,19 +54,27 @@ def parse_tracker_spec(spec: str) -> tuple[str, dict[str, Any]]:
     return name, params
 
 
+def split_tracker_specs(text: str) -> list[str]:
+    """``"a,b@k=1,j=2,c"`` -> ``["a", "b@k=1,j=2", "c"]``: an item with ``=`` and no ``@`` is one more
+    parameter of the spec before it (a tracker name has no ``=``)."""
+    specs: list[str] = []
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        if specs and "=" in item and "@" not in item and "@" in specs[-1]:
+            specs[-1] += "," + item
+        else:
+            specs.append(item)
+    return specs
+
+
 def registry_factory(name: str) -> Tracker:
     """A tracker from ``usvdash.pipeline.trackers.make_tracker`` (imported in the worker).
 
     ``name`` may carry parameters: ``nanotrack3@reacquire=false`` (``parse_tracker_spec``);
-    ``calibrated=true`` wraps the tracker in ``calibration.Calibrated``.
+    ``calibrated=false`` keeps the family's raw score (``make_tracker``).
     """
     from usvdash.pipeline.trackers import make_tracker
 
     tracker, params = parse_tracker_spec(name)
-    if params.pop("calibrated", False):  # the score mapped to P(IoU > 0.5), calibration.py
-        from usvdash.pipeline.trackers.calibration import calibrated
-
-        return calibrated(tracker, make_tracker(tracker, **params), params)
     return make_tracker(tracker, **params)
 
 

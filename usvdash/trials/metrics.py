@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usvdash.trials.runner import GATE_MODES, MODES, RULES, VIS_CODES
+from usvdash.trials.runner import GATE_MODES, MODES, RULES, VERDICTS, VIS_CODES
 
 METRIC_UNITS: dict[str, str] = {
     "heading_iae_rad_s": "rad s",
@@ -91,6 +91,10 @@ METRIC_UNITS: dict[str, str] = {
     "in_view_end_pct": "%",
     "following_end": "0/1",
     "range_follow_time_s": "s",
+    "box_on_target_pct": "%",
+    "false_loss_pct": "%",
+    "missed_loss_pct": "%",
+    "steered_off_target_s": "s",
 }
 """Every metric a run reports, with its unit (the CSV and report use this order)."""
 
@@ -180,6 +184,26 @@ def encounter_decisions(t_s: np.ndarray, rule: np.ndarray) -> list[str]:
         if decision is not None:
             settled.append(RULES[decision])
     return settled or first
+
+
+def _verdict_metrics(series: dict[str, np.ndarray], dt_cam: float) -> dict[str, float]:
+    """How right the perception verdict was, per camera frame, against the tracker box's IoU with the
+    truth: the box on the target (IoU > 0.5) in % of frames with the target in view; of those, the
+    share called ``lost`` (a false loss); of the frames with the box off the target (IoU < 0.1, the
+    target out of view included), the share still called ``tracking`` (a missed loss); and the time
+    guidance steered on such a box (mode ``track``, verdict ``tracking`` or ``doubtful``)."""
+    if "cam_iou" not in series or not len(series["cam_iou"]):  # a run file from before the metric
+        return dict.fromkeys(("box_on_target_pct", "false_loss_pct", "missed_loss_pct", "steered_off_target_s"),
+                             math.nan)
+    iou, vis, verdict = series["cam_iou"], series["cam_vis"], series["cam_verdict"]
+    on, off, in_view = iou > 0.5, iou < 0.1, vis != VIS_CODES["out_of_view"]
+    share = lambda hit, among: float(np.mean(hit[among]) * 100.0) if among.any() else math.nan  # noqa: E731
+    steering = (series["cam_mode"] == MODES.index("track")) & np.isin(
+        verdict, [VERDICTS.index("tracking"), VERDICTS.index("doubtful")])
+    return {"box_on_target_pct": share(on, in_view),
+            "false_loss_pct": share(verdict == VERDICTS.index("lost"), on),
+            "missed_loss_pct": share(verdict == VERDICTS.index("tracking"), off),
+            "steered_off_target_s": float(np.sum(steering & off) * dt_cam)}
 
 
 def _avoidance_metrics(series: dict[str, np.ndarray], dt_c: float, end_s: float) -> dict[str, float]:
@@ -292,4 +316,5 @@ def compute_metrics(series: dict[str, np.ndarray], opts: MetricOptions | None = 
         if "ctl_gate" in series else 0.0,
         **_clearance_metrics(series),
         **_avoidance_metrics(series, dt_c, o.end_s),
+        **_verdict_metrics(series, dt_cam),
     }

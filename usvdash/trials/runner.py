@@ -82,7 +82,7 @@ def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None)
         "t", "x", "y", "psi", "u", "tx", "ty", "psi_d", "u_d", "left", "right", "sat", "fault", "gate",
         "avoid", "blocked", "rule", "nearest")}
     cam: dict[str, list[float]] = {
-        k: [] for k in ("t", "px", "vis", "mode", "verdict", "range", "bearing")}
+        k: [] for k in ("t", "px", "vis", "mode", "verdict", "range", "bearing", "iou")}
     k_cam = backend.world.intrinsics.cx_px
     truth = _TruthLog(backend.world, n_ctl)
     armed_once = False
@@ -101,6 +101,8 @@ def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None)
             cam["vis"].append(VIS_CODES[visibility or "out_of_view"])
             cam["mode"].append(MODES.index(perceived.guidance.mode))
             cam["verdict"].append(VERDICTS.index(perceived.verdict))
+            track = perceived.track  # the tracker's box against the truth: was the verdict right?
+            cam["iou"].append(track.box.iou(box) if track is not None and track.box is not None and box else 0.0)
             cam["range"].append(math.hypot(tgt["x_m"] - usv["x_m"], tgt["y_m"] - usv["y_m"]))
             cam["bearing"].append(wrap_angle(
                 math.atan2(tgt["y_m"] - usv["y_m"], tgt["x_m"] - usv["x_m"]) - usv["psi_rad"]))

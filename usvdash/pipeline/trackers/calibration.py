@@ -9,12 +9,14 @@ second the drop on a loss is what counts, and that transfers (docs/trackers.md h
 The reference assumes the operator's pick is on the target for its first second.
 
 The map is fitted offline on synthetic sequences with ground truth, hidden stretches included
-(``bench/fit_calibration.py``), by the pool-adjacent-violators algorithm: the non-decreasing step
-function ``f`` minimising ``sum_i (f(x_i) - y_i)^2`` with ``y_i = [IoU_i > 0.5]``. It is stored as
-knots (block-mean relative score, block hit rate) and applied by linear interpolation between knots,
-constant outside them. ``calibrated(name, tracker)`` wraps a tracker whose family has a table in
-``Calibrated`` (``fusion`` does so for its members, the bench with ``name@calibrated=true``);
-trackers without a confidence keep ``NO_SCORE``. The raw score stays readable as ``raw_score``.
+(``bench/fit_calibration.py``), by isotonic regression (scipy's pool-adjacent-violators): the
+non-decreasing step function ``f`` minimising ``sum_i (f(x_i) - y_i)^2`` with ``y_i = [IoU_i > 0.5]``.
+It is stored as knots (block-mean relative score, block hit rate) and applied by linear interpolation
+between knots, constant outside them. ``make_tracker`` wraps every tracker whose family has a table
+in ``Calibrated`` (``calibrated(name, tracker)``; ``make_tracker(..., calibrated=False)`` and the
+bench's ``name@calibrated=false`` keep the raw score), so the shared loss detector's ``min_score``,
+the page's "doubtful" and the supervisor read one probability whatever the tracker. Trackers without
+a confidence keep ``NO_SCORE``. The raw score stays readable as ``raw_score``.
 """
 
 from __future__ import annotations
@@ -42,9 +44,21 @@ TABLES: dict[str, Table] = {
         (0.6905, 0.9465, 0.9773, 0.9856, 0.9889, 0.9968, 0.9988, 0.9992, 0.9994, 0.9997, 0.9998, 1.0, 1.0005),
         (0.0, 0.0127, 0.0161, 0.2143, 0.5, 0.6064, 0.6552, 0.8382, 0.9, 0.9143, 0.9474, 0.9829, 1.0),
     ),
+    "nanotrack-sea": (
+        (0.1861, 0.3469, 0.4251, 0.4662, 0.4976, 0.5125, 0.5541, 0.5915, 0.6693, 0.9795, 1.1938),
+        (0.0, 0.04, 0.25, 0.4, 0.5, 0.6667, 0.75, 0.8571, 0.9231, 0.9963, 1.0),
+    ),
+    "nanotrack@engine=onnxruntime": (
+        (0.163, 0.4175, 0.6804, 0.9756),
+        (0.0, 0.5, 0.9872, 1.0),
+    ),
     "nanotrack3": (
         (0.2604, 0.56, 0.6263, 0.6951, 0.999),
         (0.0, 0.0244, 0.5, 0.7143, 1.0),
+    ),
+    "siamfc": (
+        (0.5845, 0.782, 0.9968, 0.9998, 0.9999, 1.0, 1.0008),
+        (0.0, 0.0088, 0.8743, 0.9583, 0.9592, 0.9655, 1.0),
     ),
     "vittrack": (
         (0.1095, 0.5539, 0.9514),
@@ -55,17 +69,15 @@ TABLES: dict[str, Table] = {
 
 
 def isotonic_fit(scores: np.ndarray, hits: np.ndarray, *, max_knots: int = 24) -> Table:
-    """Knots of the isotonic (non-decreasing) regression of ``hits`` (0/1) on ``scores``."""
+    """Knots of the isotonic (non-decreasing) regression of ``hits`` (0/1) on ``scores``: one knot per
+    block of scipy's pool-adjacent-violators solution, (block-mean score, block hit rate)."""
+    from scipy.optimize import isotonic_regression  # offline fitting only: not at the live core's import
+
     order = np.argsort(scores, kind="stable")
     s, y = np.asarray(scores, float)[order], np.asarray(hits, float)[order]
-    blocks: list[list[float]] = []  # [sum_y, count, sum_s]
-    for si, yi in zip(s, y, strict=True):
-        blocks.append([yi, 1.0, si])
-        while len(blocks) > 1 and blocks[-2][0] / blocks[-2][1] >= blocks[-1][0] / blocks[-1][1]:
-            top = blocks.pop()
-            blocks[-1] = [blocks[-1][0] + top[0], blocks[-1][1] + top[1], blocks[-1][2] + top[2]]
-    xs = np.array([b[2] / b[1] for b in blocks])
-    ps = np.array([b[0] / b[1] for b in blocks])
+    fit = isotonic_regression(y)
+    starts = fit.blocks[:-1]
+    xs, ps = np.add.reduceat(s, starts) / np.diff(fit.blocks), fit.x[starts]
     if len(xs) > max_knots:  # keep the table short: sample the curve at quantiles of the blocks
         idx = np.unique(np.linspace(0, len(xs) - 1, max_knots).round().astype(int))
         xs, ps = xs[idx], ps[idx]
@@ -116,6 +128,11 @@ class Calibrated:
     def init(self, frame: np.ndarray, box: Box) -> None:
         self.tracker.init(frame, box)
         self._reference = ScoreReference()
+
+    def restart(self, frame: np.ndarray, box: Box) -> None:
+        """``init`` on the same target found again (the live core's re-aim): the reference stays the
+        operator's pick's, so a restart on the wrong thing does not make its own score look right."""
+        self.tracker.init(frame, box)
 
     def update(self, frame: np.ndarray) -> TrackResult:
         result = self.tracker.update(frame)

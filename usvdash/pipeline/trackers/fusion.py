@@ -126,9 +126,8 @@ class Fusion:
 
 
 def make_fusion(**params: Any) -> Fusion:
-    """Fusion of registry trackers (default nanotrack3 + lightfc); params: FusionParams."""
-    from usvdash.pipeline.trackers.calibration import calibrated
+    """Fusion of registry trackers (default nanotrack3 + lightfc, calibrated); params: FusionParams."""
     from usvdash.pipeline.trackers.registry import make_tracker
 
     p = build_params(FusionParams, params, "fusion")
-    return Fusion(p, [calibrated(name, make_tracker(name)) for name in p.members])
+    return Fusion(p, [make_tracker(name) for name in p.members])

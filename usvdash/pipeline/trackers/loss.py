@@ -32,7 +32,9 @@ from usvdash.types import Box, TrackResult
 class LossParams:
     """Thresholds of the loss detector (per frame, so they do not depend on the frame rate's unit)."""
 
-    min_score: float = 0.3
+    min_score: float = 0.1
+    """A frame is bad under this score: with ``make_tracker``'s calibrated scores, P(IoU > 0.5) < 0.1
+    (chosen on the occlusion sets, docs/trackers.md); a raw score needs its own threshold."""
     bad_frames: int = 5
     max_outside_fraction: float = 0.5
     max_jump: float = 1.0

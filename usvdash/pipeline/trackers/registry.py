@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from usvdash.pipeline.trackers import models
+from usvdash.errors import ConfigError
+from usvdash.pipeline.trackers import calibration, models
 from usvdash.pipeline.trackers.base import Tracker
 from usvdash.registry import PluginSpec, Registry
 
@@ -95,27 +96,30 @@ for _name, _spec in BUILTIN.items():
     TRACKERS.register(_name, _spec)
 
 
-def make_tracker(name: str, **params: Any) -> Tracker:
+def make_tracker(name: str, *, calibrated: bool = True, **params: Any) -> Tracker:
     """Build the tracker registered as ``name``.
 
     Args:
         name: a registry name (``available()`` lists them).
+        calibrated: report ``score`` as P(IoU > 0.5) (``calibration.calibrated``) for the families
+            with a table, so the loss detector, the page and the supervisor read one meaning whatever
+            the tracker; False keeps the family's raw score (for fitting the tables).
         **params: fields of the family's frozen params dataclass (e.g. ``CsrtParams``).
     Returns:
-        An uninitialised Tracker: call ``init(frame, box)`` first. Its ``score`` is the family's
-        raw one; ``calibration.calibrated(name, tracker)`` maps it to P(IoU > 0.5) (not by default:
-        read by the loss detector, the calibrated scores still call 7-9 % of real on-target
-        frames lost for nanotrack and lightfc, docs/trackers.md).
+        An uninitialised Tracker: call ``init(frame, box)`` first.
     Raises:
         UnknownNameError listing the names; ConfigError naming unknown params (or a plug-in
         that cannot be imported);
         ModelFileMissing / ModelFileCorrupt saying how to fetch the model files.
     """
+    if not isinstance(calibrated, bool):
+        raise ConfigError(f"tracker '{name}': calibrated must be true or false, got {calibrated!r}")
     spec = TRACKERS.spec(name)
     if spec.origin == "built-in":
         for file_name in spec.needs:
             models.model_path(file_name)  # raises with the fix before any import of the family
-    return TRACKERS.make(name, **params)
+    tracker = TRACKERS.make(name, **params)
+    return calibration.calibrated(name, tracker, params) if calibrated else tracker
 
 
 def available() -> dict[str, str | None]:

@@ -81,10 +81,12 @@ class SwitchableTracker:
         """Restart the tracker on ``box`` while the target is lost (where another sensor puts it).
 
         Unlike ``init`` the loss detector stays lost and keeps the target's last good box and
-        appearance: the new track counts only once it has held for ``recover_frames`` frames.
+        appearance, and a calibrated score keeps the pick's reference: the new track counts only
+        once it has held for ``recover_frames`` frames.
         """
         box = check_box(box, check_frame(frame).shape)
-        self._tracker.init(frame, box)
+        restart = getattr(self._tracker, "restart", self._tracker.init)  # Calibrated keeps its reference
+        restart(frame, box)
         self._loss.restart_from(box)
         self._last_box = box
 

@@ -27,8 +27,10 @@ from usvdash.pipeline.trackers.quick_eval import iou_xywh, success_auc
 
 def mean_of_agreeing(boxes: dict[str, np.ndarray], members: list[str], agree_iou: float) -> np.ndarray:
     """Per frame, the corner-wise mean of ``members[0]``'s box and the others' boxes that overlap it."""
+    def corners(xywh: np.ndarray) -> np.ndarray:
+        return np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], axis=1)
+
     lead = np.nan_to_num(boxes[members[0]])
-    corners = lambda b: np.concatenate([b[:, :2], b[:, :2] + b[:, 2:]], axis=1)  # noqa: E731
     total, count = corners(lead), np.ones((len(lead), 1))
     for m in members[1:]:
         other = np.nan_to_num(boxes[m])

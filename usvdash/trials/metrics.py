@@ -197,7 +197,10 @@ def _verdict_metrics(series: dict[str, np.ndarray], dt_cam: float) -> dict[str, 
                              math.nan)
     iou, vis, verdict = series["cam_iou"], series["cam_vis"], series["cam_verdict"]
     on, off, in_view = iou > 0.5, iou < 0.1, vis != VIS_CODES["out_of_view"]
-    share = lambda hit, among: float(np.mean(hit[among]) * 100.0) if among.any() else math.nan  # noqa: E731
+
+    def share(hit: np.ndarray, among: np.ndarray) -> float:
+        return float(np.mean(hit[among]) * 100.0) if among.any() else math.nan
+
     steering = (series["cam_mode"] == MODES.index("track")) & np.isin(
         verdict, [VERDICTS.index("tracking"), VERDICTS.index("doubtful")])
     return {"box_on_target_pct": share(on, in_view),

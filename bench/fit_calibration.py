@@ -21,7 +21,7 @@ import numpy as np
 
 from usvdash.bench.reliability import table
 from usvdash.bench.runner import parse_tracker_spec
-from usvdash.pipeline.trackers.calibration import Table, apply, isotonic_fit, relative_scores
+from usvdash.pipeline.trackers.calibration import Table, apply, isotonic_fit, relative_scores, table_key
 
 
 def features(data: dict[str, np.ndarray], name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -33,12 +33,6 @@ def features(data: dict[str, np.ndarray], name: str) -> tuple[np.ndarray, np.nda
     for k in np.unique(seq):
         rel[seq == k] = relative_scores(raw[seq == k])
     return raw, rel, hits
-
-
-def table_name(spec: str) -> str:
-    """The ``TABLES`` key of a bench spec: the name, with ``@engine=...`` when given (``calibrated()``)."""
-    name, params = parse_tracker_spec(spec)
-    return f"{name}@engine={params['engine']}" if "engine" in params else name
 
 
 def main() -> None:
@@ -53,7 +47,7 @@ def main() -> None:
         if np.all(raw < 0):
             continue
         knots = isotonic_fit(rel, hits)
-        tables[table_name(name)] = knots
+        tables[table_key(*parse_tracker_spec(name))] = knots
         report[name] = {}
         for path, data in zip(args.scores, sets, strict=True):
             raw, rel, hits = features(data, name)

@@ -143,13 +143,14 @@ class Calibrated:
         return getattr(self.tracker, name)
 
 
-def calibrated(name: str, tracker: Tracker, params: dict[str, Any] | None = None) -> Tracker:
-    """``tracker`` wrapped in ``Calibrated`` when ``name`` (with its ``params``) has a table, else unchanged.
-
-    The score's meaning depends on the engine (cv2.TrackerNano vs usvdash's own decode), so
-    ``nanotrack`` with ``engine`` set is looked up as ``nanotrack@engine=...``.
-    """
+def table_key(name: str, params: dict[str, Any] | None = None) -> str:
+    """The ``TABLES`` key of a tracker: the score's meaning depends on the engine (cv2.TrackerNano vs
+    usvdash's own decode), so ``nanotrack`` with ``engine`` set is ``nanotrack@engine=...``."""
     params = params or {}
-    key = f"{name}@engine={params['engine']}" if "engine" in params else name
-    table = TABLES.get(key)
+    return f"{name}@engine={params['engine']}" if "engine" in params else name
+
+
+def calibrated(name: str, tracker: Tracker, params: dict[str, Any] | None = None) -> Tracker:
+    """``tracker`` wrapped in ``Calibrated`` when ``name`` (with its ``params``) has a table, else unchanged."""
+    table = TABLES.get(table_key(name, params))
     return Calibrated(tracker, table) if table is not None else tracker

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import http.server
-import os
 import shutil
 import threading
 from collections.abc import Iterator
@@ -14,9 +13,9 @@ from pathlib import Path
 import pytest
 
 from usvdash.errors import ModelFileCorrupt, UnknownNameError
+from usvdash.models import PACKAGED_DIR
 from usvdash.pipeline.trackers import models, models_cli
 
-SHARED = Path(os.environ["USVDASH_MODEL_DIR"])
 NAME = "nanotrack_v3_head.onnx"
 
 
@@ -29,15 +28,18 @@ def test_cache_folder(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
 
 
 def test_lookup_order_env_then_cache_then_package(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    from usvdash.models import PACKAGED_DIR
-
     monkeypatch.setenv("USVDASH_MODEL_DIR", str(tmp_path / "m"))
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     assert models.search_dirs() == [tmp_path / "m", tmp_path / "cache" / "usvdash" / "models", PACKAGED_DIR]
-    # Neither folder exists: the packaged copies of NanoTrack v2 and VitTrack are found and verified.
-    for name in ("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx", "vittrack.onnx"):
+    # Neither folder exists: the packaged copy of every model file is found and verified.
+    for name in models.MODEL_FILES:
         assert models.model_path(name) == PACKAGED_DIR / name
-    assert "missing (looked in" in (models.status(NAME) or "")
+    # An install without the package's copies (a slimmed repackaging) names every folder and the fix.
+    monkeypatch.setattr(models, "PACKAGED_DIR", tmp_path / "slim")
+    assert "missing (looked in" in (models.status(NAME) or "") and models.FETCH_HINT in (models.status(NAME) or "")
+    monkeypatch.undo()
+    monkeypatch.setenv("USVDASH_MODEL_DIR", str(tmp_path / "m"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     # The first copy found decides: a good one wins over the packaged one, a corrupt one is refused.
     (tmp_path / "m").mkdir()
     shutil.copy(PACKAGED_DIR / "vittrack.onnx", tmp_path / "m" / "vittrack.onnx")
@@ -47,28 +49,29 @@ def test_lookup_order_env_then_cache_then_package(monkeypatch: pytest.MonkeyPatc
 
 
 def test_packaged_manifest_matches_the_files() -> None:
-    from usvdash.models import PACKAGED_DIR
-
+    """Every model file the project offers ships in the package, with its sha256 and licence."""
     lines = (PACKAGED_DIR / "SHA256SUMS").read_text().split("\n")
     listed = {line.split()[1]: line.split()[0] for line in lines if line.strip()}
-    assert sorted(listed) == sorted(p.name for p in PACKAGED_DIR.glob("*.onnx"))
+    assert sorted(listed) == sorted(p.name for p in PACKAGED_DIR.glob("*.onnx")) == sorted(models.MODEL_FILES)
     for name, digest in listed.items():
         assert models.sha256_of(PACKAGED_DIR / name) == digest and digest in models.MODEL_FILES[name].sha256
-    assert (PACKAGED_DIR / "LICENSE-NanoTrack-Apache-2.0.txt").is_file()
-    assert (PACKAGED_DIR / "LICENSE-VitTrack-Apache-2.0.txt").is_file()
+    for licence in ("NanoTrack-Apache-2.0", "VitTrack-Apache-2.0", "LightFC-MIT"):
+        assert (PACKAGED_DIR / f"LICENSE-{licence}.txt").is_file()
+    notice = (PACKAGED_DIR / "NOTICE.md").read_text()
+    for name, digest in listed.items():
+        assert f"| {name} |" in notice and digest in notice
 
 
-@pytest.mark.models
-def test_registry_matches_the_shared_files() -> None:
-    from usvdash.models import PACKAGED_DIR
-
+def test_registry_names_an_origin_and_a_licence_for_every_file() -> None:
     for spec in models.MODEL_FILES.values():
         assert spec.licence in ("Apache-2.0", "MIT") and models.status(spec.name) is None
-        if spec.url.startswith("package://"):  # made here, ships only in the package
-            assert (PACKAGED_DIR / spec.name).is_file()
-            continue
-        assert spec.url.startswith("https://")
-        assert models.sha256_of(SHARED / spec.name) in spec.sha256
+        assert spec.url.startswith(("https://", models.PACKAGE_URL))
+
+
+@pytest.fixture()
+def slim_install(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An install whose package carries no model files (a slimmed repackaging): downloads are needed."""
+    monkeypatch.setattr(models, "PACKAGED_DIR", tmp_path / "slim-package")
 
 
 @pytest.fixture()
@@ -98,12 +101,12 @@ def _point_at(monkeypatch: pytest.MonkeyPatch, url: str) -> None:
     monkeypatch.setitem(models.MODEL_FILES, NAME, spec)
 
 
-@pytest.mark.models
+@pytest.mark.usefixtures("slim_install")
 def test_fetch_downloads_and_verifies(
     server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     url, www = server
-    shutil.copy(SHARED / NAME, www / NAME)
+    shutil.copy(PACKAGED_DIR / NAME, www / NAME)
     _point_at(monkeypatch, url)
     cache = tmp_path / "cache"
     monkeypatch.setenv("USVDASH_MODEL_DIR", str(cache))
@@ -111,11 +114,11 @@ def test_fetch_downloads_and_verifies(
     seen: list[int] = []
     path = models.fetch(NAME, progress=lambda done, total: seen.append(done))
     assert path == cache / NAME and models.status(NAME) is None
-    assert seen[-1] == (SHARED / NAME).stat().st_size
+    assert seen[-1] == (PACKAGED_DIR / NAME).stat().st_size
     assert not list(cache.glob("*.part"))
 
 
-@pytest.mark.models
+@pytest.mark.usefixtures("slim_install")
 def test_corrupt_download_leaves_nothing(
     server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -135,21 +138,20 @@ def _cli(*argv: str) -> int:
     return models_cli.run(parser.parse_args(list(argv)))
 
 
-@pytest.mark.models
 def test_cli_list_verify_fetch(server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setenv("USVDASH_MODEL_DIR", str(SHARED))  # restored after --dir changes it
-    assert _cli("verify") == 0
+    monkeypatch.setenv("USVDASH_MODEL_DIR", str(tmp_path / "own"))  # restored after --dir changes it
+    assert _cli("verify") == 0  # the packaged copies
     assert capsys.readouterr().out.count("ok (sha256 matches)") == len(models.MODEL_FILES)
     assert _cli("list") == 0
     assert capsys.readouterr().out.count(" ok ") == len(models.MODEL_FILES)
+    monkeypatch.setattr(models, "PACKAGED_DIR", tmp_path / "slim-package")
     empty = tmp_path / "empty"
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert _cli("verify", "--dir", str(empty), "nanotrack3") == 1
     assert "nanotrack_v3_head.onnx missing" in capsys.readouterr().out
-    assert _cli("verify", "--dir", str(empty), "vittrack") == 0  # the packaged copy
     url, www = server
-    shutil.copy(SHARED / NAME, www / NAME)
+    shutil.copy(PACKAGED_DIR / NAME, www / NAME)
     _point_at(monkeypatch, url)
     assert _cli("fetch", "--dir", str(empty), NAME) == 0
     assert _cli("verify", "--dir", str(empty), NAME) == 0
@@ -162,13 +164,13 @@ def test_cli_list_verify_fetch(server: tuple[str, Path], tmp_path: Path, monkeyp
     assert f"{NAME}: FAILED" in out and "sha256" in out
 
 
-@pytest.mark.models
+@pytest.mark.usefixtures("slim_install")
 def test_cli_fetch_tries_every_file(server: tuple[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                     capsys: pytest.CaptureFixture[str]) -> None:
     """One unreachable file does not stop the others: each is tried and reported."""
-    monkeypatch.setenv("USVDASH_MODEL_DIR", str(SHARED))  # restored after --dir changes it
+    monkeypatch.setenv("USVDASH_MODEL_DIR", str(tmp_path / "own"))  # restored after --dir changes it
     url, www = server
-    shutil.copy(SHARED / NAME, www / NAME)
+    shutil.copy(PACKAGED_DIR / NAME, www / NAME)
     _point_at(monkeypatch, url)
     backbone = "nanotrack_v3_backbone.onnx"  # not served: 404
     monkeypatch.setitem(models.MODEL_FILES, backbone,

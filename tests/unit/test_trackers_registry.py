@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from usvdash.errors import ConfigError, ModelFileCorrupt, ModelFileMissing, UnknownNameError
-from usvdash.pipeline.trackers import available, make_tracker
+from usvdash.pipeline.trackers import available, make_tracker, models
 from usvdash.pipeline.trackers.registry import BUILTIN, describe
 
 NAMES = ["mil", "kcf", "csrt", "nanotrack", "nanotrack-sea", "vittrack", "nanotrack3", "lightfc", "siamfc", "fusion",
@@ -42,7 +42,6 @@ def test_every_tracker_has_description_docstring_and_frozen_params(name: str) ->
     assert params_cls.__doc__
 
 
-@pytest.mark.models
 @pytest.mark.parametrize("name", [n for n in NAMES if n != "oracle"])
 def test_unknown_params_are_named(name: str) -> None:
     with pytest.raises(ConfigError, match=f"tracker '{name}' has no parameter 'bogus_knob'; choose from: "):
@@ -61,8 +60,7 @@ def test_bad_param_value_names_field() -> None:
         make_tracker("oracle")
 
 
-@pytest.mark.models
-def test_all_ready_with_shared_models() -> None:
+def test_every_tracker_ready_after_a_plain_install() -> None:
     state = available()
     assert {n: state[n] for n in NAMES} == {n: None for n in NAMES}
     rows = {r["name"]: r for r in describe()}
@@ -71,21 +69,26 @@ def test_all_ready_with_shared_models() -> None:
 
 
 def test_missing_models_give_reason_and_fix(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An install whose package lost NanoTrack v3 and LightFC (a slimmed repackaging) says which and how."""
+    slim = tmp_path / "slim-package"
+    slim.mkdir()
+    for name in ("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx", "vittrack.onnx"):
+        shutil.copy(models.PACKAGED_DIR / name, slim / name)
+    monkeypatch.setattr(models, "PACKAGED_DIR", slim)
     monkeypatch.setenv("USVDASH_MODEL_DIR", str(tmp_path))
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     state = available()
     assert state["csrt"] is None and state["oracle"] is None
-    assert state["nanotrack"] is None and state["vittrack"] is None  # the packaged copies
+    assert state["nanotrack"] is None and state["vittrack"] is None
     for name in ("nanotrack3", "lightfc", "fusion"):
         assert "missing" in (state[name] or "") and "usvdash models fetch" in (state[name] or "")
     with pytest.raises(ModelFileMissing, match="nanotrack_v3_backbone.onnx missing.*run: usvdash models fetch"):
         make_tracker("nanotrack3")
 
 
-@pytest.mark.models
-def test_corrupt_model_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, shared_models: Path) -> None:
+def test_corrupt_model_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     for f in ("nanotrack_v2_backbone.onnx", "nanotrack_v2_head.onnx"):
-        shutil.copy(shared_models / f, tmp_path / f)
+        shutil.copy(models.PACKAGED_DIR / f, tmp_path / f)
     with (tmp_path / "nanotrack_v2_head.onnx").open("r+b") as fh:
         fh.seek(1000)
         fh.write(b"\x00\x01\x02\x03")
@@ -93,10 +96,3 @@ def test_corrupt_model_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert "corrupt" in (available()["nanotrack"] or "")
     with pytest.raises(ModelFileCorrupt, match="nanotrack_v2_head.onnx is corrupt.*fetch --force"):
         make_tracker("nanotrack")
-
-
-@pytest.fixture()
-def shared_models() -> Path:
-    import os
-
-    return Path(os.environ["USVDASH_MODEL_DIR"])

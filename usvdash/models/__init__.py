@@ -1,8 +1,8 @@
-"""Model files shipped inside the package: NanoTrack v2 (backbone + neck/head) and VitTrack.
+"""Model files shipped inside the package: every tracker model usvdash offers.
 
-Apache-2.0, with their licences (``LICENSE-*.txt``) and sha256 (``SHA256SUMS``) beside them, so a
-plain install has a deep tracker without any download. The lookup order is in
-``usvdash.pipeline.trackers.models``; the other model files come by ``usvdash models fetch``.
+Apache-2.0 or MIT, with their licences (``LICENSE-*.txt``), sha256 (``SHA256SUMS``) and origins
+(``NOTICE.md``) beside them, so a plain install runs every tracker without any download. The lookup
+order is in ``usvdash.pipeline.trackers.models``; ``usvdash models fetch --force`` downloads updates.
 """
 
 from pathlib import Path

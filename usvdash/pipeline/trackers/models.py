@@ -2,8 +2,8 @@
 
 A file is looked for, in this order, in ``$USVDASH_MODEL_DIR`` (when set), the user cache
 ``$XDG_CACHE_HOME/usvdash/models`` (``~/.cache/usvdash/models``), and the files shipped inside the
-package (``usvdash/models``: NanoTrack v2, its sea fine-tune, VitTrack, SiamFC); the first copy found
-decides (it must match its sha256, else it is reported as corrupt).
+package (``usvdash/models``: every file of ``MODEL_FILES``); the first copy found decides (it must
+match its sha256, else it is reported as corrupt). Downloads are for updates and slimmed installs.
 ``usvdash serve``, ``make serve`` and the tests all use this order. Files are fetched only by
 ``usvdash models fetch`` into the first writable folder of the two (urllib, written to a ``.part``
 file, renamed after the sha256 matches); nothing here downloads on its own.

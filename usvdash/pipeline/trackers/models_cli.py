@@ -1,8 +1,8 @@
 """``usvdash models list | fetch | verify``: the tracker model files.
 
 Files are looked for in ``$USVDASH_MODEL_DIR`` (or ``--dir``), the user cache, then the package's own
-copies (NanoTrack v2, VitTrack). ``fetch`` tries every named file and reports each; it exits 1 when
-any could not be fetched.
+copies (every model file). ``fetch`` is for updates (``--force``) and slimmed installs; it tries every
+named file and reports each, and exits 1 when any could not be fetched.
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def _fetch(names: list[str], *, force: bool) -> int:
             print(f"{name}: already present and verified in {found.parent}")
             continue
         spec = models.MODEL_FILES[name]
-        with tqdm(total=spec.size_bytes, unit="B", unit_scale=True, desc=name, file=sys.stderr) as bar:
+        with tqdm(total=spec.size_bytes, unit="B", unit_scale=True, desc=name, file=sys.stderr, leave=False) as bar:
 
             def progress(done: int, total: int, bar: tqdm = bar) -> None:
                 bar.total = total
@@ -104,7 +104,8 @@ def _fetch(names: list[str], *, force: bool) -> int:
                 continue
             except OSError as exc:
                 failed.append(name)
-                print(f"{name}: FAILED: cannot download from {spec.url}: {exc}")
+                print(f"{name}: FAILED: cannot download from {spec.url}: {exc} (offline? any copy already "
+                      f"found stays in use)")
                 continue
         print(f"{name}: saved to {path}")
     if failed:

@@ -77,18 +77,20 @@ def percentile(values: list[float], q: float) -> float:
 
 
 def open_page(browser: Any, base: str) -> Any:
+    """A logged-in page showing frames. Every script here is a function (``() => ...``): the page's
+    CSP forbids eval, which Playwright needs to re-run a bare expression string."""
     page = browser.new_page(viewport={"width": 1440, "height": 900})
     page.goto(base + "/")
     page.fill("#token-input", VIEWER_TOKEN)
     page.click("#login-btn")
-    page.wait_for_function("window.__usvdash && window.__usvdash.framesShown >= 10", timeout=30_000)
+    page.wait_for_function("() => window.__usvdash && window.__usvdash.framesShown >= 10", timeout=30_000)
     return page
 
 
 def measure(page: Any, api: httpx.Client, duration_s: float, label: str) -> dict[str, Any]:
     """Latency of the frames the page shows in ``duration_s``, and the server's rates meanwhile."""
-    page.evaluate("window.__usvdash.latencies_ms = []")
-    shown0 = page.evaluate("window.__usvdash.framesShown")
+    page.evaluate("() => { window.__usvdash.latencies_ms = []; }")
+    shown0 = page.evaluate("() => window.__usvdash.framesShown")
     loop_hz, camera_hz = [], []
     t_end = time.monotonic() + duration_s
     with tqdm(total=round(duration_s), desc=label, unit="s", file=sys.stderr, leave=False) as bar:
@@ -99,8 +101,8 @@ def measure(page: Any, api: httpx.Client, duration_s: float, label: str) -> dict
             camera_hz.append(s["camera_hz"])
             bar.n = round(duration_s - max(0.0, t_end - time.monotonic()))
             bar.refresh()
-    lat = page.evaluate("window.__usvdash.latencies_ms.slice()")
-    shown = page.evaluate("window.__usvdash.framesShown") - shown0
+    lat = page.evaluate("() => window.__usvdash.latencies_ms.slice()")
+    shown = page.evaluate("() => window.__usvdash.framesShown") - shown0
     if len(lat) < 10:
         raise SystemExit(f"{label}: only {len(lat)} frames shown in {duration_s} s")
     return {

@@ -31,10 +31,10 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-
 
 
 def frames_per_s(page: Any, duration_s: float) -> float:
-    a = page.evaluate("window.__usvdash.framesShown")
+    a = page.evaluate("() => window.__usvdash.framesShown")
     t0 = time.monotonic()
     page.wait_for_timeout(duration_s * 1000)
-    b = page.evaluate("window.__usvdash.framesShown")
+    b = page.evaluate("() => window.__usvdash.framesShown")
     return (b - a) / (time.monotonic() - t0)
 
 

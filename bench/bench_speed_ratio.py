@@ -21,9 +21,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from bench_trackers import first_sequence  # bench/ (scripts run from this folder)
 
 from usvdash.bench.runner import registry_factory
-from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames
+from usvdash.pipeline.trackers.quick_eval import read_frames
 from usvdash.types import Box
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,12 +53,15 @@ def main() -> None:
                     help="tracker specs (name@key=value,...), space-separated")
     ap.add_argument("--frames", type=int, default=150)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--sequence", type=Path, default=DEFAULT_SEQUENCE)
+    ap.add_argument("--sequence", type=Path, default=DEFAULT_SEQUENCE,
+                    help="a sequence folder in any layout `usvdash bench` reads (default: the shared boat1)")
     ap.add_argument("--size", default="1280x720")
     args = ap.parse_args()
-    os.environ.setdefault("USVDASH_MODEL_DIR", str(ROOT.parent / "shared" / "models"))
+    shared_models = ROOT.parent / "shared" / "models"
+    if "USVDASH_MODEL_DIR" not in os.environ and shared_models.is_dir():
+        os.environ["USVDASH_MODEL_DIR"] = str(shared_models)  # the checkout's copies, else the packaged ones
     width, height = (int(v) for v in args.size.split("x"))
-    paths, gt = load_otb(args.sequence)
+    paths, gt = first_sequence(args.sequence)
     frames = list(read_frames(paths[: args.frames]))
     sx, sy = width / frames[0].shape[1], height / frames[0].shape[0]
     frames = [cv2.resize(f, (width, height), interpolation=cv2.INTER_AREA) for f in frames]

@@ -2,12 +2,13 @@
 
     python3 bench/bench_trackers.py [--frames 100] [--trackers nanotrack,vittrack] [--threads 2]
 
-Frames are boat1 (../shared/data/sequences, or --sequence) resized to each size; the tracker is
-initialised on frame 0 from the ground truth, then update() is timed on each following frame
+Frames are boat1 (../shared/data/sequences), or the first sequence of --sequence (any layout the
+benchmark reads, e.g. ``usvdash dataset synth``'s), resized to each size; the tracker is initialised
+on frame 0 from the ground truth, then update() is timed on each following frame
 (``time.perf_counter``), ``--repeat`` times. Reported: median, mean and p90 ms/frame over all
 runs, FPS from the median, and the best run's median (the least disturbed by other jobs).
 The oracle is left out (it does no image work). Model files: $USVDASH_MODEL_DIR, else
-../shared/models when the checkout has it, else the user cache.
+../shared/models when the checkout has it, else the user cache, then the package.
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from usvdash.bench.datasets import load_dataset
 from usvdash.pipeline.trackers import available, make_tracker
-from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames
+from usvdash.pipeline.trackers.quick_eval import read_frames
 from usvdash.types import Box
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,6 +53,15 @@ def machine() -> dict[str, object]:
         "load_avg_1m_end": None,
         "note": "shared 2-core machine; other jobs may run at the same time",
     }
+
+
+def first_sequence(path: Path) -> tuple[list[Path], np.ndarray]:
+    """Frame paths and ``N x 4`` boxes of the sequence at ``path`` (a data set: its first one)."""
+    if not path.is_dir():
+        raise SystemExit(f"--sequence '{path}' is not a folder; give a sequence folder "
+                         "(the shared boat1, or one written by `usvdash dataset synth`)")
+    seq = load_dataset(path).sequences[0]
+    return list(seq.frames), seq.gt
 
 
 def parse_variant(variant: str) -> tuple[str, dict[str, Any]]:
@@ -89,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=100, help="frames per run (default 100)")
     parser.add_argument("--trackers", help="comma-separated names, a variant as name@param=value "
                         "(default: every ready one but oracle, plus nanotrack@engine=onnxruntime)")
-    parser.add_argument("--sequence", type=Path, default=DEFAULT_SEQUENCE, help="OTB-layout sequence folder")
+    parser.add_argument("--sequence", type=Path, default=DEFAULT_SEQUENCE,
+                        help="a sequence folder in any layout `usvdash bench` reads (a data set: its first sequence)")
     parser.add_argument("--repeat", type=int, default=3, help="runs per tracker and size (default 3)")
     parser.add_argument("--threads", type=int, default=0, help="cv2.setNumThreads (0: OpenCV's default)")
     args = parser.parse_args(argv)
@@ -103,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     names = args.trackers.split(",") if args.trackers else sorted(ready)
     if not args.trackers and "nanotrack" in ready:
         names.insert(names.index("nanotrack") + 1, "nanotrack@engine=onnxruntime")
-    paths, gt = load_otb(args.sequence)
+    paths, gt = first_sequence(args.sequence)
     paths, gt = paths[: args.frames + 1], gt[: args.frames + 1]
     first = cv2.imread(str(paths[0]))
     if first is None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import threading
 import time
 from typing import Any
@@ -22,6 +23,11 @@ from usvdash.control.supervisor import SupervisorError
 from usvdash.fakeap.client import follow_figures, spawn
 from usvdash.live import LiveLoop
 from usvdash.types import Box
+
+
+def finite(figures: dict[str, Any]) -> dict[str, Any]:
+    """``None`` for a figure with no value (NaN: a run too short to lock), so the output is strict JSON."""
+    return {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in figures.items()}
 
 
 def main() -> None:
@@ -88,7 +94,7 @@ def main() -> None:
                 step = 10
                 figures["series"] = [(log["t_s"][i], round(log["range_m"][i], 2), log["mode"][i],
                                       log["visibility"][i]) for i in range(0, len(log["t_s"]), step)]
-            print(json.dumps(figures))
+            print(json.dumps(finite(figures)))
         finally:
             stop.set()
             loop.stop()

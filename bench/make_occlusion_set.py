@@ -8,11 +8,13 @@ box (grown by 60 % each side) is filled with the mean colour of the frame's top 
 ``start .. start + frames - 1``, and ``absence.label`` says 1 there (and wherever SRC already marks
 the target absent), so the scoring knows the target is hidden. The loss-handling figures
 (false-loss rate, time to re-acquire) and the score calibration are measured on such sets.
+Prints one JSON line: what it wrote.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 from pathlib import Path
 
@@ -59,7 +61,8 @@ def main() -> None:
     for seq in sequences:
         occlude(seq, args.dst / seq.name, args.start, args.frames)
     (args.dst / "list.txt").write_text("\n".join(s.name for s in sequences) + "\n")
-    print(f"occluded frames {args.start}..{args.start + args.frames - 1} of {len(sequences)} sequences in {args.dst}")
+    print(json.dumps({"dst": str(args.dst), "sequences": len(sequences),
+                      "occluded_frames": [args.start, args.start + args.frames - 1]}))
 
 
 if __name__ == "__main__":

@@ -242,3 +242,90 @@ def test_axe_core_finds_no_serious_or_critical_violations(browser: Any, settled:
             shot(page, f"axe_dashboard_{name}")
         finally:
             page.context.close()
+
+
+EMERGENCY_CONTROLS = ("#lease-btn", "#arm-btn", "#disarm-btn", "#estop-btn")
+SMALL_SCREENS = ((1280, 720), (1366, 768))
+
+
+def _check_emergency_controls(browser: Any, srv: Server, radar: bool) -> None:
+    """At both small sizes, freshly opened (never scrolled): the four controls inside the window, uncovered."""
+    for width, height in SMALL_SCREENS:
+        page = open_dashboard(browser, srv, OPERATOR_TOKEN, viewport=(width, height))
+        try:
+            if radar:
+                page.wait_for_selector("#radar-panel", state="visible", timeout=10_000)
+            else:  # two seconds of telemetry without a scan: the panel stays away
+                page.wait_for_function("() => window.__usvdash.telemetryCount >= 20", timeout=10_000)
+                assert page.locator("#radar-panel").is_hidden()
+            assert page.evaluate("[scrollX, scrollY, document.querySelector('.side-col').scrollTop]") == [0, 0, 0]
+            for selector in EMERGENCY_CONTROLS:
+                box = page.locator(selector).bounding_box()
+                assert box is not None, selector
+                assert 0 <= box["x"] and box["x"] + box["width"] <= width, (selector, box, width)
+                assert 0 <= box["y"] and box["y"] + box["height"] <= height, (selector, box, height)
+                assert _in_view(page, selector), f"{selector} covered at {width}x{height}"
+            shot(page, f"emergency_controls_{width}x{height}_radar_{'on' if radar else 'off'}")
+        finally:
+            page.context.close()
+
+
+def test_emergency_controls_in_view_at_small_sizes_with_the_radar(browser: Any, settled: Server) -> None:
+    """Take control, Arm, Disarm and E-STOP need no scrolling at 1280x720 and 1366x768 (the simulator's LiDAR on)."""
+    _check_emergency_controls(browser, settled, radar=True)
+
+
+def test_emergency_controls_in_view_at_small_sizes_without_the_radar(
+    browser: Any, scene_pool: ScenePool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The same with avoidance off (no scan in the telemetry: no Surroundings panel)."""
+    scene_pool.drop()  # one server at a time on a small machine
+    monkeypatch.setenv("USVDASH_PIPELINE__AVOIDANCE__ENABLED", "false")
+    srv = start_server(tmp_path, 1.0)
+    try:
+        _check_emergency_controls(browser, srv, radar=False)
+    finally:
+        stop_server(srv)
+
+
+def test_a_pick_beside_the_boat_is_doubtful_and_label_and_alarm_show_one_number(
+    browser: Any, boat_server: Server
+) -> None:
+    """The issue's drag that landed ~30 px beside the moving boat: never "tracking 1.00" on empty sea,
+    and the box's label, the badge and (armed) the alarm carry the same frame's score."""
+    srv = boat_server
+    page = open_dashboard(browser, srv, OPERATOR_TOKEN, viewport=(1366, 768))
+    try:
+        meta = stats(page)["lastMeta"]
+        truth = srv.truth()["box"]
+        assert truth, "the boat must be in view"
+        x, y, w, h = truth
+        side = 1 if x + w / 2 < meta["width"] / 2 else -1  # towards the wider stretch of water
+        grow = max(0.0, (0.0015 * meta["width"] * meta["height"]) ** 0.5 - min(w, h))
+        w, h = w + grow, h + grow
+        x0 = x + w + 30 if side > 0 else x - 30 - 2 * w
+        box = {"x0": x0 / meta["width"], "y0": y / meta["height"],
+               "x1": (x0 + w) / meta["width"], "y1": (y + h) / meta["height"]}
+        assert 0 <= box["x0"] < box["x1"] <= 1, box
+        assert srv.operator.post("/api/target", json=box).status_code == 200
+        seen = wait_for("a doubtful frame on the water", lambda: (m := stats(page)["lastMeta"])["box"]
+                        and m["track_quality"] == "doubtful" and m, 10)
+        assert seen["score"] is not None and seen["score"] < 0.35, seen
+        assert "low confidence" in seen["track_quality_reason"], seen
+        shot(page, "pick_on_water_doubtful")
+        # Label, badge and alarm read one frame's view: armed, all three carry its score.
+        take_control_and_arm(page, srv)
+        got = wait_for("the alarm on the water pick", lambda: page.evaluate("""() => {
+            const s = window.__usvdash, a = document.getElementById('alarm');
+            return s.alarm && !a.hidden && s.track && s.track.score !== null
+              ? { label: s.boxLabel, alarm: a.textContent, score: s.track.scoreText, meta: s.lastMeta.score }
+              : null; }"""),
+            10)
+        assert got["score"] == f"{got['meta']:.2f}"
+        assert got["score"] in got["label"] and f"score {got['score']}" in got["alarm"], got
+        assert not got["label"].startswith("tracking"), got
+        shot(page, "pick_on_water_armed_alarm")
+    finally:
+        srv.operator.post("/api/disarm")
+        srv.operator.delete("/api/target")
+        page.context.close()

@@ -75,7 +75,8 @@ def write(results_root: Path, seqs: Sequence[Seq], trackers: Sequence[str], out_
     # frames far off the diagonal does not look like a miscalibration
     cols = min(len(tables), 4)
     rows = -(-len(tables) // cols)
-    fig = Figure(figsize=(2.4 * cols, 2.4 * rows + 0.4))
+    # constrained layout keeps each two-line panel title clear of the row above and of the suptitle
+    fig = Figure(figsize=(2.6 * cols, 2.8 * rows + 0.5), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False, sharex=True, sharey=True)
     for ax, (name, t) in zip(axes.flat, tables.items(), strict=False):
         bins = t["bins"]
@@ -85,7 +86,9 @@ def write(results_root: Path, seqs: Sequence[Seq], trackers: Sequence[str], out_
         ax.plot([0, 1], [0, 1], "k:", lw=1)
         ax.plot(x, y, "-", color="C0", lw=0.8, alpha=0.5)
         ax.scatter(x, y, s=[6 + 300 * b["n"] / frames for b in bins], color="C0", alpha=0.8)
-        ax.set_title(f"{name}\nECE {t['ece']:.3f}, {frames} frames", fontsize=8)
+        label = name.replace("@", "\n@", 1)  # "nanotrack@engine=onnxruntime" is wider than a panel
+        ax.set_title(f"{label}\nECE {t['ece']:.3f}, {frames} frames", fontsize=8)
+        ax.tick_params(labelsize=7)
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1)
     for k in range(len(tables), rows * cols):  # an empty panel: the one above it shows the x axis
@@ -96,7 +99,7 @@ def write(results_root: Path, seqs: Sequence[Seq], trackers: Sequence[str], out_
         ax.set_xlabel("score", fontsize=8)
     for ax in axes[:, 0]:
         ax.set_ylabel("fraction IoU > 0.5", fontsize=8)
-    fig.suptitle("Score reliability (dotted: calibrated; marker area: frames in the bin)", fontsize=9)
+    fig.suptitle("Score reliability (dotted: a calibrated score; marker area: frames in the bin)", fontsize=9)
     fig.savefig(out_dir / "reliability.png", dpi=110, bbox_inches="tight")
     lines = ["## Score reliability", "", "| Tracker | ECE | frames |", "|---|---|---|"]
     lines += [f"| {n} | {t['ece']:.3f} | {t['frames']} |" for n, t in tables.items()]

@@ -6,7 +6,9 @@ to [0, 2]. A tracker's raw peak depends on the scene as much as on whether it is
 lower on real water than on our renders, so tables of the raw score fitted on synthetic data said
 "probably lost" on frames it had right (ECE 0.56 on the real dev set). Against the track's own first
 second the drop on a loss is what counts, and that transfers (docs/trackers.md has the figures).
-The reference assumes the operator's pick is on the target for its first second.
+The reference assumes the operator's pick is on the target for its first second; a pick that does not
+stand out from the water around it (``pick.py``) is capped at ``NOT_A_TARGET_SCORE`` for the whole track
+instead, since its first second is no target's.
 
 The map is fitted offline on synthetic sequences with ground truth, hidden stretches included
 (``bench/fit_calibration.py``), by isotonic regression (scipy's pool-adjacent-violators): the
@@ -26,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from usvdash.pipeline.trackers.base import NO_SCORE, Tracker
+from usvdash.pipeline.trackers.pick import MIN_PICK_CONTRAST, NOT_A_TARGET_SCORE, pick_contrast
 from usvdash.types import Box, TrackResult
 
 Table = tuple[tuple[float, ...], tuple[float, ...]]
@@ -123,21 +126,28 @@ class Calibrated:
         self.tracker = tracker
         self.table = table
         self.raw_score = NO_SCORE
+        self.pick_contrast = float("inf")
+        """``pick.pick_contrast`` of the operator's pick; under ``MIN_PICK_CONTRAST`` the score is capped."""
         self._reference = ScoreReference()
 
     def init(self, frame: np.ndarray, box: Box) -> None:
         self.tracker.init(frame, box)
         self._reference = ScoreReference()
+        self.pick_contrast = pick_contrast(frame, box)
 
     def restart(self, frame: np.ndarray, box: Box) -> None:
         """``init`` on the same target found again (the live core's re-aim): the reference stays the
-        operator's pick's, so a restart on the wrong thing does not make its own score look right."""
+        operator's pick's, so a restart on the wrong thing does not make its own score look right (nor a
+        restart on the boat make a pick on the water look like one: ``pick_contrast`` stays the pick's)."""
         self.tracker.init(frame, box)
 
     def update(self, frame: np.ndarray) -> TrackResult:
         result = self.tracker.update(frame)
         self.raw_score = result.score
-        return TrackResult(result.box, apply(self.table, self._reference.relative(result.score)), result.ok)
+        score = apply(self.table, self._reference.relative(result.score))
+        if score >= 0 and self.pick_contrast < MIN_PICK_CONTRAST:
+            score = min(score, NOT_A_TARGET_SCORE)
+        return TrackResult(result.box, score, result.ok)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.tracker, name)

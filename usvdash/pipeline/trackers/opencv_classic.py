@@ -6,6 +6,9 @@ shared loss detector relies on ``ok``, the box leaving the frame, and implausibl
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -72,6 +75,28 @@ _CV_NAMES = {  # our snake_case field -> OpenCV's attribute
 }
 
 
+_LOG_LOCK = threading.Lock()
+
+
+@contextmanager
+def quiet_opencv() -> Iterator[None]:
+    """OpenCV's warnings off while creating a tracker, then the caller's log level back.
+
+    OpenCV 5's dnn prints "setPreferableTarget Targets are not supported by the new graph engine" at
+    every ``cv2.TrackerNano``/``TrackerVit`` creation (each pick), although the CPU target it is given
+    is what runs. Only the default level (warnings) is lowered, for the creation only; a caller who
+    asked for more (info, debug) keeps seeing everything. The lock keeps two creations from restoring
+    each other's level."""
+    with _LOG_LOCK:
+        level = cv2.utils.logging.getLogLevel()
+        if level == cv2.utils.logging.LOG_LEVEL_WARNING:
+            cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+        try:
+            yield
+        finally:
+            cv2.utils.logging.setLogLevel(level)
+
+
 class OpenCvTracker:
     """Wraps one ``cv2.Tracker``; a new OpenCV object is created at every ``init``.
 
@@ -88,7 +113,8 @@ class OpenCvTracker:
     def init(self, frame: np.ndarray, box: Box) -> None:
         frame = check_frame(frame)
         box = check_box(box, frame.shape)
-        self._tracker = self._create(self._cv_params)
+        with quiet_opencv():
+            self._tracker = self._create(self._cv_params)
         self._tracker.init(frame, int_rect(box))
         self._shape = frame.shape
 

@@ -6,25 +6,30 @@ ARGS ?=
 # What an install depends on: a change here (or a removed venv) reinstalls; code edits do not need
 # it (the install is editable). The stamps live in the venv, so `make clean` resets them.
 INSTALL_DEPS := pyproject.toml $(wildcard usvdash/models/*)
-# The tests read every model file (NanoTrack v3 too) from the team's shared copy when it is there.
-# `make serve` looks for model files exactly as `usvdash serve` does (docs/trackers.md): $USVDASH_MODEL_DIR
-# if you set it, the user cache, then the files shipped in the package.
-SHARED_MODELS := $(wildcard $(abspath ..)/shared/models)
+# Every model file ships in the package: `make serve` and `make test` need no download. Files are looked
+# for as `usvdash serve` does (docs/trackers.md): $USVDASH_MODEL_DIR if set, the user cache, the package.
+# The tests that need what cannot ship with the project (`make test-shared`): real sequences
+# (OTB-layout folders in $USVDASH_SEQUENCES_DIR, default ../shared/data/sequences) and ArduPilot Rover
+# SITL ($USVDASH_SITL_DIR, default ../shared/sitl). `make test` runs them too when those are found;
+# `make test-shared` fails (not skips) when they are missing.
+# setuptools' note on every editable install ("Editable installation. Please be careful...") is
+# information, not a problem; it is silenced so that a warning that matters stands out.
+PIP_ENV := PYTHONWARNINGS="ignore:Editable installation"
 
-.PHONY: serve test install install-dev browser smoke clean
+.PHONY: serve test test-shared install install-dev browser smoke clean
 
 $(BIN)/activate:
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
 $(VENV)/.installed: $(INSTALL_DEPS) | $(BIN)/activate
-	$(BIN)/pip install -q -e .
+	$(PIP_ENV) $(BIN)/pip install -q -e .
 	touch $@
 
 # torch pinned first (the CPU build CI and the dev machines have), then the dev and train extras (usvdash train).
 $(VENV)/.installed-dev: $(INSTALL_DEPS) | $(BIN)/activate
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e '.[dev,train]'
+	$(PIP_ENV) $(BIN)/pip install -q -e '.[dev,train]'
 	touch $@ $(VENV)/.installed
 
 install: $(VENV)/.installed
@@ -38,11 +43,14 @@ browser:
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium fonts-dejavu-core; }
 
 serve: install
-	$(BIN)/usvdash models fetch || echo "usvdash: some model files could not be fetched (listed above); trackers that need them are off"
 	$(BIN)/usvdash serve $(ARGS)
 
 test: install-dev browser
-	USVDASH_MODEL_DIR=$${USVDASH_MODEL_DIR:-$(SHARED_MODELS)} $(BIN)/python -m pytest -q $(ARGS)
+	$(BIN)/python -m pytest -q $(ARGS)
+
+# Only the tests on real water (UAV123 / OTB sequences) and against ArduPilot's own firmware (SITL).
+test-shared: install-dev
+	USVDASH_REQUIRE_SHARED=1 $(BIN)/python -m pytest -q -m "real_sequences or sitl" $(ARGS)
 
 # The README's first command on a fresh venv with only the base install (what CI runs first).
 smoke:

@@ -1,6 +1,6 @@
 """The dashboard on real-device plug-ins only: a video file, scripted navigation, VESCs on CAN.
 
-A real uvicorn on 127.0.0.1 serves a 320x240 video of the shared boat1 sequence; navigation is
+A real uvicorn on 127.0.0.1 serves a 320x240 video of a boat the simulator rendered; navigation is
 scripted; thrust goes to python-can's virtual bus, where a second bus reads the frames back. No
 simulator world may be built (the test counts constructions).
 """
@@ -18,6 +18,7 @@ import cv2
 import pytest
 from websockets.sync.client import connect
 
+from usvdash.bench.datasets import load_dataset
 from usvdash.pipeline.guidance import pixel_bearing
 from usvdash.types import CameraIntrinsics
 
@@ -27,23 +28,21 @@ W, H = 320, 240
 
 
 @pytest.fixture(scope="module")
-def clip_320(sequences_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list]:
-    """The first 90 frames of boat1 at 320x240, and their ground truth in those pixels."""
-    seq = sequences_dir / "boat1"
-    images = sorted((seq / "img").iterdir())[:90]
+def clip_320(rendered_sequences: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list]:
+    """A rendered sequence (a boat on a moderate sea) at 320x240, and its ground truth in those pixels."""
+    seq = load_dataset(rendered_sequences / "usvsim_0002_moderate", "got10k").sequences[0]
+    images = seq.frames
     first = cv2.imread(str(images[0]))
     assert first is not None
     sx, sy = W / first.shape[1], H / first.shape[0]
-    path = tmp_path_factory.mktemp("clip") / "boat1_320.mp4"
+    path = tmp_path_factory.mktemp("clip") / "boat_320.mp4"
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), 30.0, (W, H))
     for image_path in images:
         image = cv2.imread(str(image_path))
         assert image is not None
         writer.write(cv2.resize(image, (W, H), interpolation=cv2.INTER_AREA))
     writer.release()
-    rows = (seq / "groundtruth_rect.txt").read_text().split()[:90]
-    boxes = [[float(v) for v in r.replace("\t", ",").split(",")] for r in rows]
-    return path, [(x * sx, y * sy, w * sx, h * sy) for x, y, w, h in boxes]
+    return path, [(x * sx, y * sy, w * sx, h * sy) for x, y, w, h in seq.gt.tolist()]
 
 
 def test_video_scripted_nav_and_can_with_no_simulator(

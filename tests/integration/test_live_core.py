@@ -235,7 +235,6 @@ class StuckUntilRestarted(JumpsToSea):
             self.after = 10**9
 
 
-@pytest.mark.models
 def test_a_real_tracker_stuck_on_the_sea_is_restarted_on_the_lidar_track_and_follows_again() -> None:
     """NanoTrack on rendered frames; at 3 s its box jumps 250 px onto open sea and stays there,
     confidently. The loss is declared, the tracker is restarted where the LiDAR's track of the target

@@ -130,20 +130,22 @@ def _serial_and_dask(tmp_path: Path, trackers: list[str], seqs: list[Sequence]) 
     assert [t.summary for t in one.trackers] == [t.summary for t in two.trackers]
 
 
-def _crossing(sequences_dir: Path, frames: int = 40) -> Sequence:
-    crossing = next(s for s in load_dataset(sequences_dir).sequences if s.name == "Crossing")
-    return replace(crossing, frames=crossing.frames[:frames], gt=crossing.gt[:frames])
+def _rendered(rendered_sequences: Path, frames: int = 40) -> Sequence:
+    """The turning boat of the rendered set, cut to ``frames`` frames."""
+    seq = next(s for s in load_dataset(rendered_sequences, "got10k").sequences if "fast_manoeuvre" in s.name)
+    return replace(seq, frames=seq.frames[:frames], gt=seq.gt[:frames],
+                   visible=None if seq.visible is None else seq.visible[:frames])
 
 
-def test_dask_two_workers_equal_one_process(tmp_path: Path, small_set: list[Sequence], sequences_dir: Path) -> None:
-    """OpenCV's KCF and the template tracker, on generated frames and 40 real ones (Crossing)."""
-    _serial_and_dask(tmp_path, ["template", "kcf"], small_set[:2] + [_crossing(sequences_dir)])
+def test_dask_two_workers_equal_one_process(tmp_path: Path, small_set: list[Sequence],
+                                            rendered_sequences: Path) -> None:
+    """OpenCV's KCF and the template tracker, on hand-made frames and 40 the simulator rendered."""
+    _serial_and_dask(tmp_path, ["template", "kcf"], small_set[:2] + [_rendered(rendered_sequences)])
 
 
-@pytest.mark.models
-def test_dask_equal_with_a_deep_tracker(tmp_path: Path, sequences_dir: Path) -> None:
+def test_dask_equal_with_a_deep_tracker(tmp_path: Path, rendered_sequences: Path) -> None:
     """NanoTrack (cv2.dnn) gives the same boxes on 2 Dask worker threads as in one process."""
-    _serial_and_dask(tmp_path, ["nanotrack"], [_crossing(sequences_dir)])
+    _serial_and_dask(tmp_path, ["nanotrack"], [_rendered(rendered_sequences)])
 
 
 def test_existing_scheduler_address(tmp_path: Path, small_set: list[Sequence]) -> None:

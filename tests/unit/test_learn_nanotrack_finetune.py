@@ -1,4 +1,4 @@
-"""Fine-tuning NanoTrack v2: the labels' geometry, and training steps on a tiny real set (seconds)."""
+"""Fine-tuning NanoTrack v2: the labels' geometry, and training steps on a tiny rendered set (seconds)."""
 
 from __future__ import annotations
 
@@ -59,11 +59,10 @@ def _batch(sampler: PairSampler, n: int) -> dict[str, Any]:
             "box_x": torch.from_numpy(np.stack([p.box_x for p in pairs]).astype(np.float32))}
 
 
-@pytest.mark.models
-def test_loss_falls_on_a_fixed_batch(sequences_dir: Path) -> None:
+def test_loss_falls_on_a_fixed_batch(rendered_sequences: Path) -> None:
     torch.manual_seed(0)
     model_kind = trainable()
-    seqs = [s for name in ("boat1", "wakeboard4") for s in load_dataset(sequences_dir / name).sequences]
+    seqs = list(load_dataset(rendered_sequences, "got10k").sequences[2:])  # the large and the turning boat
     batch = _batch(PairSampler(seqs, model_kind.pair_config({}), seed=3), 4)
     model = model_kind.build({})
     opt = model_kind.optimizer(model, 1e-4, 0.0)
@@ -77,19 +76,19 @@ def test_loss_falls_on_a_fixed_batch(sequences_dir: Path) -> None:
     assert losses[-1] < 0.8 * losses[0], losses
 
 
-@pytest.mark.models
-def test_usvdash_train_nanotrack_on_a_tiny_set(sequences_dir: Path, tmp_path: Path) -> None:
+def test_usvdash_train_nanotrack_on_a_tiny_set(rendered_sequences: Path, tmp_path: Path) -> None:
     from usvdash.learn.train import TrainConfig, train
 
-    cfg = TrainConfig(model="nanotrack", data=(str(sequences_dir / "wakeboard4"),),
-                      val=(str(sequences_dir / "wakeboard7"),), out=tmp_path, epochs=1, pairs_per_epoch=6,
+    train_on, val_on = "usvsim_0004_fast_manoeuvre", "usvsim_0002_moderate"
+    cfg = TrainConfig(model="nanotrack", data=(str(rendered_sequences / train_on),),
+                      val=(str(rendered_sequences / val_on),), out=tmp_path, epochs=1, pairs_per_epoch=6,
                       batch_size=3, lr=1e-4, lr_final=1e-4, threads=1, val_max_frames=5)
     history = train(cfg, progress=False)
     assert len(history["step_loss"]) == 2 and all(np.isfinite(history["step_loss"]))
     files = [tmp_path / "export" / f for f in SEA_FILES]
     card = json.loads((tmp_path / "export" / "nanotrack_sea_backbone.json").read_text())
-    assert card["trained_on"][0]["sequences"] == ["wakeboard4"]
-    assert card["validated_on"][0]["sequences"] == ["wakeboard7"]
+    assert card["trained_on"][0]["sequences"] == [train_on]
+    assert card["validated_on"][0]["sequences"] == [val_on]
     new, old = from_onnx(*files).state_dict(), from_onnx(*ORIGINAL).state_dict()
     frozen, trained = "backbone.features.3.conv.3.weight", "backbone.features.4.conv.3.weight"
     assert torch.equal(new[frozen], old[frozen]) and not torch.equal(new[trained], old[trained])

@@ -37,7 +37,6 @@ def test_shipped_files_match_the_registry_and_the_card() -> None:
     assert available()["nanotrack-sea"] is None
 
 
-@pytest.mark.models
 @pytest.mark.parametrize("engine", ["opencv", "onnxruntime"])
 def test_nanotrack_sea_tracks_boat1(sequences_dir: Path, engine: str) -> None:
     paths, gt = load_otb(sequences_dir / "boat1")
@@ -45,7 +44,6 @@ def test_nanotrack_sea_tracks_boat1(sequences_dir: Path, engine: str) -> None:
     assert success_auc(pred, gt) > BOAT1_AUC_FLOOR[engine]
 
 
-@pytest.mark.models
 def test_loss_handling_still_works_with_the_sea_weights(boat1_lookalike: tuple) -> None:  # noqa: F811
     """nanotrack3's loss handling on the sea pair (boat1, boat hidden in frames 40-59, a copy 480 px away).
 

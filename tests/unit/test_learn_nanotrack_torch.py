@@ -1,9 +1,11 @@
-"""NanoTrack v2 in torch against the published ONNX pair, and the export back to ONNX, on real crops.
+"""NanoTrack v2 in torch against the published ONNX pair, and the export back to ONNX, on crops of
+frames the simulator rendered (an equivalence of two runtimes: it needs a boat, not real water).
 
 Tolerance: ``max |torch - onnx| <= 1e-4 * max(1, max |onnx|)`` per map, i.e. relative to the map's
-scale (the regression map holds distances up to ~200 crop pixels, the features reach ~25). Measured:
-<= 2e-5 on every map; elementwise, one search-feature value of boat1 differs by 4e-4, but there
-onnxruntime itself is 3e-4 from a float64 run of the torch model (torch float32: 3e-5).
+scale (the regression map holds distances up to ~200 crop pixels, the features reach ~25). Measured
+on real boat1 crops: <= 2e-5 on every map; elementwise, one search-feature value differs by 4e-4, but
+there onnxruntime itself is 3e-4 from a float64 run of the torch model (torch float32: 3e-5). On these
+rendered crops: <= 2.4e-5 on every map, <= 4.7e-4 elementwise.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ ort = pytest.importorskip("onnxruntime")
 import cv2  # noqa: E402
 import onnx  # noqa: E402
 
+from usvdash.bench.datasets import load_dataset  # noqa: E402
 from usvdash.learn.nanotrack_torch import (  # noqa: E402
     NanoTrackV2,
     export_onnx,
@@ -28,7 +31,7 @@ from usvdash.learn.nanotrack_torch import (  # noqa: E402
 )
 from usvdash.models import PACKAGED_DIR  # noqa: E402
 from usvdash.pipeline.trackers.nanotrack3 import crop  # noqa: E402
-from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames  # noqa: E402
+from usvdash.pipeline.trackers.quick_eval import read_frames  # noqa: E402
 
 ORIGINAL = (PACKAGED_DIR / "nanotrack_v2_backbone.onnx", PACKAGED_DIR / "nanotrack_v2_head.onnx")
 TOL = 1e-4
@@ -40,11 +43,12 @@ def close(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @pytest.fixture(scope="module")
-def crops(sequences_dir: Path) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(template 1x3x127x127, search 1x3x255x255) from boat1 and wakeboard4, as the tracker cuts them."""
+def crops(rendered_sequences: Path) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(template 1x3x127x127, search 1x3x255x255) from a large and a turning boat, as the tracker cuts them."""
     out = []
-    for name, later in (("boat1", 30), ("wakeboard4", 12)):
-        paths, gt = load_otb(sequences_dir / name)
+    for name, later in (("usvsim_0003_scale_change", 30), ("usvsim_0004_fast_manoeuvre", 12)):
+        seq = load_dataset(rendered_sequences / name, "got10k").sequences[0]
+        paths, gt = seq.frames, seq.gt
         first, second = read_frames([paths[0], paths[later]])
         x, y, w, h = gt[0]
         center = np.array([x + (w - 1) / 2, y + (h - 1) / 2])
@@ -83,8 +87,7 @@ def test_module_paths_follow_the_onnx_scopes() -> None:
     assert module_path("/cls_pw_tower/cls_pw_tower.12/Conv") == "cls_pw_tower.12"
 
 
-@pytest.mark.models
-def test_torch_model_matches_the_published_pair_on_real_crops(crops: list) -> None:
+def test_torch_model_matches_the_published_pair_on_crops(crops: list) -> None:
     model = from_onnx(*ORIGINAL)
     for z, x in crops:
         ref, got = onnx_maps(ORIGINAL, z, x), torch_maps(model, z, x)
@@ -95,13 +98,11 @@ def test_torch_model_matches_the_published_pair_on_real_crops(crops: list) -> No
         assert (ref[2][0, 1] - ref[2][0, 0]).max() > 2.0 and ref[3].min() > 1.0
 
 
-@pytest.mark.models
 def test_weights_are_matched_by_layer_name() -> None:
     with pytest.raises(ValueError, match="layer 'corr_pw_reg.conv_kernel.0' has no torch module"):
         load_onnx_weights(NanoTrackV2().backbone, ORIGINAL[1])
 
 
-@pytest.mark.models
 def test_export_round_trip_torch_vs_onnxruntime(crops: list, tmp_path: Path) -> None:
     model = from_onnx(*ORIGINAL)
     gen = torch.Generator().manual_seed(0)

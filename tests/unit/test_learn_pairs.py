@@ -18,31 +18,31 @@ STILL = PairConfig(scale_jitter=0.0, stretch=0.0, shift_px=0.0, template_jitter=
 
 
 @pytest.fixture(scope="module")
-def real(sequences_dir: Path) -> list:
-    return list(load_dataset(sequences_dir).sequences)
+def seqs(rendered_sequences: Path) -> list:
+    return list(load_dataset(rendered_sequences, "got10k").sequences)
 
 
-def test_crops_are_centred_on_the_target_without_jitter(real: list) -> None:
-    sampler = PairSampler(real, STILL, seed=1)
+def test_crops_are_centred_on_the_target_without_jitter(seqs: list) -> None:
+    sampler = PairSampler(seqs, STILL, seed=1)
     for i in range(6):
         p = sampler.pair(0, i)
         assert p.z.shape == (127, 127, 3) and p.x.shape == (255, 255, 3) and p.x.dtype == np.uint8
         np.testing.assert_allclose(p.box_x[:2], [127.0, 127.0], atol=1e-9)
         np.testing.assert_allclose(p.box_z[:2], [63.0, 63.0], atol=1e-9)
-        seq = next(s for s in real if s.name == p.sequence)
+        seq = next(s for s in seqs if s.name == p.sequence)
         w, h = seq.gt[p.frames[1], 2:]
         # the search side is s_z * 255 / 127, so the box fills w / s_z of the template crop's 127 px
         np.testing.assert_allclose(p.box_x[2], w * 127 / context_side(w, h, 0.5), rtol=1e-9)
         assert abs(p.frames[0] - p.frames[1]) <= STILL.max_gap_frames
 
 
-def test_jitter_stays_within_its_bounds(real: list) -> None:
+def test_jitter_stays_within_its_bounds(seqs: list) -> None:
     cfg = PairConfig(shift_px=24.0, scale_jitter=0.15, stretch=0.05)
-    sampler = PairSampler(real, cfg, seed=2)
+    sampler = PairSampler(seqs, cfg, seed=2)
     offsets, scales = [], []
     for i in range(40):
         p = sampler.pair(3, i)
-        seq = next(s for s in real if s.name == p.sequence)
+        seq = next(s for s in seqs if s.name == p.sequence)
         w, h = seq.gt[p.frames[1], 2:]
         offsets.append(np.abs(p.box_x[:2] - 127.0).max())
         scales.append(p.box_x[2] / (w * 127 / context_side(w, h, 0.5)))
@@ -52,8 +52,8 @@ def test_jitter_stays_within_its_bounds(real: list) -> None:
     assert max(scales) / min(scales) > 1.05
 
 
-def test_same_seed_same_pairs_other_seed_other_pairs(real: list) -> None:
-    a, b, c = (PairSampler(real, seed=s) for s in (7, 7, 8))
+def test_same_seed_same_pairs_other_seed_other_pairs(seqs: list) -> None:
+    a, b, c = (PairSampler(seqs, seed=s) for s in (7, 7, 8))
     for i in range(3):
         pa, pb, pc = a.pair(1, i), b.pair(1, i), c.pair(1, i)
         assert np.array_equal(pa.x, pb.x) and np.array_equal(pa.z, pb.z) and np.array_equal(pa.box_x, pb.box_x)
@@ -85,10 +85,10 @@ def test_spec_errors_name_the_field(text: str, field: str) -> None:
         parse_spec(text)
 
 
-def test_sampler_refuses_sequences_without_a_visible_target(real: list) -> None:
+def test_sampler_refuses_sequences_without_a_visible_target(seqs: list) -> None:
     from usvdash.bench.datasets import Sequence
 
-    seq = real[0]
+    seq = seqs[0]
     hidden = Sequence(seq.name, seq.frames, seq.gt, np.zeros(len(seq), bool))
     with pytest.raises(ConfigError, match="no sequence has a frame with a visible target"):
         PairSampler([hidden])

@@ -1,4 +1,5 @@
-"""SiamFC in torch: a training step learns, the export matches torch, the runtime tracker runs."""
+"""SiamFC in torch: a training step learns, the export matches torch, the runtime tracker runs
+(on frames the simulator rendered: none of it depends on real water)."""
 
 from __future__ import annotations
 
@@ -24,10 +25,10 @@ def _read(path: Path) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def batch(sequences_dir: Path) -> dict:
+def batch(rendered_sequences: Path) -> dict:
     # 159-px search crops (a 5 x 5 map): the same loss at a fraction of the cost of 255
-    sampler = PairSampler(list(load_dataset(sequences_dir).sequences), PairConfig(instance_px=159, shift_px=8.0),
-                          seed=0)
+    sampler = PairSampler(list(load_dataset(rendered_sequences, "got10k").sequences),
+                          PairConfig(instance_px=159, shift_px=8.0), seed=0)
     pairs = [sampler.pair(0, i) for i in range(4)]
     return {
         "z": torch.tensor(np.stack([p.z.transpose(2, 0, 1) for p in pairs]), dtype=torch.float32),
@@ -60,14 +61,14 @@ def test_a_training_step_lowers_the_loss_on_a_fixed_batch(batch: dict) -> None:
     assert losses[-1] < 0.8 * losses[0] and min(losses[-5:]) < min(losses[:5]), losses
 
 
-def test_export_round_trip_matches_torch_on_real_crops(tmp_path: Path, sequences_dir: Path) -> None:
+def test_export_round_trip_matches_torch_on_crops(tmp_path: Path, rendered_sequences: Path) -> None:
 
     from usvdash.learn.export import export_siamfc
     from usvdash.pipeline.trackers.siamfc import Head, onnx_embed, xcorr
 
     torch.manual_seed(1)
     net = SiamFcNet(0.25)
-    seq = load_dataset(sequences_dir / "boat1").sequences[0]
+    seq = load_dataset(rendered_sequences / "usvsim_0003_scale_change", "got10k").sequences[0]
     frame = _read(seq.frames[0])
     x0, y0, w, h = seq.gt[0]
     center, fill = np.array([x0 + w / 2, y0 + h / 2]), frame.reshape(-1, 3).mean(axis=0)
@@ -91,7 +92,7 @@ def test_export_round_trip_matches_torch_on_real_crops(tmp_path: Path, sequences
     np.testing.assert_allclose(xcorr(zo[0], xo, head), rt, atol=1e-4, rtol=0)
 
 
-def test_runtime_tracker_runs_on_real_frames(tmp_path: Path, sequences_dir: Path) -> None:
+def test_runtime_tracker_runs_on_frames(tmp_path: Path, rendered_sequences: Path) -> None:
 
     from usvdash.learn.export import export_siamfc
     from usvdash.pipeline.trackers.siamfc import make_siamfc
@@ -100,7 +101,7 @@ def test_runtime_tracker_runs_on_real_frames(tmp_path: Path, sequences_dir: Path
     torch.manual_seed(2)
     path = export_siamfc(SiamFcNet(0.25).eval(), tmp_path / "siamfc.onnx")
     tracker = make_siamfc(model=str(path))
-    seq = load_dataset(sequences_dir / "boat5").sequences[0]
+    seq = load_dataset(rendered_sequences / "usvsim_0004_fast_manoeuvre", "got10k").sequences[0]
     frames = [_read(f) for f in seq.frames[:6]]
     with pytest.raises(RuntimeError, match="call init"):
         tracker.update(frames[0])

@@ -1,4 +1,4 @@
-"""Frame sources on real frames: an MP4 written here, the shared Crossing sequence, a video file
+"""Frame sources on real frames: an MP4 written here, a sequence the simulator rendered, a video file
 played as a live camera (newest-frame-only grabber), and the simulator's camera."""
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ from usvdash.pipeline.sources import FrameSource, make_source, source_names
 from usvdash.pipeline.sources.camera import CameraSource
 from usvdash.pipeline.sources.video import VideoFileSource
 from usvdash.types import CameraFrame, CameraIntrinsics
+
+from ..conftest import RENDERED_FRAMES
 
 BITS = 8  # frame i shows i in binary as 8 black/white bars, so a decoded frame says its index
 
@@ -98,20 +100,23 @@ def test_video_source_loop_and_bad_inputs(clip: Path, tmp_path: Path) -> None:
         make_source("video", path=clip, intrinsics=wrong)
 
 
-def test_images_source_on_shared_crossing_sequence(sequences_dir: Path) -> None:
-    folder = sequences_dir / "Crossing" / "img"
+def test_images_source_on_a_rendered_sequence(rendered_sequences: Path) -> None:
+    """A GOT-10k sequence folder: the frames in name order, the label files beside them ignored."""
+    folder = rendered_sequences / "usvsim_0001_calm"
+    assert (folder / "groundtruth.txt").is_file()
     source = make_source("images", path=folder, fps=10.0)
     frames = list(source)
-    assert len(frames) == len(list(folder.glob("*.jpg"))) == 120
+    assert len(frames) == len(list(folder.glob("*.jpg"))) == RENDERED_FRAMES
     assert frames[5].t_s == pytest.approx(0.5)
-    reference = cv2.imread(str(folder / "0006.jpg"))
+    reference = cv2.imread(str(folder / "00000006.jpg"))
     assert reference is not None
     np.testing.assert_array_equal(frames[5].image, reference)
-    assert frames[0].intrinsics.width_px == reference.shape[1]
+    assert not np.array_equal(frames[4].image, reference)
+    assert frames[0].intrinsics.width_px == reference.shape[1] == 640
     with pytest.raises(ConfigError, match="fps must be > 0, got 0"):
         make_source("images", path=folder, fps=0)
     with pytest.raises(ConfigError, match="is not a folder"):
-        make_source("images", path=folder / "0001.jpg")
+        make_source("images", path=folder / "00000001.jpg")
 
 
 def test_images_source_rejects_empty_folder(tmp_path: Path) -> None:

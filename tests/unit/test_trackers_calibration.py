@@ -60,7 +60,6 @@ def test_the_reference_is_the_median_of_the_first_frames_only() -> None:
     assert reference.relative(5.0) == 2.0 and reference.reference == pytest.approx(0.6)  # clipped at 2
 
 
-@pytest.mark.models
 def test_a_low_raw_peak_on_real_water_reads_as_on_target_and_a_hidden_target_as_lost(sequences_dir: Path) -> None:
     """LightFC's raw peak on this real sequence is below the synthetic data's; the calibrated score
     still says "on the target" while it is, drops when the target is painted over, and starts again
@@ -89,7 +88,6 @@ def test_a_low_raw_peak_on_real_water_reads_as_on_target_and_a_hidden_target_as_
     assert tracker.update(frames[51]).score > 0.8
 
 
-@pytest.mark.models
 @pytest.mark.parametrize(("name", "params"), [
     ("nanotrack", {}), ("nanotrack", {"engine": "onnxruntime"}), ("nanotrack-sea", {}), ("vittrack", {}),
     ("nanotrack3", {}), ("lightfc", {}), ("siamfc", {}),
@@ -100,7 +98,6 @@ def test_every_scored_family_is_calibrated_by_default(name: str, params: dict[st
     assert not isinstance(make_tracker(name, calibrated=False, **params), Calibrated)  # the raw score, for fitting
 
 
-@pytest.mark.models
 def test_families_without_a_score_and_fusion_members_are_wrapped_as_they_should() -> None:
     assert not isinstance(make_tracker("csrt"), Calibrated)  # no confidence: NO_SCORE stays
     assert not isinstance(calibrated("csrt", make_tracker("csrt", calibrated=False)), Calibrated)
@@ -131,6 +128,7 @@ def test_a_restart_keeps_the_picks_reference_and_an_init_starts_a_new_one() -> N
             return TrackResult(Box(1, 1, 4, 4), next(self.raw), True)
 
     frame, box = np.zeros((8, 8, 3), np.uint8), Box(1, 1, 4, 4)
+    frame[1:5, 1:5] = 255  # something under the box (a pick on nothing is capped: test_trackers_pick.py)
     table = ((0.0, 0.5, 1.0), (0.0, 0.0, 1.0))
     tracker = Calibrated(Scripted(), table)
     tracker.init(frame, box)

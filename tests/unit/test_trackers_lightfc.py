@@ -1,5 +1,6 @@
-"""LightFC on real frames: it follows the boat, its score drops when the target is hidden, and the
-lookup-table rewrite of the W8A8 tracking graph gives the published graph's outputs on real crops."""
+"""LightFC on real frames: it follows the boat and its score drops when the target is hidden; the
+lookup-table rewrite of the W8A8 tracking graph gives the published graph's outputs (on rendered crops:
+the rewrite is exact for every int8 input, so any frames of a boat show it)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from usvdash.bench.datasets import load_dataset
 from usvdash.errors import ConfigError
 from usvdash.pipeline.trackers import make_tracker
 from usvdash.pipeline.trackers.lightfc import LightFc, crop_blob
 from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames
 from usvdash.types import Box
-
-pytestmark = pytest.mark.models
 
 
 @pytest.fixture(scope="module")
@@ -50,15 +50,15 @@ def test_score_drops_when_the_target_is_painted_over(wakeboard7: tuple[list[np.n
     assert np.median(hidden) < 0.5 * np.median(seen), (seen, hidden)
 
 
-def test_lookup_graph_gives_the_published_outputs_on_real_crops(sequences_dir: Path) -> None:
+def test_lookup_graph_gives_the_published_outputs(rendered_sequences: Path) -> None:
     """The default graph's score, size and offset maps equal the published W8A8 graph's to 1e-3
-    (in fact to the bit) on search crops of real frames, the target moved off-centre included."""
+    (in fact to the bit) on search crops of four rendered sequences, the target moved off-centre included."""
     published, lookup = (make_tracker("lightfc", calibrated=False, graph=g) for g in ("w8a8", "lut"))
     assert isinstance(published, LightFc) and isinstance(lookup, LightFc)
     compared = 0
-    for name in ("boat1", "wakeboard4", "wakeboard7", "Crossing"):
-        paths, gt = load_otb(sequences_dir / name)
-        frames = list(read_frames([paths[0], paths[10], paths[30]]))
+    for seq in load_dataset(rendered_sequences, "got10k").sequences:
+        gt = seq.gt
+        frames = list(read_frames([seq.frames[0], seq.frames[10], seq.frames[30]]))
         for tracker in (published, lookup):
             tracker.init(frames[0], Box(*gt[0]))
         for frame in frames[1:]:

@@ -107,7 +107,6 @@ def crossing_occluded(sequences_dir: Path) -> tuple[list[np.ndarray], np.ndarray
     return occluded(sequences_dir / "Crossing")
 
 
-@pytest.mark.models
 @pytest.mark.parametrize("reacquire", [True, False])
 def test_nanotrack3_declares_loss_and_reacquires(reacquire: bool, boat1_occluded: tuple) -> None:
     frames, gt = boat1_occluded
@@ -127,7 +126,6 @@ def test_nanotrack3_declares_loss_and_reacquires(reacquire: bool, boat1_occluded
         assert iou_arr[75:].mean() < 0.3
 
 
-@pytest.mark.models
 def test_vittrack_score_drop_is_detected(boat1_occluded: tuple) -> None:
     frames, gt = boat1_occluded
     tracker, det = make_tracker("vittrack"), LossDetector()
@@ -150,7 +148,6 @@ def _verdicts(name: str, frames: list[np.ndarray], gt: np.ndarray, **params: obj
     return np.array(lost), np.array(ious)
 
 
-@pytest.mark.models
 def test_the_calibrated_score_tells_the_shared_detector_what_the_raw_one_cannot(crossing_occluded: tuple) -> None:
     """Crossing with the boat painted over on frames 40-59. cv2.TrackerNano's raw score stays near 1
     there; its calibrated score (the default) drops, so the hidden boat is declared lost."""
@@ -162,7 +159,6 @@ def test_the_calibrated_score_tells_the_shared_detector_what_the_raw_one_cannot(
     assert not raw_lost[39:59].any()  # what the calibration is for: the raw score never says lost
 
 
-@pytest.mark.models
 def test_a_track_left_on_the_water_stays_lost_on_the_calibrated_score(crossing_occluded: tuple) -> None:
     """LightFC stays on the water where the boat was painted over and does not find it again: the
     calibrated score keeps it lost on every such frame; the raw score let it recover while still hidden."""

@@ -1,5 +1,6 @@
 """Plug-ins: the worked example in examples/plugin_tracker is discovered through the
-``usvdash.trackers`` entry-point group (a dist-info made from its pyproject.toml) and runs on boat1."""
+``usvdash.trackers`` entry-point group (a dist-info made from its pyproject.toml) and tracks a boat
+the simulator rendered."""
 
 from __future__ import annotations
 
@@ -11,10 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from usvdash.bench.datasets import load_dataset
 from usvdash.errors import ConfigError
 from usvdash.pipeline.trackers import available, make_tracker
 from usvdash.pipeline.trackers.plugins import GROUP
-from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames
+from usvdash.pipeline.trackers.quick_eval import read_frames
 from usvdash.pipeline.trackers.registry import describe
 from usvdash.types import Box
 
@@ -52,18 +54,19 @@ def test_example_is_discovered_without_import(plugin: str) -> None:
     assert "usvdash_plugin_example" not in sys.modules  # listing imported nothing
 
 
-def test_example_runs_on_boat1(plugin: str, sequences_dir: Path) -> None:
-    paths, gt = load_otb(sequences_dir / "boat1")
-    frames = list(read_frames(paths[:30], size=(640, 360)))
-    gt = gt[:30] * 0.5
+def test_example_runs_on_rendered_frames(plugin: str, rendered_sequences: Path) -> None:
+    seq = next(s for s in load_dataset(rendered_sequences, "got10k").sequences if "fast_manoeuvre" in s.name)
+    frames, gt = list(read_frames(seq.frames)), seq.gt
     tracker = make_tracker(plugin)
     # The example's adapter (not imported here: discovery must stay import-free); no pytracking here.
     assert type(tracker.impl).__name__ == "StandInTracker"  # type: ignore[attr-defined]
     tracker.init(frames[0], Box(*gt[0]))
     results = [tracker.update(f) for f in frames[1:]]
     ious = [r.box.iou(Box(*g)) if r.box else 0.0 for r, g in zip(results, gt[1:], strict=True)]
-    assert np.mean(ious) > 0.5
-    with pytest.raises(ConfigError, match="outside the 640 x 360 frame"):
+    # The boat turns across the image: a box left where it started scores 0.48; the example: 0.79.
+    assert np.mean([Box(*gt[0]).iou(Box(*g)) for g in gt[1:]]) < 0.6
+    assert np.mean(ious) > 0.6
+    with pytest.raises(ConfigError, match="outside the 640 x 480 frame"):
         tracker.init(frames[0], Box(600, 10, 100, 50))
     with pytest.raises(ConfigError, match="no parameter"):
         make_tracker(plugin, tracker_nam="dimp")

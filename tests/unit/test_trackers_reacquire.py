@@ -38,7 +38,6 @@ def boat1_lookalike(sequences_dir: Path) -> tuple[list[np.ndarray], np.ndarray, 
     return frames, gt[:100], lookalike
 
 
-@pytest.mark.models
 def test_lookalike_while_hidden_does_not_move_the_track(boat1_lookalike: tuple) -> None:
     frames, gt, lookalike = boat1_lookalike
     tracker = make_tracker("nanotrack3")
@@ -56,7 +55,6 @@ def test_lookalike_while_hidden_does_not_move_the_track(boat1_lookalike: tuple) 
     assert tracker.reacquired == 0  # type: ignore[attr-defined]
 
 
-@pytest.mark.models
 def test_target_back_is_reacquired_within_one_second(boat1_lookalike: tuple) -> None:
     frames, gt, _ = boat1_lookalike
     tracker = make_tracker("nanotrack3")
@@ -75,7 +73,6 @@ def test_target_back_is_reacquired_within_one_second(boat1_lookalike: tuple) -> 
     assert np.mean(ious[back + FPS:]) > 0.7
 
 
-@pytest.mark.models
 def test_reacquire_off_reports_the_same_boxes_until_a_candidate_is_verified(boat1_lookalike: tuple) -> None:
     """While unverified the normal search goes on: on and off give identical boxes up to frame 59."""
     frames, gt, _ = boat1_lookalike

@@ -1,4 +1,5 @@
-"""Every tracker on real frames of boat1 (OTB layout), AUC of the deep ones, and bad input."""
+"""Every tracker on frames the simulator rendered, AUC of the deep ones on real boat1 (OTB layout),
+and bad input."""
 
 from __future__ import annotations
 
@@ -6,10 +7,10 @@ import math
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import pytest
 
+from usvdash.bench.datasets import load_dataset
 from usvdash.errors import ConfigError
 from usvdash.pipeline.trackers import Tracker, make_tracker
 from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames, run_sequence, success_auc
@@ -22,7 +23,11 @@ def boat1(sequences_dir: Path) -> tuple[list[np.ndarray], np.ndarray]:
     return list(read_frames(paths)), gt
 
 
-CLASSIC = ("mil", "kcf", "csrt")
+@pytest.fixture(scope="module")
+def large_boat(rendered_sequences: Path) -> tuple[list[np.ndarray], np.ndarray]:
+    """The rendered boat that starts large (166 x 143 px of 640 x 480) and sails away."""
+    seq = next(s for s in load_dataset(rendered_sequences, "got10k").sequences if "scale_change" in s.name)
+    return list(read_frames(seq.frames)), seq.gt
 
 
 def _make(name: str, gt: np.ndarray, counter: list[int]) -> Tracker:
@@ -36,15 +41,11 @@ def _make(name: str, gt: np.ndarray, counter: list[int]) -> Tracker:
     return make_tracker("oracle", ground_truth=truth)
 
 
-@pytest.mark.models
 @pytest.mark.parametrize(
     "name", ["mil", "kcf", "csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "fusion", "oracle"]
 )
-def test_runs_50_frames_of_boat1(name: str, boat1: tuple[list[np.ndarray], np.ndarray]) -> None:
-    frames, gt = boat1[0][:50], boat1[1][:50]
-    if name in CLASSIC:  # 4-10x slower than the deep ones: run them at 640 x 360 to keep CI short
-        frames = [cv2.resize(f, (640, 360), interpolation=cv2.INTER_AREA) for f in frames]
-        gt = gt * 0.5
+def test_runs_50_frames(name: str, large_boat: tuple[list[np.ndarray], np.ndarray]) -> None:
+    frames, gt = large_boat[0][:50], large_boat[1][:50]
     tracker = _make(name, gt, [0])
     assert isinstance(tracker, Tracker)
     tracker.init(frames[0], Box(*gt[0]))
@@ -55,13 +56,12 @@ def test_runs_50_frames_of_boat1(name: str, boat1: tuple[list[np.ndarray], np.nd
         if result.box is not None:
             assert result.box.is_finite() and result.box.w > 0 and result.box.h > 0
         ious.append(result.box.iou(Box(*gt[i])) if result.box else 0.0)
-    # The boat is large and slow for 50 frames: every family should stay on it at first.
-    assert np.mean(ious[:10]) > 0.5, f"{name} lost boat1 in the first 10 frames"
+    # The boat is large and slow at first: every family should stay on it then.
+    assert np.mean(ious[:10]) > 0.5, f"{name} lost the boat in the first 10 frames"
     if name == "oracle":
-        assert ious == [1.0] * 49
+        assert ious == pytest.approx([1.0] * 49, abs=1e-9)  # fractional boxes: IoU to rounding
 
 
-@pytest.mark.models
 @pytest.mark.parametrize(
     ("name", "params"),
     [("nanotrack", {}), ("nanotrack", {"engine": "onnxruntime"}), ("vittrack", {}), ("nanotrack3", {})],
@@ -98,7 +98,6 @@ def frame() -> np.ndarray:
     return rng.integers(0, 255, size=(120, 160, 3), dtype=np.uint8)
 
 
-@pytest.mark.models
 @pytest.mark.parametrize("name", ["csrt", "nanotrack", "vittrack", "nanotrack3", "lightfc", "oracle"])
 @pytest.mark.parametrize(
     ("box", "match"),
@@ -116,7 +115,6 @@ def test_bad_box_is_refused(name: str, box: Box, match: str, frame: np.ndarray) 
         tracker.init(frame, box)
 
 
-@pytest.mark.models
 @pytest.mark.parametrize("name", ["kcf", "nanotrack", "nanotrack3"])
 def test_bad_frame_is_refused(name: str, frame: np.ndarray) -> None:
     tracker = make_tracker(name)
@@ -139,18 +137,18 @@ def test_update_before_init_is_an_error() -> None:
         make_tracker("kcf").update(np.zeros((64, 64, 3), np.uint8))
 
 
-@pytest.mark.models
-def test_nanotrack3_engines_agree(boat1: tuple[list[np.ndarray], np.ndarray]) -> None:
+def test_nanotrack3_engines_agree(large_boat: tuple[list[np.ndarray], np.ndarray]) -> None:
     """onnxruntime and cv2.dnn run the same networks: on the same crops the maps must match."""
     from usvdash.pipeline.trackers.nanotrack3 import BACKBONE, HEAD, NanoTrack3Params, _Nets, crop
 
-    frames, gt = boat1
+    frames, gt = large_boat
     x, y, w, h = gt[0]
     center, mean = np.array([x + w / 2, y + h / 2]), frames[0].reshape(-1, 3).mean(axis=0)
+    s_z = float(np.sqrt((w + (w + h) / 2) * (h + (w + h) / 2)))  # the tracker's template side
     outs = []
     for engine in ("onnxruntime", "opencv"):
         nets = _Nets(NanoTrack3Params(engine=engine), (BACKBONE, HEAD))
-        nets.set_template(crop(frames[0], center, 470, 127, mean))
-        outs.append(nets.search(crop(frames[10], center, 940, 255, mean)))
+        nets.set_template(crop(frames[0], center, s_z, 127, mean))
+        outs.append(nets.search(crop(frames[10], center, 2 * s_z, 255, mean)))
     for a, b in zip(outs[0], outs[1], strict=True):
         assert a.shape == b.shape and np.allclose(a, b, rtol=1e-3, atol=1e-3)

@@ -1,4 +1,4 @@
-"""Runtime switching on real boat1 frames: no frame lost, tracking kept, thread-safe, bad names refused."""
+"""Runtime switching on a rendered turning boat: no frame lost, tracking kept, thread-safe, bad names refused."""
 
 from __future__ import annotations
 
@@ -8,25 +8,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from usvdash.bench.datasets import load_dataset
 from usvdash.errors import ConfigError, UnknownNameError
-from usvdash.pipeline.trackers.quick_eval import load_otb, read_frames, success_auc
+from usvdash.pipeline.trackers.quick_eval import read_frames, success_auc
 from usvdash.pipeline.trackers.switching import SwitchableTracker
 from usvdash.types import Box
 
-pytestmark = pytest.mark.models
-
 
 @pytest.fixture(scope="module")
-def boat1(sequences_dir: Path) -> tuple[list[np.ndarray], np.ndarray]:
-    paths, gt = load_otb(sequences_dir / "boat1")
-    return list(read_frames(paths)), gt
+def boat(rendered_sequences: Path) -> tuple[list[np.ndarray], np.ndarray]:
+    """The rendered boat that turns across the image (60 frames)."""
+    seq = next(s for s in load_dataset(rendered_sequences, "got10k").sequences if "fast_manoeuvre" in s.name)
+    return list(read_frames(seq.frames)), seq.gt
 
 
-def test_switching_mid_sequence_keeps_tracking(boat1: tuple[list[np.ndarray], np.ndarray]) -> None:
-    frames, gt = boat1
+def test_switching_mid_sequence_keeps_tracking(boat: tuple[list[np.ndarray], np.ndarray]) -> None:
+    frames, gt = boat
     st = SwitchableTracker("nanotrack")
     st.init(frames[0], Box(*gt[0]))
-    plan = {100: "vittrack", 200: "nanotrack3"}
+    plan = {20: "vittrack", 40: "nanotrack3"}
     pred, names = [gt[0]], ["nanotrack"]
     for i in range(1, len(frames)):
         if i in plan:
@@ -40,13 +40,14 @@ def test_switching_mid_sequence_keeps_tracking(boat1: tuple[list[np.ndarray], np
             assert st.name == plan[i]
             assert r.box.iou(Box(*gt[i])) > 0.6
         assert not st.lost
-    assert names[99] == "nanotrack" and names[100] == "vittrack" and names[-1] == "nanotrack3"
+    assert names[19] == "nanotrack" and names[20] == "vittrack" and names[-1] == "nanotrack3"
     assert st.last_update_ms > 0
-    assert success_auc(np.array(pred), gt) >= 80.0
+    # Each tracker alone: AUC 81-87 here; a box left where it started: 49.
+    assert success_auc(np.array(pred), gt) >= 70.0
 
 
-def test_switch_from_another_thread(boat1: tuple[list[np.ndarray], np.ndarray]) -> None:
-    frames, gt = boat1
+def test_switch_from_another_thread(boat: tuple[list[np.ndarray], np.ndarray]) -> None:
+    frames, gt = boat
     st = SwitchableTracker("vittrack")
     st.init(frames[0], Box(*gt[0]))
     go, done = threading.Event(), threading.Event()
@@ -69,8 +70,8 @@ def test_switch_from_another_thread(boat1: tuple[list[np.ndarray], np.ndarray]) 
     assert st.name == "nanotrack" and min(ious) > 0.5
 
 
-def test_bad_switch_fails_in_the_caller_and_keeps_the_tracker(boat1: tuple) -> None:
-    frames, gt = boat1
+def test_bad_switch_fails_in_the_caller_and_keeps_the_tracker(boat: tuple) -> None:
+    frames, gt = boat
     st = SwitchableTracker("nanotrack")
     st.init(frames[0], Box(*gt[0]))
     with pytest.raises(UnknownNameError, match="tracker 'nanotrack9' unknown; choose one of"):
@@ -81,10 +82,11 @@ def test_bad_switch_fails_in_the_caller_and_keeps_the_tracker(boat1: tuple) -> N
     assert st.name == "nanotrack" and r.box is not None and r.box.iou(Box(*gt[1])) > 0.6
 
 
-def test_switch_before_init_takes_the_new_tracker(boat1: tuple) -> None:
-    frames, gt = boat1
+def test_switch_before_init_takes_the_new_tracker(boat: tuple) -> None:
+    frames, gt = boat
     st = SwitchableTracker("kcf")
     st.switch("nanotrack3")
     st.init(frames[0], Box(*gt[0]))
-    assert st.name == "nanotrack3" and st.last_good_box == Box(*gt[0])
+    assert st.name == "nanotrack3" and st.last_good_box is not None
+    assert st.last_good_box.as_tuple() == pytest.approx(tuple(gt[0]), abs=1e-9)  # fractional px: to rounding
     assert st.update(frames[1]).box is not None

@@ -32,6 +32,11 @@ class ModelFileCorrupt(ValueError):
     """A model file's sha256 does not match the registry."""
 
 
+class ThrustWithheld(RuntimeError):
+    """An actuator sent zero instead of the thrust asked (its device is unreachable or not ready);
+    the message says why, and the control loop shows zero thrust with it."""
+
+
 class TrackerFault(RuntimeError):
     """A tracker raised or returned garbage; the live loop treats the target as lost."""
 

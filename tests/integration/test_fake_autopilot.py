@@ -85,7 +85,6 @@ def pick_and_arm(server: LiveServer, fake: FakeAutopilotProcess, op: Any) -> Non
     wait_for("arming", lambda: op.post("/api/arm").status_code == 200, 15, 0.2)
 
 
-@pytest.mark.models
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_follow_and_link_faults_with_loss_and_latency(no_world_built: list[int]) -> None:

@@ -17,10 +17,14 @@ class Peer:
         answer: acknowledge commands (False: stay silent, for timeouts).
         refuse_modes: DO_SET_MODE to these modes is DENIED.
         heartbeat_hz: send autopilot heartbeats with the current mode and arming (0: none).
+        max_rate_hz: SET_MESSAGE_INTERVAL faster than this is DENIED (Rover's loop-rate limit).
+        arm_refusal: refuse arming with MAV_RESULT_FAILED, this STATUSTEXT first (Rover's way).
     """
 
     def __init__(self, *, answer: bool = True, refuse_modes: tuple[str, ...] = (),
-                 heartbeat_hz: float = 0.0, source_component: int = 1) -> None:
+                 heartbeat_hz: float = 0.0, source_component: int = 1,
+                 max_rate_hz: float = 1e9, arm_refusal: str | None = None) -> None:
+        self.max_rate_hz, self.arm_refusal = max_rate_hz, arm_refusal
         mu = mavutil()
         self.mavlink = mu.mavlink
         self.conn: Any = mu.mavlink_connection("udpin:127.0.0.1:0", source_system=1,
@@ -96,5 +100,10 @@ class Peer:
                 return int(mav.MAV_RESULT_DENIED)
             self.mode = name
         elif msg.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            if msg.param1 >= 0.5 and self.arm_refusal:
+                self.send("statustext", 2, self.arm_refusal.encode(), 0, 0)
+                return int(mav.MAV_RESULT_FAILED)
             self.armed = msg.param1 >= 0.5
+        elif msg.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL and 0 < msg.param2 < 1e6 / self.max_rate_hz:
+            return int(mav.MAV_RESULT_DENIED)
         return int(mav.MAV_RESULT_ACCEPTED)

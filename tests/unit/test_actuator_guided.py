@@ -12,7 +12,7 @@ from usvdash.config import VehicleSettings
 from usvdash.control.actuators import make_actuator
 from usvdash.control.actuators.autopilot import wanted_for
 from usvdash.control.actuators.mavlink import MavlinkActuator, steady_rate
-from usvdash.errors import ConfigError
+from usvdash.errors import ConfigError, ThrustWithheld
 from usvdash.mavlink.rover import MAV_FRAME_BODY_NED, MODES, VELOCITY_YAW_RATE_MASK
 from usvdash.types import Thrust
 
@@ -42,12 +42,13 @@ def test_wanted_autopilot_state_per_supervisor_mode() -> None:
 
 
 def test_guided_targets_are_body_velocity_and_yaw_rate() -> None:
-    peer = Peer()
+    peer = Peer(heartbeat_hz=20.0)  # an autopilot that is there: thrust is not withheld
     act = make_actuator("mavlink", connection=peer.url, mode="guided", manage_modes=False,
                         vehicle=VehicleSettings(), expiry_s=0.3)
     assert isinstance(act, MavlinkActuator)
     try:
         peer.wait_known()
+        until(lambda: act.link.count("HEARTBEAT") > 0)
         v = VehicleSettings()
         act.send(Thrust(10.0, 20.0))  # more on the right: forward and turning left
         u = steady_rate(30.0, v.surge_drag_lin_n_s_m, v.surge_drag_quad_n_s2_m2)
@@ -114,8 +115,8 @@ def test_a_refused_mode_change_is_a_fault_naming_the_mode_and_result() -> None:
         fault = until(lambda: act.fault)
         assert fault == "autopilot refused GUIDED: MAV_RESULT_DENIED"
         assert peer.mode == "HOLD"
-        act.follow_supervisor("idle")  # what is wanted now is HOLD, which it is: fault cleared
-        until(lambda: act.fault is None)
+        act.follow_supervisor("idle")  # HOLD is wanted after idle_hold_s, and it is: fault cleared
+        until(lambda: act.fault is None, 2.0 + 4.0)
     finally:
         act.close()
         peer.close()
@@ -144,3 +145,71 @@ def test_bad_parameters_are_refused_by_name() -> None:
     with pytest.raises(ConfigError, match=r"set by the loop|vehicle"):
         from usvdash.control.actuators.registry import ACTUATORS
         ACTUATORS.validate("mavlink", {"vehicle": {}})
+
+
+def test_a_refused_arming_shows_the_autopilots_reasons_and_no_thrust_goes_out() -> None:
+    """Rover refuses arming with MAV_RESULT_FAILED, the reason only in a STATUSTEXT: the fault
+    says it, and thrust asked meanwhile is withheld (zero sent, ThrustWithheld raised)."""
+    peer = Peer(heartbeat_hz=20.0, arm_refusal="PreArm: AHRS: waiting for home")
+    act = MavlinkActuator(peer.url, mode="guided", ack_timeout_s=1.0)
+    try:
+        peer.wait_known()
+        act.follow_supervisor("manual")
+        fault = until(lambda: (f := act.fault) and "arm" in f and f)
+        assert fault == "waiting for the autopilot to arm: PreArm: AHRS: waiting for home (MAV_RESULT_FAILED)"
+        with pytest.raises(ThrustWithheld, match="until the autopilot is armed in GUIDED"):
+            act.send(Thrust(12.5, 12.5))
+        assert act.current_target == (0.0, 0.0)
+        act.send(Thrust.zero())  # zero is no fault
+        peer.arm_refusal = None
+        until(lambda: peer.armed and act.fault is None, 6.0)
+        act.send(Thrust(12.5, 12.5))
+        assert act.current_target[0] > 0.1
+    finally:
+        act.close()
+        peer.close()
+
+
+def test_key_presses_and_releases_are_not_mode_changes() -> None:
+    """Driving by hand: manual -> idle -> manual within idle_hold_s keeps GUIDED; idle for
+    longer gives HOLD."""
+    peer = Peer(heartbeat_hz=20.0)
+    act = MavlinkActuator(peer.url, mode="guided", ack_timeout_s=1.0, idle_hold_s=1.0)
+    mav = peer.mavlink
+    try:
+        peer.wait_known()
+        act.follow_supervisor("manual")
+        until(lambda: peer.mode == "GUIDED" and peer.armed)
+        for _ in range(4):  # press and release, 0.3 s each
+            act.follow_supervisor("idle")
+            time.sleep(0.3)
+            act.follow_supervisor("manual")
+            time.sleep(0.3)
+        modes = [m for m in peer.messages("COMMAND_LONG") if m.command == mav.MAV_CMD_DO_SET_MODE]
+        assert len(modes) == 1 and peer.mode == "GUIDED"
+        act.follow_supervisor("idle")
+        until(lambda: peer.mode == "HOLD", 3.0)
+    finally:
+        act.close()
+        peer.close()
+
+
+def test_a_silent_link_withholds_manual_thrust() -> None:
+    peer = Peer()  # silent at first
+    act = MavlinkActuator(peer.url, mode="guided", manage_modes=False, link_timeout_s=0.3)
+    try:
+        with pytest.raises(ThrustWithheld, match="no message from the autopilot yet"):
+            act.send(Thrust(10.0, 10.0))
+        peer.wait_known()
+        peer._hb_period = 0.05  # heartbeats at 20 Hz
+        until(lambda: act.link.count("HEARTBEAT") >= 5)
+        act.send(Thrust(10.0, 10.0))
+        assert act.current_target[0] > 0.1
+        peer._hb_period = 0.0  # the autopilot freezes
+        time.sleep(0.45)
+        with pytest.raises(ThrustWithheld, match=r"nothing from the autopilot for 0\.\d+ s \(link lost\)"):
+            act.send(Thrust(10.0, 10.0))
+        assert act.current_target == (0.0, 0.0)
+    finally:
+        act.close()
+        peer.close()

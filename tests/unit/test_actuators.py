@@ -205,11 +205,11 @@ def test_mavlink_rc_override_over_real_udp() -> None:
     from usvdash.mavlink.link import mavutil as mavlink2
 
     mavutil = mavlink2()  # MAVLink 2 framing, as the actuator's link speaks
-    autopilot = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="ardupilotmega")
+    autopilot = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="ardupilotmega", source_system=1)
     port = autopilot.port.getsockname()[1]
     act = make_actuator(
         "mavlink", connection=f"udpout:127.0.0.1:{port}", max_thrust_n=50.0, expiry_s=0.3,
-        manage_modes=False,
+        manage_modes=False, link_timeout_s=60.0,  # the stand-in sends one heartbeat, below
     )
     assert isinstance(act, MavlinkActuator)
 
@@ -226,6 +226,10 @@ def test_mavlink_rc_override_over_real_udp() -> None:
         heartbeat = autopilot.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0)
         assert heartbeat is not None and heartbeat.get_srcSystem() == 255
         assert heartbeat.type == mavutil.mavlink.MAV_TYPE_GCS
+        autopilot.mav.heartbeat_send(11, 3, 1, 0, 4)  # heard from: thrust is not withheld
+        deadline = time.monotonic() + 2.0
+        while act.link.count("HEARTBEAT") == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
         sticks_become((1500, 1500))  # neutral before any command
         act.send(Thrust(50.0, 0.0))  # left only: half throttle, turn right (steering > 0)
         msg = sticks_become((1700, 1700))

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
 
 from usvdash.errors import ConfigError
+from usvdash.mavlink import frames
 from usvdash.pipeline.nav import make_nav
 from usvdash.pipeline.nav.mavlink import MavlinkNav
+from usvdash.types import NavState
 
 from .mavlink_peer import Peer
 
@@ -109,31 +111,95 @@ def test_asks_for_each_stream_and_converts_every_message(peer: Peer) -> None:
         nav.close()
 
 
-def test_global_position_when_no_local_one_and_a_lost_heartbeat(peer: Peer) -> None:
+def read_until(nav: MavlinkNav, check: Callable[[NavState], bool], timeout_s: float = 2.0) -> NavState:
+    deadline = time.monotonic() + timeout_s
+    state = nav.read(0.0)
+    while time.monotonic() < deadline and not check(state):
+        time.sleep(0.01)
+        state = nav.read(0.0)
+    return state
+
+
+def test_global_position_from_the_ekf_origin_never_from_a_zero_fix(peer: Peer) -> None:
+    """Before a fix an autopilot sends lat = lon = 0: no position, not a 5,700 km one; the local
+    frame is the EKF origin's (GPS_GLOBAL_ORIGIN), not the first fix's."""
     nav = MavlinkNav(peer.url, heartbeat_timeout_s=0.3)
     try:
         peer.wait_known()
         mav = peer.mavlink
         peer.send("heartbeat", mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 4,
                   mav.MAV_STATE_ACTIVE)
-        lat0, lon0 = 47.0, 8.0
-        peer.send("global_position_int", 0, int(lat0 * 1e7), int(lon0 * 1e7), 0, 0, 0, 0, 0, 0)
-        time.sleep(0.1)
-        # 10 m north, moving east at 2 m/s (vy is east, cm/s)
-        peer.send("global_position_int", 0, int((lat0 + math.degrees(10 / 6378137.0)) * 1e7),
-                  int(lon0 * 1e7), 0, 0, 0, 200, 0, 9000)
+        peer.send("global_position_int", 0, 0, 0, 0, 0, 0, 0, 0, 0)  # no fix yet
         peer.send("attitude", 0, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0)  # heading east
-        deadline = time.monotonic() + 2
-        state = nav.read(0.0)
-        while time.monotonic() < deadline and (state.y_m is None or state.y_m < 9):
-            time.sleep(0.01)
-            state = nav.read(0.0)
+        assert read_until(nav, lambda s: s.age_s("attitude") is not None).x_m is None
+        lat0, lon0 = 47.0, 8.0
+        north = math.degrees(10 / 6378137.0)
+        # a first fix 10 m north of the origin: without the origin, still no position
+        peer.send("global_position_int", 0, int((lat0 + north) * 1e7), int(lon0 * 1e7), 0, 0, 0, 200, 0, 9000)
+        time.sleep(0.2)
+        assert nav.read(0.0).x_m is None
+        assert peer.wait_message("COMMAND_LONG", lambda m: m.command == mav.MAV_CMD_REQUEST_MESSAGE
+                                 and int(m.param1) == 49)  # it asks for the origin
+        peer.send("gps_global_origin", int(lat0 * 1e7), int(lon0 * 1e7), 0, 0)
+        peer.send("global_position_int", 0, int((lat0 + north) * 1e7), int(lon0 * 1e7), 0, 0, 0, 200, 0, 9000)
+        state = read_until(nav, lambda s: s.y_m is not None)
         assert state.x_m == pytest.approx(0.0, abs=0.02) and state.y_m == pytest.approx(10.0, abs=0.02)
-        assert state.u_m_s == pytest.approx(2.0)
+        assert state.u_m_s == pytest.approx(2.0)  # 2 m/s east, heading east
+        assert nav.origin.source == "GPS_GLOBAL_ORIGIN"
         assert nav.autopilot is not None and nav.autopilot.mode == "HOLD" and not nav.autopilot.armed
         time.sleep(0.4)
         stale = nav.read(1.0)
         assert stale.fault is not None and "no autopilot heartbeat for" in stale.fault
+    finally:
+        nav.close()
+
+
+def test_origin_from_home_position_and_no_jump_when_local_position_stops(peer: Peer) -> None:
+    """HOME_POSITION gives the origin too (home's lat/lon minus its local x, y); the fallback
+    from LOCAL_POSITION_NED to GLOBAL_POSITION_INT then lands on the same spot."""
+    nav = MavlinkNav(peer.url)
+    try:
+        peer.wait_known()
+        lat0, lon0 = 51.5, -0.1
+        home = frames.local_enu_to_latlon(3.0, -4.0, lat0, lon0)  # home 3 m east, 4 m south
+        peer.send("home_position", int(round(home[0] * 1e7)), int(round(home[1] * 1e7)), 0, -4.0, 3.0, 0.0,
+                  [1, 0, 0, 0], 0, 0, 0, 0)
+        boat = frames.local_enu_to_latlon(20.0, 30.0, lat0, lon0)  # 20 m east, 30 m north
+        peer.send("attitude", 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        peer.send("local_position_ned", 0, 30.0, 20.0, 0.0, 0.0, 0.0, 0.0)
+        peer.send("global_position_int", 0, int(round(boat[0] * 1e7)), int(round(boat[1] * 1e7)), 0, 0, 0, 0, 0, 0)
+        local = read_until(nav, lambda s: s.x_m is not None and nav.origin.latlon_deg is not None)
+        assert (local.x_m, local.y_m) == pytest.approx((20.0, 30.0))
+        assert nav.origin.source == "HOME_POSITION"
+        time.sleep(nav.stale_limit_s("LOCAL_POSITION_NED") + 0.1)  # the local stream stops
+        peer.send("global_position_int", 0, int(round(boat[0] * 1e7)), int(round(boat[1] * 1e7)), 0, 0, 0, 0, 0, 0)
+        glob = read_until(nav, lambda s: s.x_m is not None)
+        assert glob.x_m is not None and glob.y_m is not None
+        assert math.hypot(glob.x_m - 20.0, glob.y_m - 30.0) < 0.05
+    finally:
+        nav.close()
+
+
+def test_stale_limits_follow_the_received_rate(peer: Peer) -> None:
+    """A stream that arrives at 5 Hz is stale after 3 of its periods (0.6 s), not after 0.3 s;
+    attitude slower than min_rate_hz (3 Hz here) is a fault that says what to change."""
+    nav = MavlinkNav(peer.url, min_rate_hz=3.0)
+    try:
+        peer.wait_known()
+        assert nav.stale_limit_s("ATTITUDE") == pytest.approx(0.3)  # nothing received: the floor
+        for i in range(8):
+            peer.send("attitude", i * 200, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            peer.send("local_position_ned", i * 200, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            time.sleep(0.2)
+        assert nav.stale_limit_s("ATTITUDE") == pytest.approx(0.6, abs=0.08)
+        state = nav.read(0.0)
+        assert state.fault is None, state.fault  # 0.2 s old at 5 Hz: fresh
+        for i in range(8):  # 2.5 Hz for 3 s: the whole window
+            peer.send("attitude", 2000 + i * 400, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            peer.send("local_position_ned", 2000 + i * 400, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            time.sleep(0.4)
+        slow = nav.read(0.0).fault
+        assert slow is not None and "ATTITUDE arrives at" in slow and "SCHED_LOOP_RATE" in slow
     finally:
         nav.close()
 

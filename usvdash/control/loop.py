@@ -22,6 +22,7 @@ from usvdash.control.actuators.registry import Actuator, FollowsSupervisor
 from usvdash.control.base import Controller
 from usvdash.control.mixer import Mixer
 from usvdash.control.supervisor import GateDecision, Supervisor, TrackingHealth
+from usvdash.errors import ThrustWithheld
 from usvdash.types import NavState, Setpoint, Thrust, Wrench
 
 log = logging.getLogger(__name__)
@@ -148,6 +149,9 @@ class ControlLoop:
             self.actuator.send(thrust)
             self.last = thrust
             self._faults.pop("actuator", None)
+        except ThrustWithheld as exc:  # the actuator sent zero itself and says why: not a crash
+            self.last = Thrust.zero()
+            self._faults["actuator"] = str(exc)
         except Exception as exc:  # keep the loop alive; stop what can be stopped
             log.exception("actuator send failed")
             self._faults["actuator"] = f"actuator: {exc}"

@@ -5,6 +5,14 @@ gives; each telemetry stream goes out at its own rate (the defaults below, or wh
 ``MAV_CMD_SET_MESSAGE_INTERVAL`` asked for); commands are acknowledged (``COMMAND_ACK``); the
 camera renders at ``fps`` into the MJPEG server. ``truth()`` and ``log()`` give the ground truth
 (poses, box, range, mode) that tests and demos score against; the dashboard never sees them.
+
+Where ArduPilot Rover behaves in a way a client must cope with, the fake does the same (seen on
+Rover SITL, docs/hardware.md): a stream faster than 0.8 of its loop rate (``physics_hz``) is
+DENIED with Rover's STATUSTEXT; intervals asked while it boots (``boot_s``: only heartbeats go
+out) are reset to its defaults when it starts sending; until its GPS fix (``gps_fix_s``)
+GLOBAL_POSITION_INT reads lat = lon = 0 and there is no LOCAL_POSITION_NED, then the EKF origin
+comes in GPS_GLOBAL_ORIGIN and HOME_POSITION (also on MAV_CMD_REQUEST_MESSAGE); arming before
+``ekf_ready_s`` is refused with MAV_RESULT_FAILED, the reason only in a STATUSTEXT.
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ from usvdash.mavlink.rover import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
     MODE_NAMES,
+    MODES,
 )
 from usvdash.sim.world import World
 from usvdash.types import LaserScan, Thrust
@@ -38,7 +47,8 @@ STREAM_DEFAULTS_HZ: dict[str, float] = {
     "HEARTBEAT": 1.0, "ATTITUDE": 10.0, "LOCAL_POSITION_NED": 5.0, "GLOBAL_POSITION_INT": 2.0,
     "VFR_HUD": 2.0, "DISTANCE_SENSOR": 5.0, "OBSTACLE_DISTANCE": 2.0,
 }
-ORIGIN_LATLON = (47.3667, 8.55)  # the local frame's origin for GLOBAL_POSITION_INT
+ORIGIN_LATLON = (47.3667, 8.55)  # the EKF origin: LOCAL_POSITION_NED's zero
+PREARM_TEXT = "PreArm: AHRS: waiting for home"  # one of Rover's reasons while its EKF starts
 
 
 def obstacle_sectors(scan: LaserScan, max_cm: int) -> list[int]:
@@ -77,6 +87,9 @@ class FakeOptions:
     rangefinder_half_fov_rad: float = 0.2
     rangefinder_max_m: float = 30.0
     gcs_failsafe_s: float = 5.0
+    boot_s: float = 0.5
+    gps_fix_s: float = 1.0
+    ekf_ready_s: float = 1.5
     log_hz: float = 10.0
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -97,6 +110,8 @@ class FakeAutopilot:
         self._next_s = {name: 0.0 for name in self.rates_hz}
         self._t0 = time.monotonic()
         self._gcs_heartbeat_s = -math.inf
+        self._booted = False
+        self._origin_sent = False
         self.received: dict[str, int] = {}
         self.events: list[tuple[float, str]] = []
         self._log: dict[str, list[Any]] = {k: [] for k in (
@@ -258,8 +273,13 @@ class FakeAutopilot:
         if cmd == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             name = mav.mavlink_map[int(msg.param1)].msgname if int(msg.param1) in mav.mavlink_map else None
             if name not in self.rates_hz:
-                return int(mav.MAV_RESULT_UNSUPPORTED)
+                self._status_text(6, f"No ap_message for mavlink id ({int(msg.param1)})")
+                return int(mav.MAV_RESULT_DENIED)
             interval_us = float(msg.param2)
+            if 0 < interval_us < 1e6 / (0.8 * self.options.physics_hz):
+                self._status_text(6, f"Requested rate for message ID {int(msg.param1)} too fast."
+                                  " Increase SCHED_LOOP_RATE")
+                return int(mav.MAV_RESULT_DENIED)
             self.rates_hz[name] = (0.0 if interval_us < 0 else STREAM_DEFAULTS_HZ[name]
                                    if interval_us == 0 else 1e6 / interval_us)
             return int(mav.MAV_RESULT_ACCEPTED)
@@ -273,8 +293,14 @@ class FakeAutopilot:
             with self.lock:
                 self._set_mode(name, now, "commanded")
             return int(mav.MAV_RESULT_ACCEPTED)
+        if cmd == mav.MAV_CMD_REQUEST_MESSAGE:
+            self._send_origin(now, (int(msg.param1),))
+            return int(mav.MAV_RESULT_ACCEPTED)
         if cmd == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             arm = float(msg.param1) >= 0.5
+            if arm and not self.ap.armed and now < self.options.ekf_ready_s:
+                self._status_text(2, PREARM_TEXT)
+                return int(mav.MAV_RESULT_FAILED)
             with self.lock:
                 if arm != self.ap.armed:
                     self.ap.armed = arm
@@ -293,6 +319,18 @@ class FakeAutopilot:
 
     # ------------------------------------------------------------------ MAVLink out
     def _stream(self, now: float) -> None:
+        if not self._booted:
+            if now < self.options.boot_s:
+                if now >= self._next_s["HEARTBEAT"]:
+                    self._next_s["HEARTBEAT"] = now + 1.0
+                    with self.lock:
+                        self._send_stream("HEARTBEAT", now)
+                return
+            self._booted = True  # Rover's first send cycle: intervals back to its defaults
+            self.rates_hz = dict(STREAM_DEFAULTS_HZ)
+        if now >= self.options.gps_fix_s and not self._origin_sent:
+            self._origin_sent = True
+            self._send_origin(now)
         for name, hz in self.rates_hz.items():
             if hz <= 0 or now < self._next_s[name]:
                 continue
@@ -306,8 +344,10 @@ class FakeAutopilot:
         usv = w.usv
         if name == "HEARTBEAT":
             base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if self.ap.armed else 0)
+            booting = now < self.options.boot_s  # Rover: INITIALISING and CALIBRATING while it starts
             self.link.send("heartbeat", mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                           base, self.ap.custom_mode, mav.MAV_STATE_ACTIVE, 3)
+                           base, MODES["INITIALISING"] if booting else self.ap.custom_mode,
+                           mav.MAV_STATE_CALIBRATING if booting else mav.MAV_STATE_ACTIVE, 3)
         elif name == "ATTITUDE":
             imu = w.imu()
             roll, pitch = frames.attitude_flu_to_ned(imu.roll_rad, imu.pitch_rad)
@@ -319,10 +359,14 @@ class FakeAutopilot:
             xn, ye, zd = frames.enu_to_ned(usv.x_m, usv.y_m, 0.0)
             vxn, vye, vzd = frames.enu_to_ned(ve, vn, 0.0)
             yaw_deg = math.degrees(frames.psi_to_yaw_ned(usv.psi_rad)) % 360.0
+            fixed = now >= self.options.gps_fix_s
             if name == "LOCAL_POSITION_NED":
-                self.link.send("local_position_ned", boot_ms, xn, ye, zd, vxn, vye, vzd)
+                if fixed:  # no local position before the EKF has an origin
+                    self.link.send("local_position_ned", boot_ms, xn, ye, zd, vxn, vye, vzd)
             elif name == "GLOBAL_POSITION_INT":
                 lat, lon = frames.local_enu_to_latlon(usv.x_m, usv.y_m, *ORIGIN_LATLON)
+                if not fixed:
+                    lat = lon = 0.0  # what Rover sends before a fix
                 self.link.send("global_position_int", boot_ms, int(lat * 1e7), int(lon * 1e7), 0, 0,
                                int(vxn * 100), int(vye * 100), 0, int(yaw_deg * 100) % 36000)
             else:
@@ -344,6 +388,24 @@ class FakeAutopilot:
             self.link.send("obstacle_distance", int(now * 1e6), mav.MAV_DISTANCE_SENSOR_LASER,
                            sectors, 5, max(1, int(lidar.range_min_m * 100)), max_cm, 5.0,
                            -180.0, mav.MAV_FRAME_BODY_FRD)
+
+    def _send_origin(self, now: float, which: tuple[int, ...] = (49, 242)) -> None:
+        """GPS_GLOBAL_ORIGIN and HOME_POSITION (home at the origin) once the GPS has a fix."""
+        if now < self.options.gps_fix_s:
+            return
+        lat, lon = (int(v * 1e7) for v in ORIGIN_LATLON)
+        if 49 in which:
+            self.link.send("gps_global_origin", lat, lon, 0, int(now * 1e6))
+        if 242 in which:
+            self.link.send("home_position", lat, lon, 0, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+                           0.0, 0.0, 0.0, int(now * 1e6))
+
+    def _status_text(self, severity: int, text: str) -> None:
+        """A STATUSTEXT in Rover's 50-character chunks (one ``id`` when there are several)."""
+        chunks = [text[i:i + 50] for i in range(0, len(text), 50)] or [""]
+        text_id = 1 + len(self.events) % 255 if len(chunks) > 1 else 0
+        for seq, chunk in enumerate(chunks):
+            self.link.send("statustext", severity, chunk.encode(), text_id, seq)
 
     def _returns(self) -> list[tuple[float, float]]:
         """The simulated LiDAR's returns: (range_m, bearing FLU), target first."""

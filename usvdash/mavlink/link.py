@@ -9,6 +9,13 @@ resending (with ``confirmation`` counting up, as the protocol asks) until ``time
 ``open_link`` returns the one link for a connection string, counting its users: the navigation
 source and the actuator of one boat share a socket (a UDP port can be bound once), and the
 socket closes when the last user closes.
+
+A TCP or serial autopilot may not be there yet, and may go away (a reboot, SITL restarted): the
+reader thread (re)connects with a growing pause (``RECONNECT_S``, at most 2 s, never a busy
+loop) and counts each new connection in ``generation``, so stream requests are made again.
+It also keeps what the safety checks need: how long the link has been silent and its usual gap
+between messages, the arrival times of each type (``received_hz``), and the autopilot's
+``STATUSTEXT`` lines (chunks joined), which carry the reasons for a refused arming.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ import math
 import os
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -29,6 +37,25 @@ log = logging.getLogger(__name__)
 
 Message = Any
 """A pymavlink message object (``msg.get_type()``, its fields as attributes)."""
+
+RECONNECT_S = (0.2, 0.5, 1.0, 2.0)
+"""Pauses between (re)connection attempts of a TCP or serial link: growing, then 2 s each."""
+ARRIVALS_KEPT = 256
+"""Arrival times kept per message type (``received_hz`` looks back at most this many)."""
+
+
+def reconnects(connection: str) -> bool:
+    """Whether the link outlives its peer: TCP clients and serial devices reconnect; UDP needs not."""
+    return connection.startswith("tcp:") or not connection.startswith(("udp", "tcpin:"))
+
+
+@dataclass(frozen=True)
+class StatusText:
+    """One ``STATUSTEXT`` from the autopilot: arrival time (monotonic s), MAV_SEVERITY, text."""
+
+    t_mono_s: float
+    severity: int
+    text: str
 
 
 def mavutil() -> Any:
@@ -97,17 +124,33 @@ class MavlinkLink:
         self.target = (int(target_system), int(target_component))
         self.source = (int(source_system), int(source_component))
         self._accept_any = accept_any
+        self._open_args = {"baud": baud, "source_system": source_system,
+                           "source_component": source_component}
+        self.reconnects = reconnects(connection)
+        self.generation = 0
+        self.connect_attempts = 0
+        """How many times the link has (re)connected: a new connection needs new requests."""
+        self._conn: Any = None
+        self._eof = threading.Event()
+        self.connect_error: str | None = None
         try:
-            self._conn: Any = mu.mavlink_connection(
-                connection, baud=baud, source_system=source_system,
-                source_component=source_component, dialect="ardupilotmega",
-            )
+            self._connect()
         except (OSError, ValueError) as exc:
-            raise ConfigError(f"mavlink: cannot open '{connection}': {exc}") from exc
+            if isinstance(exc, ValueError) or not self.reconnects:
+                raise ConfigError(f"mavlink: cannot open '{connection}': {exc}") from exc
+            self.connect_error = str(exc)
+            log.warning("mavlink: '%s' not there yet (%s); retrying every %g s at most",
+                        connection, exc, RECONNECT_S[-1])
         self._send_lock = threading.Lock()
         self._lock = threading.Lock()
         self._latest: dict[str, tuple[Message, float]] = {}
         self._counts: dict[str, int] = {}
+        self._arrivals: dict[str, deque[float]] = {}
+        self._texts: deque[StatusText] = deque(maxlen=50)
+        self._chunks: dict[int, list[str]] = {}
+        self.last_rx_s = -math.inf
+        self.typical_gap_s = math.inf
+        """A running mean of the gaps between messages (any type), from arrivals only."""
         self._acks: dict[int, tuple[threading.Event, list[Message]]] = {}
         self._listeners: list[Callable[[Message], None]] = []
         self._heartbeat_type = int(heartbeat_type)
@@ -141,6 +184,40 @@ class MavlinkLink:
         with self._lock:
             return self._counts.get(msg_type, 0)
 
+    def received_hz(self, msg_type: str, *, window_s: float = 3.0,
+                    now_mono_s: float | None = None) -> float:
+        """Messages per second of ``msg_type`` over the last ``window_s``.
+
+        With ``now_mono_s`` None the window ends at the newest arrival, so the rate a stream had
+        does not fall while the link is silent (a staleness limit built on it must not grow in
+        the very gap it is there to catch); with a time, it ends there (is it flowing now?).
+        """
+        with self._lock:
+            times = list(self._arrivals.get(msg_type, ()))
+        if not times:
+            return 0.0
+        end = times[-1] if now_mono_s is None else now_mono_s
+        inside = [t for t in times if end - window_s <= t <= end]
+        if now_mono_s is not None:
+            return len(inside) / window_s
+        if len(inside) < 2:
+            return 0.0
+        return (len(inside) - 1) / max(inside[-1] - inside[0], 1e-6)
+
+    def silence_s(self, now_mono_s: float | None = None) -> float:
+        """Seconds since the last message of any kind (inf before the first)."""
+        now = time.monotonic() if now_mono_s is None else now_mono_s
+        return max(0.0, now - self.last_rx_s)
+
+    def status_texts(self, since_mono_s: float = -math.inf) -> list[StatusText]:
+        """The autopilot's ``STATUSTEXT`` lines that arrived after ``since_mono_s``, oldest first."""
+        with self._lock:
+            return [t for t in self._texts if t.t_mono_s > since_mono_s]
+
+    @property
+    def connected(self) -> bool:
+        return self._conn is not None
+
     def add_listener(self, callback: Callable[[Message], None]) -> Callable[[Message], None]:
         """Call ``callback(msg)`` from the reader thread for every message kept; returns it."""
         with self._lock:
@@ -156,8 +233,12 @@ class MavlinkLink:
     def send(self, name: str, *args: Any, **kwargs: Any) -> None:
         """``conn.mav.<name>_send(*args)``, one writer at a time; failures counted, not raised."""
         with self._send_lock:
+            conn = self._conn
+            if conn is None:  # not connected (yet, or again): nothing to write to
+                self.write_errors += 1
+                return
             try:
-                getattr(self._conn.mav, f"{name}_send")(*args, **kwargs)
+                getattr(conn.mav, f"{name}_send")(*args, **kwargs)
             except OSError as exc:  # a peer not there yet (ECONNREFUSED on UDP) is not fatal
                 self.write_errors += 1
                 if self.write_errors in (1, 10, 100, 1000):
@@ -223,45 +304,116 @@ class MavlinkLink:
         self._stop.set()
         for t in self._threads:
             t.join(timeout=1.0)
-        with self._send_lock, contextlib.suppress(OSError):
-            self._conn.close()
+        with self._send_lock:
+            self._drop_conn()
 
     @property
     def closed(self) -> bool:
         return self._stop.is_set()
 
     # ------------------------------------------------------------------ threads
-    def _read_loop(self) -> None:
+    def _connect(self) -> None:
+        """Open the connection (one attempt: pymavlink's own retries would sleep and print)."""
+        self.connect_attempts += 1
+        conn = mavutil().mavlink_connection(self.connection, dialect="ardupilotmega", retries=0,
+                                            **self._open_args)
+        if self.connection.startswith("tcp:"):
+            # pymavlink prints and returns b"" on EOF, forever: flag it and reconnect instead
+            conn.handle_eof = conn.handle_disconnect = self._eof.set
+        self._eof.clear()
+        self._conn = conn
+        self.generation += 1
+        self.connect_error = None
+
+    def _drop_conn(self) -> None:
+        conn, self._conn = self._conn, None
+        if conn is not None:
+            with contextlib.suppress(OSError):
+                conn.close()
+
+    def _reconnect(self) -> None:
+        """Until connected or stopped: one attempt, then a growing pause (never a busy loop)."""
+        attempt = 0
         while not self._stop.is_set():
             try:
-                msg = self._conn.recv_match(blocking=True, timeout=0.05)
+                with self._send_lock:
+                    self._connect()
+                log.info("mavlink: connected to '%s' (connection %d)", self.connection,
+                         self.generation)
+                return
+            except (OSError, ValueError) as exc:
+                if self.connect_error != str(exc):
+                    log.warning("mavlink: '%s': %s; retrying", self.connection, exc)
+                self.connect_error = str(exc)
+            self._stop.wait(RECONNECT_S[min(attempt, len(RECONNECT_S) - 1)])
+            attempt += 1
+
+    def _read_loop(self) -> None:
+        while not self._stop.is_set():
+            conn = self._conn
+            if conn is None:
+                self._reconnect()
+                continue
+            try:
+                msg = conn.recv_match(blocking=True, timeout=0.05)
             except (OSError, ValueError) as exc:  # a closed socket at shutdown, or garbage
                 if self._stop.is_set():
                     return
                 log.debug("mavlink read: %s", exc)
-                time.sleep(0.01)
+                if self.reconnects and isinstance(exc, OSError):
+                    self._eof.set()
+                else:
+                    time.sleep(0.01)
+            if self._eof.is_set():
+                log.warning("mavlink: '%s' closed by the autopilot; reconnecting", self.connection)
+                with self._send_lock:
+                    self._drop_conn()
+                self._stop.wait(RECONNECT_S[0])
                 continue
             if msg is None:
                 continue
-            msg_type = msg.get_type()
-            if msg_type == "BAD_DATA":
-                continue
-            if not self._accept_any and msg.get_srcSystem() != self.target[0]:
-                continue
-            now = time.monotonic()
-            with self._lock:
-                self._latest[msg_type] = (msg, now)
-                self._counts[msg_type] = self._counts.get(msg_type, 0) + 1
-                waiter = self._acks.get(int(msg.command)) if msg_type == "COMMAND_ACK" else None
-                listeners = list(self._listeners)
-            if waiter is not None and not waiter[0].is_set():
-                waiter[1].append(msg)
-                waiter[0].set()
-            for callback in listeners:
-                try:
-                    callback(msg)
-                except Exception:  # a listener's bug must not stop the reader
-                    log.exception("mavlink listener failed on %s", msg_type)
+            self._keep(msg)
+
+    def _keep(self, msg: Message) -> None:
+        msg_type = msg.get_type()
+        if msg_type == "BAD_DATA":
+            return
+        if not self._accept_any and msg.get_srcSystem() != self.target[0]:
+            return
+        now = time.monotonic()
+        with self._lock:
+            if math.isfinite(self.last_rx_s):
+                gap = now - self.last_rx_s
+                self.typical_gap_s = gap if not math.isfinite(self.typical_gap_s) else (
+                    0.95 * self.typical_gap_s + 0.05 * gap)
+            self.last_rx_s = now
+            self._latest[msg_type] = (msg, now)
+            self._counts[msg_type] = self._counts.get(msg_type, 0) + 1
+            self._arrivals.setdefault(msg_type, deque(maxlen=ARRIVALS_KEPT)).append(now)
+            if msg_type == "STATUSTEXT":
+                self._status_text(msg, now)
+            waiter = self._acks.get(int(msg.command)) if msg_type == "COMMAND_ACK" else None
+            listeners = list(self._listeners)
+        if waiter is not None and not waiter[0].is_set():
+            waiter[1].append(msg)
+            waiter[0].set()
+        for callback in listeners:
+            try:
+                callback(msg)
+            except Exception:  # a listener's bug must not stop the reader
+                log.exception("mavlink listener failed on %s", msg_type)
+
+    def _status_text(self, msg: Message, now: float) -> None:
+        """Keep one line; a long one comes in 50-character chunks sharing a non-zero ``id``."""
+        text = str(msg.text).rstrip("\x00")
+        text_id = int(getattr(msg, "id", 0) or 0)
+        if text_id:
+            parts = self._chunks.setdefault(text_id, [])
+            parts.append(text)
+            if len(text) >= 50 and len(parts) < 8:  # more chunks follow
+                return
+            text = "".join(self._chunks.pop(text_id))
+        self._texts.append(StatusText(now, int(msg.severity), text))
 
     def _heartbeat_loop(self) -> None:
         mav = self.mavlink
@@ -296,4 +448,4 @@ def _forget(link: MavlinkLink) -> None:
             del _POOL[link.connection]
 
 
-__all__ = ["CommandResult", "CommandTimeout", "MavlinkLink", "mavutil", "open_link"]
+__all__ = ["CommandResult", "CommandTimeout", "MavlinkLink", "StatusText", "mavutil", "open_link"]

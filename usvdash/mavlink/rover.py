@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 MODES: dict[str, int] = {"MANUAL": 0, "ACRO": 1, "STEERING": 3, "HOLD": 4, "LOITER": 5,
-                         "AUTO": 10, "RTL": 11, "GUIDED": 15}
+                         "AUTO": 10, "RTL": 11, "GUIDED": 15, "INITIALISING": 16}
 """Rover's ``custom_mode`` numbers by name."""
 MODE_NAMES: dict[int, str] = {v: k for k, v in MODES.items()}
 
@@ -19,6 +19,16 @@ yaw rate (1479)."""
 
 GUIDED_TIMEOUT_S = 3.0
 """Rover stops when no new guided target came for this long."""
+
+
+STARTING_STATES = (0, 1, 2)
+"""``MAV_STATE`` UNINIT, BOOT, CALIBRATING: Rover sends these (with mode INITIALISING) while it
+starts, and crashes in SITL when asked to arm then: no command goes out until it is past them."""
+
+
+def starting(custom_mode: int, system_status: int) -> bool:
+    """Whether the autopilot's heartbeat says it is still starting."""
+    return int(custom_mode) == MODES["INITIALISING"] or int(system_status) in STARTING_STATES
 
 
 def mode_name(custom_mode: int) -> str:

@@ -22,6 +22,13 @@ connection string (``usvdash.mavlink.link``):
 With ``manage_modes`` (default) the actuator also keeps the autopilot's mode and arming where
 the supervisor wants them (``autopilot.AutopilotModes``: GUIDED/MANUAL and armed while driving,
 HOLD otherwise, disarmed on e-stop), each command acknowledged or reported as ``fault``.
+
+Thrust that would go nowhere is not sent: on a silent link (nothing from the autopilot for
+``link_timeout_s``, or four of its usual gaps between messages if longer, up to 5 s: a frozen
+or unplugged autopilot) and, with ``manage_modes``, while the autopilot is not yet armed in the drive mode,
+``send`` sends zero and raises ``ThrustWithheld``, so the loop shows zero thrust and the reason.
+That holds for manual thrust too (the gate passes it without navigation), and zero is what the
+autopilot reads first when the link comes back.
 """
 
 from __future__ import annotations
@@ -33,7 +40,7 @@ from typing import Literal
 from usvdash.config import VehicleSettings
 from usvdash.control.actuators.autopilot import AutopilotModes
 from usvdash.control.actuators.resend import CommandResender
-from usvdash.errors import ConfigError
+from usvdash.errors import ConfigError, ThrustWithheld
 from usvdash.mavlink.link import MavlinkLink, open_link
 from usvdash.mavlink.rover import MAV_FRAME_BODY_NED, VELOCITY_YAW_RATE_MASK
 from usvdash.types import Thrust
@@ -68,6 +75,8 @@ class MavlinkActuator:
         baud: serial baud rate (serial connections only).
         resend_hz, expiry_s: resend rate; zero after this long without ``send()``.
         ack_timeout_s: how long to wait for each mode or arming ``COMMAND_ACK``.
+        link_timeout_s: nothing from the autopilot for this long (at least) is a dead link.
+        idle_hold_s: after driving, ``idle`` (keys let go) keeps the drive mode this long before HOLD.
     """
 
     def __init__(
@@ -92,6 +101,8 @@ class MavlinkActuator:
         resend_hz: float = 20.0,
         expiry_s: float = 0.5,
         ack_timeout_s: float = 1.5,
+        link_timeout_s: float = 0.3,
+        idle_hold_s: float = 2.0,
     ) -> None:
         if mode not in ("guided", "rc_override"):
             raise ConfigError(f"actuator mavlink.mode must be 'guided' or 'rc_override', got {mode!r}")
@@ -104,7 +115,8 @@ class MavlinkActuator:
         for field, number in (
             ("max_thrust_n", max_thrust_n), ("resend_hz", resend_hz), ("expiry_s", expiry_s),
             ("max_speed_m_s", max_speed_m_s), ("max_yaw_rate_rad_s", max_yaw_rate_rad_s),
-            ("ack_timeout_s", ack_timeout_s),
+            ("ack_timeout_s", ack_timeout_s), ("link_timeout_s", link_timeout_s),
+            ("idle_hold_s", idle_hold_s),
         ):
             if not (isinstance(number, int | float) and math.isfinite(number) and number > 0):
                 raise ConfigError(f"actuator mavlink.{field} must be > 0, got {number!r}")
@@ -117,6 +129,7 @@ class MavlinkActuator:
         self.vehicle = vehicle or VehicleSettings()
         self.max_speed_m_s, self.max_yaw_rate_rad_s = float(max_speed_m_s), float(max_yaw_rate_rad_s)
         self.max_thrust_n = float(max_thrust_n)
+        self.link_timeout_s = float(link_timeout_s)
         self._channels = (steer_channel, throttle_channel)
         self._neutral_us, self._range_us = int(neutral_us), int(range_us)
         self.link: MavlinkLink = open_link(
@@ -128,7 +141,7 @@ class MavlinkActuator:
         self.messages_sent = 0
         self.modes: AutopilotModes | None = AutopilotModes(
             self.link, drive_mode="GUIDED" if mode == "guided" else "MANUAL",
-            ack_timeout_s=float(ack_timeout_s),
+            ack_timeout_s=float(ack_timeout_s), idle_hold_s=float(idle_hold_s),
         ) if manage_modes else None
         zero: tuple[float, float] = (0.0, 0.0) if mode == "guided" else (
             float(self._neutral_us), float(self._neutral_us))
@@ -140,11 +153,28 @@ class MavlinkActuator:
 
     # ------------------------------------------------------------------ Actuator
     def send(self, thrust: Thrust) -> None:
+        withheld = self.withheld()
+        if withheld is not None:
+            self._resender.stop_now()
+            if thrust.left_n != 0.0 or thrust.right_n != 0.0:
+                raise ThrustWithheld(f"actuator: {withheld}")
+            return
         if self.mode == "guided":
             self._resender.set(self.targets_for(thrust))
         else:
             steer, throttle = self.pwm_for(thrust)
             self._resender.set((float(steer), float(throttle)))
+
+    def withheld(self) -> str | None:
+        """Why thrust must not go out now (a silent link, an autopilot not ready), or None."""
+        silence = self.link.silence_s()
+        gap = self.link.typical_gap_s
+        limit = max(self.link_timeout_s, min(4.0 * gap, 5.0)) if math.isfinite(gap) else self.link_timeout_s
+        if silence > limit:
+            if silence == math.inf:
+                return "thrust zero: no message from the autopilot yet"
+            return f"thrust zero: nothing from the autopilot for {silence:.2f} s (link lost)"
+        return self.modes.not_ready() if self.modes is not None else None
 
     def stop(self) -> None:
         """Zero now (stop / neutral sticks), and keep sending it until the next ``send``."""

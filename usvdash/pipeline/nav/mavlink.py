@@ -6,7 +6,7 @@ Messages (REFERENCE.md 6) and what they give, converted once in ``usvdash.mavlin
 |---|---|---|
 | ``ATTITUDE`` | roll, pitch, yaw (NED), yawspeed | ``psi_rad``, ``r_rad_s``, roll, pitch (``attitude``) |
 | ``LOCAL_POSITION_NED`` | x, y (N, E), vx, vy | ``x_m``, ``y_m`` (``position``); surge ``u_m_s`` (``speed``) |
-| ``GLOBAL_POSITION_INT`` | lat, lon, vx, vy | the same without local position (from the first fix) |
+| ``GLOBAL_POSITION_INT`` | lat, lon, vx, vy | the same without local position (from the EKF origin) |
 | ``VFR_HUD`` | groundspeed | ``sog_m_s``; ``u_m_s`` when no velocity comes |
 | ``DISTANCE_SENSOR`` | current_distance (cm), orientation 0 (forward) | ``range_m`` ahead (``range``) |
 | ``OBSTACLE_DISTANCE`` | 72 sectors (cm) clockwise from ``angle_offset`` | ``obstacles`` (range, bearing), ``scan`` |
@@ -15,14 +15,23 @@ Messages (REFERENCE.md 6) and what they give, converted once in ``usvdash.mavlin
 ``scan`` is the same message as a ``LaserScan`` (one beam per sector, counter-clockwise, NaN where
 a sector has no return; age group ``scan``), beside the sparse ``obstacles`` tuple.
 
-It asks the autopilot for each stream (``MAV_CMD_SET_MESSAGE_INTERVAL``, retried until
-acknowledged) and ages every group on arrival (monotonic). ``fault`` is set, and the control
-loop gives no autonomous thrust, when attitude or speed is older than ``stale_after_s`` or the
-autopilot's heartbeat older than ``heartbeat_timeout_s``.
+It keeps each stream at the best rate the autopilot grants (``usvdash.mavlink.streams``: ask,
+read the ACK and the rate that arrives, ask lower or again) and ages every group on arrival
+(monotonic). A group is stale after three periods of the rate it arrives at, but never sooner
+than ``stale_after_s`` nor later than three periods of ``min_rate_hz``, so a stream the autopilot
+sends at 5 Hz does not flap and a frozen link is still caught in ``stale_after_s``. ``fault`` is
+set, and the control loop gives no autonomous thrust, when attitude or speed is stale, attitude
+arrives slower than ``min_rate_hz``, or the autopilot's heartbeat is older than
+``heartbeat_timeout_s``.
+
+Positions from ``GLOBAL_POSITION_INT`` (when ``LOCAL_POSITION_NED`` is stale) are measured from
+the EKF origin (``usvdash.mavlink.origin``), so the two agree; without a known origin, or with
+the lat = lon = 0 an autopilot sends before a fix, there is no position rather than a wrong one.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 import time
@@ -33,14 +42,18 @@ import numpy as np
 
 from usvdash.errors import ConfigError
 from usvdash.mavlink import frames
-from usvdash.mavlink.link import CommandTimeout, MavlinkLink, open_link
+from usvdash.mavlink.link import MavlinkLink, open_link
+from usvdash.mavlink.origin import EkfOrigin
 from usvdash.mavlink.rover import is_armed, mode_name
+from usvdash.mavlink.streams import StreamRates
 from usvdash.types import LaserScan, NavField, NavState
 
 DEFAULT_RATES_HZ: dict[str, float] = {
+    # Rover at SCHED_LOOP_RATE 50 denies 50 Hz and grants 40 Hz, asked next (streams.py)
     "ATTITUDE": 50.0, "LOCAL_POSITION_NED": 20.0, "GLOBAL_POSITION_INT": 5.0, "VFR_HUD": 10.0,
     "DISTANCE_SENSOR": 20.0, "OBSTACLE_DISTANCE": 10.0, "HEARTBEAT": 1.0,
 }
+log = logging.getLogger(__name__)
 NO_OBSTACLE_CM = 65535  # OBSTACLE_DISTANCE: UINT16_MAX means "no information" in a sector
 
 
@@ -85,7 +98,10 @@ class MavlinkNav:
 
     Args:
         connection: pymavlink connection string; give the actuator the same one to share it.
-        stale_after_s: attitude or speed older than this is a fault (no autonomy).
+        stale_after_s: attitude or speed older than this is a fault (no autonomy), at least;
+            slower streams get three of their periods.
+        min_rate_hz: attitude arriving slower than this is a fault; it also caps the staleness
+            limit at three of its periods.
         range_stale_s: a range return older than this is dropped (``range_m`` None).
         heartbeat_timeout_s: the autopilot's heartbeat older than this is a fault.
         rates_hz: stream rates to ask for, by message name (defaults in ``DEFAULT_RATES_HZ``).
@@ -99,6 +115,7 @@ class MavlinkNav:
         connection: str = "udpout:127.0.0.1:14550",
         *,
         stale_after_s: float = 0.3,
+        min_rate_hz: float = 5.0,
         range_stale_s: float = 0.5,
         heartbeat_timeout_s: float = 3.0,
         rates_hz: dict[str, float] | None = None,
@@ -109,7 +126,8 @@ class MavlinkNav:
         baud: int = 115200,
     ) -> None:
         for field, value in (("stale_after_s", stale_after_s), ("range_stale_s", range_stale_s),
-                             ("heartbeat_timeout_s", heartbeat_timeout_s)):
+                             ("heartbeat_timeout_s", heartbeat_timeout_s),
+                             ("min_rate_hz", min_rate_hz)):
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"nav mavlink.{field} must be > 0, got {value!r}")
         rates = dict(DEFAULT_RATES_HZ)
@@ -121,6 +139,7 @@ class MavlinkNav:
                 raise ConfigError(f"nav mavlink.rates_hz.{name} must be > 0, got {hz!r}")
             rates[name] = float(hz)
         self.stale_after_s = float(stale_after_s)
+        self.min_rate_hz = float(min_rate_hz)
         self.range_stale_s = float(range_stale_s)
         self.heartbeat_timeout_s = float(heartbeat_timeout_s)
         self.rates_hz = rates
@@ -128,11 +147,10 @@ class MavlinkNav:
             connection, source_system=source_system, source_component=source_component,
             target_system=target_system, target_component=target_component, baud=baud,
         )
-        self._origin: tuple[float, float] | None = None
         self._forward: tuple[Any, float] | None = None  # the newest forward DISTANCE_SENSOR
         self.link.add_listener(self._on_message)
-        self.streams_acknowledged: set[str] = set()
-        self.streams_refused: set[str] = set()
+        self.streams = StreamRates(self.link, rates)
+        self.origin = EkfOrigin(self.link)
         self._stop = threading.Event()
         self._requester = threading.Thread(target=self._request_streams, name="mavlink-streams",
                                            daemon=True)
@@ -151,7 +169,7 @@ class MavlinkNav:
             r = frames.rate_frd_to_flu(msg.yawspeed)
             roll, pitch = frames.attitude_ned_to_flu(msg.roll, msg.pitch)
             ages.append(("attitude", now - t))
-        x_m, y_m, vel, pos_age = self._position(now)
+        x_m, y_m, vel, pos_age, speed_msg = self._position(now)
         if x_m is not None:
             ages.append(("position", pos_age))
         u = 0.0
@@ -164,8 +182,9 @@ class MavlinkNav:
         hud = link.latest("VFR_HUD")
         if hud is not None:
             sog = float(hud[0].groundspeed)
-            if speed_age is None or speed_age > self.stale_after_s:
-                u, speed_age = sog, now - hud[1]
+            hud_age = now - hud[1]
+            if speed_age is None or (speed_age > self.stale_limit_s(speed_msg) and hud_age < speed_age):
+                u, speed_age, speed_msg = sog, hud_age, "VFR_HUD"
         if speed_age is not None:
             ages.append(("speed", speed_age))
         ranged = self._range(now)
@@ -182,16 +201,35 @@ class MavlinkNav:
             t_s=now_s, psi_rad=psi, r_rad_s=r, roll_rad=roll, pitch_rad=pitch, u_m_s=u,
             sog_m_s=sog, x_m=x_m, y_m=y_m, range_m=range_m,
             range_bearing_rad=0.0 if range_m is not None else None,
-            obstacles=self._obstacles(now), ages_s=tuple(ages), fault=self._fault(now, ages), scan=scan,
+            obstacles=self._obstacles(now), ages_s=tuple(ages), fault=self._fault(now, ages, speed_msg),
+            scan=scan,
         )
 
     def close(self) -> None:
         if self._stop.is_set():
             return
         self._stop.set()
-        self._requester.join(timeout=2.0)
+        self._requester.join(timeout=3.0)
         self.link.remove_listener(self._on_message)
+        self.streams.close()
+        self.origin.close()
         self.link.close()
+
+    @property
+    def streams_acknowledged(self) -> set[str]:
+        """Streams with a final answer (granted, or refused at every rate)."""
+        return self.streams.acknowledged
+
+    @property
+    def streams_refused(self) -> set[str]:
+        return self.streams.refused
+
+    def stale_limit_s(self, msg_type: str) -> float:
+        """How old ``msg_type`` may be: three periods of its received rate, within
+        ``[stale_after_s, 3 / min_rate_hz]``."""
+        hz = self.link.received_hz(msg_type)
+        limit = 3.0 / hz if hz > 0 else self.stale_after_s
+        return min(max(limit, self.stale_after_s), max(3.0 / self.min_rate_hz, self.stale_after_s))
 
     @property
     def autopilot(self) -> AutopilotState | None:
@@ -205,31 +243,30 @@ class MavlinkNav:
 
     # ------------------------------------------------------------------ pieces
     def _position(self, now: float) -> tuple[float | None, float | None,
-                                             tuple[tuple[float, float], float] | None, float]:
-        """(x_m, y_m, ((vx, vy) ENU, age), position age), from the freshest of local and global."""
+                                             tuple[tuple[float, float], float] | None, float, str]:
+        """(x_m, y_m, ((vx, vy) ENU, age), position age, message used): local, else global
+        from the EKF origin."""
         local = self.link.latest("LOCAL_POSITION_NED")
-        if local is not None and now - local[1] <= self.stale_after_s * 3:
+        if local is not None and now - local[1] <= self.stale_limit_s("LOCAL_POSITION_NED"):
             m, t = local
             x, y, _ = frames.ned_to_enu(m.x, m.y, m.z)
             vx, vy, _ = frames.ned_to_enu(m.vx, m.vy, m.vz)
-            return x, y, ((vx, vy), now - t), now - t
+            return x, y, ((vx, vy), now - t), now - t, "LOCAL_POSITION_NED"
         glob = self.link.latest("GLOBAL_POSITION_INT")
         if glob is None:
-            return None, None, None, 0.0
+            return None, None, None, 0.0, "LOCAL_POSITION_NED"
         m, t = glob
-        lat, lon = m.lat * 1e-7, m.lon * 1e-7
-        origin = self._origin or (lat, lon)
-        x, y = frames.latlon_to_local_enu(lat, lon, *origin)
         vx, vy, _ = frames.ned_to_enu(m.vx * 0.01, m.vy * 0.01, m.vz * 0.01)
-        return x, y, ((vx, vy), now - t), now - t
+        xy = self.origin.local_enu(m.lat * 1e-7, m.lon * 1e-7)
+        if xy is None:  # no fix, or no origin to measure from: velocity only
+            return None, None, ((vx, vy), now - t), 0.0, "GLOBAL_POSITION_INT"
+        return xy[0], xy[1], ((vx, vy), now - t), now - t, "GLOBAL_POSITION_INT"
 
     def _on_message(self, msg: Any) -> None:
         """Keep the forward rangefinder's reading apart from others (down, rear) on the same id."""
         kind = msg.get_type()
         if kind == "DISTANCE_SENSOR" and int(msg.orientation) == 0:  # ROTATION_NONE
             self._forward = (msg, time.monotonic())
-        elif kind == "GLOBAL_POSITION_INT" and self._origin is None:
-            self._origin = (msg.lat * 1e-7, msg.lon * 1e-7)  # the local frame starts at the first fix
 
     def _range(self, now: float) -> tuple[float, float] | None:
         """(range_m, age_s) of the forward rangefinder, or None (old, out of range, none)."""
@@ -255,33 +292,41 @@ class MavlinkNav:
             out.append((float(d_cm) * 0.01, frames.bearing_frd_to_flu(bearing_frd)))
         return tuple(out)
 
-    def _fault(self, now: float, ages: list[tuple[NavField, float]]) -> str | None:
+    def _fault(self, now: float, ages: list[tuple[NavField, float]], speed_msg: str) -> str | None:
         got = dict(ages)
         problems = []
-        for group, message in (("attitude", "ATTITUDE"), ("speed", "velocity")):
+        for group, message, msg_type in (("attitude", "ATTITUDE", "ATTITUDE"),
+                                         ("speed", "velocity", speed_msg)):
             age = got.get(group)  # type: ignore[call-overload]
             if age is None:
                 problems.append(f"no {message} from the autopilot yet")
-            elif age > self.stale_after_s:
+            elif age > self.stale_limit_s(msg_type):
                 problems.append(f"no {message} for {age:.2f} s")
+        slow = self._too_slow(now)
+        if slow:
+            problems.append(slow)
         hb_age = self.link.age_s("HEARTBEAT", now)
         if hb_age is not None and hb_age > self.heartbeat_timeout_s:
             problems.append(f"no autopilot heartbeat for {hb_age:.1f} s")
         return ("mavlink: " + "; ".join(problems)) if problems else None
 
-    def _request_streams(self) -> None:
-        """Ask for every stream until each is acknowledged (the autopilot may not be up yet)."""
-        ids = {name: getattr(self.link.mavlink, f"MAVLINK_MSG_ID_{name}") for name in self.rates_hz}
-        while not self._stop.is_set() and len(self.streams_acknowledged) < len(ids):
-            for name, msg_id in ids.items():
-                if name in self.streams_acknowledged or self._stop.is_set():
-                    continue
-                try:
-                    result = self.link.request_interval(msg_id, self.rates_hz[name], timeout_s=0.8)
-                except CommandTimeout:
-                    continue
-                self.streams_acknowledged.add(name)  # refused or not: asking again will not help
-                if not result.accepted:
-                    self.streams_refused.add(name)
-            self._stop.wait(0.5)
+    def _too_slow(self, now: float) -> str | None:
+        """ATTITUDE arriving (over the last 3 s, at least 3 of them) slower than ``min_rate_hz``."""
+        if self.link.count("ATTITUDE") < 3 or (self.link.age_s("ATTITUDE", now) or 0.0) > 3.0:
+            return None
+        hz = self.link.received_hz("ATTITUDE")
+        if hz >= self.min_rate_hz:
+            return None
+        s = self.streams.state("ATTITUDE")
+        return (f"ATTITUDE arrives at {hz:.1f} Hz (asked {s.asked_hz:g} Hz: {s.result}), under "
+                f"{self.min_rate_hz:g} Hz: raise SCHED_LOOP_RATE or SRn_EXTRA1 / MAVn_EXTRA1 (docs/hardware.md)")
 
+    def _request_streams(self) -> None:
+        """Keep the streams at their rates and the EKF origin known, every 0.5 s until closed."""
+        while not self._stop.is_set():
+            try:
+                self.streams.tick()
+                self.origin.tick()
+            except Exception:  # never let the requester die: the streams would stay at 1 Hz
+                log.exception("mavlink stream requests failed")
+            self._stop.wait(0.5)

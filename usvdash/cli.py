@@ -2,7 +2,10 @@
 
 Each command lives beside the code it drives and exposes two functions:
 ``add_arguments(parser)`` and ``run(args) -> int``. The table below maps command names to
-those modules; a module is imported only when its command runs, so ``usvdash --help`` stays fast.
+those modules. Only the module of the command being run is imported (its options are added to
+its sub-parser alone), and those modules import their heavy code inside ``run``, so any
+``--help`` and any argument error answer without loading the app, the loop or OpenCV
+(``tests/unit/test_cli_startup.py`` checks which modules a ``--help`` loads).
 """
 
 from __future__ import annotations
@@ -31,14 +34,36 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def chosen_command(argv: Sequence[str]) -> str | None:
+    """The command named in ``argv`` (the first word that is not an option or ``--config``'s value)."""
+    skip = False
+    for word in argv:
+        if skip:
+            skip = False
+        elif word == "--config":
+            skip = True
+        elif word == "--":
+            continue
+        elif not word.startswith("-"):
+            return word if word in COMMANDS else None
+    return None
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; only the command named in ``argv`` gets its options (and its module imported).
+
+    Without ``argv`` every command's module is imported, as a caller that lists all options needs.
+    """
     parser = argparse.ArgumentParser(
         prog="usvdash", description="Vision-guided target tracking for unmanned surface vehicles."
     )
     parser.add_argument("--config", help="YAML settings file (default: $USVDASH_CONFIG)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    wanted = None if argv is None else chosen_command(argv)
     for name, (module_name, help_text) in COMMANDS.items():
         cmd = sub.add_parser(name, help=help_text, description=help_text)
+        if argv is not None and name != wanted:
+            continue
         try:
             module = importlib.import_module(module_name)
         except ImportError as exc:  # one broken command must not take the others down
@@ -50,8 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(words)
+    args = parser.parse_args(words)
     if args.command is None:
         parser.print_help()
         return 0

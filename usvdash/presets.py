@@ -1,7 +1,10 @@
 """Named environment presets: partial ``SimSettings`` merged over the user's settings.
 
-The one vocabulary of ``--sea`` in ``serve``, ``sim`` and ``trial``. Settings patches only (no
-simulator code), so the command line and the trials may use them without importing the world.
+The one vocabulary of ``--sea`` in every command (``serve``, ``sim``, ``dataset synth``, ``trial``,
+``fake-autopilot``). Settings patches only (no simulator code), so the command line and the trials may
+use them without importing the world. The scenario and visibility names are written out here too, for
+the commands' ``--help`` (the settings, which own them, load pydantic);
+tests/unit/test_cli_vocabulary.py checks them against the settings and the simulator.
 
 ``storm`` is the paper's test (waves gain 0.5, period 5 s, wind [1.5, -5.0, 0] m/s, dust storm);
 its severity of 2 doubles the roll/pitch response, because such waves alone tilt a small boat
@@ -10,12 +13,22 @@ by only 1-2 degrees.
 
 from __future__ import annotations
 
-from typing import Any, overload
+from typing import TYPE_CHECKING, Any, overload
 
-from pydantic import ValidationError
-
-from usvdash.config import Settings, SimSettings, format_validation_error
 from usvdash.errors import ConfigError, check_choice
+
+if TYPE_CHECKING:  # the settings (pydantic) load only when a preset is applied: --help stays light
+    from usvdash.config import Settings, SimSettings
+
+SCENARIO_GROUPS: dict[str, tuple[str, ...]] = {
+    "": ("line", "triangle", "circle", "waypoints", "evasive"),
+    "with obstacles": ("gap", "slalom", "pier"),
+    "with other vessels": ("crossing-starboard", "crossing-port", "head-on", "overtaking", "overtaken"),
+}
+"""``sim.target.scenario``'s names (``usvdash.config.ScenarioName``) by family, for help texts."""
+
+VISIBILITY_NAMES: tuple[str, ...] = ("clear", "haze", "fog", "dust")
+"""``sim.visibility.kind``'s names (``usvdash.sim.visibility.VISIBILITIES``), for help texts."""
 
 _CLEAR_LENS = {"droplets": 0, "splash_rate_hz": 0.0}
 
@@ -77,6 +90,10 @@ def apply_preset(settings: SimSettings | Settings, name: str) -> SimSettings | S
 
     Given the whole ``Settings`` instead, returns a copy with its ``sim`` section replaced.
     """
+    from pydantic import ValidationError
+
+    from usvdash.config import Settings, SimSettings, format_validation_error
+
     check_choice("preset", name, PRESETS)
     if isinstance(settings, Settings):
         return settings.model_copy(update={"sim": apply_preset(settings.sim, name)})
@@ -89,6 +106,26 @@ def apply_preset(settings: SimSettings | Settings, name: str) -> SimSettings | S
 def sea_presets() -> list[str]:
     """The names ``--sea`` takes in every command."""
     return list(PRESETS)
+
+
+def scenario_names(*, without: tuple[str, ...] = ()) -> list[str]:
+    """Every scenario name, in family order, less ``without`` (a trial has no ``waypoints``)."""
+    return [n for names in SCENARIO_GROUPS.values() for n in names if n not in without]
+
+
+def scenario_help(*, without: tuple[str, ...] = ()) -> str:
+    """"line, triangle, ...; with obstacles: gap, ...; with other vessels: ...", for ``--scenario``."""
+    parts = []
+    for family, names in SCENARIO_GROUPS.items():
+        kept = [n for n in names if n not in without]
+        if kept:
+            parts.append((f"{family}: " if family else "") + ", ".join(kept))
+    return "; ".join(parts)
+
+
+def sea_help() -> str:
+    """The ``--sea`` help text every command shares."""
+    return f"sea preset (waves, wind, visibility, lens; the same in every command): {', '.join(PRESETS)}"
 
 
 def with_sea_preset(settings: Settings, name: str) -> Settings:

@@ -38,6 +38,8 @@ from usvdash.live import LiveLoop
 log = logging.getLogger(__name__)
 
 SESSION_SWEEP_S = 1.0
+LOOP_STOP_TIMEOUT_S = 1.0
+"""The loop's share of the 2 s a stop may take (usvdash.api.server: sockets and uvicorn first)."""
 
 
 def web_dir() -> Path:
@@ -111,7 +113,10 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
             sweeper.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await sweeper
-            loop.stop()
+            if isinstance(loop, LiveLoop):
+                loop.stop(timeout_s=LOOP_STOP_TIMEOUT_S)  # zero thrust, finish the recording
+            else:
+                loop.stop()
             if app.state.scene is not None:
                 app.state.scene.close()
 

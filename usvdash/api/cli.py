@@ -3,40 +3,43 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import ipaddress
 import logging
 import socket
 import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
 
-import uvicorn
-
-from usvdash.api.app import create_app
-from usvdash.api.auth import Authenticator
-from usvdash.api.server_options import uvicorn_options
-from usvdash.config import (
-    ENCOUNTER_SCENARIOS,
-    OBSTACLE_SCENARIOS,
-    Settings,
-    load_settings,
-    with_override,
-)
 from usvdash.errors import ConfigError
-from usvdash.presets import sea_presets, with_sea_preset
+from usvdash.presets import scenario_help, sea_presets
+
+if TYPE_CHECKING:  # the app, uvicorn and the settings load in run(): --help and bad options stay fast
+    from usvdash.api.auth import Authenticator
+    from usvdash.config import Settings
 
 FALLBACK_TRACKER = "csrt"
 """Needs no model file: the dashboard still starts when the default tracker's files are missing."""
+
+SCENARIO_HELP = "target scenario: " + scenario_help()
+"""From usvdash.presets (not usvdash.config, which loads pydantic); tests/unit/test_cli_vocabulary.py
+checks the names against the settings' and the simulator's."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", help="bind address (default: api.host = 127.0.0.1)")
     parser.add_argument("--port", type=int, help="port (default: api.port = 8000)")
-    parser.add_argument("--scenario", help="target scenario: line, triangle, circle, waypoints, evasive; "
-                        f"with obstacles: {', '.join(OBSTACLE_SCENARIOS)}; "
-                        f"with other vessels: {', '.join(ENCOUNTER_SCENARIOS)}")
-    parser.add_argument("--sea", help=f"sea preset (as for sim and trial): {', '.join(sea_presets())}")
+    parser.add_argument("--scenario", help=SCENARIO_HELP)
+    parser.add_argument("--sea", choices=sea_presets(), metavar="PRESET",
+                        help=f"sea preset (as for sim and trial): {', '.join(sea_presets())}")
     parser.add_argument("--tracker", help="initial tracker (default: pipeline.tracker = nanotrack)")
     parser.add_argument("--controller", help="initial controller (default: control.controller = lqr)")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--video", metavar="FILE",
+                        help="frames from a video file played as a live camera, instead of the simulator's"
+                             " (pipeline.source = camera; the boat stays simulated unless the settings"
+                             " name a real nav source and actuator)")
+    source.add_argument("--camera", metavar="DEVICE",
+                        help="frames from a camera: a device index (0) or an rtsp:// / http:// URL")
     parser.add_argument("--sim-speed", type=float, default=1.0,
                         help="simulated seconds per wall-clock second (tests use > 1)")
     parser.add_argument("--no-viser", action="store_true", help="do not start the 3D scene")
@@ -54,6 +57,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
+    from usvdash.config import with_override
+    from usvdash.presets import with_sea_preset
+
+    if getattr(args, "video", None) is not None:
+        settings = with_override(settings, "pipeline.source", "camera")
+        settings = with_override(settings, "pipeline.source_params", {"device": args.video})
+    elif getattr(args, "camera", None) is not None:
+        settings = with_override(settings, "pipeline.source", "camera")
+        settings = with_override(settings, "pipeline.source_params", {"device": args.camera})
     if args.sea is not None:
         settings = with_sea_preset(settings, args.sea)
     for dotted, value in (
@@ -102,6 +114,8 @@ def bind(host: str, port: int) -> socket.socket:
 
 
 def _authenticator(settings: Settings) -> Authenticator:
+    from usvdash.api.auth import Authenticator
+
     api = settings.api
     if api.operator_tokens or api.viewer_tokens:
         print("usvdash: tokens from settings (api.operator_tokens / api.viewer_tokens)")
@@ -113,10 +127,48 @@ def _authenticator(settings: Settings) -> Authenticator:
     return auth
 
 
+def check_names(args: argparse.Namespace) -> None:
+    """Tracker and controller names from the command line, against the registries' names only
+    (no tracker family, model or app is loaded), before the settings and anything heavy."""
+    from usvdash.plugin_settings import registry_at
+
+    for option, address in (("tracker", "usvdash.pipeline.trackers.registry:TRACKERS"),
+                            ("controller", "usvdash.control.registry:CONTROLLERS")):
+        name = getattr(args, option, None)
+        if name is not None:
+            try:
+                registry_at(address).spec(name)
+            except ConfigError as exc:
+                raise ConfigError(f"--{option}: {exc}") from None
+
+
+def check_source(settings: Settings) -> None:
+    """A frame source's file or folder must exist: said in one line before any token is printed."""
+    p = settings.pipeline
+    params = p.source_params
+    option = {"camera": "--video/--camera", "video": "pipeline.source_params.path",
+              "images": "pipeline.source_params.path"}.get(p.source)
+    if p.source in ("video", "images") and "path" in params:
+        path, want_dir = Path(str(params["path"])), p.source == "images"
+        if not (path.is_dir() if want_dir else path.is_file()):
+            kind = "folder of images" if want_dir else "video file"
+            raise ConfigError(f"pipeline.source_params.path: {kind} '{path}' not found ({option})")
+    if p.source == "camera":
+        device = str(params.get("device", 0)).strip()
+        is_device = device.isdigit() or "://" in device or device.startswith("/dev/video")
+        if not is_device and not Path(device).is_file():
+            raise ConfigError(f"pipeline.source_params.device: '{device}' is not a camera index, a URL or an"
+                              f" existing video file ({option})")
+
+
 def run(args: argparse.Namespace) -> int:
-    settings = _apply_cli(load_settings(args.config), args)
     if not args.sim_speed > 0:
         raise ConfigError(f"--sim-speed must be > 0, got {args.sim_speed}")
+    check_names(args)
+    from usvdash.config import load_settings, with_override
+
+    settings = _apply_cli(load_settings(args.config), args)
+    check_source(settings)
     from usvdash.control import available_controllers
     from usvdash.pipeline.trackers import available
 
@@ -138,6 +190,16 @@ def run(args: argparse.Namespace) -> int:
               "in clear text.\nUse --ssl-certfile/--ssl-keyfile or a TLS proxy in front.\n" + "!" * 78,
               file=sys.stderr)
     sock = bind(api.host, api.port)
+    with sock:
+        return _serve(settings, sock, args, tls=tls)
+
+
+def _serve(settings: Settings, sock: socket.socket, args: argparse.Namespace, *, tls: bool) -> int:
+    from usvdash.api.app import create_app
+    from usvdash.api.server import BoundedServer, bounded_config, exit_now
+    from usvdash.api.server_options import uvicorn_options
+
+    api = settings.api
     port = sock.getsockname()[1]
     auth = _authenticator(settings)
     rec = settings.recording
@@ -148,14 +210,12 @@ def run(args: argparse.Namespace) -> int:
               f" another machine: ssh -L {rec.foxglove_port}:127.0.0.1:{rec.foxglove_port} HOST)")
     scheme = "https" if tls else "http"
     print(f"usvdash: dashboard at {scheme}://{api.host}:{port}/ (log in with a token above); "
-          f"API schema at /openapi.json", flush=True)
+          f"API schema at /openapi.json; Ctrl-C stops it", flush=True)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)
     app = create_app(settings, auth, sim_speed=args.sim_speed)
-    config = uvicorn.Config(app, host=api.host, port=port, log_level="warning", **uvicorn_options(settings),
+    config = bounded_config(app, host=api.host, port=port, log_level="warning", **uvicorn_options(settings),
                             ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
-    # uvicorn re-raises the Ctrl-C it shut down on: that is a requested stop, not an error.
-    with sock, contextlib.suppress(KeyboardInterrupt):
-        uvicorn.Server(config).run(sockets=[sock])
+    BoundedServer(config, app).run(sockets=[sock])
     print("usvdash: stopped", flush=True)
-    return 0
+    exit_now(0)

@@ -38,8 +38,12 @@ async def video(ws: WebSocket) -> None:
     principal = await admit(ws)
     if principal is None:
         return
-    with ws.app.state.connections.track(principal.client_id, ws), contextlib.suppress(*_GONE):
-        await stream_video(ws, adaptive=ws.query_params.get("ack") == "1")
+
+    async def body() -> None:
+        with contextlib.suppress(*_GONE):
+            await stream_video(ws, adaptive=ws.query_params.get("ack") == "1")
+
+    await ws.app.state.connections.run(principal.client_id, ws, body)
 
 
 @router.websocket("/ws/telemetry")
@@ -48,15 +52,16 @@ async def telemetry(ws: WebSocket) -> None:
     if principal is None:
         return
     loop = ws.app.state.loop
-    with ws.app.state.connections.track(principal.client_id, ws):
-        try:
+
+    async def body() -> None:
+        with contextlib.suppress(*_GONE):
             async for sample in loop.bus.stream("telemetry", min_interval_s=TELEMETRY_INTERVAL_S):
                 status = loop.status()
                 status["role"] = principal.role
                 status["you_hold_lease"] = status["lease_holder"] == principal.client_id
                 await ws.send_text(json.dumps({**sample, "status": status}))
-        except _GONE:
-            pass
+
+    await ws.app.state.connections.run(principal.client_id, ws, body)
 
 
 class _RateLimiter:
@@ -84,19 +89,22 @@ async def control(ws: WebSocket) -> None:
     loop = ws.app.state.loop
     limiter = _RateLimiter(api.max_messages_per_s)
     client = principal.client_id
+
+    async def body() -> None:
+        while True:
+            text = await receive_text(ws, max_bytes=api.max_message_bytes, where="/ws/control")
+            if text is None:
+                return
+            if not limiter.allow():
+                await ws.close(code=1008, reason=f"over {api.max_messages_per_s:g} messages per second")
+                return
+            reply = _handle_control(loop, client, text)
+            if reply is not None:
+                await ws.send_text(json.dumps(reply))
+
     loop.control_link_opened(client)
-    try:
-        with ws.app.state.connections.track(client, ws):
-            while True:
-                text = await receive_text(ws, max_bytes=api.max_message_bytes, where="/ws/control")
-                if text is None:
-                    return
-                if not limiter.allow():
-                    await ws.close(code=1008, reason=f"over {api.max_messages_per_s:g} messages per second")
-                    return
-                reply = _handle_control(loop, client, text)
-                if reply is not None:
-                    await ws.send_text(json.dumps(reply))
+    try:  # the link closing (client gone, log-out, server stop) zeroes thrust at the next period
+        await ws.app.state.connections.run(client, ws, body)
     except (*_GONE, asyncio.CancelledError):
         pass
     finally:

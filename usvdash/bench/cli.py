@@ -93,11 +93,11 @@ def _report(results_root: Path, seqs: list[Sequence], trackers: list[str] | None
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.out is None:  # before the settings load: refused at once
+        raise ConfigError("--out DIR is needed")
     from usvdash.config import load_settings
 
     load_settings(args.config)  # validates --config; the benchmark has no settings section yet
-    if args.out is None:
-        raise ConfigError("--out DIR is needed")
     seqs = _sequences(args)
     if args.bench_command == "score":
         from usvdash.bench.scoring import resolve_results_root

@@ -2,19 +2,27 @@
 
 The gains dataclass is the parameter list (``control.gains.<name>`` in the settings); the plant
 (``vehicle``) and the thruster limits (``thrusters``) are injected by whoever builds the loop.
+Importing this module loads neither the settings nor a law, so the CLI checks a name cheaply.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from usvdash.config import ThrusterSettings, VehicleSettings
-from usvdash.control.base import Controller, check_gains
 from usvdash.registry import PluginSpec, Registry
 
-CONTROLLERS: Registry[Controller] = Registry(
-    "controller", check_params=lambda name, cls, gains: check_gains(name, cls, gains)
-)
+if TYPE_CHECKING:  # the settings (pydantic) and the laws load on use: a name check stays light
+    from usvdash.config import ThrusterSettings, VehicleSettings
+    from usvdash.control.base import Controller
+
+
+def _check_gains(name: str, cls: type, gains: dict[str, Any]) -> Any:
+    from usvdash.control.base import check_gains
+
+    return check_gains(name, cls, gains)
+
+
+CONTROLLERS: Registry[Controller] = Registry("controller", check_params=_check_gains)
 """The gains' value rules (finite, > 0, ...) are ``check_gains``'s, at load as at build."""
 for _name, _spec in {
     "pid": PluginSpec(

@@ -8,8 +8,8 @@ import logging
 import signal
 import threading
 
-from usvdash.config import load_settings, with_override
 from usvdash.errors import ConfigError
+from usvdash.presets import scenario_help, sea_help, sea_presets
 
 SUPPORTED_MODES = ("MANUAL", "HOLD", "GUIDED")  # usvdash.fakeap.boat's (not imported: it is heavy)
 
@@ -19,8 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where to listen for the ground station (pymavlink; port 0: any free)")
     parser.add_argument("--http-host", default="127.0.0.1", help="MJPEG/truth server address")
     parser.add_argument("--http-port", type=int, default=8090, help="MJPEG/truth port (0: any free)")
-    parser.add_argument("--scenario", help="target scenario: line, triangle, circle, waypoints, evasive")
-    parser.add_argument("--sea", help="sea state: calm, moderate, rough")
+    parser.add_argument("--scenario", help=f"target scenario: {scenario_help()}")
+    parser.add_argument("--sea", choices=sea_presets(), metavar="PRESET", help=sea_help())
     parser.add_argument("--seed", type=int, default=0, help="the world's and the radio's seed")
     parser.add_argument("--width", type=int, help="camera width in pixels (sim.camera.width_px)")
     parser.add_argument("--height", type=int, help="camera height in pixels")
@@ -36,16 +36,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if not 0.0 <= args.loss < 1.0:  # before the settings load: a bad option is refused at once
+        raise ConfigError(f"--loss must be in [0, 1), got {args.loss}")
+    if args.latency_ms < 0:
+        raise ConfigError(f"--latency-ms must be >= 0, got {args.latency_ms}")
+    from usvdash.config import load_settings, with_override
+    from usvdash.presets import with_sea_preset
+
     settings = load_settings(getattr(args, "config", None))
-    for dotted, value in (("sim.target.scenario", args.scenario), ("sim.sea.state", args.sea),
+    if args.sea is not None:  # the whole preset (waves, wind, visibility, lens), as in serve and sim
+        settings = with_sea_preset(settings, args.sea)
+    for dotted, value in (("sim.target.scenario", args.scenario),
                           ("sim.camera.width_px", args.width), ("sim.camera.height_px", args.height),
                           ("sim.camera.fps", args.fps)):
         if value is not None:
             settings = with_override(settings, dotted, value)
-    if not 0.0 <= args.loss < 1.0:
-        raise ConfigError(f"--loss must be in [0, 1), got {args.loss}")
-    if args.latency_ms < 0:
-        raise ConfigError(f"--latency-ms must be >= 0, got {args.latency_ms}")
     from usvdash.fakeap.http import make_http_server
     from usvdash.fakeap.server import FakeAutopilot, FakeOptions
 

@@ -22,9 +22,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from usvdash.config import load_settings
 from usvdash.errors import ConfigError
 
 
@@ -39,6 +36,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if bool(args.log_step) != bool(args.log_zigzag):  # before anything loads: a fast, clear refusal
+        raise ConfigError("give both --log-step and --log-zigzag (or neither: the simulator)")
+    import yaml  # here, not at the top: --help and bad options load neither the settings nor the fits
+
+    from usvdash.config import load_settings
     from usvdash.control.registry import controller_class
     from usvdash.identify.model import identified_vehicle, true_parameters
     from usvdash.identify.run import identify_in_sim, identify_series, read_log, rigid_fraction_of
@@ -71,10 +73,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = _rows(fit, truth)
-    for name, value, ci, true, err in rows:
-        extra = "" if true is None else f"   true {true:.5g}" + (
-            "" if err is None else f"   error {err:+.1f}%")
-        print(f"{name:>22} = {value:.5g} +- {ci:.2g} (95%){extra}")
+    print(_legend(rows, simulated=truth is not None))
+    for row in rows:
+        print(_line(*row))
     gains = {}
     for name in ("pid", "smc", "lqr"):
         cls: Any = controller_class(name)
@@ -89,10 +90,34 @@ def run(args: argparse.Namespace) -> int:
         "rms": {"surge_m_s": fit.surge.rms_m_s, "yaw_rad_s": fit.yaw.rms_rad_s,
                 **({"sway_m_s": fit.sway_yaw.sway.rms_m_s}
                    if fit.sway_yaw is not None and fit.sway_yaw.sway is not None else {})}}, indent=1))
+    written = [f"{out / 'identified.yaml'} (use with --config)", str(out / "fit.json")]
     if raw is not None:
         _plot(raw, fit, settings.vehicle.thrusters.lag_s, out / "fit.png")
-    print(f"-> {out / 'identified.yaml'} (use with --config), {out / 'fit.json'}")
+        written.append(f"{out / 'fit.png'} (measured vs model)")
+    print(f"-> {', '.join(written)}")
     return 0
+
+
+def _legend(rows: list[tuple[str, float, float, Any, Any]], *, simulated: bool) -> str:
+    """What the columns and the suffixes mean, printed once above the rows."""
+    text = "parameter = estimate +- its 95% interval"
+    if simulated:
+        text += "; the simulated boat's true value and the estimate's error beside it"
+    if any(name.endswith("@1") for name, *_ in rows):
+        text += ("\n  @1: the first-order (Nomoto) yaw fit, biased on a boat with sway-yaw coupling;"
+                 " the unsuffixed k_rad_s_n, t_s, n_s_rad follow from the sway-yaw fit")
+    return text
+
+
+def _line(name: str, value: float, ci: float, true: Any, err: Any) -> str:
+    """One parameter's row; a value derived from others has no interval and says so (no ``nan``)."""
+    text = f"{name:>22} = {value:.5g} " + (f"+- {ci:.2g} (95%)" if math.isfinite(ci)
+                                             else "(derived from the fitted ones; no interval)")
+    if true is not None:
+        text += f"   true {true:.5g}" + ("" if err is None else f"   error {err:+.1f}%")
+    if math.isfinite(ci) and abs(value) <= ci and true != 0:
+        text += "   (interval includes 0: these manoeuvres hardly excite it, so its error says little)"
+    return text
 
 
 def _rows(fit: Any, truth: dict[str, float] | None) -> list[tuple[str, float, float, Any, Any]]:

@@ -15,12 +15,14 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
-import numpy as np
-
-from usvdash.learn.pairs import PairConfig
 from usvdash.registry import PluginSpec, Registry
+
+if TYPE_CHECKING:  # annotations only: ``usvdash train --help`` loads neither numpy nor OpenCV
+    import numpy as np
+
+    from usvdash.learn.pairs import PairConfig
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ Also written: ``tracker_boxes.txt`` (the recorded tracker's boxes, pytracking's 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,8 +48,11 @@ def _row(box: list[float] | None) -> str:
     return ",".join(f"{v:.2f}" for v in (box or [0.0, 0.0, 0.0, 0.0]))
 
 
-def export_otb(recording: str | Path | Recording, out_dir: Path, *, name: str | None = None) -> list[ExportedSequence]:
+def export_otb(recording: str | Path | Recording, out_dir: Path, *, name: str | None = None,
+               progress: Callable[[int, int], object] | None = None) -> list[ExportedSequence]:
     """Write the recording's picks as OTB sequences under ``out_dir``; returns what was written.
+
+    ``progress(frames_done, frames_total)`` is called after each frame written (the CLI's bar).
 
     Raises:
         ConfigError: the recording has no frame where the operator picked a target.
@@ -59,6 +63,7 @@ def export_otb(recording: str | Path | Recording, out_dir: Path, *, name: str | 
         raise ConfigError(f"recording '{rec.path}' has no frame where a target was picked: nothing to export")
     stem = name or rec.path.stem
     out: list[ExportedSequence] = []
+    total, done = sum(len(seg) for seg in segments), 0
     for k, seg in enumerate(segments, start=1):
         seq_dir = Path(out_dir) / (stem if len(segments) == 1 else f"{stem}-{k}")
         img = seq_dir / "img"
@@ -73,6 +78,9 @@ def export_otb(recording: str | Path | Recording, out_dir: Path, *, name: str | 
             else:
                 gt_rows.append(_row(r.truth_box if has_truth else r.box))
             tracker_rows.append(_row(r.box))
+            done += 1
+            if progress is not None:
+                progress(done, total)
         (seq_dir / "groundtruth_rect.txt").write_text("\n".join(gt_rows) + "\n")
         (seq_dir / "tracker_boxes.txt").write_text("\n".join(tracker_rows) + "\n")
         labels = "simulator truth" if has_truth else "recorded tracker (check before use)"

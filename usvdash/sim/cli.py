@@ -10,14 +10,8 @@ import argparse
 import csv
 from pathlib import Path
 
-import cv2
-from tqdm import tqdm
-
-from usvdash.config import load_settings
 from usvdash.errors import ConfigError
-from usvdash.sim.options import add_world_arguments, check_duration, world_settings
-from usvdash.sim.pursuit import pursuit
-from usvdash.sim.world import World
+from usvdash.sim.options import add_world_arguments, check_duration, check_world_arguments, world_settings
 
 TELEMETRY_FIELDS = ["frame", "t_s", "x_m", "y_m", "psi_rad", "u_m_s", "v_m_s", "r_rad_s", "roll_rad",
                     "pitch_rad", "heave_m", "target_x_m", "target_y_m", "target_psi_rad", "target_u_m_s",
@@ -33,10 +27,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     duration = check_duration("--duration-s", args.duration_s)
+    check_world_arguments(args)
+    if args.fps is not None and not 1 <= args.fps <= 120:
+        raise ConfigError(f"--fps must be in 1..120, got {args.fps}")
+    import cv2  # here, not at the top: --help and bad options load neither OpenCV nor the world
+    from tqdm import tqdm
+
+    from usvdash.config import load_settings
+    from usvdash.sim.pursuit import pursuit
+    from usvdash.sim.world import World
+
     settings = world_settings(load_settings(args.config).sim, args)
     fps = settings.camera.fps if args.fps is None else args.fps
-    if not 1 <= fps <= 120:
-        raise ConfigError(f"--fps must be in 1..120, got {fps}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     world = World(settings)

@@ -11,15 +11,21 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from pydantic import ValidationError
-
-from usvdash.config import SimSettings, format_validation_error
 from usvdash.errors import ConfigError, check_choice
-from usvdash.presets import PRESETS, apply_preset, merge_patch
-from usvdash.sim.target import SCENARIOS
-from usvdash.sim.visibility import VISIBILITIES
+from usvdash.presets import (
+    PRESETS,
+    VISIBILITY_NAMES,
+    apply_preset,
+    merge_patch,
+    scenario_help,
+    scenario_names,
+    sea_help,
+)
+
+if TYPE_CHECKING:  # the settings and the simulator load in world_settings(): --help stays light
+    from usvdash.config import SimSettings
 
 WIDTH_RANGE = (64, 1920)
 HEIGHT_RANGE = (48, 1080)
@@ -27,11 +33,10 @@ HEIGHT_RANGE = (48, 1080)
 
 def add_world_arguments(parser: argparse.ArgumentParser) -> None:
     """The options every simulator command shares."""
-    parser.add_argument("--sea", help=f"sea preset (waves, wind, visibility, lens; as for serve and trial): "
-                        f"{', '.join(PRESETS)}")
+    parser.add_argument("--sea", help=sea_help())
     parser.add_argument("--preset", help="the same as --sea (kept for old scripts)")
-    parser.add_argument("--scenario", help=f"target path: {', '.join(SCENARIOS)}")
-    parser.add_argument("--visibility", help=f"visibility: {', '.join(VISIBILITIES)}")
+    parser.add_argument("--scenario", help=f"target path: {scenario_help()}")
+    parser.add_argument("--visibility", help=f"visibility: {', '.join(VISIBILITY_NAMES)}")
     parser.add_argument("--visibility-m", type=float, help="visibility in metres (default: the kind's)")
     parser.add_argument("--seed", type=int, help="world seed (default: sim.seed)")
     parser.add_argument("--width", type=int, help=f"image width, {WIDTH_RANGE[0]}..{WIDTH_RANGE[1]} px")
@@ -50,13 +55,31 @@ def check_duration(name: str, value: float) -> float:
     return value
 
 
-def world_settings(base: SimSettings, args: argparse.Namespace) -> SimSettings:
-    """``base`` with the preset, then the explicit options, applied and validated."""
+def check_world_arguments(args: argparse.Namespace) -> None:
+    """The names and sizes of ``add_world_arguments``, checked before the settings load, so a bad
+    option is refused at once (``world_settings`` checks them against the simulator again)."""
     check_resolution(getattr(args, "width", None), getattr(args, "height", None))
-    settings = base
     sea, preset = getattr(args, "sea", None), getattr(args, "preset", None)
     if sea is not None and preset is not None and sea != preset:
         raise ConfigError(f"--sea {sea} and --preset {preset} disagree; --preset is the same as --sea: give one")
+    for kind, value, names in (("sea", sea, PRESETS), ("preset", preset, PRESETS),
+                               ("scenario", getattr(args, "scenario", None), scenario_names()),
+                               ("visibility", getattr(args, "visibility", None), VISIBILITY_NAMES)):
+        if value is not None:
+            check_choice(kind, value, names)
+
+
+def world_settings(base: SimSettings, args: argparse.Namespace) -> SimSettings:
+    """``base`` with the preset, then the explicit options, applied and validated."""
+    from pydantic import ValidationError
+
+    from usvdash.config import SimSettings, format_validation_error
+    from usvdash.sim.target import SCENARIOS
+    from usvdash.sim.visibility import VISIBILITIES
+
+    check_world_arguments(args)
+    settings = base
+    sea, preset = getattr(args, "sea", None), getattr(args, "preset", None)
     if sea is not None:
         settings = apply_preset(settings, check_choice("sea", sea, PRESETS))
     elif preset:

@@ -8,24 +8,25 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-import numpy as np
-from tqdm import tqdm
-
-from usvdash.config import SimSettings, load_settings
 from usvdash.errors import ConfigError
-from usvdash.sim.dataset import CONDITIONS
 from usvdash.sim.options import check_duration
-from usvdash.sim.pursuit import pursuit
-from usvdash.sim.world import World
+
+if TYPE_CHECKING:  # OpenCV, numpy, the settings and the world load in run(): --help stays light
+    import numpy as np
+
+    from usvdash.config import SimSettings
 
 TILE_PX = (400, 300)
+DEFAULT_OUT = "out/conditions.png"
+"""Not the README's tracked docs/img/conditions.png: refreshing that is a deliberate --out."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="docs/img/conditions.png",
-                        help="PNG to write (default docs/img/conditions.png)")
+    parser.add_argument("--out", default=DEFAULT_OUT,
+                        help=f"PNG to write (default {DEFAULT_OUT}; the README's picture is"
+                             " docs/img/conditions.png)")
     parser.add_argument("--seed", type=int, default=1, help="world seed for every tile")
     parser.add_argument("--at-s", type=float, default=4.0, help="simulated seconds before each snapshot")
     parser.add_argument("--columns", type=int, default=4, help="tiles per row")
@@ -33,6 +34,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def contact_sheet(base_settings: SimSettings, seed: int, at_s: float, columns: int) -> np.ndarray:
     """The sheet as a BGR image."""
+    import cv2
+    import numpy as np
+    from tqdm import tqdm
+
+    from usvdash.sim.dataset import CONDITIONS
+    from usvdash.sim.pursuit import pursuit
+    from usvdash.sim.world import World
+
     tiles = []
     for name, make in tqdm(CONDITIONS.items(), desc="sheet", unit="tile"):
         settings, chase = make(base_settings)
@@ -60,6 +69,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".png":
         raise ConfigError(f"--out must name a .png file, got '{out}'")
+    import cv2
+
+    from usvdash.config import load_settings
+
     sheet = contact_sheet(load_settings(args.config).sim, args.seed, args.at_s, args.columns)
     out.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(out), sheet, [cv2.IMWRITE_PNG_COMPRESSION, 9]):

@@ -15,8 +15,12 @@ import os
 import time
 from pathlib import Path
 
-from usvdash.config import load_settings, with_override
-from usvdash.errors import ConfigError
+from usvdash.errors import ConfigError, check_choice
+from usvdash.presets import scenario_help, scenario_names, sea_presets
+
+TRIAL_SCENARIO_HELP = "target paths, comma-separated: " + scenario_help(without=("waypoints",))
+"""``usvdash.trials.scenarios.SCENARIOS`` (all but ``waypoints``, which needs points), from
+usvdash.presets so that --help loads no settings; tests/unit/test_cli_vocabulary.py checks it."""
 
 
 def _names(text: str) -> list[str]:
@@ -25,9 +29,9 @@ def _names(text: str) -> list[str]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", default="line,triangle",
-                        help="target paths, comma-separated: line, triangle, circle, evasive")
+                        help=TRIAL_SCENARIO_HELP)
     parser.add_argument("--sea", default="calm,storm",
-                        help="sea/weather presets, comma-separated (calm, moderate, storm, ...)")
+                        help=f"sea/weather presets, comma-separated: {', '.join(sea_presets())}")
     parser.add_argument("--controller", default="pid,smc,lqr", help="controllers, comma-separated")
     parser.add_argument("--tracker", default="oracle",
                         help="trackers, comma-separated (oracle = ground truth, no rendering)")
@@ -53,9 +57,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-record", action="store_true", help="record nothing")
 
 
+def check_arguments(args: argparse.Namespace) -> None:
+    """Numbers and names checked before the settings and the runner load, so a bad option is refused
+    at once (``build_specs`` checks the names against the registries again)."""
+    from usvdash.plugin_settings import registry_at
+
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
+    if not args.duration_s > 0:
+        raise ConfigError(f"--duration-s must be > 0, got {args.duration_s}")
+    if args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    if not args.lock_s >= 0:
+        raise ConfigError(f"--lock-s must be >= 0, got {args.lock_s}")
+    for kind, text, choices in (("scenario", args.scenario, scenario_names(without=("waypoints",))),
+                                ("sea", args.sea, sea_presets())):
+        for name in _names(text):
+            check_choice(kind, name, choices)
+    for text, address in ((args.controller, "usvdash.control.registry:CONTROLLERS"),
+                          (args.tracker, "usvdash.pipeline.trackers.registry:TRACKERS")):
+        for name in _names(text):  # the registry's own message names the kind and lists the choices
+            registry_at(address).spec(name)
+
+
 def run(args: argparse.Namespace) -> int:
+    check_arguments(args)
     from tqdm import tqdm
 
+    from usvdash.config import load_settings, with_override
     from usvdash.trials.metrics import MetricOptions
     from usvdash.trials.report import write_report
     from usvdash.trials.runner import run_all

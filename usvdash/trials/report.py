@@ -1,8 +1,8 @@
 """metrics.json, metrics.csv, the figures and report.md, from the run files alone.
 
 Per run and per condition (scenario x sea x controller x tracker): mean and sample standard
-deviation over seeds (``ddof = 1``; 0 with a single seed). NaN (e.g. a range that never settles)
-is written as JSON ``null`` and an empty CSV cell.
+deviation over seeds (``ddof = 1``; 0 with a single seed, where report.md shows the value alone).
+NaN (e.g. a range that never settles) is written as JSON ``null`` and an empty CSV cell.
 """
 
 from __future__ import annotations
@@ -135,15 +135,19 @@ TABLE = ("heading_iae_rad_s", "pixel_iae_px_s", "range_rms_m", "settling_time_s"
 
 
 def _pm(g: dict[str, Any], k: str) -> str:
+    """``mean ± std`` over seeds; the value alone for one run (a spread of one run is no figure)."""
     m, s = g["mean"][k], g["std"][k]
-    return "n/a" if not math.isfinite(m) else f"{m:.3g} ± {s:.2g}"
+    if not math.isfinite(m):
+        return "n/a"
+    return f"{m:.3g}" if g["n"] < 2 or not math.isfinite(s) else f"{m:.3g} ± {s:.2g}"
 
 
 def _markdown(doc: dict[str, Any], rows: list[dict[str, Any]], summary: list[dict[str, Any]],
               standoff_m: float, opts: MetricOptions) -> str:
     lines = ["# Closed-loop trials", "",
              f"{len(rows)} runs; stand-off {standoff_m:g} m; range RMS after t >= {opts.lock_s:g} s. "
-             "Errors are measured on the simulator's truth; mean ± sample std over seeds. "
+             "Errors are measured on the simulator's truth; mean ± sample std over seeds (the value"
+             " alone where n = 1). "
              "Definitions: usvdash/trials/metrics.py and docs/control.md.", ""]
     if doc.get("wall_s") is not None:
         lines += [f"Wall time of this trial: {doc['wall_s']:.1f} s.", ""]

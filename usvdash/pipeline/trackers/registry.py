@@ -1,18 +1,21 @@
 """The tracker registry: name -> ``PluginSpec`` (module, factory, params dataclass, model files).
 
-Listing trackers (``available()``, ``describe()``) imports no tracker family and loads no model;
-``make_tracker()`` imports the one family it needs. Plug-ins from the ``usvdash.trackers``
+Listing trackers (``available()``, ``describe()``) and checking a name import no tracker family,
+no calibration table and no OpenCV, and load no model; ``make_tracker()`` imports the one family it
+needs. Plug-ins from the ``usvdash.trackers``
 entry-point group join the table (built-in names win).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from usvdash.errors import ConfigError
-from usvdash.pipeline.trackers import calibration, models
-from usvdash.pipeline.trackers.base import Tracker
+from usvdash.pipeline.trackers import models
 from usvdash.registry import PluginSpec, Registry
+
+if TYPE_CHECKING:  # calibration pulls in pick and OpenCV: imported in make_tracker() only
+    from usvdash.pipeline.trackers.base import Tracker
 
 GROUP = "usvdash.trackers"
 """Entry-point group of external trackers (docs/trackers.md)."""
@@ -119,6 +122,8 @@ def make_tracker(name: str, *, calibrated: bool = True, **params: Any) -> Tracke
         for file_name in spec.needs:
             models.model_path(file_name)  # raises with the fix before any import of the family
     tracker = TRACKERS.make(name, **params)
+    from usvdash.pipeline.trackers import calibration
+
     return calibration.calibrated(name, tracker, params) if calibrated else tracker
 
 

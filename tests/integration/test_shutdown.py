@@ -1,0 +1,174 @@
+"""Ctrl-C stops ``usvdash serve`` and ``usvdash replay`` within 2 s, also with a browser logged in.
+
+Real processes: the command in a subprocess on 127.0.0.1, Debian's chromium logged in through the
+page (video, telemetry and control sockets open), then SIGINT. The 2 s is issue 26's bound,
+measured from the signal to the exit; the stop is bounded by construction (usvdash/api/server.py),
+not by this machine's speed. A second SIGINT while stopping must not print a traceback, and the
+stop must zero thrust and finish the recording (read back here).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from tests.browser.pages import open_dashboard
+from tests.browser.server import (
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    OPERATOR_TOKEN,
+    VIEWER_TOKEN,
+    free_port,
+    start_server,
+)
+from tests.integration.test_recording_replay import record_sim_run
+
+pytestmark = pytest.mark.browser
+
+STOP_BOUND_S = 2.0
+"""Issue 26: 'Stop must end every socket task and exit within 2 s'."""
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    if not CHROMIUM.exists():
+        pytest.skip(f"Debian's chromium not found at {CHROMIUM} (apt-get install chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def _interrupt(proc: subprocess.Popen[bytes], *, twice: bool = False) -> float:
+    """SIGINT (and, with ``twice``, a second one 0.2 s later); seconds from the first to the exit."""
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    if twice:
+        time.sleep(0.2)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(5)
+        raise AssertionError("still running 30 s after SIGINT") from None
+    return time.monotonic() - t0
+
+
+def _logged_in_page(browser: Any, base_url: str) -> Any:
+    class _Url:
+        def __init__(self, url: str) -> None:
+            self.base_url = url
+
+    return open_dashboard(browser, _Url(base_url), OPERATOR_TOKEN)  # type: ignore[arg-type]
+
+
+def _logged_in_replay_page(browser: Any, base_url: str) -> Any:
+    """Logged in, the replay bar and a first frame shown (a replay may be paused: no stream of frames)."""
+    page = browser.new_context(viewport={"width": 1280, "height": 800}).new_page()
+    page.goto(base_url + "/")
+    page.fill("#token-input", OPERATOR_TOKEN)
+    page.click("#login-btn")
+    page.wait_for_selector("#replay-bar", state="visible", timeout=30_000)
+    page.wait_for_function("() => window.__usvdash && window.__usvdash.framesShown >= 1", timeout=30_000)
+    return page
+
+
+def _assert_clean(log: str) -> None:
+    for bad in ("Traceback", "CancelledError", "Exception in ASGI", "Waiting for"):
+        assert bad not in log, f"{bad!r} in the log:\n{log[-3000:]}"
+
+
+@pytest.mark.parametrize("twice", [False, True], ids=["one-sigint", "two-sigints"])
+def test_serve_with_a_browser_logged_in_exits_0_within_2_s_of_sigint(
+        browser: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, twice: bool) -> None:
+    monkeypatch.setenv("USVDASH_RECORDING__ENABLED", "true")  # tests/conftest.py switches it off
+    srv = start_server(tmp_path, 1.0, ["--tracker", "csrt", "--record-dir", str(tmp_path / "rec")])
+    try:
+        page = _logged_in_page(browser, srv.base_url)
+        assert srv.operator.post("/api/lease").status_code == 200  # the page's control socket stays open
+        assert srv.status()["recording"]["messages"] > 0
+        elapsed_s = _interrupt(srv.proc, twice=twice)
+        page.context.close()
+    finally:
+        if srv.proc.poll() is None:
+            srv.proc.kill()
+        srv.log_file.close()
+    log = srv.log_tail(20000)
+    print(f"serve stopped {elapsed_s:.2f} s after SIGINT ({'two SIGINTs' if twice else 'one'})")
+    assert srv.proc.returncode == 0, log
+    assert elapsed_s < STOP_BOUND_S, f"{elapsed_s:.2f} s\n{log[-2000:]}"
+    _assert_clean(log)
+    assert "usvdash: stopped" in log
+    # the recording was finished (summary written), not cut short
+    from usvdash.recording.reader import open_recording
+
+    files = sorted((tmp_path / "rec").glob("*.mcap"))
+    assert len(files) == 1
+    assert open_recording(files[0]).complete
+
+
+def test_replay_with_a_browser_logged_in_exits_0_within_2_s_of_sigint(browser: Any, tmp_path: Path) -> None:
+    path = record_sim_run(tmp_path, "csrt", 10.0, pick=False)
+    port = free_port()
+    env = {**os.environ, "USVDASH_API__OPERATOR_TOKENS": f'["{OPERATOR_TOKEN}"]',
+           "USVDASH_API__VIEWER_TOKENS": f'["{VIEWER_TOKEN}"]'}
+    log_path = tmp_path / "replay.log"
+    with log_path.open("wb") as log_file:
+        proc = subprocess.Popen([sys.executable, "-m", "usvdash", "replay", str(path), "--port", str(port)],
+                                env=env, stdout=log_file, stderr=subprocess.STDOUT)
+        base = f"http://127.0.0.1:{port}"
+        try:
+            deadline = time.monotonic() + 60
+            while True:
+                assert proc.poll() is None, log_path.read_text()
+                try:
+                    if httpx.get(base + "/api/replay", headers={"Authorization": f"Bearer {VIEWER_TOKEN}"},
+                                 timeout=2).status_code == 200:
+                        break
+                except httpx.TransportError:
+                    pass
+                assert time.monotonic() < deadline, "usvdash replay did not start"
+                time.sleep(0.2)
+            page = _logged_in_replay_page(browser, base)
+            # paused: no new frame or telemetry, so a socket handler waiting on the bus hears nothing
+            r = httpx.put(base + "/api/replay", json={"playing": False},
+                          headers={"Authorization": f"Bearer {OPERATOR_TOKEN}"}, timeout=5)
+            assert r.status_code == 200, r.text
+            time.sleep(0.5)
+            elapsed_s = _interrupt(proc)
+            page.context.close()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(5)
+    log = log_path.read_text(errors="replace")
+    print(f"replay stopped {elapsed_s:.2f} s after SIGINT")
+    assert proc.returncode == 0, log
+    assert elapsed_s < STOP_BOUND_S, f"{elapsed_s:.2f} s\n{log[-2000:]}"
+    _assert_clean(log)
+
+
+def test_serve_with_a_missing_video_says_so_in_one_line_before_any_token(tmp_path: Path) -> None:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("USVDASH_API__")}
+    proc = subprocess.run([sys.executable, "-m", "usvdash", "serve", "--video", "/nonexistent/clip.mp4",
+                           "--no-viser", "--port", str(free_port())],
+                          capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stdout == ""  # no token, no "dashboard at"
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "pipeline.source_params.device" in lines[0] and "/nonexistent/clip.mp4" in lines[0]
+    assert "Traceback" not in proc.stderr and "token" not in proc.stderr

@@ -158,12 +158,15 @@ ScenarioName = Literal[
     "line", "triangle", "circle", "waypoints", "evasive",
     "gap", "slalom", "pier",
     "crossing-starboard", "crossing-port", "head-on", "overtaking", "overtaken",
+    "keep-in",
 ]
 ColregRule = Literal["head-on", "crossing-give-way", "crossing-stand-on", "overtaking", "overtaken"]
 """The USV's role in an encounter (COLREG rules 13-17)."""
 
 OBSTACLE_SCENARIOS: tuple[str, ...] = ("gap", "slalom", "pier")
 """Scenarios whose target passes static obstacles the USV must go around (``usvdash.sim.scenes``)."""
+SAFETY_SCENARIOS: tuple[str, ...] = ("keep-in",)
+"""Scenarios that test a supervisor rule: ``keep-in`` (the target runs out of the keep-in area and back)."""
 ENCOUNTER_RULES: dict[str, ColregRule] = {
     "crossing-starboard": "crossing-give-way",
     "crossing-port": "crossing-stand-on",
@@ -178,6 +181,32 @@ ENCOUNTER_SCENARIOS: tuple[str, ...] = tuple(ENCOUNTER_RULES)
 def expected_rule(scenario: str) -> ColregRule | None:
     """The USV's COLREG role in an encounter scenario; None for any other scenario."""
     return ENCOUNTER_RULES.get(scenario)
+
+
+KEEP_IN_EDGE_AHEAD_M = 25.0
+"""How far east of the target's start the ``keep-in`` scenario's keep-in area ends."""
+
+
+def scenario_keep_in_area(t: TargetSettings) -> dict[str, Any] | None:
+    """The keep-in area (a GeoJSON Polygon, local metres) a scenario brings; None for all but ``keep-in``."""
+    if t.scenario != "keep-in":
+        return None
+    x_edge = t.start_distance_m + KEEP_IN_EDGE_AHEAD_M
+    ring = [[-20.0, -30.0], [x_edge, -30.0], [x_edge, 30.0], [-20.0, 30.0], [-20.0, -30.0]]
+    return {"type": "Polygon", "coordinates": [ring]}
+
+
+KEEP_IN_SCENARIO_MARGIN_M = 6.0
+"""The ``keep-in`` scenario's margin: the USV stops far enough inside to keep the target coming back in view."""
+
+
+def with_scenario_keep_in(settings: Settings, target: TargetSettings) -> Settings:
+    """``settings`` with the keep-in area ``target``'s scenario brings, where they set none of their own."""
+    area = scenario_keep_in_area(target)
+    if area is None or settings.safety.keep_in.area is not None:
+        return settings
+    keep_in = settings.safety.keep_in.model_copy(update={"area": area, "margin_m": KEEP_IN_SCENARIO_MARGIN_M})
+    return settings.model_copy(update={"safety": settings.safety.model_copy(update={"keep_in": keep_in})})
 
 
 class TargetSettings(_Section):
@@ -401,6 +430,38 @@ class ControlSettings(_Section):
     )
 
 
+# ---------------------------------------------------------------- video for a ground station
+class VideoSettings(_Section):
+    """H.264 of the tracker's frames over RTP/UDP (QGroundControl's video; docs/hardware.md, "Video")."""
+
+    rtp: str = Field(
+        "auto", description="where the RTP/UDP stream goes: auto (127.0.0.1:5600 when api.gcs_connection"
+        " is set, else off), off, or HOST:PORT (QGroundControl listens on UDP 5600)",
+    )
+    bitrate_bps: int = Field(2_000_000, ge=100_000, le=50_000_000, description="bit/s; the encoder's average and cap")
+    gop_frames: int = Field(15, ge=1, le=600, description="frames from one IDR to the next (a late joiner waits this)")
+    framerate_hz: float = Field(30.0, gt=0, le=240, allow_inf_nan=False, description="Hz; nominal, for rate control")
+    encoder: str = Field("auto", description="auto (hardware when present, else libx264) or an FFmpeg encoder name")
+
+    @model_validator(mode="after")
+    def _check_rtp(self) -> VideoSettings:
+        self.rtp_target()  # ValueError names the field
+        return self
+
+    def rtp_target(self, gcs_connection: str | None = None) -> tuple[str, int] | None:
+        """``(host, port)`` the stream goes to, or None when off; "auto" follows ``gcs_connection``."""
+        value = self.rtp.strip()
+        if value == "off" or (value == "auto" and not gcs_connection):
+            return None
+        if value == "auto":
+            return ("127.0.0.1", 5600)
+        host, sep, port = value.rpartition(":")
+        host = host.strip("[]")
+        if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ValueError(f"api.video.rtp must be auto, off or HOST:PORT (port 1-65535), got {self.rtp!r}")
+        return (host, int(port))
+
+
 # ---------------------------------------------------------------- operator link
 class ApiSettings(_Section):
     host: str = "127.0.0.1"
@@ -436,6 +497,7 @@ class ApiSettings(_Section):
     )
     gcs_status_hz: float = Field(10.0, ge=10.0, le=50.0, description="CAMERA_TRACKING_IMAGE_STATUS rate")
     gcs_system_id: int = Field(1, ge=1, le=255, description="the boat's MAVLink system id")
+    video: VideoSettings = VideoSettings()
 
 
 # ---------------------------------------------------------------- recording (MCAP)
@@ -451,7 +513,9 @@ class RecordingSettings(_Section):
         600.0, gt=0, allow_inf_nan=False, description="s (wall clock); a file this old is rotated"
     )
     max_total_bytes: int = Field(
-        20 << 30, ge=1 << 20, description="bytes; the oldest recordings are deleted beyond this"
+        2 << 30, ge=1 << 20,
+        description="bytes; the oldest recordings are deleted beyond this (a serve run writes about"
+                    " 18-20 MB a minute, so 2 GiB keeps the last 1.5-2 hours)",
     )
     max_files: int = Field(200, ge=1, description="files kept in the folder at most (oldest go first)")
     flush_interval_s: float = Field(
@@ -475,6 +539,30 @@ class RecordingSettings(_Section):
 
 
 # ---------------------------------------------------------------- safety (the supervisor)
+class KeepInSettings(_Section):
+    """The keep-in area autonomy may not leave (docs/safety.md, "Keep-in area"); none by default."""
+
+    area: dict[str, Any] | None = Field(
+        None, description="GeoJSON Polygon (or Feature of one) in the local frame: [x_m east, y_m north]"
+                          " positions, closed rings, holes allowed; None: no polygon",
+    )
+    max_distance_m: float | None = Field(
+        None, gt=0, allow_inf_nan=False, description="m; most distance from the start point; None: no limit",
+    )
+    margin_m: float = Field(
+        1.0, ge=0, allow_inf_nan=False,
+        description="m; kept beyond the coasting distance between the boat under way and the edge",
+    )
+
+    @model_validator(mode="after")
+    def _check_area(self) -> KeepInSettings:
+        if self.area is not None:
+            from usvdash.control.supervisor.keep_in import parse_polygon
+
+            parse_polygon(self.area, "safety.keep_in.area")  # ValueError names the field
+        return self
+
+
 class SafetySettings(_Section):
     """Timeouts and track rules of the supervisor (docs/safety.md, "Supervisor rules")."""
 
@@ -518,6 +606,7 @@ class SafetySettings(_Section):
         None, gt=0, allow_inf_nan=False,
         description="N per side for full manual surge; None: min(25, thruster max_n)",
     )
+    keep_in: KeepInSettings = KeepInSettings()
 
     @model_validator(mode="after")
     def _check_order(self) -> SafetySettings:

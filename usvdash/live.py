@@ -29,7 +29,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from usvdash.config import Settings
+from usvdash.config import KeepInSettings, Settings, with_scenario_keep_in
 from usvdash.control import Mixer, available_controllers, make_controller
 from usvdash.control.actuators import make_actuator
 from usvdash.control.actuators.registry import ACTUATORS
@@ -37,7 +37,17 @@ from usvdash.control.base import Controller
 from usvdash.control.loop import ControlLoop, ControlOutput
 from usvdash.control.supervisor import Supervisor, TrackingHealth
 from usvdash.errors import ConfigError, UnknownNameError
-from usvdash.payloads import AvoidanceView, Pose, RecordingStatus, Status, Telemetry, ThrustPayload, VideoMeta
+from usvdash.payloads import (
+    AvoidanceView,
+    ChartInfo,
+    KeepInPayload,
+    Pose,
+    RecordingStatus,
+    Status,
+    Telemetry,
+    ThrustPayload,
+    VideoMeta,
+)
 from usvdash.pipeline.avoidance import Avoidance, AvoidanceDecision, TargetFix
 from usvdash.pipeline.avoidance.decision import FixSource
 from usvdash.pipeline.avoidance.view import AvoidanceViews
@@ -56,11 +66,16 @@ from usvdash.pipeline.trackers.switching import SwitchableTracker
 from usvdash.recording import FrameRecord, PeriodItem, Recorder
 from usvdash.recording.recorder import Tap
 from usvdash.types import Box, CameraIntrinsics, NavState, Setpoint
+from usvdash.video.frame import FRAME_TOPIC, TrackerFrame
 from usvdash.world import DeviceBackend, WorldBackend
 
 log = logging.getLogger(__name__)
 
 SIM = "sim"
+
+MAX_CATCH_UP_S = 1.0
+"""``serve`` on the simulator makes up at most this much late (simulated) time at once; a longer
+stall is lost."""
 
 
 def build_backend(settings: Settings, *, seed: int | None = None, render: bool = True) -> WorldBackend:
@@ -112,7 +127,8 @@ class LiveLoop:
         bus: the telemetry bus (a new one by default).
         backend: the world (default: ``build_backend(settings)``).
         clock: the supervisor's clock (operator heartbeats, manual commands): the wall clock
-            for ``serve``, the backend's clock for trials.
+            for ``serve``, the backend's clock for trials. Its events are stamped on the
+            backend's clock either way.
         tracker: the tracker to start with (default: ``pipeline.tracker`` from the settings).
         publish: publish video and telemetry on the bus (a trial records its own series).
     """
@@ -136,8 +152,13 @@ class LiveLoop:
         self.bus = bus or TelemetryBus()
         self.backend = backend or build_backend(settings)
         limits = settings.vehicle.thrusters
+        # on the simulator, the scenario's keep-in area (``keep-in``) where the settings set none
+        safety = (with_scenario_keep_in(settings, settings.sim.target) if getattr(self.backend, "is_simulated", False)
+                  else settings).safety
         self.supervisor = Supervisor.from_settings(
-            settings.safety, min_n=limits.min_n, max_n=limits.max_n, clock=clock
+            safety, min_n=limits.min_n, max_n=limits.max_n, clock=clock,
+            event_clock=self.backend.now_s,  # events on the loop's clock, like every recorded stamp
+            vehicle=settings.vehicle,
         )
         pipe = settings.pipeline
         self.tracker = tracker or SwitchableTracker(pipe.tracker, **pipe.tracker_params)
@@ -239,7 +260,7 @@ class LiveLoop:
         setpoint = latest.guidance.setpoint if latest is not None else None
         if self.avoidance is not None and nav is not None and nav.scan is not None:
             setpoint = self._avoid(nav, latest, setpoint, now_s)
-        out = self.control.step(nav, setpoint, self.health(now_s), dt_s)
+        out = self.control.step(nav, setpoint, self.health(now_s, nav), dt_s)
         self._last_control = out
         self.backend.advance(out.thrust, dt_s)
         telemetry = self._telemetry(out, nav) if self.publish or self.recorder is not None else None
@@ -288,7 +309,7 @@ class LiveLoop:
         latest = self._latest
         return latest.guidance.setpoint if latest is not None else None
 
-    def health(self, now_s: float) -> TrackingHealth:
+    def health(self, now_s: float, nav: NavState | None = None) -> TrackingHealth:
         """The tracking health the supervisor gates on, aged to ``now_s``."""
         p = self._latest
         if p is None:
@@ -296,7 +317,8 @@ class LiveLoop:
         age = max(0.0, now_s - p.stamp_s)
         lost_for = p.lost_for_s + age if p.verdict == "lost" else 0.0
         return TrackingHealth(p.verdict, age, lost_for, p.confirmed_frames, self.camera_hz.hz,
-                              range_tracked=p.guidance.ranged, detouring=p.guidance.detoured)
+                              range_tracked=p.guidance.ranged, detouring=p.guidance.detoured,
+                              target_xy_m=target_estimate_m(nav, p))
 
     # ------------------------------------------------------------------ threads (serve)
     def start(self) -> None:
@@ -306,13 +328,22 @@ class LiveLoop:
             t.start()
             self._threads.append(t)
 
-    def stop(self) -> None:
+    def stop(self, timeout_s: float | None = None) -> None:
+        """Zero thrust, stop the threads and finish the recording (within about ``timeout_s``).
+
+        Thrust is zeroed first and again after the threads' join (a period in flight may have sent
+        one more command). With ``timeout_s`` (``serve``'s stop) a thread still busy after its share
+        is left behind (daemon); without it the joins and the recording's drain wait longer.
+        """
+        self.backend.actuator.stop()
         self._stop.set()
+        budget_s = 12.0 if timeout_s is None else timeout_s
+        deadline_s = time.monotonic() + budget_s
         for t in self._threads:
-            t.join(timeout=2.0)
+            t.join(timeout=max(0.0, deadline_s - 0.4 * budget_s - time.monotonic()))
         self.backend.close()
         if self.recorder is not None:
-            self.recorder.close()
+            self.recorder.close(timeout_s=max(0.2, deadline_s - time.monotonic()))
 
     def _perception_thread(self) -> None:
         while not self._stop.is_set():
@@ -330,21 +361,36 @@ class LiveLoop:
     def _control_thread(self) -> None:
         period_s = 1.0 / self.settings.control.rate_hz
         next_wall = time.monotonic()
+        owed_s = 0.0  # simulated time the world is behind the wall clock (times sim_speed)
         while not self._stop.is_set():
-            try:
-                self.control_once(period_s)
-            except Exception as exc:  # control_once does not raise; this is the last guard
-                log.exception("control period failed; thrust stopped")
-                self._faults["control"] = f"control: {exc}"
-                self.backend.actuator.stop()
+            self._control_period(period_s)
             next_wall += period_s / self.sim_speed
             delay = next_wall - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)
-            else:
-                next_wall = time.monotonic()  # fell behind: no catch-up burst
+                continue
+            next_wall = time.monotonic()  # fell behind: a real boat's thrusters get no burst
+            if self.simulated:  # the simulator's periods are made up, back to back, as a trial
+                # steps them, so its clock keeps up with the wall's (a replay lasts the run)
+                owed_s = min(owed_s - delay * self.sim_speed, MAX_CATCH_UP_S)
+                while owed_s >= period_s and not self._stop.is_set():
+                    self._control_period(period_s)
+                    owed_s -= period_s
+
+    def _control_period(self, dt_s: float) -> None:
+        try:
+            self.control_once(dt_s)
+        except Exception as exc:  # control_once does not raise; this is the last guard
+            log.exception("control period failed; thrust stopped")
+            self._faults["control"] = f"control: {exc}"
+            self.backend.actuator.stop()
 
     # ------------------------------------------------------------------ the operator's commands
+    def set_keep_in(self, client_id: str, keep_in: KeepInSettings) -> None:
+        """Replace the keep-in area (only the lease holder; SupervisorError ``no_lease``)."""
+        self.supervisor.set_keep_in(client_id, keep_in)
+        self._record(client_id, "set_keep_in", keep_in.model_dump())
+
     def _steer(self, client_id: str, action: str) -> None:
         """Commands that steer or change the world: refused while another client holds the lease."""
         holder = self.supervisor.lease_holder
@@ -517,6 +563,9 @@ class LiveLoop:
             sim_speed=self.sim_speed,
             events=self._events()[-20:],
             recording=self._recording_status(),
+            keep_in=self._keep_in_payload(),
+            chart=ChartInfo(standoff_m=self.settings.pipeline.guidance.standoff_m,
+                            camera_hfov_rad=None if latest is None else _hfov_rad(latest.intrinsics)),
         ).model_dump()
 
     def _events(self) -> list[tuple[float, str]]:
@@ -570,6 +619,7 @@ class LiveLoop:
                    else encode_video_message(image, meta, self.settings.api.jpeg_quality))
         self.bus.publish("video", message)
         self.bus.publish("frame_meta", meta)
+        self.bus.publish(FRAME_TOPIC, TrackerFrame(out.seq, shown_wall_s, image))  # H.264 encoders' input
         return message
 
     def _telemetry(self, out: ControlOutput, nav: NavState | None) -> dict[str, Any]:
@@ -597,9 +647,17 @@ class LiveLoop:
             avoidance_blocked=bool(av and av.blocked),
             avoidance_rule=av.rule if av else None,
             nearest_m=av.nearest_m if av else None,
+            target_estimate_m=target_estimate_m(nav, latest),
         ).model_dump()
         return telemetry
 
+
+    def _keep_in_payload(self) -> KeepInPayload | None:
+        area, start = self.supervisor.keep_in
+        if not area.active:
+            return None
+        return KeepInPayload(rings_m=[list(r) for r in area.rings], max_distance_m=area.max_distance_m,
+                             start_m=start, margin_m=area.margin_m)
 
     def _avoidance_view(self, nav: NavState | None) -> AvoidanceView | None:
         av = self._avoidance_decision
@@ -618,3 +676,19 @@ def _finite_or_none(value: float) -> float | None:
 
 
 __all__ = ["LiveLoop", "build_backend"]
+
+
+def _hfov_rad(k: CameraIntrinsics) -> float:
+    return 2.0 * math.atan2(0.5 * k.width_px, k.fx_px)
+
+
+def target_estimate_m(nav: NavState | None, p: Perceived | None) -> tuple[float, float] | None:
+    """The target's estimated position (local frame, m) from guidance's range and bearing and the
+    boat's position now; None without a position or a range."""
+    g = p.guidance if p is not None else None
+    if nav is None or nav.x_m is None or nav.y_m is None or g is None or g.range_m is None \
+            or g.bearing_rad is None or p is None or p.verdict == "none":
+        return None
+    a = nav.psi_rad + g.bearing_rad
+    x, y = nav.x_m + g.range_m * math.cos(a), nav.y_m + g.range_m * math.sin(a)
+    return (x, y) if math.isfinite(x) and math.isfinite(y) else None

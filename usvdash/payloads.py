@@ -136,6 +136,29 @@ class Telemetry(_Payload):
     """Closest LiDAR return now, hull to return (m); None without a scan."""
     avoidance: AvoidanceView | None = None
     """The LiDAR view and the avoidance decision; None without a scanning sensor."""
+    target_estimate_m: tuple[float, float] | None = None
+    """The target's estimated position (world frame, m) from guidance's range and bearing; None
+    without a range or a position."""
+
+
+class KeepInPayload(_Payload):
+    """The keep-in area the supervisor enforces (world frame, m; docs/safety.md)."""
+
+    rings_m: list[list[tuple[float, float]]]
+    """The polygon's rings (exterior first, then holes), closed; empty: no polygon."""
+    max_distance_m: float | None
+    """Most distance from ``start_m``; None: no limit."""
+    start_m: tuple[float, float] | None
+    """The start point (the first position seen); None before a position."""
+    margin_m: float
+
+
+class ChartInfo(_Payload):
+    """What the chart draws that changes rarely: the stand-off ring and the camera's view."""
+
+    standoff_m: float
+    camera_hfov_rad: float | None
+    """The camera's full horizontal field of view; None before a frame."""
 
 
 class RecordingStatus(_Payload):
@@ -180,6 +203,9 @@ class Status(_Payload):
     """The supervisor's and the avoidance layer's recent events, oldest first: ``(t_s, text)``."""
     recording: RecordingStatus | None = None
     """None: this run is not recorded."""
+    keep_in: KeepInPayload | None = None
+    """None: no keep-in area set."""
+    chart: ChartInfo | None = None
 
 
 # ---------------------------------------------------------------- TypeScript declarations
@@ -202,7 +228,7 @@ def _ts_type(annotation: Any) -> str:
 
 
 MODELS: tuple[type[_Payload], ...] = (Pose, ThrustPayload, VideoMeta, ScanView, TrackView, AvoidanceView,
-                                      Telemetry, RecordingStatus, Status)
+                                      Telemetry, KeepInPayload, ChartInfo, RecordingStatus, Status)
 
 
 def typescript() -> str:

@@ -24,6 +24,7 @@ SCENARIO_GROUPS: dict[str, tuple[str, ...]] = {
     "": ("line", "triangle", "circle", "waypoints", "evasive"),
     "with obstacles": ("gap", "slalom", "pier"),
     "with other vessels": ("crossing-starboard", "crossing-port", "head-on", "overtaking", "overtaken"),
+    "safety": ("keep-in",),
 }
 """``sim.target.scenario``'s names (``usvdash.config.ScenarioName``) by family, for help texts."""
 

@@ -11,7 +11,9 @@ import { noteNames, renderQuality, renderStatus } from './js/status.js';
 import { Alarm } from './js/alarm.js';
 import { VizPanel } from './js/viz.js';
 import { RadarView, avoidanceText } from './js/radar.js';
+import { ChartPanel } from './js/chart.js';
 import { applyRole, bindControls, bindEnvironment, fillEnvironment, fillSelections, syncSelections } from './js/controls.js';
+import { replayMode } from './js/replay.js';
 
 const $ = (id) => document.getElementById(id);
 
@@ -23,12 +25,14 @@ const stats = (window.__usvdash = {
 });
 
 let role = null;
+let replaying = false;  // usvdash replay FILE: the page only watches (js/replay.js)
 let status = {};
 let sockets = [];
 let statusTimer = null;
 let started = false;
 let alarm = null;
 let quality = { quality: 'none', reason: '' };
+let chart = null;
 
 function setLink(name, state) {
   const el = $(`link-${name}`);
@@ -45,8 +49,9 @@ function onStatus(s) {
   stats.status = status;
   renderStatus(status);
   syncSelections(status);
-  applyRole(role, status);
+  applyRole(replaying ? 'replay' : role, status);
   if (alarm) alarm.update(status, quality);
+  if (chart) chart.setStatus(status);
 }
 
 async function refreshStatus() {
@@ -62,6 +67,7 @@ function showLogin(text) {
   $('login').hidden = false;
   $('role').hidden = true;
   $('logout-btn').hidden = true;
+  $('links').hidden = true;  // no link is up before log-in: three red lamps would only alarm
   $('safety-bar').hidden = true;
   $('token-input').focus();
   if (text) showMessage(text);
@@ -76,7 +82,7 @@ async function logout(callServer, text) {
   location.reload();
 }
 
-function startDashboard(r) {
+async function startDashboard(r) {
   role = r;
   stats.role = r;
   $('login').hidden = true;
@@ -86,15 +92,23 @@ function startDashboard(r) {
   roleEl.className = `role ${r}`;
   roleEl.hidden = false;
   $('logout-btn').hidden = false;
+  $('links').hidden = false;
   $('safety-bar').hidden = false;
-  applyRole(role, status);
+  applyRole(replaying ? 'replay' : role, status);
   if (started) return;
   started = true;
+  replaying = await replayMode();
+  if (replaying) {
+    roleEl.textContent = `${r}: replay`;
+    $('estop-btn').hidden = true;  // nothing to stop in a recording
+    $('commands-panel').hidden = true;  // nor to command (the buttons are disabled too)
+    applyRole('replay', status);
+  }
 
   const authLost = (code) => {
     if (code === 4401) logout(false, 'session expired: log in again');
   };
-  const operator = () => role === 'operator';
+  const operator = () => role === 'operator' && !replaying;
   let control = { send: () => false, open: false };
 
   const video = new VideoView($('video'), stats, {
@@ -119,14 +133,16 @@ function startDashboard(r) {
     },
     onTooSmall: () => showMessage('box under 0.1% of the frame ignored: drag a larger box', 'info'),
     onMeta: (m) => {
-      quality = renderQuality(m);
+      quality = renderQuality(m);  // also the box's label (js/status.js trackView): one source
+      stats.track = quality;
       alarm.update(status, quality);
     },
   });
   alarm = new Alarm($('alarm'), stats);
   const plots = new Plots(stats);
   stats.plots = plots;  // the replay timeline refills the plots after a seek (js/replay.js)
-  const radar = new RadarView($('radar'), $('radar-caption'), stats);  // the replay timeline refills the plots after a seek (js/replay.js)
+  const radar = new RadarView($('radar'), $('radar-caption'), stats, $('radar-panel'));
+  chart = new ChartPanel($('chart-panel'), $('chart'), $('chart-follow'), $('chart-caption'), stats);
 
   // ?ack=1: the server adapts this viewer's video to its link from the acks (docs/api.md).
   const videoSocket = new ReconnectingSocket('/ws/video?ack=1', {
@@ -148,6 +164,7 @@ function startDashboard(r) {
       stats.lastTelemetryT = msg.t_s;
       plots.push(msg);
       radar.push(msg);
+      chart.push(msg);
       const avoid = document.getElementById('status-avoidance');
       const words = avoidanceText(msg.avoidance);
       if (avoid.textContent !== words) avoid.textContent = words;
@@ -182,7 +199,7 @@ function startDashboard(r) {
   bindControls({ control, refreshStatus, status: () => status });
   bindEnvironment();
   fillSelections().then(() => syncSelections(status)).catch((e) => showMessage(`trackers/controllers: ${e.message}`));
-  fillEnvironment().catch((e) => showMessage(`sim environment: ${e.message}`));
+  if (!replaying) fillEnvironment().catch((e) => showMessage(`sim environment: ${e.message}`));
   api('GET', '/api/viz').then((v) => {
     if (v && v.enabled && v.path) new VizPanel($('viz-panel'), $('viz-slot'), $('viz-open'), v.path, stats);
   }).catch(() => { /* no 3D scene */ });

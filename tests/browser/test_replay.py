@@ -1,7 +1,8 @@
-"""The replay page: open a recording, play, pause, seek to the middle; video and plots jump there.
+"""The replay page: a recorded ``serve`` run, played, paused and sought; video and plots jump there.
 
-The recording is made like a trial (the loop stepped on the simulator's clock), then played by a
-real ``usvdash replay`` on 127.0.0.1 and driven through Debian's chromium.
+The recording is a real ``usvdash serve`` on the wall clock, driven by a scripted operator (lease,
+pick, teleop, a controller switch, an e-stop and its reset; tests/integration/operator_session.py),
+stopped with SIGTERM; then a real ``usvdash replay`` plays it on 127.0.0.1 to Debian's chromium.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import httpx
@@ -18,46 +21,97 @@ import pytest
 
 from tests.browser.pages import open_dashboard, stats, wait_for
 from tests.browser.server import OPERATOR_TOKEN, VIEWER_TOKEN, ScenePool, free_port
-from tests.integration.test_recording_replay import record_sim_run
+from tests.browser.shots import shot
+from tests.integration.operator_session import operate
+from usvdash.recording.reader import iter_messages, open_recording
 
 pytestmark = pytest.mark.browser
 
-DURATION_S = 10.0
+RUN_S = 9.0
+"""Wall seconds of operating (the issue's 60 s run, shortened: the same kinds of commands)."""
+
+DURATION_TOLERANCE_S = 1.0
+"""The issue's bound: a run replays with a duration within 1 s of its wall time."""
+
+
+@dataclass
+class Replay:
+    base_url: str
+    log_path: Path
+    recording: Path
+    up_to_sigterm_s: float
+    """Wall seconds from the recording server answering to its SIGTERM (shorter than the run)."""
+    launch_to_exit_s: float
+    """Wall seconds from launching the recording server to its exit (longer than the run)."""
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "USVDASH_API__OPERATOR_TOKENS": f'["{OPERATOR_TOKEN}"]',
+            "USVDASH_API__VIEWER_TOKENS": f'["{VIEWER_TOKEN}"]', "USVDASH_RECORDING__ENABLED": "true"}
+
+
+def _wait_up(proc: subprocess.Popen[bytes], url: str, log_path: Path) -> None:
+    deadline = time.monotonic() + 60
+    while True:
+        assert proc.poll() is None, log_path.read_text(errors="replace")
+        try:
+            if httpx.get(url, headers={"Authorization": f"Bearer {VIEWER_TOKEN}"}, timeout=2).status_code == 200:
+                return
+        except httpx.TransportError:
+            pass
+        assert time.monotonic() < deadline, f"{url} did not answer:\n{log_path.read_text(errors='replace')}"
+        time.sleep(0.1)
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> None:
+    proc.terminate()
+    try:
+        proc.wait(15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(5)
+
+
+def _record_serve_run(folder: Path) -> tuple[Path, float, float]:
+    port = free_port()
+    base = f"http://127.0.0.1:{port}"
+    log_path = folder / "serve.log"
+    with log_path.open("wb") as log:
+        t_launch = time.monotonic()
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port), "--no-viser",
+             "--tracker", "csrt", "--sea", "calm", "--record-dir", str(folder / "rec")],
+            env=_env(), stdout=log, stderr=subprocess.STDOUT)
+        try:
+            _wait_up(proc, base + "/api/status", log_path)
+            t_up = time.monotonic()
+            operate(base, OPERATOR_TOKEN, RUN_S)
+            t_sigterm = time.monotonic()
+        finally:
+            _stop(proc)
+        t_exit = time.monotonic()
+    assert "Traceback" not in log_path.read_text(errors="replace")
+    files = sorted((folder / "rec").glob("*.mcap"))
+    assert len(files) == 1, files
+    return files[0], t_sigterm - t_up, t_exit - t_launch
 
 
 @pytest.fixture(scope="module")
-def replay_url(tmp_path_factory: pytest.TempPathFactory, scene_pool: ScenePool) -> Iterator[str]:
+def replay(tmp_path_factory: pytest.TempPathFactory, scene_pool: ScenePool) -> Iterator[Replay]:
     scene_pool.drop()  # one server at a time on the shared cores
     folder = tmp_path_factory.mktemp("replay")
-    path = record_sim_run(folder, "csrt", DURATION_S, pick=False)
+    path, up_to_sigterm_s, launch_to_exit_s = _record_serve_run(folder)
     port = free_port()
-    env = {**os.environ, "USVDASH_API__OPERATOR_TOKENS": f'["{OPERATOR_TOKEN}"]',
-           "USVDASH_API__VIEWER_TOKENS": f'["{VIEWER_TOKEN}"]'}
-    log = (folder / "replay.log").open("wb")
-    proc = subprocess.Popen([sys.executable, "-m", "usvdash", "replay", str(path), "--port", str(port)],
-                            env=env, stdout=log, stderr=subprocess.STDOUT)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            assert proc.poll() is None, (folder / "replay.log").read_text()
-            try:
-                if httpx.get(base + "/api/replay", headers={"Authorization": f"Bearer {VIEWER_TOKEN}"},
-                             timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            assert time.monotonic() < deadline, "usvdash replay did not start"
-            time.sleep(0.2)
-        yield base
-    finally:
-        proc.terminate()
+    log_path = folder / "replay.log"
+    with log_path.open("wb") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "usvdash", "replay", str(path), "--port", str(port)],
+                                env=_env(), stdout=log, stderr=subprocess.STDOUT)
+        base = f"http://127.0.0.1:{port}"
         try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
-        log.close()
+            _wait_up(proc, base + "/api/replay", log_path)
+            yield Replay(base, log_path, path, up_to_sigterm_s, launch_to_exit_s)
+        finally:
+            _stop(proc)
 
 
 class _Url:
@@ -65,17 +119,42 @@ class _Url:
         self.base_url = base_url
 
 
+def _rewind(replay: Replay) -> None:
+    """From the start at half speed: a 9 s recording would otherwise have played to its end while a
+    page opens on the loaded cores (an ended replay shows one frame)."""
+    r = httpx.put(replay.base_url + "/api/replay", json={"seek_s": 0.0, "playing": True, "speed": 0.5},
+                  headers={"Authorization": f"Bearer {OPERATOR_TOKEN}"}, timeout=5)
+    assert r.status_code == 200, r.text
+
+
 def _replay(page: Any) -> dict[str, Any]:
     state: dict[str, Any] = page.evaluate("() => window.__usvdashReplay")
     return state
 
 
-def test_play_pause_and_seek_move_video_and_plots(browser: Any, replay_url: str) -> None:
-    page = open_dashboard(browser, _Url(replay_url), OPERATOR_TOKEN)  # type: ignore[arg-type]
+def test_a_serve_run_replays_as_long_as_it_ran(replay: Replay) -> None:
+    """One clock: the file's timeline is the run's wall time (the messages' publish times), not the
+    hours a second clock in the supervisor's events used to add."""
+    messages = list(iter_messages(replay.recording))
+    log_ns = [m.log_time_ns for m in messages]
+    wall_ns = [m.publish_time_ns for m in messages]
+    duration_s = (max(log_ns) - min(log_ns)) / 1e9
+    wall_s = (max(wall_ns) - min(wall_ns)) / 1e9
+    print(f"replay duration {duration_s:.2f} s, wall time of the run {wall_s:.2f} s")
+    assert abs(duration_s - wall_s) < DURATION_TOLERANCE_S
+    assert replay.up_to_sigterm_s - DURATION_TOLERANCE_S < duration_s < replay.launch_to_exit_s
+    state = httpx.get(replay.base_url + "/api/replay", headers={"Authorization": f"Bearer {VIEWER_TOKEN}"}).json()
+    assert abs(state["duration_s"] - duration_s) < 0.1
+
+
+def test_play_pause_and_seek_move_video_and_plots(browser: Any, replay: Replay) -> None:
+    recording = open_recording(replay.recording)
+    _rewind(replay)
+    page = open_dashboard(browser, _Url(replay.base_url), OPERATOR_TOKEN)  # type: ignore[arg-type]
     try:
         page.wait_for_selector("#replay-bar", state="visible", timeout=10_000)
         duration = _replay(page)["state"]["duration_s"]
-        assert duration > DURATION_S * 0.9
+        assert duration > RUN_S * 0.9
         # playing: the video's time advances
         t0 = stats(page)["lastMeta"]["t_s"]
         wait_for("the video to advance while playing", lambda: stats(page)["lastMeta"]["t_s"] > t0 + 0.5, 10)
@@ -91,13 +170,26 @@ def test_play_pause_and_seek_move_video_and_plots(browser: Any, replay_url: str)
         middle = round(duration / 2, 2)
         page.eval_on_selector("#replay-seek", """(el, v) => { el.value = String(v);
             el.dispatchEvent(new Event('input')); el.dispatchEvent(new Event('change')); }""", middle)
-        wait_for("the video at the middle", lambda: abs(stats(page)["lastMeta"]["t_s"] - middle) < 0.2, 10)
+        # the recorded frame at or before the middle (a busy machine's camera leaves gaps)
+        frame_t = recording.frames[recording.frame_index_at(middle)].t_s
+        assert middle - 1.0 < frame_t <= middle
+        seen: list[Any] = []
+
+        def at_frame() -> bool:
+            seen[:] = [stats(page)["lastMeta"]["t_s"], _replay(page)["state"]]
+            return bool(abs(seen[0] - frame_t) < 1e-3)
+
+        try:
+            wait_for("the video at the middle", at_frame, 10)
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}: frame at {frame_t:.3f} s; video at, replay state: {seen}") from None
         wait_for("the plots at the middle",
                  lambda: (_replay(page).get("plotT") or -1) > middle - 0.2
                  and abs(page.evaluate("() => window.__usvdash.lastTelemetryT") - middle) < 0.2, 10)
-        n_plot = page.evaluate("() => window.__usvdash.plots.t.length")
-        assert n_plot > 100  # the minute before the middle, refilled from the recording
-        assert page.evaluate("() => window.__usvdash.plots.t[window.__usvdash.plots.t.length - 1]") <= middle + 0.2
+        t_plot = page.evaluate("() => window.__usvdash.plots.t")
+        assert len(t_plot) > 100, len(t_plot)  # the history before the middle, refilled from the recording
+        assert t_plot[0] < 1.0  # ... from the start of the run (under the plots' minute)
+        assert t_plot[-1] <= middle + 0.2
         assert abs(_replay(page)["state"]["t_s"] - middle) < 0.05
         # play again: on from the middle
         page.click("#replay-play")
@@ -107,3 +199,36 @@ def test_play_pause_and_seek_move_video_and_plots(browser: Any, replay_url: str)
         assert r in (409, 422)
     finally:
         page.context.close()
+
+
+def test_the_page_says_replay_and_offers_no_commands_nor_tracebacks(browser: Any, replay: Replay) -> None:
+    _rewind(replay)
+    page = open_dashboard(browser, _Url(replay.base_url), OPERATOR_TOKEN)  # type: ignore[arg-type]
+    try:
+        for opened in range(2):  # the page as first opened, then reloaded: its sockets reconnect
+            page.wait_for_selector("#replay-bar", state="visible", timeout=10_000)
+            wait_for("the replay role", lambda: "replay" in (page.text_content("#role") or ""), 10)
+            assert page.is_visible(".replay-badge") and page.text_content(".replay-badge") == "REPLAY"
+            assert not page.is_visible("#link-control")  # no control link, so no red "control down"
+            for button in ("#lease-btn", "#arm-btn", "#disarm-btn", "#reset-btn", "#estop-btn",
+                           "#clear-target-btn", "#tracker-select", "#controller-select"):
+                assert page.is_disabled(button), f"{button} is enabled on a replay"
+            assert not page.is_visible("#estop-btn")
+            assert "replay" in (page.get_attribute("#lease-btn", "title") or "")
+            hint = page.text_content("#video-hint") or ""
+            assert "drag a box" not in hint and "replay" in hint
+            assert not page.is_visible("#sim-panel") and not page.is_visible("#commands-panel")
+            time.sleep(3.0)  # open a while: polls, telemetry and status go on
+            if opened == 0:
+                shot(page, "replay-page")
+                _rewind(replay)
+                page.reload()
+                page.wait_for_selector("#dashboard", state="visible", timeout=10_000)
+                wait_for("frames after the reload", lambda: stats(page)["framesShown"] >= 1, 20)
+        assert page.evaluate("() => window.__usvdash.heartbeatsSent") == 0
+    finally:
+        page.context.close()
+    time.sleep(0.5)  # the closed sockets' ends reach the server's log
+    log = replay.log_path.read_text(errors="replace")
+    assert "Traceback" not in log, log[-3000:]
+    assert "ReadOnlyReplay" not in log, log[-3000:]

@@ -65,7 +65,6 @@ def nanotrack_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return record_sim_run(tmp_path_factory.mktemp("rec"), "nanotrack", 6.0)
 
 
-@pytest.mark.models
 def test_the_recorded_tracker_reproduces_the_recorded_boxes(nanotrack_recording: Path) -> None:
     rerun = rerun_tracker(nanotrack_recording)
     assert rerun.tracker == "nanotrack"
@@ -76,7 +75,6 @@ def test_the_recorded_tracker_reproduces_the_recorded_boxes(nanotrack_recording:
     assert rerun.thrust_n.shape[0] > 0
 
 
-@pytest.mark.models
 def test_another_tracker_runs_on_the_recording_and_is_scored_against_its_truth(nanotrack_recording: Path) -> None:
     _need("vittrack")
     rerun = rerun_tracker(nanotrack_recording, "vittrack")
@@ -118,7 +116,6 @@ def test_a_recording_is_a_frame_source_and_a_nav_source(tmp_path: Path) -> None:
         make_source("recording", path=str(tmp_path / "missing.mcap"))
 
 
-@pytest.mark.models
 def test_export_writes_otb_sequences_and_bench_reads_a_recording(nanotrack_recording: Path, tmp_path: Path) -> None:
     from usvdash.bench.datasets import load_dataset
     from usvdash.cli import main

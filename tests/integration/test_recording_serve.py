@@ -2,7 +2,8 @@
 
 The 30 s run is 30 s of the loop's clock at ``sim_speed`` 3 (about 10 s of wall time); counts are
 compared with what the loop published on its bus, time stamps with each other, never with the
-wall clock's rate.
+wall clock's rate. An 8 s run with a scripted operator (commands, an e-stop, controller switches)
+has every record on the loop's one clock.
 """
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 
 from tests.integration.conftest import OPERATOR, _serve
+from tests.integration.operator_session import operate
 from usvdash.recording import records as R
-from usvdash.recording.reader import iter_messages
+from usvdash.recording.reader import Message, iter_messages
 
 pytestmark = pytest.mark.slow
 
@@ -92,6 +94,67 @@ def test_a_30_s_serve_run_reads_back_with_every_topic(tmp_path: Path, monkeypatc
     span_s = (stamps[-1] - stamps[0]) / 1e9
     assert span_s >= RUN_S * 0.95
     assert stats.dropped_total == 0 or stats.dropped_total <= 0.02 * sum(stats.offered.values())
+
+
+CLOCK_RUN_S = 8.0
+STAMP_TOLERANCE_NS = 2_000_000
+"""The status' ``t_s`` is rounded to the millisecond; every other stamp is exact."""
+
+
+def _offset_ns(m: Message) -> int | None:
+    """Log time minus the message's own stamp on the loop's clock (``t_s``); None for a Foxglove
+    message (no ``t_s``), whose header stamp must be its log time."""
+    body = m.json()
+    if "t_s" in body:
+        return m.log_time_ns - int(round(float(body["t_s"]) * 1e9))
+    items = [body] if "timestamp" in body else [
+        x for key in ("transforms", "entities", "points", "texts", "circles") for x in body.get(key, [])]
+    assert items or "points" in body, f"{m.topic}: a record with no stamp: {sorted(body)}"
+    for item in items:  # an image annotation with no box has nothing to stamp
+        ts = item["timestamp"]
+        header_ns = int(ts["sec"]) * 1_000_000_000 + int(ts["nsec"])
+        assert header_ns == m.log_time_ns, f"{m.topic}: header {header_ns} != log time {m.log_time_ns}"
+    return None
+
+
+def test_every_record_of_a_serve_run_with_commands_is_on_the_loop_clock(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Operator commands, an e-stop and a controller switch: the supervisor's events, the operator's
+    commands, frames, navigation, thrust, telemetry and status share one clock (one offset between
+    ``t_s`` and the log time for the whole file), and the timeline spans the run, not hours."""
+    monkeypatch.setenv("USVDASH_RECORDING__ENABLED", "true")
+    gen = _serve(1.0, **{"recording.folder": str(tmp_path), "pipeline.tracker": "csrt"})
+    server = next(gen)
+    try:
+        loop = server.loop
+        deadline = time.monotonic() + 60
+        while loop.frame_size() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        t0_s = loop.backend.now_s()
+        sent = operate(server.base_url, OPERATOR, CLOCK_RUN_S, now_s=loop.backend.now_s)
+        run_loop_s = loop.backend.now_s() - t0_s
+    finally:
+        with pytest.raises(StopIteration):
+            next(gen)
+    assert "ws estop" in sent and sent.count("PUT /api/selection") == 2
+    files = sorted(tmp_path.glob("*.mcap"))
+    assert len(files) == 1
+    messages = list(iter_messages(files[0]))
+    texts = [m.json()["text"] for m in messages if m.topic == R.EVENTS.name]
+    assert any("E-STOP" in t for t in texts) and any("took the control lease" in t for t in texts), texts
+    assert any("switch_controller" in t for t in texts), texts
+    offsets: dict[str, list[int]] = {}
+    for m in messages:
+        offset = _offset_ns(m)
+        if offset is not None:
+            offsets.setdefault(m.topic, []).append(offset)
+    assert set(offsets) >= {R.EVENTS.name, R.FRAME.name, R.NAV.name, R.THRUST.name, R.STATUS.name}
+    reference = offsets[R.THRUST.name][0]
+    for topic, values in offsets.items():
+        worst = max(abs(v - reference) for v in values)
+        assert worst <= STAMP_TOLERANCE_NS, f"{topic}: a stamp {worst / 1e9:.3f} s off the loop's clock"
+    span_s = (max(m.log_time_ns for m in messages) - min(m.log_time_ns for m in messages)) / 1e9
+    assert run_loop_s <= span_s < run_loop_s + 10.0, (span_s, run_loop_s)
 
 
 def _free_port() -> int:

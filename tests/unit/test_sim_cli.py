@@ -45,7 +45,7 @@ def test_sim_writes_video_ground_truth_and_telemetry(tmp_path: Path) -> None:
 @pytest.mark.parametrize(("argv", "message"), [
     (["sim", "--scenario", "zigzag"],
      "scenario 'zigzag' unknown; choose one of: circle, crossing-port, crossing-starboard, evasive, gap, "
-     "head-on, line, overtaken, overtaking, pier, slalom, triangle, waypoints"),
+     "head-on, keep-in, line, overtaken, overtaking, pier, slalom, triangle, waypoints"),
     (["sim", "--sea", "choppy"],
      "sea 'choppy' unknown; choose one of: calm, fog, glare, moderate, rough, storm"),
     (["sim", "--sea", "storm", "--preset", "calm"], "--sea storm and --preset calm disagree"),

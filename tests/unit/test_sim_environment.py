@@ -21,7 +21,8 @@ from usvdash.types import Thrust
 def test_public_tables() -> None:
     assert {"calm", "moderate", "storm", "fog", "rough"} <= set(PRESETS)
     assert set(SCENARIOS) == {"line", "triangle", "circle", "waypoints", "evasive", "gap", "slalom", "pier",
-                              "crossing-starboard", "crossing-port", "head-on", "overtaking", "overtaken"}
+                              "crossing-starboard", "crossing-port", "head-on", "overtaking", "overtaken",
+                              "keep-in"}
     assert set(SCENARIOS) == set(typing.get_args(ScenarioName))
     assert set(SEA_STATES) == {"calm", "moderate", "rough"}
     assert set(VISIBILITIES) == {"clear", "haze", "fog", "dust"}

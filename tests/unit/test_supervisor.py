@@ -646,3 +646,19 @@ def test_concurrent_callers_leave_a_consistent_latched_state(
     assert any(o != ZERO for o in before)  # it was driving before the e-stop
     assert after and all(o == ZERO for o in after)  # and never after it
     assert sup.estopped and not sup.armed
+
+
+def test_events_are_stamped_on_the_loop_clock_while_timeouts_run_on_their_own() -> None:
+    """``serve``: heartbeats on the wall clock, events on the loop's (here restarted near 0, as a
+    simulator reset does), so a recording holds the events on the loop's timeline."""
+    wall, loop_clock = FakeClock(), FakeClock()
+    loop_clock.t_s = 3.0
+    sup = Supervisor(SafetySettings(), ThrustLimits(-25.0, 50.0), clock=wall, event_clock=loop_clock)
+    sup.acquire_lease("op1")
+    sup.estop("op1")
+    assert [t for t, _ in sup.events] == [3.0, 3.0]
+    loop_clock.t_s = 0.5  # the world restarted; the heartbeat's age is still on the wall clock
+    wall.advance(0.6)
+    assert sup.step(AUTO, OK, MIXER).thrust == ZERO
+    assert sup.events[-1] == (0.5, "no heartbeat for 0.5 s: thrust zeroed")
+    assert sup.link_age_s == pytest.approx(0.6)

@@ -41,7 +41,7 @@ def test_trial_writes_metrics_figures_report_and_resumes(tmp_path: Path) -> None
     ("--controller", "pid,mpc", "controller 'mpc' unknown; choose one of: lqr, pid, smc"),
     ("--sea", "hurricane", "sea 'hurricane' unknown; choose one of: calm, "),
     ("--scenario", "zigzag", "scenario 'zigzag' unknown; choose one of: circle, crossing-port, "
-     "crossing-starboard, evasive, gap, head-on, line, overtaken, overtaking, pier, slalom, triangle"),
+     "crossing-starboard, evasive, gap, head-on, keep-in, line, overtaken, overtaking, pier, slalom, triangle"),
     ("--tracker", "sift", "tracker 'sift' unknown; choose one of: "),
     ("--seeds", "0", "--seeds must be >= 1, got 0"),
 ])

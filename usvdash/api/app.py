@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import importlib.util
 import logging
 import os
 import sys
@@ -62,6 +63,24 @@ async def _end_sessions(app: FastAPI) -> None:
             await end_client(app, principal.client_id, "session expired")
 
 
+def _start_video_rtp(settings: Settings, loop: Any) -> Any:
+    """The H.264/RTP stream for a ground station (``api.video``), or None when it is off."""
+    video = settings.api.video
+    target = video.rtp_target(settings.api.gcs_connection)
+    if target is None:
+        return None
+    if video.rtp.strip() == "auto" and importlib.util.find_spec("av") is None:
+        log.warning("no H.264 video for the ground station: PyAV is missing (pip install 'usvdash[video]')")
+        return None
+    from usvdash.video.stream import RtpVideoStream
+
+    stream = RtpVideoStream(loop.bus, *target, bitrate_bps=video.bitrate_bps, gop_frames=video.gop_frames,
+                            framerate_hz=video.framerate_hz, codec=video.encoder,
+                            hfov_deg=settings.sim.camera.hfov_deg)
+    log.info("H.264 video over RTP to %s:%d", *target)
+    return stream
+
+
 def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.0,
                make_loop: Callable[[], Any] | None = None) -> FastAPI:
     """Build the app. The loop is created and started in the lifespan, not here.
@@ -97,12 +116,13 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
             app.state.scene = Scene3D(loop.bus, port=api.viser_port, hfov_deg=cam.hfov_deg,
                                       aspect=cam.width_px / cam.height_px)
         loop.start()
+        app.state.video_rtp = _start_video_rtp(settings, loop) if make_loop is None else None
         gcs = None
         if settings.api.gcs_connection:
             from usvdash.gcs.camera import GcsCamera
 
             gcs = GcsCamera(loop, settings.api.gcs_connection, system_id=settings.api.gcs_system_id,
-                            status_hz=settings.api.gcs_status_hz)
+                            status_hz=settings.api.gcs_status_hz, video=app.state.video_rtp)
         app.state.gcs = gcs
         sweeper = asyncio.create_task(_end_sessions(app))
         try:
@@ -110,6 +130,8 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
         finally:
             if gcs is not None:
                 gcs.close()
+            if app.state.video_rtp is not None:
+                app.state.video_rtp.close()
             sweeper.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await sweeper

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import ipaddress
 import logging
 import socket
@@ -52,6 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gcs", metavar="CONNECTION",
                         help="be a MAVLink camera for a ground station (QGroundControl's video"
                              " tracking), e.g. udpout:127.0.0.1:14550 (api.gcs_connection)")
+    parser.add_argument("--video-rtp", metavar="HOST:PORT|off",
+                        help="H.264 over RTP/UDP for a ground station (api.video.rtp; default with --gcs:"
+                             " 127.0.0.1:5600, QGroundControl's UDP video port); needs usvdash[video]")
     parser.add_argument("--ssl-certfile", help="TLS certificate (needed to bind beyond loopback safely)")
     parser.add_argument("--ssl-keyfile", help="TLS private key")
 
@@ -71,7 +75,7 @@ def _apply_cli(settings: Settings, args: argparse.Namespace) -> Settings:
     for dotted, value in (
         ("api.host", args.host), ("api.port", args.port), ("sim.target.scenario", args.scenario),
         ("pipeline.tracker", args.tracker), ("control.controller", args.controller),
-        ("api.gcs_connection", getattr(args, "gcs", None)),
+        ("api.gcs_connection", getattr(args, "gcs", None)), ("api.video.rtp", getattr(args, "video_rtp", None)),
     ):
         if value is not None:
             settings = with_override(settings, dotted, value)
@@ -161,6 +165,21 @@ def check_source(settings: Settings) -> None:
                               f" existing video file ({option})")
 
 
+def check_video(settings: Settings) -> None:
+    """The H.264 stream needs PyAV (an extra): said in one line before any token is printed.
+
+    Asked for by address, its absence is an error; with "auto" (on because of ``--gcs``) a warning,
+    and the camera then advertises no stream.
+    """
+    video = settings.api.video
+    if video.rtp_target(settings.api.gcs_connection) is None or importlib.util.find_spec("av") is not None:
+        return
+    hint = "the H.264 stream needs PyAV: pip install 'usvdash[video]'"
+    if video.rtp.strip() != "auto":
+        raise ConfigError(f"api.video.rtp: {hint} (or --video-rtp off)")
+    print(f"usvdash: WARNING: no video for the ground station: {hint}", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     if not args.sim_speed > 0:
         raise ConfigError(f"--sim-speed must be > 0, got {args.sim_speed}")
@@ -169,6 +188,7 @@ def run(args: argparse.Namespace) -> int:
 
     settings = _apply_cli(load_settings(args.config), args)
     check_source(settings)
+    check_video(settings)
     from usvdash.control import available_controllers
     from usvdash.pipeline.trackers import available
 

@@ -8,11 +8,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import uvicorn
-
-from usvdash.api.app import create_app
-from usvdash.api.cli import _authenticator
-from usvdash.config import load_settings, with_override
 from usvdash.errors import ConfigError
 
 
@@ -28,6 +23,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from usvdash.api.cli import check_names
+
+    check_names(args)  # a misspelt --tracker/--controller fails before the recording is read
+    if not Path(args.file).is_file():  # and a wrong path before the app and the reader load
+        raise ConfigError(f"recording '{args.file}' not found")
+    from usvdash.api.app import create_app
+    from usvdash.api.cli import _authenticator
+    from usvdash.api.server import BoundedServer, bounded_config, exit_now
+    from usvdash.config import load_settings, with_override
     from usvdash.recording.player import ReplayPlayer
     from usvdash.recording.reader import open_recording
 
@@ -61,8 +65,11 @@ def run(args: argparse.Namespace) -> int:
     api = settings.api
     state = "complete" if recording.complete else "cut short (read up to its last whole chunk)"
     print(f"usvdash: replaying {path} ({recording.duration_s:.1f} s, {len(recording.frames)} frames, {state})")
-    print(f"usvdash: dashboard at http://{api.host}:{api.port}/ (log in with a token above)", flush=True)
+    print(f"usvdash: dashboard at http://{api.host}:{api.port}/ (log in with a token above); Ctrl-C stops it",
+          flush=True)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     app = create_app(settings, auth, make_loop=make_loop)
-    uvicorn.run(app, host=api.host, port=api.port, log_level="warning", ws_per_message_deflate=False)
-    return 0
+    BoundedServer(bounded_config(app, host=api.host, port=api.port, log_level="warning",
+                                 ws_per_message_deflate=False), app).run()
+    print("usvdash: stopped", flush=True)
+    exit_now(0)

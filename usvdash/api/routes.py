@@ -11,6 +11,7 @@ from usvdash.api.connections import end_client
 from usvdash.api.deps import AuthDep, LoopDep, Operator, Viewer, throttled
 from usvdash.api.schemas import (
     EnvironmentRequest,
+    KeepInRequest,
     LeaseRequest,
     LoginRequest,
     LoginResponse,
@@ -20,8 +21,10 @@ from usvdash.api.schemas import (
     TargetPointRequest,
     TargetRequest,
 )
+from usvdash.config import KeepInSettings
 from usvdash.control import available_controllers
 from usvdash.control.supervisor import SupervisorError
+from usvdash.control.supervisor.keep_in import parse_polygon
 from usvdash.errors import ConfigError
 from usvdash.pipeline.trackers import available as trackers_available
 from usvdash.pipeline.trackers.registry import describe as describe_trackers
@@ -205,6 +208,22 @@ def disarm(loop: LoopDep, who: Operator) -> dict[str, Any]:
 @router.post("/estop")
 def estop(loop: LoopDep, who: Operator) -> dict[str, Any]:
     loop.estop(who.client_id)
+    return _status(loop, who)
+
+
+@router.put("/keep_in")
+def set_keep_in(body: KeepInRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
+    """Set or clear the keep-in area; only the lease holder (403 otherwise), a bad polygon is a 422
+    naming the position at fault."""
+    if body.area is not None:
+        try:
+            parse_polygon(body.area, "area")
+        except ValueError as exc:
+            raise HTTPException(422, str(exc)) from None
+    try:
+        loop.set_keep_in(who.client_id, KeepInSettings.model_validate(body.model_dump()))
+    except SupervisorError as exc:
+        raise _conflict(exc) from None
     return _status(loop, who)
 
 

@@ -8,7 +8,7 @@ An int is still accepted where a float is expected.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -118,3 +118,12 @@ class HeartbeatMessage(_In):
 
 class EstopMessage(_In):
     type: Literal["estop"]
+
+
+class KeepInRequest(_In):
+    """A new keep-in area: a GeoJSON Polygon in the local frame and/or a distance from the start
+    point; both None clears it (docs/safety.md, "Keep-in area")."""
+
+    area: dict[str, Any] | None = None
+    max_distance_m: float | None = Field(None, gt=0, le=1e6)
+    margin_m: float = Field(1.0, ge=0, le=1000)

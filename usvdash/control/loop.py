@@ -95,7 +95,7 @@ class ControlLoop:
             log.exception("controller step failed")
             self._faults["controller"] = f"controller {self._name}: {exc}"
         with self._send_lock:
-            decision = self.supervisor.step(auto, health, self.mixer)
+            decision = self.supervisor.step(auto, health, self.mixer, nav)
             self._send(decision.thrust)
             self._follow(decision.mode)
         return ControlOutput(self.last, wrench, decision, saturated, self.faults)

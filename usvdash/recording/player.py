@@ -49,6 +49,7 @@ class ReplayPlayer:
         self._status = self.recording.series.get(R.STATUS.name, [])
         self._status_times = [t for t, _ in self._status]
         self._stop = threading.Event()
+        self._publish_lock = threading.Lock()  # the player's thread and a seek publish one at a time
         self._thread: threading.Thread | None = None
         self._frame_i = -1
         self._tel_i = -1
@@ -98,6 +99,17 @@ class ReplayPlayer:
         r = self.recording.frames[0].record
         return r.width, r.height
 
+    # A control socket's bookkeeping and heartbeats steer nothing: taken quietly, so a page (or any
+    # client) that opens /ws/control on a replay gets no error, and the log no traceback.
+    def control_link_opened(self, client_id: str) -> None:
+        """Nothing to do: a replay has no lease to keep alive."""
+
+    def control_link_closed(self, client_id: str) -> None:
+        """Nothing to do: a replay has no lease to keep alive."""
+
+    def heartbeat(self, client_id: str) -> None:
+        """Nothing to do: a replay has no lease to keep alive."""
+
     def __getattr__(self, name: str) -> Any:
         # every operator command of LiveLoop (select_target, arm, manual, ...) lands here
         def refuse(*args: Any, **kwargs: Any) -> Any:
@@ -124,6 +136,12 @@ class ReplayPlayer:
             self._stop.wait(TICK_S)
 
     def _publish_now(self, force: bool = False) -> None:
+        """Publish what is due now. Locked: else the player's thread could read the time before a
+        seek and publish its old frame after the seek's, and a paused page would keep the old one."""
+        with self._publish_lock:
+            self._publish_due(force)
+
+    def _publish_due(self, force: bool) -> None:
         now = self.clock.now_s()
         i = max(0, self.recording.frame_index_at(now))
         if i != self._frame_i or force:

@@ -319,11 +319,11 @@ class Recorder:
         th = R.ThrustRecord(t_s=t, left_n=p.thrust.left_n, right_n=p.thrust.right_n, mode=p.mode,
                             reason=p.reason, saturated=p.saturated)
         self._emit(R.THRUST, t, publish_ns, th.model_dump_json().encode())
-        if p.telemetry is not None:
+        if p.telemetry is not None:  # stamped after the world's step: its poses are of then
             tel = Telemetry.model_validate(p.telemetry)
-            self._emit(R.TELEMETRY, t, publish_ns, tel.model_dump_json().encode())
-            if self._scene_due(t):
-                self._write_scene(t, publish_ns, tel)
+            self._emit(R.TELEMETRY, tel.t_s, publish_ns, tel.model_dump_json().encode())
+            if self._scene_due(tel.t_s):
+                self._write_scene(tel.t_s, publish_ns, tel)
 
     def _scene_due(self, t_s: float) -> bool:
         if t_s < self._scene_t_s or t_s - self._scene_t_s >= SCENE_INTERVAL_S:

@@ -13,6 +13,8 @@ USV's role under COLREG rules 13-17 in ``expected_rule``): ``crossing-starboard`
 ``crossing-port`` (stand on), ``head-on``, ``overtaking`` (the USV overtakes a slower vessel that
 converges a little from port),
 ``overtaken`` (a faster vessel comes up from the starboard quarter on a converging course).
+Safety family: ``keep-in`` (the target runs out through the east edge of a keep-in area, turns and
+comes back inside ahead of the USV; the scene brings the area, ``keep_in_area``).
 """
 
 from __future__ import annotations
@@ -20,10 +22,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from usvdash.config import (
     ENCOUNTER_SCENARIOS,
+    KEEP_IN_EDGE_AHEAD_M,
     OBSTACLE_SCENARIOS,
+    SAFETY_SCENARIOS,
     BuoyObstacle,
     ColregRule,
     MooredObstacle,
@@ -32,6 +37,7 @@ from usvdash.config import (
     TargetSettings,
     VesselSettings,
     expected_rule,
+    scenario_keep_in_area,
 )
 
 NOMINAL_STANDOFF_M = 8.0
@@ -51,6 +57,8 @@ class Scene:
     obstacles: tuple[ObstacleSettings, ...] = ()
     vessels: tuple[VesselSettings, ...] = ()
     rule: ColregRule | None = None
+    keep_in_area: dict[str, Any] | None = None
+    """A GeoJSON keep-in polygon (local metres) the scenario needs; None: none."""
 
 
 def nominal_x_m(t: TargetSettings, t_s: float) -> float:
@@ -158,6 +166,18 @@ def _overtaken(t: TargetSettings) -> Scene:
     return Scene(vessels=(vessel,), rule="overtaken")
 
 
+def _keep_in(t: TargetSettings) -> Scene:
+    """The target runs east out of the area (its edge ``KEEP_IN_EDGE_AHEAD_M`` past the target's start),
+    12 m beyond, turns and comes back in 3 m north of its way out (ahead of a USV held before the edge,
+    in the camera's view), then leaves north-west, inside: the USV holds, then follows again."""
+    x_edge = t.start_distance_m + KEEP_IN_EDGE_AHEAD_M
+    return Scene(
+        waypoints_m=((x_edge + 12.0, 0.0), (x_edge + 12.0, 2.5), (x_edge, 2.5), (x_edge - 10.0, 14.0),
+                     (x_edge - 40.0, 20.0)),
+        keep_in_area=scenario_keep_in_area(t),
+    )
+
+
 SCENES: dict[str, Callable[[TargetSettings], Scene]] = {
     "gap": _gap,
     "slalom": _slalom,
@@ -167,10 +187,11 @@ SCENES: dict[str, Callable[[TargetSettings], Scene]] = {
     "head-on": _head_on,
     "overtaking": _overtaking,
     "overtaken": _overtaken,
+    "keep-in": _keep_in,
 }
-assert set(SCENES) == {*OBSTACLE_SCENARIOS, *ENCOUNTER_SCENARIOS}
-__all__ = ["ENCOUNTER_SCENARIOS", "OBSTACLE_SCENARIOS", "SCENES", "ColregRule", "Scene", "expected_rule",
-           "nominal_x_m", "scene"]
+assert set(SCENES) == {*OBSTACLE_SCENARIOS, *ENCOUNTER_SCENARIOS, *SAFETY_SCENARIOS}
+__all__ = ["ENCOUNTER_SCENARIOS", "OBSTACLE_SCENARIOS", "SAFETY_SCENARIOS", "SCENES", "ColregRule", "Scene",
+           "expected_rule", "nominal_x_m", "scene"]
 
 
 def scene(t: TargetSettings) -> Scene:

@@ -10,13 +10,21 @@ import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from usvdash.config import ENCOUNTER_SCENARIOS, OBSTACLE_SCENARIOS, Settings, expected_rule
+from usvdash.config import (
+    ENCOUNTER_SCENARIOS,
+    OBSTACLE_SCENARIOS,
+    SAFETY_SCENARIOS,
+    Settings,
+    expected_rule,
+    with_scenario_keep_in,
+)
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.presets import apply_preset, sea_presets
 
-SCENARIOS = ("line", "triangle", "circle", "evasive", *OBSTACLE_SCENARIOS, *ENCOUNTER_SCENARIOS)
+SCENARIOS = ("line", "triangle", "circle", "evasive", *OBSTACLE_SCENARIOS, *ENCOUNTER_SCENARIOS,
+             *SAFETY_SCENARIOS)
 """Target paths a trial may use (``usvdash.sim`` also has ``waypoints``, which needs points): the
-plain paths, the obstacle family and the encounter family (``usvdash.sim.scenes``)."""
+plain paths, the obstacle family, the encounter family and the safety family (``usvdash.sim.scenes``)."""
 
 __all__ = ["ENCOUNTER_SCENARIOS", "OBSTACLE_SCENARIOS", "SCENARIOS", "TrialSpec", "build_specs",
            "expected_rule", "sim_settings_for"]
@@ -55,6 +63,7 @@ def sim_settings_for(settings: Settings, spec: TrialSpec) -> Settings:
         "seed": spec.seed,
         "target": sim.target.model_copy(update={"scenario": spec.scenario}),
     })
+    settings = with_scenario_keep_in(settings, sim.target)
     if spec.family is None:
         return settings.model_copy(update={"sim": sim})
     from usvdash.trials.family import model_of, sample_boat

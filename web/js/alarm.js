@@ -17,7 +17,9 @@ export class Alarm {
   update(status, q) {
     const armed = Boolean(status && status.armed);
     const level = armed && (q.quality === 'lost' || q.quality === 'doubtful') ? q.quality : null;
-    const text = level ? `ALARM: armed on a ${level} track${q.reason ? ` (${q.reason})` : ''}` : '';
+    // The score is the frame's own (js/status.js trackView), the number on the box's label.
+    const score = typeof q.score === 'number' ? `, score ${q.scoreText}` : '';
+    const text = level ? `ALARM: armed on a ${level} track${score}${q.reason ? ` (${q.reason})` : ''}` : '';
     if (this.el.textContent !== text) { this.el.textContent = text; this.el.title = text; }
     if (level === this.level) return;
     this.level = level;

@@ -83,9 +83,17 @@ export function bindControls(ctx) {
 /**
  * Why each command is not allowed now (null: allowed), from the role and the server's status.
  * The server checks the same rules again (409 with its reason); this only keeps the page honest.
+ * Role "replay" (usvdash replay FILE): nothing is allowed.
  */
+export const REPLAY_REASON = 'replay: a recording plays as it was; it takes no commands';
+
 export function commandReasons(role, s) {
   const st = s || {};
+  if (role === 'replay') {
+    return { 'arm-btn': REPLAY_REASON, 'disarm-btn': REPLAY_REASON, 'reset-btn': REPLAY_REASON,
+      'clear-target-btn': REPLAY_REASON, 'lease-btn': REPLAY_REASON, 'estop-btn': REPLAY_REASON,
+      select: REPLAY_REASON, sim: REPLAY_REASON };
+  }
   if (role !== 'operator') {
     const viewer = 'viewer: watching only (log in with an operator token to act)';
     return { 'arm-btn': viewer, 'disarm-btn': viewer, 'reset-btn': viewer, 'clear-target-btn': viewer,
@@ -146,7 +154,8 @@ export function applyRole(role, status) {
   lease.classList.toggle('active', holds);
   const op = role === 'operator';
   $('video').classList.toggle('no-pick', !op);
-  const hint = !op ? 'viewer: watching only'
+  const hint = role === 'replay' ? 'replay: the recording as it was (commands are off)'
+    : !op ? 'viewer: watching only'
     : status && status.armed ? 'armed: the boat follows the picked target'
       : 'drag a box around the target, or focus the video and press Enter';
   const hintEl = $('video-hint');

@@ -86,6 +86,21 @@ export interface Telemetry {
   avoidance_rule: "head-on" | "crossing-give-way" | "crossing-stand-on" | "overtaking" | "overtaken" | null;
   nearest_m: number | null;
   avoidance: AvoidanceView | null;
+  target_estimate_m: [number, number] | null;
+}
+
+/** The keep-in area the supervisor enforces (world frame, m; docs/safety.md). */
+export interface KeepInPayload {
+  rings_m: [number, number][][];
+  max_distance_m: number | null;
+  start_m: [number, number] | null;
+  margin_m: number;
+}
+
+/** What the chart draws that changes rarely: the stand-off ring and the camera's view. */
+export interface ChartInfo {
+  standoff_m: number;
+  camera_hfov_rad: number | null;
 }
 
 /** What the MCAP recorder has written so far (``recording.Recorder.stats``). */
@@ -123,4 +138,6 @@ export interface Status {
   sim_speed: number;
   events: [number, string][];
   recording: RecordingStatus | null;
+  keep_in: KeepInPayload | null;
+  chart: ChartInfo | null;
 }

@@ -6,14 +6,15 @@ const REDRAW_MS = 66;
 const AXIS = { stroke: '#9aa0a8', grid: { stroke: '#2e3238', width: 1 }, ticks: { stroke: '#2e3238', width: 1 } };
 
 const CHARTS = [
-  { el: 'plot-pixel', title: 'Pixel error', unit: 'px', empty: [-50, 50],
+  { el: 'plot-pixel', title: 'Pixel error', unit: 'px', empty: [-50, 50], minSpan: 20,
     series: [{ key: 'pixel_error_x_px', label: 'pixel error (px)', stroke: '#f2c230' }] },
-  { el: 'plot-heading', title: 'Heading error', unit: 'deg', empty: [-10, 10],
+  { el: 'plot-heading', title: 'Heading error', unit: 'deg', empty: [-10, 10], minSpan: 4,
     series: [{ key: 'heading_error_rad', label: 'heading error (deg)', stroke: '#4aa3ff', scale: 180 / Math.PI }] },
-  { el: 'plot-range', title: 'Range and range error', unit: 'm', empty: [0, 30],
+  // Always 0 to 10 m at least: the 8 m stand-off is read against several ticks, not one.
+  { el: 'plot-range', title: 'Range and range error', unit: 'm', empty: [0, 30], include: [0, 10], minSpan: 10,
     series: [{ key: 'range_m', label: 'range (m)', stroke: '#3ecf5b' },
              { key: 'range_error_m', label: 'range error (m)', stroke: '#f0a020', dash: [5, 3] }] },
-  { el: 'plot-thrust', title: 'Thrust', unit: 'N', empty: [-25, 50],
+  { el: 'plot-thrust', title: 'Thrust', unit: 'N', empty: [-25, 50], minSpan: 10,
     series: [{ key: 'thrust_left_n', label: 'left thrust (N)', stroke: '#ff6b6b' },
              { key: 'thrust_right_n', label: 'right thrust (N)', stroke: '#b18cff', dash: [5, 3] }] },
 ];
@@ -25,10 +26,19 @@ function timeTicks(u, v) {
   return v.map((x) => (x == null ? '' : `${x.toFixed(digits)} s`));
 }
 
-// Without data uPlot has no range to draw axes on: give it the window and a typical span.
-function rangeOr(fallback) {
-  return (u, min, max) => (min == null || max == null || !Number.isFinite(min) || !Number.isFinite(max)
-    ? fallback : min === max ? [min - 1, max + 1] : [min, max]);
+// Without data uPlot has no range to draw axes on: give it the window and a typical span. With data:
+// the data, grown to take in `include` and to at least `minSpan` (a steady value would otherwise get
+// a sliver of a range with one tick), plus 5 % either side.
+export function rangeOr(fallback, { include = null, minSpan = 0 } = {}) {
+  return (u, min, max) => {
+    if (min == null || max == null || !Number.isFinite(min) || !Number.isFinite(max)) return fallback;
+    let lo = include ? Math.min(min, include[0]) : min;
+    let hi = include ? Math.max(max, include[1]) : max;
+    const grow = Math.max(0, Math.max(minSpan, 2) - (hi - lo)) / 2;
+    lo -= grow; hi += grow;
+    const pad = 0.05 * (hi - lo);
+    return [lo - pad, hi + pad];
+  };
 }
 
 function num(v) { return typeof v === 'number' && Number.isFinite(v) ? v : null; }
@@ -52,9 +62,11 @@ export class Plots {
       title: spec.title,
       width: Math.max(200, el.clientWidth - 8),
       height: 150,
-      scales: { x: { time: false, range: rangeOr([0, WINDOW_S]) }, y: { range: rangeOr(spec.empty) } },
+      scales: { x: { time: false, range: (u, min, max) => (min == null || max == null || !Number.isFinite(min)
+                  || !Number.isFinite(max) ? [0, WINDOW_S] : min === max ? [min - 1, max + 1] : [min, max]) },
+                y: { range: rangeOr(spec.empty, spec) } },
       axes: [{ ...AXIS, values: timeTicks },
-             { ...AXIS, size: 46, label: spec.unit, labelSize: 14 }],
+             { ...AXIS, size: 46, label: spec.unit, labelSize: 14, space: 22 }],
       series: [{ label: 'time (s)' },
                ...spec.series.map((s) => ({ label: s.label, stroke: s.stroke, width: 1.5, dash: s.dash,
                  value: (u, v) => (v == null ? '-' : v.toFixed(2)) }))],

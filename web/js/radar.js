@@ -32,10 +32,11 @@ export function avoidanceText(a) {
 }
 
 export class RadarView {
-  constructor(canvas, caption, stats) {
+  constructor(canvas, caption, stats, panel = null) {
     this.canvas = canvas;
     this.caption = caption;
     this.stats = stats;
+    this.panel = panel;  // hidden until the first scan: a boat without LiDAR shows no dead panel
     this.latest = null;
     this.dirty = false;
     setInterval(() => this.draw(), 100);  // 10 Hz is plenty for a chart people glance at
@@ -43,6 +44,8 @@ export class RadarView {
 
   push(msg) {
     this.latest = msg.avoidance || null;
+    // Once shown it stays: a scan that stops is then read as "no scan" there, not as a vanished panel.
+    if (this.latest && this.panel && this.panel.hidden) this.panel.hidden = false;
     this.dirty = true;
   }
 

@@ -11,6 +11,20 @@ const SPEEDS = [0.25, 0.5, 1, 2, 4, 8];
 
 const replay = (window.__usvdashReplay = { active: false, state: null, seeks: 0, error: null });
 
+/**
+ * Whether this server plays a recording (GET /api/replay answers) or runs live (404). The page asks
+ * once after log-in, before it opens its sockets: a replay gets no control socket, no teleop and
+ * no enabled command (js/controls.js, role "replay"). Any other failure counts as live.
+ */
+export async function replayMode() {
+  try {
+    await api('GET', '/api/replay');
+    return true;
+  } catch {
+    return false;
+  }
+}
+
 function fmt(t) {
   const m = Math.floor(t / 60), s = t - 60 * m;
   return `${m}:${s.toFixed(1).padStart(4, '0')}`;

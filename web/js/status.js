@@ -39,6 +39,8 @@ export function renderStatus(s) {
   setText('mode-badge', (s.mode === 'estop' ? 'E-STOP' : text.toUpperCase()) + (s.armed && s.mode !== 'estop' ? ' (armed)' : ''),
     `mode-badge ${cls}`);
 
+  // the gate's reason for the thrust (a hold, a keep-in area, a stale frame...); empty while driving
+  setText('status-reason', s.reason ? String(s.reason) : '-', s.reason && s.mode === 'hold' ? 'stale' : '');
   const track = s.track_state || 'none';
   setText('status-track', `${track}${s.target_selected ? '' : ' (no target)'}`,
     track === 'tracking' ? '' : track === 'none' ? '' : 'stale');
@@ -55,10 +57,28 @@ export function renderStatus(s) {
   setText('status-fault', s.fault ? String(s.fault) : 'none', s.fault ? 'bad' : '');
 }
 
+/**
+ * What the page says about one frame's track: quality, reason, score and the box's label, all from
+ * that frame's metadata, so the box label, the badge and the alarm can never show different numbers.
+ */
+export function trackView(meta) {
+  const m = meta || {};
+  const state = m.track_state || 'none';
+  const quality = m.track_quality || (state === 'tracking' ? 'tracking' : 'none');
+  const reason = m.track_quality_reason || '';
+  const score = typeof m.score === 'number' && m.score >= 0 ? m.score : null;
+  // Trackers without a confidence (MIL, KCF, CSRT) report -1: say so instead of "-1.00".
+  const scoreText = score === null ? 'no score' : score.toFixed(2);
+  const word = quality === 'tracking' || quality === 'none' ? state : quality.toUpperCase();
+  const why = quality !== 'tracking' && reason ? `: ${reason}` : '';
+  return { quality, reason, state, score, scoreText, label: `${word} ${scoreText}${why}` };
+}
+
 /** The track quality of the newest frame: the badge in the safety bar and the status row. */
 export function renderQuality(meta) {
+  const view = trackView(meta);
   const q = (meta && meta.track_quality) || 'none';
-  const reason = (meta && meta.track_quality_reason) || '';
+  const reason = view.reason;
   const badge = document.getElementById('quality-badge');
   const text = `track: ${QUALITY_TEXT[q] || q}`;
   if (badge.textContent !== text) badge.textContent = text;
@@ -68,5 +88,5 @@ export function renderQuality(meta) {
   if (badge.title !== title) badge.title = title;
   setText('status-quality', reason ? `${q}: ${reason}` : q,
     q === 'lost' ? 'bad' : q === 'doubtful' ? 'stale' : '');
-  return { quality: q, reason };
+  return { ...view, quality: q };
 }

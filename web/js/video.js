@@ -8,6 +8,8 @@
 // The box's colour is the frame's track quality (usvdash.pipeline.track_quality): cyan when the track
 // is good, amber when doubtful (low confidence, implausible box), red and dashed when lost.
 
+import { trackView } from './status.js';
+
 const QUALITY_COLOURS = {
   tracking: '#35d6ff',
   doubtful: '#f0a020',
@@ -168,12 +170,14 @@ export class VideoView {
       ctx.lineWidth = lw;
       ctx.beginPath(); ctx.moveTo(cx, cy); ctx.lineTo(bx, by); ctx.stroke();
       ctx.beginPath(); ctx.arc(bx, by, 3 * lw, 0, 2 * Math.PI); ctx.fillStyle = colour; ctx.fill();
-      // Trackers without a confidence (MIL, KCF, CSRT) report -1: say so instead of "-1.00".
-      const score = typeof meta.score === 'number' && meta.score >= 0 ? meta.score.toFixed(2) : 'no score';
-      const word = quality === 'tracking' || quality === 'none' ? state : `${quality.toUpperCase()}`;
-      const why = quality !== 'tracking' && meta.track_quality_reason ? `: ${meta.track_quality_reason}` : '';
-      const label = `${word} ${score}${why}`;
-      this.tag(ctx, label, x, Math.max(0, y - 16 * lw), colour, lw);
+      // The label's words and number come from the same view the badge and the alarm use.
+      const { label } = trackView(meta);
+      this.stats.boxLabel = label;
+      // Kept inside the frame: a box leaving the image (lost) must not push its label off the edge.
+      const labelW = ctx.measureText(label).width + 6 * lw;
+      const lx = Math.min(Math.max(0, x), Math.max(0, W - labelW));
+      const ly = Math.min(Math.max(0, y - 16 * lw), H - 15 * lw);
+      this.tag(ctx, label, lx, ly, colour, lw);
     }
     const lines = [];
     if (typeof meta.range_m === 'number') lines.push(`range ${meta.range_m.toFixed(1)} m`);

@@ -9,6 +9,9 @@ rule is tested by building a ``GateInputs``. Rules, first match wins (docs/safet
 3. a live manual command -> the manual thrust ("manual");
 4. not armed -> zero ("idle");
 5. no target selected (verdict "none") -> zero ("idle");
+5a. a keep-in area is set and the boat is outside it (or its position is unknown), or the path to
+   where it would stop coasting leaves it, or a keep-in hold is latched and the target's estimate
+   is not inside -> zero, hold ("hold", ``keep_in`` set: the supervisor latches a keep-in hold);
 6. no frame behind the setpoint, or it is older than ``max_frame_age_s`` -> zero, stale ("stale");
 7. verdict "lost" for more than ``coast_s``, unless the range sensor still tracks the target and
    it is lost for at most ``range_follow_s``, or the avoidance layer's way round an obstacle
@@ -33,6 +36,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from usvdash.control.supervisor.health import TrackingHealth
+from usvdash.control.supervisor.keep_in import KeepInView
 from usvdash.types import Thrust
 
 Mode = Literal["estop", "idle", "manual", "auto", "coast", "hold", "stale", "range"]
@@ -76,6 +80,8 @@ class GateInputs:
     resume_frames: int = 3
     range_follow_s: float = 0.0
     detour_coast_s: float = 0.0
+    keep_in: KeepInView | None = None
+    """The boat against the keep-in area; None: no area set."""
 
 
 @dataclass(frozen=True)
@@ -84,7 +90,7 @@ class GateDecision:
 
     ``reason`` is one sentence for the operator (empty when driving normally); ``hold`` asks the
     loop to latch (or keep) a track hold; ``stale`` says the frames behind the setpoint are too
-    old.
+    old; ``keep_in`` asks to latch (or keep) a keep-in hold.
     """
 
     thrust: Thrust
@@ -92,6 +98,7 @@ class GateDecision:
     reason: str = ""
     hold: bool = False
     stale: bool = False
+    keep_in: bool = False
 
 
 def frame_is_fresh(frame_age_s: float | None, max_frame_age_s: float) -> bool:
@@ -125,6 +132,21 @@ def _pass(thrust: Thrust, limits: ThrustLimits, mode: Mode, source: str, reason:
     return GateDecision(clipped, mode, reason)
 
 
+def _keep_in(k: KeepInView) -> str | None:
+    """Rule 5a's reason to hold, or None when the keep-in area lets autonomy drive."""
+    if not k.position_known:
+        return "keep-in: the boat's position is unknown, so the keep-in area cannot be checked: thrust zeroed"
+    if not k.inside:
+        return "keep-in: the boat is outside the keep-in area: drive it back inside by hand"
+    if not k.stops_inside:
+        return (f"keep-in: the boat would leave the keep-in area within its stopping distance"
+                f" ({k.stop_distance_m:.1f} m and the margin): holding at zero thrust")
+    if k.latched and k.target_inside is not True:
+        where = "has no position estimate" if k.target_inside is None else "is outside the keep-in area"
+        return f"keep-in: holding inside the edge while the target {where}; following resumes when it is back inside"
+    return None
+
+
 def gate(inputs: GateInputs, limits: ThrustLimits) -> GateDecision:
     """Decide the thrust that reaches the actuator (rules in the module docstring)."""
     i = inputs
@@ -150,6 +172,10 @@ def gate(inputs: GateInputs, limits: ThrustLimits) -> GateDecision:
     health = i.health
     if health.verdict == "none":
         return GateDecision(_ZERO, "idle", "no target selected")
+    if i.keep_in is not None:
+        held = _keep_in(i.keep_in)
+        if held is not None:
+            return GateDecision(_ZERO, "hold", held, keep_in=True)
     if not frame_is_fresh(health.frame_age_s, i.max_frame_age_s):
         age = health.frame_age_s
         shown = "no camera frame behind the setpoint" if age is None else (

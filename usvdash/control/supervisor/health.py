@@ -41,6 +41,8 @@ class TrackingHealth:
         detouring: while "lost", the avoidance layer's way round a static obstacle (a pier between
             us and the target) turns the camera off the target; guidance coasts through it and the
             gate lets that drive for ``detour_coast_s``.
+        target_xy_m: the target's estimated position in the local frame (x east, y north, m), from
+            guidance's range and bearing; None without a range (the keep-in rule reads it).
     """
 
     verdict: Verdict = "none"
@@ -50,6 +52,7 @@ class TrackingHealth:
     camera_hz: float = 0.0
     range_tracked: bool = False
     detouring: bool = False
+    target_xy_m: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         check_verdict(self.verdict)

@@ -3,7 +3,10 @@
 The API thread (operator commands) and the control thread (``step`` once per control period)
 call it at once; every method takes the same lock, so a rule cannot be half applied. Time comes
 from an injectable monotonic ``clock`` (the wall clock live, the simulator's clock in a trial,
-a fake in tests). ``step`` is where time-based rules run (docs/safety.md, "Supervisor rules"):
+a fake in tests). Events are stamped with ``event_clock``, the loop's clock (the backend's
+``now_s``), so a recording holds them on the same timeline as frames and thrust; the operator's
+timeouts stay on ``clock``, which a restarted simulator does not move back.
+``step`` is where time-based rules run (docs/safety.md, "Supervisor rules"):
 
 - heartbeat older than ``heartbeat_timeout_s`` -> zero thrust (in the gate), logged once;
 - older than ``disarm_timeout_s`` -> disarm and release the lease;
@@ -19,7 +22,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from usvdash.config import SafetySettings
+from usvdash.config import KeepInSettings, SafetySettings, VehicleSettings
 from usvdash.control.mixer import Mixer
 from usvdash.control.supervisor.arming import Arming
 from usvdash.control.supervisor.errors import SupervisorError
@@ -34,10 +37,11 @@ from usvdash.control.supervisor.gate import (
     gate,
 )
 from usvdash.control.supervisor.health import TrackingHealth, check_verdict
+from usvdash.control.supervisor.keep_in import REACTION_S, KeepIn, KeepInArea, parse_polygon
 from usvdash.control.supervisor.lease import Lease
 from usvdash.control.supervisor.teleop import Teleop, check_axis
 from usvdash.errors import ConfigError
-from usvdash.types import Thrust
+from usvdash.types import NavState, Thrust
 
 _ARMED_MODES = ("auto", "coast", "hold", "stale", "range")
 """Modes only an armed boat can be in."""
@@ -67,8 +71,10 @@ class Supervisor:
     Args:
         safety: timeouts and track rules (validated settings).
         limits: per-side thrust limits every command is clipped to.
-        clock: monotonic time in seconds.
+        clock: monotonic time in seconds, for heartbeats, manual commands and stalls.
+        event_clock: the loop's clock in seconds, for the events' stamps (default: ``clock``).
         max_events: how many ``(t_s, text)`` events are kept.
+        vehicle: the boat, for the keep-in area's coasting distance (default: the reference boat).
     """
 
     def __init__(
@@ -77,12 +83,15 @@ class Supervisor:
         limits: ThrustLimits | None = None,
         *,
         clock: Callable[[], float] = time.monotonic,
+        event_clock: Callable[[], float] | None = None,
         max_events: int = 200,
+        vehicle: VehicleSettings | None = None,
     ) -> None:
         self.settings = SafetySettings.model_validate({}) if safety is None else safety
         self.limits = ThrustLimits() if limits is None else limits
         s = self.settings
         self._clock = clock
+        self._event_clock = clock if event_clock is None else event_clock
         self._lock = threading.RLock()
         self._lease = Lease()
         self._teleop = Teleop(s.manual_timeout_s, s.manual_thrust_scale_n, self.limits.max_n)
@@ -97,6 +106,12 @@ class Supervisor:
         self._losses = 0
         self._last = GateDecision(Thrust.zero(), "idle", "nobody holds the control lease")
         self._last_detour = False  # the last coast was through a detour (rule 9's longer limit)
+        v = VehicleSettings() if vehicle is None else vehicle
+        mass_kg = v.mass_kg + v.added_mass_surge_kg
+        self._keep_in = KeepIn(_area(s.keep_in), mass_kg=mass_kg, drag_lin_n_s_m=v.surge_drag_lin_n_s_m,
+                               drag_quad_n_s2_m2=v.surge_drag_quad_n_s2_m2,
+                               accel_m_s2=2.0 * self.limits.max_n / mass_kg,
+                               reaction_s=v.thrusters.lag_s + REACTION_S)
 
     @classmethod
     def from_settings(
@@ -106,7 +121,9 @@ class Supervisor:
         max_n: float,
         clock: Callable[[], float] = time.monotonic,
         *,
+        event_clock: Callable[[], float] | None = None,
         max_events: int = 200,
+        vehicle: VehicleSettings | None = None,
     ) -> Supervisor:
         """A supervisor from the ``safety`` section and the thrusters' per-side limits.
 
@@ -114,7 +131,8 @@ class Supervisor:
             ConfigError: bad limits, or ``safety.manual_thrust_scale_n`` above ``max_n``.
         """
         try:
-            return cls(safety, ThrustLimits(min_n, max_n), clock=clock, max_events=max_events)
+            return cls(safety, ThrustLimits(min_n, max_n), clock=clock, event_clock=event_clock,
+                       max_events=max_events, vehicle=vehicle)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 
@@ -132,16 +150,16 @@ class Supervisor:
             self._hb_stale_logged = False
             if previous is not None:
                 self._drop_drive()
-                self._event(now, f"'{client_id}' took the lease over from '{previous}' (disarmed)")
+                self._event(f"'{client_id}' took the lease over from '{previous}' (disarmed)")
             elif not had_holder:
-                self._event(now, f"'{client_id}' took the control lease")
+                self._event(f"'{client_id}' took the control lease")
 
     def release_lease(self, client_id: str) -> bool:
         """Give the lease back and disarm; a non-holder changes nothing (returns False)."""
         with self._lock:
             if self._lease.holder != client_id:
                 return False
-            self._release(self._clock(), f"'{client_id}' released the control lease (disarmed)")
+            self._release(f"'{client_id}' released the control lease (disarmed)")
             return True
 
     def heartbeat(self, client_id: str) -> bool:
@@ -151,7 +169,7 @@ class Supervisor:
             counted = self._lease.heartbeat(client_id, now)
             if counted and self._hb_stale_logged:
                 self._hb_stale_logged = False
-                self._event(now, "operator link restored")
+                self._event("operator link restored")
             return counted
 
     def link_opened(self, client_id: str) -> None:
@@ -159,7 +177,7 @@ class Supervisor:
         with self._lock:
             n = self._lease.link_opened(client_id)
             if n == 1 and client_id == self._lease.holder:
-                self._event(self._clock(), f"control link of '{client_id}' opened")
+                self._event(f"control link of '{client_id}' opened")
 
     def link_closed(self, client_id: str) -> None:
         """A control socket closed. The holder's last one: manual cleared, and the next
@@ -168,7 +186,7 @@ class Supervisor:
             n = self._lease.link_closed(client_id)
             if n == 0 and client_id == self._lease.holder:
                 self._teleop.clear()
-                self._event(self._clock(), f"control link of '{client_id}' closed: thrust zeroed")
+                self._event(f"control link of '{client_id}' closed: thrust zeroed")
 
     def require_lease(self, client_id: str, action: str) -> None:
         """Refuse a steering request (target, selection, environment, reset, ...) from a
@@ -193,7 +211,7 @@ class Supervisor:
             if self._arming.estopped:
                 raise SupervisorError("the e-stop is latched; reset it before driving", "estop")
             if self._teleop.set(surge, yaw, now):
-                self._event(now, f"manual control by '{client_id}'")
+                self._event(f"manual control by '{client_id}'")
 
     def arm(self, client_id: str, *, target_selected: bool, verdict: str) -> None:
         """Arm autonomy; refused with SupervisorError (reason in ``arming``) unless: no e-stop,
@@ -212,12 +230,12 @@ class Supervisor:
             ):
                 self._holding = False
                 self._stale_since_s = None
-                self._event(now, f"armed by '{client_id}'")
+                self._event(f"armed by '{client_id}'")
 
     def disarm(self, why: str = "disarmed by an operator") -> None:
         """No autonomous thrust (a live manual command still drives). Open to every operator."""
         with self._lock:
-            self._disarm(self._clock(), why)
+            self._disarm(why)
 
     def estop(self, client_id: str | None = None) -> None:
         """Latched emergency stop, from any operator: zero thrust, disarmed, manual cleared."""
@@ -226,7 +244,7 @@ class Supervisor:
             self._holding = False
             self._stale_since_s = None
             if self._arming.estop():
-                self._event(self._clock(), f"E-STOP by '{client_id}'" if client_id else "E-STOP")
+                self._event(f"E-STOP by '{client_id}'" if client_id else "E-STOP")
 
     def reset_estop(self, confirm: bool) -> None:
         """Clear the e-stop only with ``confirm is True``; the boat stays disarmed.
@@ -237,16 +255,35 @@ class Supervisor:
         with self._lock:
             if self._arming.reset(confirm):
                 self._teleop.clear()
-                self._event(self._clock(), "e-stop reset (disarmed)")
+                self._event("e-stop reset (disarmed)")
 
     def set_fault(self, source: str, text: str | None) -> None:
         """Set (``text``) or clear (None) a fault from ``source`` (e.g. "actuator"); the loop
         clears it when its cause clears. Shown in ``fault`` and logged on each change."""
         with self._lock:
-            self._set_fault(self._clock(), source, text)
+            self._set_fault(source, text)
+
+    def set_keep_in(self, client_id: str, keep_in: KeepInSettings) -> None:
+        """Replace the keep-in area (an empty one clears it); only the lease holder may.
+
+        Raises:
+            SupervisorError: ``no_lease``.
+        """
+        with self._lock:
+            self._lease.require(client_id, "change the keep-in area")
+            self._keep_in.area = _area(keep_in)
+            self._keep_in.latched = False
+            self._event(f"keep-in area {'set' if self._keep_in.area.active else 'cleared'} by '{client_id}'")
+
+    @property
+    def keep_in(self) -> tuple[KeepInArea, tuple[float, float] | None]:
+        """The keep-in area and the start point its ``max_distance_m`` counts from (None: no fix yet)."""
+        with self._lock:
+            return self._keep_in.area, self._keep_in.start_m
 
     # ------------------------------------------------------------------ the loop's side
-    def step(self, auto_thrust: Thrust | None, health: TrackingHealth, mixer: Mixer) -> GateDecision:
+    def step(self, auto_thrust: Thrust | None, health: TrackingHealth, mixer: Mixer,
+             nav: NavState | None = None) -> GateDecision:
         """Apply the timeouts, run the gate, keep the hold latch; once per control period.
 
         Args:
@@ -254,27 +291,31 @@ class Supervisor:
                 controller fault.
             health: the track's health this period.
             mixer: the one mixer; the manual command's wrench goes through it too.
+            nav: the boat's navigation this period, for the keep-in area (None: position unknown).
         """
         with self._lock:
             now = self._clock()
             s = self.settings
             if self._teleop.expire(now):
-                self._event(now, "manual command expired")
+                self._event("manual command expired")
             self._apply_link_timeouts(now)
             if self._arming.armed and health.verdict == "none":
-                self._disarm(now, "target cleared: disarmed")
+                self._disarm("target cleared: disarmed")
             if health.verdict == "lost" and self._verdict != "lost":
                 self._losses += 1
                 if self._arming.armed:
-                    self._event(now, "target lost")
+                    self._event("target lost")
             self._verdict = health.verdict
             self._watch_frames(now, health)
             bad_auto = auto_thrust is not None and clip_thrust(auto_thrust, self.limits) is None
             self._set_fault(
-                now, "controller",
+                "controller",
                 "the controller's thrust is not finite: zero on both sides" if bad_auto else None,
             )
             wrench = self._teleop.wrench(now)
+            keep_in = self._keep_in.view(
+                nav.x_m if nav else None, nav.y_m if nav else None, nav.psi_rad if nav else 0.0,
+                nav.u_m_s if nav else 0.0, health.target_xy_m)
             decision = gate(
                 GateInputs(
                     estopped=self._arming.estopped,
@@ -292,22 +333,25 @@ class Supervisor:
                     resume_frames=s.resume_frames,
                     range_follow_s=s.range_follow_s,
                     detour_coast_s=s.detour_coast_s,
+                    keep_in=keep_in,
                 ),
                 self.limits,
             )
             if decision.hold and not self._holding:
                 self._holding = True
                 self._holds += 1
-                self._event(now, f"hold started: {decision.reason}")
+                self._event(f"hold started: {decision.reason}")
             elif self._holding and decision.mode == "auto":
                 self._holding = False
-                self._event(
-                    now, f"hold ended: track confirmed over {health.confirmed_frames} frames"
-                )
+                self._event(f"hold ended: track confirmed over {health.confirmed_frames} frames")
+            if decision.keep_in != self._keep_in.latched:
+                self._event(f"keep-in hold started: {decision.reason}" if decision.keep_in
+                            else "keep-in hold ended")
+            self._keep_in.latched = decision.keep_in
             detour = decision.mode == "coast" and health.detouring and health.lost_for_s > s.coast_s
             if decision.mode in ("coast", "range") and (self._last.mode != decision.mode
                                                         or detour != self._last_detour):
-                self._event(now, f"{'coasting' if decision.mode == 'coast' else 'range sensor'}:"
+                self._event(f"{'coasting' if decision.mode == 'coast' else 'range sensor'}:"
                                  f" {decision.reason}")
             self._last, self._last_detour = decision, detour
             return decision
@@ -423,47 +467,47 @@ class Supervisor:
         if age is None:
             return
         if age > s.disarm_timeout_s:
-            self._release(now, f"no heartbeat for {s.disarm_timeout_s} s: disarmed, lease released")
+            self._release(f"no heartbeat for {s.disarm_timeout_s} s: disarmed, lease released")
         elif age > s.heartbeat_timeout_s and not self._hb_stale_logged:
             self._hb_stale_logged = True
-            self._event(now, f"no heartbeat for {s.heartbeat_timeout_s} s: thrust zeroed")
+            self._event(f"no heartbeat for {s.heartbeat_timeout_s} s: thrust zeroed")
 
     def _watch_frames(self, now: float, health: TrackingHealth) -> None:
         """Stale frames while armed: fault at once, disarm after ``stall_disarm_s``."""
         s = self.settings
         if health.verdict == "none" or frame_is_fresh(health.frame_age_s, s.max_frame_age_s):
             self._stale_since_s = None
-            self._set_fault(now, "frames", None)
+            self._set_fault("frames", None)
             return
         if not self._arming.armed:
             return
         if self._stale_since_s is None:
             self._stale_since_s = now
             self._set_fault(
-                now, "frames",
+                "frames",
                 f"camera frames are stale (older than {s.max_frame_age_s} s): thrust zeroed",
             )
         elif now - self._stale_since_s > s.stall_disarm_s:
-            self._disarm(now, f"camera frames stale for more than {s.stall_disarm_s} s: disarmed")
+            self._disarm(f"camera frames stale for more than {s.stall_disarm_s} s: disarmed")
             self._set_fault(
-                now, "frames", f"camera frames stalled for more than {s.stall_disarm_s} s: disarmed"
+                "frames", f"camera frames stalled for more than {s.stall_disarm_s} s: disarmed"
             )
 
-    def _set_fault(self, now: float, source: str, text: str | None) -> None:
+    def _set_fault(self, source: str, text: str | None) -> None:
         old = self._faults.get(source)
         if text is None:
             if old is not None:
                 del self._faults[source]
-                self._event(now, f"fault cleared ({source})")
+                self._event(f"fault cleared ({source})")
         elif text != old:
             self._faults[source] = text
-            self._event(now, f"fault ({source}): {text}")
+            self._event(f"fault ({source}): {text}")
 
-    def _disarm(self, now: float, why: str) -> None:
+    def _disarm(self, why: str) -> None:
         self._holding = False
         self._stale_since_s = None
         if self._arming.disarm():
-            self._event(now, why)
+            self._event(why)
 
     def _drop_drive(self) -> None:
         self._arming.disarm()
@@ -471,11 +515,17 @@ class Supervisor:
         self._holding = False
         self._stale_since_s = None
 
-    def _release(self, now: float, why: str) -> None:
+    def _release(self, why: str) -> None:
         self._drop_drive()
         self._lease.drop()
         self._hb_stale_logged = False
-        self._event(now, why)
+        self._event(why)
 
-    def _event(self, now: float, text: str) -> None:
-        self._log.add(now, text)
+    def _event(self, text: str) -> None:
+        """Log ``text``, stamped on the loop's clock (``event_clock``), never on ``clock``."""
+        self._log.add(self._event_clock(), text)
+
+
+def _area(k: KeepInSettings) -> KeepInArea:
+    rings = parse_polygon(k.area, "keep_in.area") if k.area is not None else ()
+    return KeepInArea(rings, k.max_distance_m, k.margin_m)

@@ -32,8 +32,11 @@ def start_server(
     timeout_s: float = 60.0,
 ) -> subprocess.Popen[bytes]:
     """``usvdash serve --host 127.0.0.1 --port PORT ARGS`` with ``env`` added; waits until it answers."""
+    # A figure of the page or the link is not a recording's: serve records nothing here unless
+    # ``env`` asks (it would write ~20 MB a minute into the working folder).
     child_env = {**os.environ, "USVDASH_API__OPERATOR_TOKENS": json.dumps([OPERATOR_TOKEN]),
-                 "USVDASH_API__VIEWER_TOKENS": json.dumps([VIEWER_TOKEN]), **(env or {})}
+                 "USVDASH_API__VIEWER_TOKENS": json.dumps([VIEWER_TOKEN]), "USVDASH_RECORDING__ENABLED": "false",
+                 **(env or {})}
     cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port), *args]
     with log_path.open("wb") as log:  # the child keeps its own copy of the descriptor
         proc = subprocess.Popen(cmd, env=child_env, stdout=log, stderr=subprocess.STDOUT)

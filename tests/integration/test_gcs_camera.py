@@ -8,49 +8,15 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
-from usvdash.mavlink.link import mavutil
 from usvdash.types import Box
 
 from .conftest import OPERATOR, LiveServer, _serve
-
-
-class Station:
-    """The ground station: system 255, listening where the camera sends."""
-
-    def __init__(self) -> None:
-        mu = mavutil()
-        self.mav = mu.mavlink
-        self.conn: Any = mu.mavlink_connection("udpin:127.0.0.1:0", source_system=255,
-                                               source_component=190, dialect="ardupilotmega")
-
-    @property
-    def port(self) -> int:
-        return int(self.conn.port.getsockname()[1])
-
-    def recv(self, kind: str, pred: Callable[[Any], bool] = lambda m: True,
-             timeout_s: float = 5.0) -> Any:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            msg = self.conn.recv_match(type=kind, blocking=True, timeout=0.1)
-            if msg is not None and pred(msg):
-                return msg
-        pytest.fail(f"no {kind} within {timeout_s} s")
-
-    def command(self, command: int, *params: float) -> int:
-        values = [float(p) for p in params] + [0.0] * (7 - len(params))
-        for _ in range(3):
-            self.conn.mav.command_long_send(1, 100, command, 0, *values)
-            deadline = time.monotonic() + 1.0
-            while time.monotonic() < deadline:
-                ack = self.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.1)
-                if ack is not None and ack.command == command:
-                    return int(ack.result)
-        pytest.fail(f"no COMMAND_ACK for command {command}")
+from .gcs_station import Station
 
 
 @pytest.fixture

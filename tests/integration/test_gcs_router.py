@@ -10,7 +10,6 @@ the autopilot). The dashboard runs on the simulator, whose ground truth scores t
 from __future__ import annotations
 
 import math
-import socket
 import threading
 import time
 from typing import Any
@@ -22,16 +21,11 @@ from usvdash.mavlink.router import MavlinkRouter
 from usvdash.types import Box
 
 from .conftest import LiveServer, _serve
+from .gst_receiver import free_udp_port
 from .qgc import QgcEmulator
 from .sitl import Sitl, sitl_dir
 
 SIZE = {"sim.camera.width_px": 320, "sim.camera.height_px": 240}
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class PeerAutopilot:

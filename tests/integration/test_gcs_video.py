@@ -12,57 +12,20 @@ from __future__ import annotations
 
 import collections
 import time
-from collections.abc import Callable
-from typing import Any
 
 import cv2
 import numpy as np
 import pytest
 
-from usvdash.mavlink.link import mavutil
 from usvdash.video.frame import FRAME_TOPIC, TrackerFrame
 
 from .conftest import _serve
+from .gcs_station import Station
 from .gst_receiver import GstH264Receiver, free_udp_port, missing
 
 pytest.importorskip("av", reason="PyAV (usvdash[video]) is not installed")
 WHY_NOT = missing()
 W, H = 320, 240
-
-
-class Station:
-    """A pymavlink ground station (system 255) on a free UDP port; the camera sends to it."""
-
-    def __init__(self) -> None:
-        mu = mavutil()
-        self.mav = mu.mavlink
-        self.conn: Any = mu.mavlink_connection("udpin:127.0.0.1:0", source_system=255,
-                                               source_component=190, dialect="ardupilotmega")
-
-    @property
-    def port(self) -> int:
-        return int(self.conn.port.getsockname()[1])
-
-    def recv(self, kind: str, pred: Callable[[Any], bool] = lambda m: True, timeout_s: float = 5.0) -> Any:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            msg = self.conn.recv_match(type=kind, blocking=True, timeout=0.1)
-            if msg is not None and pred(msg):
-                return msg
-        pytest.fail(f"no {kind} within {timeout_s} s")
-
-    def ask(self, command: int, *params: float, reply: str | None = None) -> tuple[int, Any]:
-        """COMMAND_LONG to the camera (1, 100): its acknowledgement, then the message it sends."""
-        values = [float(p) for p in params] + [0.0] * (7 - len(params))
-        for _ in range(3):
-            self.conn.mav.command_long_send(1, 100, command, 0, *values)
-            deadline = time.monotonic() + 1.0
-            while time.monotonic() < deadline:
-                ack = self.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.1)
-                if ack is not None and ack.command == command:
-                    got = self.recv(reply) if reply and ack.result == self.mav.MAV_RESULT_ACCEPTED else None
-                    return int(ack.result), got
-        pytest.fail(f"no COMMAND_ACK for command {command}")
 
 
 @pytest.mark.skipif(WHY_NOT is not None, reason=WHY_NOT or "")

@@ -14,7 +14,6 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +22,6 @@ import pytest
 
 from tests.browser.pages import open_dashboard
 from tests.browser.server import (
-    CHROMIUM,
-    CHROMIUM_ARGS,
     OPERATOR_TOKEN,
     VIEWER_TOKEN,
     free_port,
@@ -36,18 +33,6 @@ pytestmark = pytest.mark.browser
 
 STOP_BOUND_S = 2.0
 """Issue 26: 'Stop must end every socket task and exit within 2 s'."""
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    if not CHROMIUM.exists():
-        pytest.skip(f"Debian's chromium not found at {CHROMIUM} (apt-get install chromium)")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        yield b
-        b.close()
 
 
 def _interrupt(proc: subprocess.Popen[bytes], *, twice: bool = False) -> float:

@@ -151,8 +151,8 @@ def test_dask_equal_with_a_deep_tracker(tmp_path: Path, rendered_sequences: Path
 def test_existing_scheduler_address(tmp_path: Path, small_set: list[Sequence]) -> None:
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address="127.0.0.1:0",
-                      silence_logs=40) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1", protocol="tcp://",
+                      dashboard_address="127.0.0.1:0", silence_logs=40) as cluster:
         report = run_benchmark(["template"], small_set[:1], tmp_path, scheduler=cluster.scheduler_address,
                                factory=factory, progress=False)
     assert report.done == [("template", "seq0")]

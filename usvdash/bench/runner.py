@@ -162,12 +162,18 @@ class RunReport:
     wall_s: float = 0.0
 
 
+LOOPBACK = "127.0.0.1"
+
+
 @contextmanager
 def dask_client(workers: int, scheduler: str | None, processes: bool) -> Iterator[Any]:
     """A client on ``scheduler``, or on a LocalCluster of ``workers`` that is closed on exit.
 
     The scheduler's HTTP server starts even with the dashboard off, on 0.0.0.0:8787 by default;
-    ``127.0.0.1:0`` keeps it on loopback and on a free port, so two runs do not collide.
+    ``127.0.0.1:0`` keeps it on loopback and on a free port, so two runs do not collide. The
+    scheduler and workers too listen on loopback over TCP: by default Dask binds the address it
+    finds by routing towards a public host, which a machine without a network (or one that must not
+    expose a scheduler) does not have.
     """
     from distributed import Client, LocalCluster
 
@@ -175,8 +181,9 @@ def dask_client(workers: int, scheduler: str | None, processes: bool) -> Iterato
         with Client(scheduler, timeout="10s") as client:
             yield client
         return
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                      dashboard_address="127.0.0.1:0", silence_logs=40) as cluster, Client(cluster) as client:
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes, host=LOOPBACK,
+                      protocol="tcp://", dashboard_address=f"{LOOPBACK}:0", silence_logs=40) as cluster, \
+            Client(cluster) as client:
         yield client
 
 

@@ -7,8 +7,8 @@ lower on real water than on our renders, so tables of the raw score fitted on sy
 "probably lost" on frames it had right (ECE 0.56 on the real dev set). Against the track's own first
 second the drop on a loss is what counts, and that transfers (docs/trackers.md has the figures).
 The reference assumes the operator's pick is on the target for its first second; a pick that does not
-stand out from the water around it (``pick.py``) is capped at ``NOT_A_TARGET_SCORE`` for the whole track
-instead, since its first second is no target's.
+stand out from the water around it (``pick.py``) is capped at ``NOT_A_TARGET_SCORE`` instead, since its
+first second is no target's, until the tracker's box itself stands out (a loose pick it has centred).
 
 The map is fitted offline on synthetic sequences with ground truth, hidden stretches included
 (``bench/fit_calibration.py``), by isotonic regression (scipy's pool-adjacent-violators): the
@@ -32,6 +32,11 @@ from usvdash.pipeline.trackers.pick import MIN_PICK_CONTRAST, NOT_A_TARGET_SCORE
 from usvdash.types import Box, TrackResult
 
 Table = tuple[tuple[float, ...], tuple[float, ...]]
+SETTLED_UPDATES = 10
+"""A capped track whose box stands out this many updates in a row (a third of a second at 30 fps) was
+a loose pick on a target after all (``Calibrated._recheck_pick``)."""
+SETTLED_AREA_RATIO = 2.0
+"""... if its area is within this factor of the pick's."""
 
 REFERENCE_FRAMES = 30
 """Updates after init whose raw scores make the track's reference (1 s at 30 fps)."""
@@ -128,12 +133,17 @@ class Calibrated:
         self.raw_score = NO_SCORE
         self.pick_contrast = float("inf")
         """``pick.pick_contrast`` of the operator's pick; under ``MIN_PICK_CONTRAST`` the score is capped."""
+        self._standing_out = 0
+        """Updates in a row in which a capped track's box stood out (``_recheck_pick``)."""
+        self._pick_area = 1.0
         self._reference = ScoreReference()
 
     def init(self, frame: np.ndarray, box: Box) -> None:
         self.tracker.init(frame, box)
         self._reference = ScoreReference()
         self.pick_contrast = pick_contrast(frame, box)
+        self._standing_out = 0
+        self._pick_area = max(box.area, 1.0)
 
     def restart(self, frame: np.ndarray, box: Box) -> None:
         """``init`` on the same target found again (the live core's re-aim): the reference stays the
@@ -144,10 +154,25 @@ class Calibrated:
     def update(self, frame: np.ndarray) -> TrackResult:
         result = self.tracker.update(frame)
         self.raw_score = result.score
+        if self.pick_contrast < MIN_PICK_CONTRAST:
+            self._recheck_pick(frame, result.box)
         score = apply(self.table, self._reference.relative(result.score))
         if score >= 0 and self.pick_contrast < MIN_PICK_CONTRAST:
             score = min(score, NOT_A_TARGET_SCORE)
         return TrackResult(result.box, score, result.ok)
+
+    def _recheck_pick(self, frame: np.ndarray, box: Box | None) -> None:
+        """A loose or lagging pick the tracker has since centred on something that stands out (for
+        ``SETTLED_UPDATES`` updates in a row) counts as picked there: the cap goes and the reference
+        starts again from that box. A pick on open water stays on open water, and stays capped; a box
+        that has grown or shrunk past ``SETTLED_AREA_RATIO`` (one swelling over the horizon to take the
+        boat in) is no centred pick."""
+        settled = box is not None and 1 / SETTLED_AREA_RATIO <= box.area / self._pick_area <= SETTLED_AREA_RATIO
+        contrast = pick_contrast(frame, box) if settled and box is not None else 0.0
+        self._standing_out = self._standing_out + 1 if contrast >= MIN_PICK_CONTRAST else 0
+        if self._standing_out >= SETTLED_UPDATES:
+            self.pick_contrast = contrast
+            self._reference = ScoreReference()
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.tracker, name)

@@ -136,6 +136,16 @@ class World:
             t += h
         self._state, self._t_s = state, t
 
+    def place_usv(self, x_m: float, y_m: float, psi_rad: float, u_m_s: float = 0.0,
+                  v_m_s: float = 0.0, r_rad_s: float = 0.0) -> None:
+        """Put the USV where another physics (an autopilot's SITL) says it is; the camera, the
+        truth and the clearances follow. ``step`` still moves the other boats."""
+        values = (x_m, y_m, psi_rad, u_m_s, v_m_s, r_rad_s)
+        if not all(math.isfinite(float(v)) for v in values):
+            raise ConfigError(f"place_usv needs finite values, got {values!r}")
+        self._state = (float(x_m), float(y_m), wrap_angle(float(psi_rad)), float(u_m_s),
+                       float(v_m_s), float(r_rad_s))
+
     # ------------------------------------------------------------------ truth
     @property
     def usv(self) -> VehicleState:

@@ -3,6 +3,7 @@
     usvdash trial --scenario line,triangle --sea calm,storm --controller pid,smc,lqr \
         --tracker oracle --seeds 3 --out out/trial [--duration-s 120] [--workers 2]
         [--scheduler tcp://HOST:PORT | --scheduler local] [--vehicles family:N:SEED]
+        [--world sitl [--mavlink tcp:127.0.0.1:5760] [--sitl-dir DIR] [--sitl-speedup N]]
 
 Writes ``runs/*.npz`` (one per run; existing ones are reused), ``metrics.json``, ``metrics.csv``,
 the figures (PNG) and ``report.md`` under ``--out``.
@@ -14,9 +15,14 @@ import argparse
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from usvdash.errors import ConfigError, check_choice
 from usvdash.presets import scenario_help, scenario_names, sea_presets
+
+if TYPE_CHECKING:
+    from usvdash.config import Settings
+    from usvdash.trials.scenarios import TrialSpec
 
 TRIAL_SCENARIO_HELP = "target paths, comma-separated: " + scenario_help(without=("waypoints",))
 """``usvdash.trials.scenarios.SCENARIOS`` (all but ``waypoints``, which needs points), from
@@ -55,6 +61,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              " boxes, navigation, setpoints, thrust, events; frames make a run several times"
                              " slower, since a trial keeps every one; docs/recording.md)")
     parser.add_argument("--no-record", action="store_true", help="record nothing")
+    parser.add_argument("--world", choices=["sim", "sitl"], default="sim",
+                        help="sim: the embedded simulator moves the boat; sitl: ArduPilot SITL does (its"
+                             " speed and steering loops, its physics), the simulator keeps the scene and"
+                             " the camera (runs one by one at SITL's pace; docs/hardware.md)")
+    parser.add_argument("--mavlink", default="tcp:127.0.0.1:5760",
+                        help="--world sitl: the autopilot's MAVLink connection")
+    parser.add_argument("--sitl-dir", default=None, metavar="DIR",
+                        help="--world sitl: start SITL from this folder (ardurover, params/, rover.sh; root)"
+                             " and join its network namespace; without it, SITL must already listen")
+    parser.add_argument("--sitl-speedup", type=float, default=1.0,
+                        help="--world sitl: SITL's --speedup (given to rover.sh with --sitl-dir, else the one"
+                             " it was started with); below 1 where the loop cannot keep up in real time")
+    parser.add_argument("--sitl-params", default=None, metavar="FILE",
+                        help="--world sitl with --sitl-dir: extra SITL parameters (.parm) loaded last;"
+                             " default: SITL's wind and waves off and the cruise point set (usvdash/sitl/launch.py)")
 
 
 def check_arguments(args: argparse.Namespace) -> None:
@@ -70,6 +91,10 @@ def check_arguments(args: argparse.Namespace) -> None:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     if not args.lock_s >= 0:
         raise ConfigError(f"--lock-s must be >= 0, got {args.lock_s}")
+    if not args.sitl_speedup > 0:
+        raise ConfigError(f"--sitl-speedup must be > 0, got {args.sitl_speedup}")
+    if getattr(args, "world", "sim") == "sitl" and args.scheduler:
+        raise ConfigError("--world sitl runs on one autopilot, one run at a time: drop --scheduler")
     for kind, text, choices in (("scenario", args.scenario, scenario_names(without=("waypoints",))),
                                 ("sea", args.sea, sea_presets())):
         for name in _names(text):
@@ -112,6 +137,8 @@ def run(args: argparse.Namespace) -> int:
         make_controller(name, vehicle=settings.vehicle, thrusters=settings.vehicle.thrusters,
                         **settings.control.gains.get(name, {}))
     out = Path(args.out)
+    if getattr(args, "world", "sim") == "sitl":
+        return _run_sitl(args, specs, settings, out)
     t0 = time.perf_counter()
     with tqdm(total=len(specs), desc="trial", unit="run") as bar:
         def done(spec, err):  # type: ignore[no-untyped-def]
@@ -124,6 +151,52 @@ def run(args: argparse.Namespace) -> int:
     doc = write_report(specs, out, standoff_m=settings.pipeline.guidance.standoff_m,
                        failures=failures, opts=MetricOptions(lock_s=args.lock_s), wall_s=wall_s)
     print(f"{len(doc['runs'])} runs in {wall_s:.1f} s -> {out / 'report.md'}")
+    if failures:
+        print(f"{len(failures)} runs failed; see {out / 'runs'}/*.error.txt")
+        return 1
+    return 0
+
+
+def _run_sitl(args: argparse.Namespace, specs: list[TrialSpec], settings: Settings, out: Path) -> int:
+    """``--world sitl``: the runs on ArduPilot SITL (started here with ``--sitl-dir``), then the report."""
+    import contextlib
+    import signal
+    import sys
+    import tempfile
+
+    from usvdash.sitl.trial import autopilot_gains, run_sitl_trials
+    from usvdash.trials.metrics import MetricOptions
+    from usvdash.trials.report import write_report
+
+    settings, profiled = autopilot_gains(settings)
+    if profiled:
+        print("pid: the autopilot profile (surge feed-forward, turn rate from the heading error;"
+              " control.gains.pid overrides it)")
+    record_dir = out / "recordings" if settings.recording.enabled else None
+    t0 = time.perf_counter()
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # SITL is stopped on the way out
+    with contextlib.ExitStack() as stack:
+        speedup = args.sitl_speedup
+        if args.sitl_dir:
+            from usvdash.sitl.launch import CALM_PARAMS, SitlProcess
+
+            state = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="usvdash-sitl-")))
+            params = Path(args.sitl_params).resolve() if args.sitl_params else state / "calm.parm"
+            if not args.sitl_params:
+                params.write_text(CALM_PARAMS)
+            elif not params.is_file():
+                raise ConfigError(f"--sitl-params: no such file {params}")
+            stack.enter_context(SitlProcess(Path(args.sitl_dir), state, speedup=speedup, params=params))
+            print(f"SITL started (speedup {speedup:g}); waiting for it to arm in GUIDED")
+        failures, timings = run_sitl_trials(specs, settings, out, connection=args.mavlink,
+                                            speedup=speedup, record_dir=record_dir)
+    wall_s = time.perf_counter() - t0
+    doc = write_report(specs, out, standoff_m=settings.pipeline.guidance.standoff_m,
+                       failures=failures, opts=MetricOptions(lock_s=args.lock_s), wall_s=wall_s)
+    for key, t in timings.items():
+        print(f"{key}: {t['late_periods']:.0f} of {t['periods']:.0f} periods late (> 1.5 x),"
+              f" {t['stalls']:.0f} stalls, longest {t['max_period_s'] * 1e3:.0f} ms, {t['wall_s']:.0f} s wall")
+    print(f"{len(doc['runs'])} runs on SITL in {wall_s:.1f} s -> {out / 'report.md'}")
     if failures:
         print(f"{len(failures)} runs failed; see {out / 'runs'}/*.error.txt")
         return 1

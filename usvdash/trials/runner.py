@@ -48,18 +48,21 @@ DEFAULT_CLEARANCE_M = 2.0
 """The clearance rule checks use when the settings have no ``pipeline.avoidance.clearance_m``."""
 
 
-def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None) -> dict[str, np.ndarray]:
+def run_one(spec: TrialSpec, settings: Settings, record_dir: Path | None = None, *,
+            make_backend: Callable[[Settings, int, bool], Any] | None = None) -> dict[str, np.ndarray]:
     """One closed-loop run; returns its time series (control rate ``ctl_*``, camera rate ``cam_*``).
 
     With ``record_dir`` the run is also recorded there as MCAP (``usvdash-trial-<key>-*.mcap``),
-    every frame and period (the loop waits for the recorder rather than drop).
+    every frame and period (the loop waits for the recorder rather than drop). ``make_backend``
+    ``(settings, seed, render)`` gives another world with the simulator's scene (``usvdash.sitl``).
     """
     from usvdash.live import LiveLoop, build_backend
     from usvdash.pipeline.trackers.switching import SwitchableTracker
 
     s = sim_settings_for(settings, spec)
     oracle = spec.tracker == "oracle"
-    backend: Any = build_backend(s, seed=spec.seed, render=not oracle)
+    backend: Any = (make_backend(s, spec.seed, not oracle) if make_backend is not None
+                    else build_backend(s, seed=spec.seed, render=not oracle))
     if oracle:
         tracker = SwitchableTracker("oracle", ground_truth=backend.truth_box)
     else:

@@ -1,0 +1,96 @@
+"""ArduPilot Rover SITL started by its ``rover.sh`` and joined: the autopilot for ``--world sitl``.
+
+``rover.sh start DIR`` runs SITL in a network namespace that has only its own loopback; this
+process's main thread then joins that namespace (``setns``), so every socket it opens from then
+on reaches SITL's ``127.0.0.1``, and goes back on ``stop()``. That needs root, like ``rover.sh``.
+Without ``--sitl-dir``, start SITL yourself and run usvdash inside it (``rover.sh exec DIR ...``).
+
+``CALM_PARAMS`` turn SITL's own weather off (the motorboat model's defaults blow 3 m/s of wind
+and make waves), so a ``calm`` scene is calm for the boat too, and set the boat's cruise point
+(what Rover's cruise learning would on a real boat); ``--sitl-params`` replaces them.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import subprocess
+import threading
+from pathlib import Path
+
+from usvdash.errors import ConfigError
+
+CLONE_NEWNET = 0x40000000
+CALM_PARAMS = "SIM_WIND_SPD 0\nSIM_WAVE_ENABLE 0\nCRUISE_SPEED 2\nCRUISE_THROTTLE 4\n"
+"""Loaded last: no wind and no waves (over ``motorboat.parm``'s), and the cruise point of this
+model (2 m/s at 4 % throttle, measured here; ``rover-skid.parm`` says 3 m/s at 75 %, a feed-forward
+so far off that Rover's speed loop overshoots 50 % and brakes into reverse at every change)."""
+NEEDED = ("ardurover", "params", "rover.sh")
+"""What a SITL folder holds (the binary, its parameter files, the launcher)."""
+
+
+def check_sitl_dir(folder: Path) -> Path:
+    """The folder, resolved; ConfigError naming what is missing."""
+    folder = folder.expanduser().resolve()
+    missing = [n for n in NEEDED if not (folder / n).exists()]
+    if missing:
+        raise ConfigError(f"--sitl-dir {folder}: missing {', '.join(missing)} (a folder with ardurover,"
+                          " params/ and rover.sh; docs/hardware.md)")
+    return folder
+
+
+def _setns(fd: int) -> None:
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.setns(fd, CLONE_NEWNET) != 0:
+        err = ctypes.get_errno()
+        raise OSError(err, f"setns: {os.strerror(err)}")
+
+
+class SitlProcess:
+    """One SITL in ``state_dir`` (a fresh autopilot when that folder is new), joined until ``stop``."""
+
+    def __init__(self, folder: Path, state_dir: Path, *, speedup: float = 1.0,
+                 params: Path | None = None) -> None:
+        if os.geteuid() != 0:
+            raise ConfigError("--sitl-dir needs root (rover.sh runs SITL in a network namespace);"
+                              " or start SITL yourself and run usvdash with rover.sh exec")
+        self.folder, self.dir, self.speedup = check_sitl_dir(folder), state_dir, float(speedup)
+        self.params = params  # an extra .parm file, loaded after the model's defaults
+        self._home_fd: int | None = None
+        self._ns_fd: int | None = None
+
+    def start(self, timeout_s: float = 30.0) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        extra = ["--params", str(self.params)] if self.params is not None else []
+        out = subprocess.run([str(self.folder / "rover.sh"), "start", str(self.dir), "--speedup",
+                              f"{self.speedup:g}", *extra], capture_output=True, text=True,
+                             timeout=timeout_s, check=False)
+        if out.returncode != 0:
+            raise ConfigError(f"rover.sh start failed: {out.stderr.strip() or out.stdout.strip()}")
+        self._home_fd = os.open(f"/proc/self/task/{threading.get_native_id()}/ns/net", os.O_RDONLY)
+        ns_pid = int((self.dir / "ns.pid").read_text())
+        self._ns_fd = os.open(f"/proc/{ns_pid}/ns/net", os.O_RDONLY)
+        _setns(self._ns_fd)
+
+    def stop(self) -> None:
+        """Stop SITL and take this thread back to its own namespace (safe to call twice)."""
+        try:
+            subprocess.run([str(self.folder / "rover.sh"), "stop", str(self.dir)], capture_output=True,
+                           timeout=20, check=False)
+        finally:
+            if self._home_fd is not None:
+                _setns(self._home_fd)
+            for fd in (self._ns_fd, self._home_fd):
+                if fd is not None:
+                    os.close(fd)
+            self._ns_fd = self._home_fd = None
+
+    def __enter__(self) -> SitlProcess:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+__all__ = ["CALM_PARAMS", "SitlProcess", "check_sitl_dir"]

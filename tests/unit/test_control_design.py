@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from usvdash.config import ThrusterSettings, VehicleSettings
 from usvdash.control import make_controller
 from usvdash.control.base import BaseController
-from usvdash.control.design import heading_bandwidth_rad_s, nomoto, pid_defaults
+from usvdash.control.design import heading_bandwidth_rad_s, nomoto, pid_defaults, yaw_budget_n
 from usvdash.control.lqr import LqrController
 from usvdash.trials.manoeuvre import calm_settings, heading_step
 
@@ -65,7 +65,8 @@ def test_lqr_gains_follow_the_thruster_limits() -> None:
     assert not np.allclose(k_ref, k_strong)
     ctrl = make_controller("lqr", vehicle=strong)
     assert isinstance(ctrl, LqrController)
-    assert ctrl.gains.t1_max_n == 240.0 and ctrl.gains.t2_max_n == 187.0
+    assert ctrl.gains.t1_max_n == 240.0
+    assert ctrl.gains.t2_max_n == pytest.approx(yaw_budget_n(strong, strong.thrusters))
 
 
 @pytest.mark.parametrize("name", ["pid", "smc", "lqr"])
@@ -112,3 +113,16 @@ def test_conditional_integration_never_holds_at_a_steady_offset(e: float, tau_s:
 
     assert not decaying(e, 0.0, tau_s)
     assert not decaying(e, e, tau_s)  # a growing error is never held either
+
+
+@pytest.mark.parametrize("index", [38, 180])
+def test_smc_surface_integral_holds_while_reaching(index: int) -> None:
+    """Family boats 38 and 180 (4-6 rad/s^2 of yaw budget, agile): the surface integral charged
+    at ``phi`` per second through a step's reaching phase and the heading overshot 12-13 %;
+    integrated only inside the boundary layer, the step passes (<= 10 %, settled within 15 s)."""
+    from usvdash.trials.family import model_of, sample_boat
+
+    boat = sample_boat(index, 0)
+    settings_ = calm_settings(boat.vehicle, model_of(boat), boat.current_m_s, seed=index)
+    r = heading_step(settings_, "smc", seed=index)
+    assert r.ok, f"settling {r.settling_s:.1f} s, overshoot {r.overshoot_pct:.1f}%"

@@ -130,3 +130,21 @@ def test_logs_with_and_without_the_sway_column_both_fit(tmp_path: Path) -> None:
     assert with_sway.k_rad_s_n == pytest.approx(true["k_rad_s_n"], rel=0.10)
     assert with_sway.t_s == pytest.approx(true["t_s"], rel=0.10)
     assert fits[False].surge.d1_n_s_m.value == pytest.approx(true["d1_n_s_m"], rel=0.10)
+
+
+def test_gentle_zigzag_finds_k_and_t_near_the_stability_limit() -> None:
+    """Family boat 52 (coupling 0.95 of the critical value, sensor noise on): ``K`` and ``T`` are
+    ``b a11 / det`` and ``~ 1 / det`` with ``det`` 5 % of ``a11 a22``, so they need ``det`` to a
+    fraction of a percent. With the 10/10 alone (its turns dominated by the ``|r| r`` drag) ``a22``
+    was 1 % off and ``K``, ``T`` 27-29 %; the gentle zig-zag (``max_n / 10``, +-5 deg) added to
+    the fit shows the linear yaw damping: within 10 %."""
+    boat = sample_boat(52, 0)
+    prior = VehicleSettings(thrusters=boat.vehicle.thrusters.model_copy(update={"asymmetry": 0.0}),
+                            cruise_speed_m_s=boat.vehicle.cruise_speed_m_s)
+    fit, raw = identify_in_sim(calm_settings(boat.vehicle, prior, boat.current_m_s, seed=52), seed=52)
+    assert "gentle_zigzag" in raw
+    sy = fit.sway_yaw
+    assert sy is not None and sy.sway is not None
+    true = true_parameters(boat.vehicle, fit.speed_m_s)
+    assert sy.k_rad_s_n == pytest.approx(true["k_rad_s_n"], rel=0.10)
+    assert sy.t_s == pytest.approx(true["t_s"], rel=0.10)

@@ -65,3 +65,19 @@ def test_trials_on_dask_give_the_same_files_as_one_process(tmp_path) -> None:  #
         assert a.keys() == b.keys()
         for key in a:
             np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_robustness_runs_only_the_chosen_controllers() -> None:
+    from usvdash.trials.robustness import run_boat, table
+
+    row = run_boat(sample_boat(3, 0), controllers=("lqr",))
+    assert "lqr" in row and "pid" not in row and "smc" not in row
+    assert set(table([row])) == {"lqr"}
+
+
+def test_robustness_refuses_an_unknown_controller_by_name(capsys: pytest.CaptureFixture[str]) -> None:
+    from usvdash.trials.robustness import main
+
+    with pytest.raises(SystemExit):
+        main(["--boats", "1", "--controllers", "lqr,mpc"])
+    assert "--controllers must name some of pid, smc, lqr" in capsys.readouterr().err

@@ -23,8 +23,11 @@ Design rules (docs/control.md, "Gains from the model"):
   integration holds the integrator meanwhile). Surge PI on ``m u' + d_lin (u - U) = T1 - D_u(U)``:
   ``kp_u = 2 w_u m - d_lin``, ``ki_u = m w_u^2``, ``w_u = 1 rad/s``. The integrators hold while
   the error decays faster than ``6 / wn`` (``usvdash.control.base.decaying``).
-- LQR: Bryson's input weights from the thruster limits, ``T1_max = 2 max_n``,
-  ``T2_max = max_n - min_n``, linearised at the cruise speed; the Nomoto ``J, D`` in ``A, B``.
+- LQR: Bryson weights from the boat's time constants and limits, linearised at the cruise
+  speed, the Nomoto ``J, D`` in ``A, B``: ``T1_max = 2 max_n``, ``T2_max = T2_avail``, and heading
+  maxima that put the Riccati gain's heading poles at the PID's triple pole ``-wn``
+  (``lqr_defaults``); the heading integrator holds where the proportional action alone takes
+  ``T2_avail`` (``|e| > T2_avail / K_psi``).
 - SMC: model-based by construction (its equivalent control uses ``I``, ``l`` and the drag with
   ``d_eff``); the reaching gains are accelerations and stay as they are.
 """
@@ -125,11 +128,31 @@ def pid_defaults(v: VehicleSettings, thrusters: ThrusterSettings) -> dict[str, f
 
 
 def lqr_defaults(v: VehicleSettings, thrusters: ThrusterSettings) -> dict[str, float]:
-    """Bryson input weights from the thruster limits, linearised at the cruise speed."""
+    """Bryson maxima that put the LQR's heading poles where the PID's are, on any boat.
+
+    The symmetric root locus of ``J s^3 + D s^2`` (from ``T2`` to ``z_psi``) with
+    ``Q = diag(q_psi, q_r, q_z)``, ``R = 1 / T2_avail^2`` is ``R p(s) p(-s) + q(s)``; setting it
+    to ``R J^2 (wn^2 - s^2)^3`` gives ``q_z = R J^2 wn^6``, ``q_psi = 3 R J^2 wn^4``,
+    ``q_r = R (3 J^2 wn^2 - D^2)``, so the Riccati gain places a triple pole at ``-wn`` (the
+    PID's bandwidth: an ``e_ref`` error takes the yaw budget). Fixed maxima gave a boat with
+    four times the inertia a heading loop three times slower and an integrator ten times
+    slower (issue 34). ``q_r`` is kept >= 10 % of ``R J^2 wn^2`` (a heavily damped hull).
+    The heading integrator's zone ``T2_avail / K_psi = T2_avail / (3 J wn^2)`` is where the
+    proportional action alone takes the budget (``e_ref`` unless ``wn`` is capped). Surge keeps
+    Bryson's maxima on the thruster limits (``T1_max = 2 max_n``).
+    """
+    nm = nomoto(v, v.cruise_speed_m_s)
+    j, d = nm.inertia_n_s2_rad, nm.damping_n_s_rad
     wn = heading_bandwidth_rad_s(v, thrusters)
+    t2 = yaw_budget_n(v, thrusters)
+    q_r = max(3.0 * (j * wn) ** 2 - d * d, 0.1 * (j * wn) ** 2)  # in units of R
     return {
         "z_hold_tau_s": 6.0 / wn,
         "t1_max_n": 2.0 * thrusters.max_n,
-        "t2_max_n": thrusters.max_n - thrusters.min_n,
+        "t2_max_n": t2,
+        "psi_max_rad": t2 / (math.sqrt(3.0) * j * wn * wn),
+        "r_max_rad_s": t2 / math.sqrt(q_r),
+        "z_psi_max_rad_s": t2 / (j * wn**3),
+        "z_zone_psi_rad": t2 / (3.0 * j * wn * wn),
         "u0_m_s": v.cruise_speed_m_s,
     }

@@ -13,17 +13,23 @@ with the Nomoto model's ``J = I_eff / l`` and ``D = d_eff / l`` (``usvdash.contr
     x_e = [u - u_d, wrap(psi - psi_d), r, z_u, z_psi],   z_u' = u - u_d,   z_psi' = wrap(psi - psi_d)
     A_a = [[A, 0], [C, 0]],  C = [[1, 0, 0], [0, 1, 0]],   B_a = [[B], [0]]
 
-Bryson weights ``Q = diag(1 / x_max^2)``, ``R = diag(1 / w_max^2)``, the input maxima from the
-thruster limits by default (``T1_max = 2 max_n``, ``T2_max = max_n - min_n``); ``P`` solves
-``A_a' P + P A_a - P B_a R^-1 B_a' P + Q = 0`` (scipy.linalg.solve_continuous_are) and
+Bryson weights ``Q = diag(1 / x_max^2)``, ``R = diag(1 / w_max^2)``; the maxima are derived from
+the boat's own time constants and limits (``usvdash.control.design.lqr_defaults``): surge
+``T1_max = 2 max_n``, heading ``T2_max`` the yaw budget at cruise and ``psi_max, r_max, z_psi_max``
+such that the heading loop has a triple pole at the PID's bandwidth ``-wn`` on every boat. ``P``
+solves ``A_a' P + P A_a - P B_a R^-1 B_a' P + Q = 0`` (scipy.linalg.solve_continuous_are) and
 ``K = R^-1 B_a' P``. The law is
 
     w = [D_u(u_d), quad_yaw_ff d_r2 |r| r / l + rd_ff D r_d] - K x_e     (x_e with r - r_d)
 
 with the nonlinear drag at the speed through the water as feed-forward (``D_u(u_d - (u - u_w))``
 when the navigation gives ``u_w``). The integrators are frozen while the mixer clips a channel in
-the direction that would charge them further (conditional integration); an optional zone
-(``z_zone_*``, off by default) also stops them outside a band around the setpoint. The heading
+the direction that would charge them further (conditional integration). The heading integrator
+also stops outside ``|e_psi| <= z_zone_psi_rad``, derived as ``T2_max / K_psi``: the error at
+which the proportional action alone takes the whole yaw budget, i.e. where the linear design
+ends and the mixer saturates (without it the first moments of a large step, before the boat
+turns, discharged the thrust mismatch the integrator held: 10-25 % overshoot on a large boat;
+``z_zone_u_m_s`` is off by default). The heading
 integrator also holds while the error decays by itself faster than ``z_hold_tau_s``
 (``e e' < -e^2 / tau``, ``e' = r - r_d``; ``usvdash.control.base.decaying``), so a step does not
 charge it. ``quad_yaw_ff`` (off by default: with the thruster lag it
@@ -47,17 +53,18 @@ from usvdash.types import Setpoint, VehicleState, Wrench, wrap_angle
 
 @dataclass(frozen=True)
 class LqrGains:
-    """Bryson maxima (the error each state may reach, the thrust each channel may use)."""
+    """Bryson maxima (the error each state may reach, the thrust each channel may use); the
+    defaults are what ``lqr_defaults`` derives for the reference boat."""
 
     u_max_m_s: float = 1.0
-    psi_max_rad: float = 1.0
-    r_max_rad_s: float = 2.0
+    psi_max_rad: float = 0.6205
+    r_max_rad_s: float = 0.9105
     z_u_max_m: float = 1.5
-    z_psi_max_rad_s: float = 3.0
+    z_psi_max_rad_s: float = 0.7676
     t1_max_n: float = 100.0
-    t2_max_n: float = 75.0
+    t2_max_n: float = 62.35
     u0_m_s: float = 1.5
-    z_zone_psi_rad: float = math.inf
+    z_zone_psi_rad: float = 0.3582
     z_zone_u_m_s: float = math.inf
     z_hold_tau_s: float = 4.29
     tau_rd_s: float = 0.5

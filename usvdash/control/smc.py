@@ -28,10 +28,13 @@ integrators", Automatica 41):
                                   clips T2 in the direction that would charge w further
 
 so in the layer ``s'' + (k / phi) s' + ki s = 0``: with ``ki <= (k / phi)^2 / 4`` it does not
-ring, and outside the layer (the reaching phase of a large step) ``w`` is frozen.
+ring, and outside the layer (the reaching phase of a large step) ``w`` is frozen (before issue 34
+it ran at ``phi sat(s / phi)`` there: it charged at ``phi`` per second through a step's reaching
+phase, and agile boats overshot 12-13 %).
 
-Surge: ``s_u = u - u_d``, ``T1 = D_u(u_w) - m k_u sat(s_u / phi_u) - m ki_u w_u``, ``w_u' = s_u``
-(same rule), ``D_u`` taken at the surge through the water ``u_w`` when the navigation gives it.
+Surge: ``s_u = u - u_d``, ``T1 = D_u(u_w) - m k_u sat(s_u / phi_u) - m ki_u w_u``,
+``w_u' = phi_u sat(s_u / phi_u)`` (frozen on saturation only, as before), ``D_u`` taken at the
+surge through the water ``u_w`` when the navigation gives it.
 ``D_r`` uses the Nomoto model's linear yaw damping (with sway-yaw coupling: ``d_eff``).
 """
 
@@ -109,9 +112,10 @@ class SmcController(BaseController):
         k1 = p.m_kg * g.ki_u_1_s2
         d1, d2 = base1 - k1 * self._w_u, base2 - k2 * self._w_psi
         got1, got2 = self.mixer.achievable(d1, d2)
-        # Charging w with s > 0 lowers the output: freeze when the output is clipped low.
-        if not (d2 != got2 and s * (d2 - got2) < 0):
-            self._w_psi += g.phi_psi_rad_s * sat(s / g.phi_psi_rad_s) * dt_s
+        # Charging w with s > 0 lowers the output: freeze when the output is clipped low, and
+        # outside the layer (the reaching phase of a step: charging there overshoots).
+        if abs(s) < g.phi_psi_rad_s and not (d2 != got2 and s * (d2 - got2) < 0):
+            self._w_psi += s * dt_s
         if not (d1 != got1 and s_u * (d1 - got1) < 0):
             self._w_u += g.phi_u_m_s * sat(s_u / g.phi_u_m_s) * dt_s
         return Wrench(base1 - k1 * self._w_u, base2 - k2 * self._w_psi)

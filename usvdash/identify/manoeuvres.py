@@ -3,9 +3,11 @@
 - speed step: ``T2 = 0`` and ``T1`` at 25%, 70%, then 45% of full forward thrust, 20 s each;
 - zig-zag 10/10: 15 s straight at the cruise thrust (from the speed step's fit), then
   ``T2 = +-delta`` (half of ``max_n``, within the limits), reversed each time the heading passes
-  +-10 deg from the initial heading, for 60 s.
+  +-10 deg from the initial heading, for 60 s;
+- gentle zig-zag: the same at ``T2 = +-max_n / 10``, reversed at +-5 deg (``identify_in_sim``):
+  turns slow enough that the linear yaw damping, not the ``|r| r`` drag, holds the rate.
 
-Both run in the simulator through the world backend (``usvdash.trials.manoeuvre.open_loop``);
+All run in the simulator through the world backend (``usvdash.trials.manoeuvre.open_loop``);
 the series they return are what ``usvdash.identify.fit`` fits (and what a telemetry log gives).
 """
 

@@ -15,7 +15,8 @@ over the measured ``u r``, the yaw over the measured ``u v`` and the thrust. Tha
 one stable first-order system (an unstable hull's coupled model diverges in open loop) with few
 parameters, and the sway pole and the coupling, which ``r`` alone hardly shows, come from the
 sway signal. A joint fit of both residuals, each weighted by its noise level (estimated from
-the log), then refines the nine numbers on the coupled model. RK4 at the log's steps (inputs
+the log), then refines the nine numbers on the coupled model (on every segment given: the
+zig-zag 10/10, the speed step and, from the simulator, the gentle zig-zag). RK4 at the log's steps (inputs
 linear between samples): Euler's ``h a / 2`` bias on the poles would be a percent, which near
 the stability boundary (``det -> 0``) is many percent of ``K``.
 """

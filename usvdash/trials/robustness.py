@@ -3,6 +3,7 @@
     python -m usvdash.trials.robustness --boats 200 --seed 0 [--workers 2] [--out robust.json]
     python -m usvdash.trials.robustness --identified [--no-sway] ...   # gains from usvdash identify
     python -m usvdash.trials.robustness --tables robust.json           # the tables of a saved run
+    python -m usvdash.trials.robustness --boats 40 --controllers lqr  # one law, a small study
 
 Each boat of ``family:N:SEED`` (``usvdash.trials.family``) is given to the controllers as it
 truly is (derived gains: the model is the true vehicle, less the thrust asymmetry, which no model
@@ -76,8 +77,9 @@ def identified_model(boat: FamilyBoat, sway: bool = True) -> tuple[VehicleSettin
     return model, errors
 
 
-def run_boat(boat: FamilyBoat, identified: bool = False, sway: bool = True) -> dict[str, Any]:
-    """Every controller's heading step on one boat (model: the truth, or identified)."""
+def run_boat(boat: FamilyBoat, identified: bool = False, sway: bool = True,
+             controllers: tuple[str, ...] = CONTROLLERS) -> dict[str, Any]:
+    """Each controller's heading step on one boat (model: the truth, or identified)."""
     errors = None
     model = model_of(boat)
     if identified:
@@ -87,7 +89,7 @@ def run_boat(boat: FamilyBoat, identified: bool = False, sway: bool = True) -> d
                            "kappa": _kappa(boat.vehicle),
                            "asymmetry": boat.vehicle.thrusters.asymmetry,
                            "ident_error_pct": errors}
-    for name in CONTROLLERS:
+    for name in controllers:
         r = heading_step(settings, name, seed=boat.index)
         out[name] = {"iae_rad_s": r.iae_rad_s, "settling_s": r.settling_s,
                      "overshoot_pct": r.overshoot_pct, "final_error_rad": r.final_error_rad,
@@ -105,7 +107,7 @@ def _kappa(v: VehicleSettings) -> float:
 def table(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
     """Per controller: share passing (%), median IAE, worst |final error| (deg), and counts."""
     result = {}
-    for name in CONTROLLERS:
+    for name in (c for c in CONTROLLERS if c in rows[0]):
         rs = [r[name] for r in rows]
         finals = [abs(x["final_error_rad"]) for x in rs]
         result[name] = {
@@ -171,6 +173,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="identify each boat first (usvdash identify) and derive the gains from that")
     p.add_argument("--no-sway", action="store_true",
                    help="with --identified: fit from r alone (ignore the DVL's measured sway)")
+    p.add_argument("--controllers", default=",".join(CONTROLLERS),
+                   help="comma-separated, of " + ", ".join(CONTROLLERS))
     p.add_argument("--out", default=None, help="write the per-boat rows and the table (JSON)")
     p.add_argument("--tables", default=None, metavar="FILE",
                    help="print the tables of an earlier --out file (runs nothing)")
@@ -183,8 +187,13 @@ def main(argv: list[str] | None = None) -> int:
         if ident:
             print(ident_markdown(rows))
         return 0
+    controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    unknown = [c for c in controllers if c not in CONTROLLERS]
+    if unknown or not controllers:
+        p.error(f"--controllers must name some of {', '.join(CONTROLLERS)}, got {args.controllers!r}")
     boats = sample_family(args.boats, args.seed)
-    job = partial(run_boat, identified=args.identified, sway=not args.no_sway)
+    job = partial(run_boat, identified=args.identified, sway=not args.no_sway,
+                  controllers=controllers)
     if args.workers > 1:
         with cf.ProcessPoolExecutor(args.workers) as pool:
             rows = list(pool.map(job, boats, chunksize=4))

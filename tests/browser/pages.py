@@ -2,26 +2,13 @@
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from typing import Any
 
 from tests.browser.server import Server
+from tests.waiting import wait_for
 
 FRAME_TIMEOUT_S = 20.0
 MIN_PICK_AREA_FRAC = 0.0012  # a little over the page's 0.1 %: smaller drags are ignored
-
-
-def wait_for(what: str, check: Callable[[], Any], timeout_s: float, every_s: float = 0.05) -> Any:
-    """Poll ``check`` until it returns something truthy; fail naming ``what`` after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    last: Any = None
-    while time.monotonic() < deadline:
-        last = check()
-        if last:
-            return last
-        time.sleep(every_s)
-    raise AssertionError(f"timed out after {timeout_s:.1f} s waiting for {what} (last: {last!r})")
 
 
 def open_dashboard(browser: Any, server: Server, token: str, *, viewport: tuple[int, int] = (1440, 900),
@@ -120,7 +107,6 @@ def lock_on_target(page: Any, server: Server) -> dict[str, Any]:
         return wait_for("the tracker to lock on the boat", locked, 10, every_s=0.1)
     except AssertionError as exc:
         raise AssertionError(f"{exc}; state, tracker box, true box: {last}") from None
-
 
 
 def take_control_and_arm(page: Any, server: Server) -> dict[str, Any]:

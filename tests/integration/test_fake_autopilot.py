@@ -17,28 +17,19 @@ from __future__ import annotations
 import json
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
 from websockets.sync.client import connect
 
+from tests.waiting import wait_for
 from usvdash.fakeap.client import FakeAutopilotProcess, follow_figures, spawn
 
 from .conftest import OPERATOR, LiveServer, _serve
 
 FOLLOW_S = 35.0  # 20 s of approach, then 15 s scored (bench/fake_autopilot_follow.py runs longer)
 STANDOFF_M = 8.0
-
-
-def wait_for(what: str, check: Callable[[], Any], timeout_s: float, every_s: float = 0.05) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        got = check()
-        if got:
-            return got
-        time.sleep(every_s)
-    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
 
 
 def dashboard(fake: FakeAutopilotProcess) -> Iterator[LiveServer]:

@@ -23,7 +23,7 @@ import math
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
+from tests.waiting import wait_for
 from usvdash.pipeline.nav.mavlink import MavlinkNav
 
 from .conftest import OPERATOR, LiveServer, _serve
@@ -42,16 +43,6 @@ pytestmark = pytest.mark.sitl
 SERIAL0 = "tcp:127.0.0.1:5760"
 SERIAL1 = "tcp:127.0.0.1:5762"
 CLEAN_S = 20.0
-
-
-def wait_for(what: str, check: Callable[[], Any], timeout_s: float, every_s: float = 0.05) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        got = check()
-        if got:
-            return got
-        time.sleep(every_s)
-    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
 
 
 @pytest.fixture(scope="module")

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from typing import Any
 
 import pytest
 
+from tests.waiting import until
 from usvdash.config import VehicleSettings
 from usvdash.control.actuators import make_actuator
 from usvdash.control.actuators.autopilot import wanted_for
@@ -17,16 +16,6 @@ from usvdash.mavlink.rover import MAV_FRAME_BODY_NED, MODES, VELOCITY_YAW_RATE_M
 from usvdash.types import Thrust
 
 from .mavlink_peer import Peer
-
-
-def until(check: Callable[[], Any], timeout_s: float = 4.0) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        got = check()
-        if got:
-            return got
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
 
 
 def test_wanted_autopilot_state_per_supervisor_mode() -> None:

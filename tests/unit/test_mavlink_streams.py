@@ -5,26 +5,15 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Callable
-from typing import Any
 
 import pytest
 
+from tests.waiting import until
 from usvdash.mavlink.link import MavlinkLink, mavutil
 from usvdash.mavlink.origin import origin_from_home, valid_latlon
 from usvdash.mavlink.streams import StreamRates
 
 from .mavlink_peer import Peer
-
-
-def until(check: Callable[[], Any], timeout_s: float = 4.0) -> Any:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        got = check()
-        if got:
-            return got
-        time.sleep(0.01)
-    raise AssertionError("condition not met in time")
 
 
 def test_a_denied_rate_is_asked_lower_and_a_silent_stream_again() -> None:

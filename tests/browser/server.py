@@ -62,8 +62,9 @@ class Server:
 
     def settle(self) -> None:
         """Back to a known state between tests: nobody holds control (a closed tab's lease is taken
-        over and given back), no e-stop, disarmed, no target."""
+        over and given back), no e-stop, disarmed, no target, no keep-in area."""
         self.operator.post("/api/lease", json={"take_over": True})
+        self.operator.put("/api/keep_in", json={}).raise_for_status()
         self.operator.post("/api/reset", json={"confirm": True})
         self.operator.post("/api/disarm")
         self.operator.delete("/api/target")

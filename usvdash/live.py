@@ -153,7 +153,7 @@ class LiveLoop:
         self.backend = backend or build_backend(settings)
         limits = settings.vehicle.thrusters
         # on the simulator, the scenario's keep-in area (``keep-in``) where the settings set none
-        safety = (with_scenario_keep_in(settings, settings.sim.target) if getattr(self.backend, "is_simulated", False)
+        safety = (with_scenario_keep_in(settings, settings.sim.target) if self.simulated
                   else settings).safety
         self.supervisor = Supervisor.from_settings(
             safety, min_n=limits.min_n, max_n=limits.max_n, clock=clock,
@@ -484,7 +484,7 @@ class LiveLoop:
     # ------------------------------------------------------------------ the simulator's controls
     @property
     def simulated(self) -> bool:
-        return bool(getattr(self.backend, "is_simulated", False))
+        return bool(self.backend.is_simulated)
 
     def _sim(self) -> Any:
         if not self.simulated:
@@ -565,7 +565,7 @@ class LiveLoop:
             recording=self._recording_status(),
             keep_in=self._keep_in_payload(),
             chart=ChartInfo(standoff_m=self.settings.pipeline.guidance.standoff_m,
-                            camera_hfov_rad=None if latest is None else _hfov_rad(latest.intrinsics)),
+                            camera_hfov_rad=None if latest is None else latest.intrinsics.hfov_rad),
         ).model_dump()
 
     def _events(self) -> list[tuple[float, str]]:
@@ -676,10 +676,6 @@ def _finite_or_none(value: float) -> float | None:
 
 
 __all__ = ["LiveLoop", "build_backend"]
-
-
-def _hfov_rad(k: CameraIntrinsics) -> float:
-    return 2.0 * math.atan2(0.5 * k.width_px, k.fx_px)
 
 
 def target_estimate_m(nav: NavState | None, p: Perceived | None) -> tuple[float, float] | None:

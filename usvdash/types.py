@@ -98,6 +98,11 @@ class CameraIntrinsics:
         fx = (width_px / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
         return cls(width_px, height_px, fx, fx, width_px / 2.0, height_px / 2.0)
 
+    @property
+    def hfov_rad(self) -> float:
+        """The horizontal field of view, the inverse of ``from_hfov``."""
+        return 2.0 * math.atan2(0.5 * self.width_px, self.fx_px)
+
 
 @dataclass(frozen=True)
 class VehicleState:

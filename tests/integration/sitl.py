@@ -11,7 +11,6 @@ is how a test restarts the autopilot under a link that stays open (``rover.sh st
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import shutil
 import signal
@@ -23,7 +22,8 @@ from typing import NoReturn
 
 import pytest
 
-CLONE_NEWNET = 0x40000000
+from usvdash.sitl.launch import join_network_namespace
+
 DEFAULT_SITL_DIR = Path(__file__).resolve().parents[2] / ".." / "shared" / "sitl"
 MODEL, HOME = "motorboat-skid", "51.5,-0.1,0,0"  # rover.sh's defaults
 
@@ -48,13 +48,6 @@ def _skip(reason: str) -> NoReturn:
     pytest.skip(reason)
 
 
-def _setns(fd: int) -> None:
-    libc = ctypes.CDLL(None, use_errno=True)
-    if libc.setns(fd, CLONE_NEWNET) != 0:
-        err = ctypes.get_errno()
-        raise OSError(err, f"setns: {os.strerror(err)}")
-
-
 class Sitl:
     """One SITL autopilot in its own namespace, which this process joins until ``close()``."""
 
@@ -73,7 +66,7 @@ class Sitl:
             raise RuntimeError(f"rover.sh start failed: {out.stderr.strip()}")
         ns_pid = int((self.dir / "ns.pid").read_text())
         self._ns_fd = os.open(f"/proc/{ns_pid}/ns/net", os.O_RDONLY)
-        _setns(self._ns_fd)
+        join_network_namespace(self._ns_fd)
 
     @property
     def pid(self) -> int:
@@ -118,7 +111,7 @@ class Sitl:
             subprocess.run([self.rover_sh, "stop", str(self.dir)], capture_output=True, timeout=20,
                            check=False)
         finally:
-            _setns(self._home_fd)
+            join_network_namespace(self._home_fd)
             for fd in (self._ns_fd, self._home_fd):
                 if fd is not None:
                     os.close(fd)

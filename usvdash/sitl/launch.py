@@ -39,7 +39,8 @@ def check_sitl_dir(folder: Path) -> Path:
     return folder
 
 
-def _setns(fd: int) -> None:
+def join_network_namespace(fd: int) -> None:
+    """``setns(2)`` of the calling thread into the network namespace open as ``fd``."""
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.setns(fd, CLONE_NEWNET) != 0:
         err = ctypes.get_errno()
@@ -70,7 +71,7 @@ class SitlProcess:
         self._home_fd = os.open(f"/proc/self/task/{threading.get_native_id()}/ns/net", os.O_RDONLY)
         ns_pid = int((self.dir / "ns.pid").read_text())
         self._ns_fd = os.open(f"/proc/{ns_pid}/ns/net", os.O_RDONLY)
-        _setns(self._ns_fd)
+        join_network_namespace(self._ns_fd)
 
     def stop(self) -> None:
         """Stop SITL and take this thread back to its own namespace (safe to call twice)."""
@@ -79,7 +80,7 @@ class SitlProcess:
                            timeout=20, check=False)
         finally:
             if self._home_fd is not None:
-                _setns(self._home_fd)
+                join_network_namespace(self._home_fd)
             for fd in (self._ns_fd, self._home_fd):
                 if fd is not None:
                     os.close(fd)

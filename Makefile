@@ -16,7 +16,7 @@ INSTALL_DEPS := pyproject.toml $(wildcard usvdash/models/*)
 # information, not a problem; it is silenced so that a warning that matters stands out.
 PIP_ENV := PYTHONWARNINGS="ignore:Editable installation"
 
-.PHONY: serve test test-shared install install-dev browser smoke clean
+.PHONY: serve test test-shared install install-dev browser foxglove-check smoke clean
 
 $(BIN)/activate:
 	$(PY) -m venv $(VENV)
@@ -34,7 +34,17 @@ $(VENV)/.installed-dev: $(INSTALL_DEPS) | $(BIN)/activate
 
 install: $(VENV)/.installed
 
-install-dev: $(VENV)/.installed-dev
+install-dev: $(VENV)/.installed-dev foxglove-check
+
+# Foxglove's own readers (npm, versions pinned by tools/foxglove-check/package-lock.json) for the
+# recording tests (tests/integration/test_foxglove_check.py): installed here, since the tests run with
+# no network. Without npm the tests skip and say so.
+FOXGLOVE_CHECK := tools/foxglove-check
+$(FOXGLOVE_CHECK)/node_modules/.package-lock.json: $(FOXGLOVE_CHECK)/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then cd $(FOXGLOVE_CHECK) && npm ci --ignore-scripts --no-audit --no-fund --loglevel=error; \
+	else echo "foxglove-check: npm not found (apt-get install nodejs npm); the Foxglove reader tests will skip"; fi
+
+foxglove-check: $(FOXGLOVE_CHECK)/node_modules/.package-lock.json
 
 # Debian's chromium for the browser tests (Playwright drives it; no browser download).
 browser:

@@ -7,6 +7,9 @@ the USV under way, sea ``--sea``) once, then encodes the same frames
 - as the dashboard's JPEG ladder (``usvdash.api.video.flow.LEVELS``: level 0 is the loop's own
   JPEG at ``api.jpeg_quality``; lower levels are smaller, coarser and slower), each scored after
   decoding and scaling back to the full size;
+- as the page's WebRTC video does (``webrtc``): the loop's JPEG decoded, then H.264 Constrained
+  Baseline from a per-viewer ``H264Encoder`` at each ``--bitrates`` value, with the encoder's CPU
+  time per second of video (one viewer's cost on the server, in cores);
 - as H.264 through ``usvdash.video`` (the encoder and RTP packetizer QGroundControl's stream uses,
   default GOP) at each ``--bitrates`` value, RTP headers counted in the bytes; decoded by FFmpeg,
   converted to BGR by OpenCV as the GStreamer test's frames are.
@@ -101,17 +104,30 @@ def jpeg_ladder(frames: list[np.ndarray], quality0: int) -> list[dict[str, Any]]
     return rows
 
 
-def h264(frames: list[np.ndarray], bitrate_bps: int, gop_frames: int) -> dict[str, Any]:
+def h264(frames: list[np.ndarray], bitrate_bps: int, gop_frames: int, *,
+         via_jpeg_quality: int | None = None) -> dict[str, Any]:
+    """``via_jpeg_quality``: the WebRTC path, which encodes the loop's JPEG (decoded) in Constrained
+    Baseline (usvdash.api.video.rtc_track); scored against the rendered frames all the same."""
     import av
 
-    encoder = H264Encoder(bitrate_bps=bitrate_bps, gop_frames=gop_frames, framerate_hz=FPS)
+    encoder = H264Encoder(bitrate_bps=bitrate_bps, gop_frames=gop_frames, framerate_hz=FPS,
+                          baseline=via_jpeg_quality is not None)
     packetizer = RtpH264Packetizer()
     decoder = av.CodecContext.create("h264", "r")
-    total, decoded, encode_s = 0, [], []
+    total, decoded, encode_s, cpu_s = 0, [], [], 0.0
     for k, image in enumerate(frames):
+        if via_jpeg_quality is not None:
+            ok, jpeg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, via_jpeg_quality])
+            assert ok
+        c0 = time.process_time()
         t0 = time.perf_counter()
+        if via_jpeg_quality is not None:
+            from_jpeg = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)  # SharedDecoder: once for all viewers
+            assert from_jpeg is not None
+            image = from_jpeg
         au = encoder.encode(image, int(k * 90000 / FPS))
         encode_s.append(time.perf_counter() - t0)
+        cpu_s += time.process_time() - c0
         total += sum(len(p) for p in packetizer.packets(au, int(k * 90000 / FPS)))
         for frame in decoder.decode(av.Packet(au)):
             # I420 to BGR by OpenCV: swscale's own conversion loses ~2 dB on its way back
@@ -119,6 +135,9 @@ def h264(frames: list[np.ndarray], bitrate_bps: int, gop_frames: int) -> dict[st
     assert len(decoded) == len(frames), f"{len(decoded)} of {len(frames)} frames decoded"
     return {"bitrate_bps": bitrate_bps, "encoder": encoder.codec_name,
             "bytes_per_s": round(total / (len(frames) / FPS)),
+            # CPU time of this encoder (and, via JPEG, the decode) per second of 30 fps video: the
+            # server's cost of one more viewer on this path, in cores.
+            "cpu_cores_per_viewer": round(cpu_s / (len(frames) / FPS), 3),
             "encode_ms_p50": round(1e3 * statistics.median(encode_s), 2), **score(decoded, frames)}
 
 
@@ -137,17 +156,24 @@ def main() -> None:
     frames = render(args.duration_s, args.sea)
     ladder = jpeg_ladder(frames, settings.api.jpeg_quality)
     rows = [h264(frames, int(b), args.gop_frames) for b in args.bitrates.split(",")]
+    rtc = [h264(frames, int(b), args.gop_frames, via_jpeg_quality=settings.api.jpeg_quality)
+           for b in args.bitrates.split(",")]
     ref = ladder[0]
     full_rate = [r for r in ladder if r["fps"] >= FPS]  # like for like: the ladder's 30 fps levels
     jpeg_t = min((r for r in full_rate if r["ssim"] >= args.ssim), key=lambda r: r["bytes_per_s"], default=None)
     h264_t = min((r for r in rows if r["ssim"] >= args.ssim), key=lambda r: r["bytes_per_s"], default=None)
     h264_0 = next((r for r in rows if r["ssim"] >= ref["ssim"] and r["psnr_db"] >= ref["psnr_db"]), None)
+    rtc_t = min((r for r in rtc if r["ssim"] >= args.ssim), key=lambda r: r["bytes_per_s"], default=None)
     print(json.dumps({
         "bench": "video", "frames": len(frames), "size": f"{frames[0].shape[1]}x{frames[0].shape[0]}",
         "fps": FPS, "sea": args.sea, "machine": platform.machine(), "jpeg_ladder": ladder, "h264": rows,
         "matched_ssim": {"ssim_min": args.ssim, "jpeg": jpeg_t, "h264": h264_t,
                          "bytes_ratio": round(h264_t["bytes_per_s"] / jpeg_t["bytes_per_s"], 3)
                          if jpeg_t and h264_t else None},
+        "webrtc": rtc,
+        "matched_ssim_webrtc": {"ssim_min": args.ssim, "jpeg": jpeg_t, "webrtc": rtc_t,
+                                "bytes_ratio": round(rtc_t["bytes_per_s"] / jpeg_t["bytes_per_s"], 3)
+                                if jpeg_t and rtc_t else None},
         "matched_level0": None if h264_0 is None else {
             "jpeg_bytes_per_s": ref["bytes_per_s"], "h264_bitrate_bps": h264_0["bitrate_bps"],
             "bytes_ratio": round(h264_0["bytes_per_s"] / ref["bytes_per_s"], 3)},

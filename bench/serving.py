@@ -29,15 +29,16 @@ def free_port() -> int:
 
 def start_server(
     port: int, log_path: Path, *, env: Mapping[str, str] | None = None, args: Sequence[str] = (),
-    timeout_s: float = 60.0,
+    timeout_s: float = 60.0, host: str = "127.0.0.1",
 ) -> subprocess.Popen[bytes]:
-    """``usvdash serve --host 127.0.0.1 --port PORT ARGS`` with ``env`` added; waits until it answers."""
+    """``usvdash serve --host HOST --port PORT ARGS`` with ``env`` added; waits until it answers.
+    ``host`` other than loopback: an address of a namespace link the script made (never 0.0.0.0)."""
     # A figure of the page or the link is not a recording's: serve records nothing here unless
     # ``env`` asks (it would write ~20 MB a minute into the working folder).
     child_env = {**os.environ, "USVDASH_API__OPERATOR_TOKENS": json.dumps([OPERATOR_TOKEN]),
                  "USVDASH_API__VIEWER_TOKENS": json.dumps([VIEWER_TOKEN]), "USVDASH_RECORDING__ENABLED": "false",
                  **(env or {})}
-    cmd = [sys.executable, "-m", "usvdash", "serve", "--host", "127.0.0.1", "--port", str(port), *args]
+    cmd = [sys.executable, "-m", "usvdash", "serve", "--host", host, "--port", str(port), *args]
     with log_path.open("wb") as log:  # the child keeps its own copy of the descriptor
         proc = subprocess.Popen(cmd, env=child_env, stdout=log, stderr=subprocess.STDOUT)
     deadline = time.monotonic() + timeout_s
@@ -45,7 +46,7 @@ def start_server(
         if proc.poll() is not None:
             raise SystemExit(f"usvdash serve exited ({proc.returncode}):\n{log_path.read_text()[-3000:]}")
         try:
-            if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=2).status_code == 200:
+            if httpx.get(f"http://{host}:{port}/api/health", timeout=2).status_code == 200:
                 return proc
         except httpx.TransportError:
             pass

@@ -29,6 +29,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("usvdash.api.replay_cli", "play an MCAP recording in the dashboard (timeline, pause, seek)"),
     "train": ("usvdash.learn.train_cli", "train a tracker (siamfc, ...) on synthetic and real sequences"),
     "export": ("usvdash.recording.export_cli", "write a recording's frames and boxes as an OTB sequence"),
+    "export-ros2": ("usvdash.recording.ros2_cli", "write a recording as a ROS 2 bag (rosbag2 folder, MCAP, CDR)"),
+    "repair": ("usvdash.recording.repair_cli", "copy a recording cut short (killed) with its summary and footer"),
     "fake-autopilot": ("usvdash.fakeap.cli",
                        "a fake ArduPilot boat on loopback: MAVLink + MJPEG camera (tests, demos)"),
 }

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
 
 from usvdash.errors import ConfigError
@@ -287,6 +287,10 @@ class VesselSettings(_Section):
     beam_m: float = Field(1.6, gt=0, le=30)
 
 
+DEFAULT_DATUM_LATLON_DEG = (52.1, 4.1)
+"""Open water in the North Sea, 12 km off the Dutch coast: a base map there shows sea."""
+
+
 class SimSettings(_Section):
     seed: int = 0
     dt_s: float = Field(0.01, gt=0, le=0.01, description="RK4 step")
@@ -307,6 +311,18 @@ class SimSettings(_Section):
     vessels: list[VesselSettings] = Field(
         default_factory=list, description="vessels on straight courses, added to those of the scenario"
     )
+    datum_latlon_deg: tuple[float, float] = Field(
+        DEFAULT_DATUM_LATLON_DEG, description="latitude, longitude (deg) of the local frame's origin:"
+        " the recording's LocationFix and GeoJSON topics place the simulator's metres around it"
+    )
+
+    @field_validator("datum_latlon_deg")
+    @classmethod
+    def _check_datum(cls, v: tuple[float, float]) -> tuple[float, float]:
+        lat, lon = v
+        if not (math.isfinite(lat) and math.isfinite(lon) and -85.0 <= lat <= 85.0 and -180.0 <= lon <= 180.0):
+            raise ValueError(f"must be (latitude in [-85, 85], longitude in [-180, 180]) deg, got {v}")
+        return v
 
 
 # ---------------------------------------------------------------- perception + guidance
@@ -428,6 +444,12 @@ class ControlSettings(_Section):
         False, description="allow a hardware actuator with simulated navigation (a bench test of"
         " the links with the boat out of the water); refused otherwise"
     )
+    loop_niceness: int = Field(
+        -10, ge=-20, le=19, description="the loop process's scheduling priority (nice) in `usvdash"
+        " serve`: below the web server's 0, so a busy machine runs the control period first; a raise"
+        " needs CAP_SYS_NICE (root, or systemd's Nice=), else the loop runs at the inherited priority"
+        " and says so"
+    )
 
 
 # ---------------------------------------------------------------- video for a ground station
@@ -462,7 +484,100 @@ class VideoSettings(_Section):
         return (host, int(port))
 
 
+# ---------------------------------------------------------------- WebRTC video for the page
+class IceServer(_Section):
+    """One STUN or TURN server, as the browser's ``RTCIceServer`` takes it (docs/hardware.md)."""
+
+    urls: list[str] = Field(min_length=1, description="stun:HOST:PORT, turn:HOST:PORT?transport=udp|tcp or turns:")
+    username: str | None = None
+    credential: str | None = None
+
+    @field_validator("urls")
+    @classmethod
+    def _check_urls(cls, v: list[str]) -> list[str]:
+        for url in v:
+            if not url.startswith(("stun:", "turn:", "turns:")):
+                raise ValueError(f"api.webrtc.ice_servers urls must start with stun:, turn: or turns:, got {url!r}")
+        return v
+
+
+class WebRtcSettings(_Section):
+    """H.264 over WebRTC to the operator's page, one encoder per viewer (docs/dashboard.md, "Video")."""
+
+    enabled: bool = Field(True, description="offer WebRTC to the page (it falls back to /ws/video without)")
+    ice_servers: list[IceServer] = Field(
+        default_factory=list, description="STUN/TURN servers for both ends; viewers behind NAT need them"
+    )
+    host_addresses: list[str] = Field(
+        default_factory=list, description="the server's host ICE candidates; empty: every interface address"
+        " but loopback. 127.0.0.1 serves a browser on the same machine that has no other interface",
+    )
+    bitrate_bps: int = Field(800_000, ge=100_000, le=20_000_000, description="bit/s of a new viewer's encoder")
+    max_bitrate_bps: int = Field(4_000_000, ge=100_000, le=20_000_000, description="the highest cap a viewer may pick")
+    max_peers: int = Field(16, ge=1, le=256, description="WebRTC viewers at once (409 above)")
+
+    @field_validator("host_addresses")
+    @classmethod
+    def _check_addresses(cls, v: list[str]) -> list[str]:
+        import ipaddress
+
+        for address in v:
+            try:
+                ipaddress.ip_address(address)
+            except ValueError:
+                raise ValueError(f"api.webrtc.host_addresses must be IP addresses, got {address!r}") from None
+        return v
+
+    @model_validator(mode="after")
+    def _check_bitrate(self) -> WebRtcSettings:
+        if self.bitrate_bps > self.max_bitrate_bps:
+            raise ValueError(f"api.webrtc.bitrate_bps ({self.bitrate_bps}) must be <= max_bitrate_bps"
+                             f" ({self.max_bitrate_bps})")
+        return self
+
+
 # ---------------------------------------------------------------- operator link
+class RateSettings(_Section):
+    """One token bucket: ``per_s`` requests a second sustained, ``burst`` at once."""
+
+    per_s: float = Field(gt=0, allow_inf_nan=False, description="requests a second, sustained")
+    burst: float = Field(ge=1, allow_inf_nan=False, description="requests at once, after a quiet spell")
+
+
+def _rate(per_s: float, burst: float) -> RateSettings:
+    return RateSettings(per_s=per_s, burst=burst)
+
+
+class LimitSettings(_Section):
+    """Rate limits and socket caps, per client and for all clients together (docs/api.md,
+    "Limits"); the defaults are far above what an operator's page sends."""
+
+    open_route: RateSettings = Field(
+        _rate(20.0, 100.0), description="per client address: /api/health, /openapi.json, the page and"
+        " its files (routes that need no credential)")
+    open_route_total: RateSettings = Field(_rate(200.0, 400.0), description="the same, all clients together")
+    login: RateSettings = Field(_rate(10.0, 30.0), description="per client address: /api/login")
+    login_total: RateSettings = Field(_rate(50.0, 100.0), description="/api/login, all clients together")
+    handshake: RateSettings = Field(_rate(10.0, 30.0), description="per client: WebSocket handshakes")
+    handshake_total: RateSettings = Field(_rate(100.0, 200.0), description="handshakes, all clients together")
+    socket_message: RateSettings = Field(
+        _rate(200.0, 400.0), description="per client and per kind (heartbeat, manual, ack, other):"
+        " messages on its sockets; the e-stop is never limited")
+    socket_message_total: RateSettings = Field(_rate(1000.0, 2000.0), description="per kind, all clients together")
+    max_sockets_per_client: int = Field(16, ge=1, description="open WebSockets of one session or token")
+    max_sockets_total: int = Field(256, ge=1, description="open WebSockets of the whole server")
+    new_devices_per_address: int = Field(
+        5, ge=0, description="new device ids (the wrong-token throttle's key of a known browser) one"
+        " client address may get per new_devices_window_s; none is ever evicted for a new one")
+    new_devices_window_s: float = Field(3600.0, gt=0, allow_inf_nan=False)
+
+    def rates(self, kind: str) -> tuple[RateSettings, RateSettings]:
+        """The (per client, all clients) buckets of ``kind``; socket message kinds share one pair."""
+        if kind in ("open_route", "login", "handshake"):
+            return getattr(self, kind), getattr(self, f"{kind}_total")
+        return self.socket_message, self.socket_message_total
+
+
 class ApiSettings(_Section):
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=0, le=65535)
@@ -498,6 +613,22 @@ class ApiSettings(_Section):
     gcs_status_hz: float = Field(10.0, ge=10.0, le=50.0, description="CAMERA_TRACKING_IMAGE_STATUS rate")
     gcs_system_id: int = Field(1, ge=1, le=255, description="the boat's MAVLink system id")
     video: VideoSettings = VideoSettings()
+    limits: LimitSettings = LimitSettings()
+    webrtc: WebRtcSettings = WebRtcSettings()
+    chart_tiles: str | None = Field(
+        None, description="the chart's base map with a MAVLink boat: a tile URL template"
+        " (https://host/{z}/{x}/{y}.png, OSM or OpenSeaMap style); None: no tiles, nothing fetched"
+    )
+    chart_tiles_attribution: str = Field("", max_length=200, description="shown under the tiles")
+
+    @field_validator("chart_tiles")
+    @classmethod
+    def _check_tiles(cls, v: str | None) -> str | None:
+        if v is not None:
+            from usvdash.tiles import tile_origin
+
+            tile_origin(v)  # ValueError says what is wrong with the template
+        return v
 
 
 # ---------------------------------------------------------------- recording (MCAP)

@@ -29,6 +29,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from usvdash.chart_view import chart_info, geo_source, target_uncertainty
 from usvdash.config import KeepInSettings, Settings, with_scenario_keep_in
 from usvdash.control import Mixer, available_controllers, make_controller
 from usvdash.control.actuators import make_actuator
@@ -39,8 +40,8 @@ from usvdash.control.supervisor import Supervisor, TrackingHealth
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.payloads import (
     AvoidanceView,
-    ChartInfo,
     KeepInPayload,
+    LoopPeriod,
     Pose,
     RecordingStatus,
     Status,
@@ -57,7 +58,7 @@ from usvdash.pipeline.guidance import Guidance, RangeFix
 from usvdash.pipeline.nav import make_nav
 from usvdash.pipeline.perception import Perceived, Perception
 from usvdash.pipeline.proposal import propose_box
-from usvdash.pipeline.rates import RateMeter
+from usvdash.pipeline.rates import PeriodMeter, RateMeter
 from usvdash.pipeline.sources import make_source
 from usvdash.pipeline.telemetry import TelemetryBus
 from usvdash.pipeline.track_quality import TrackQualityMonitor
@@ -173,6 +174,7 @@ class LiveLoop:
         )
         self.camera_hz = RateMeter()
         self.loop_hz = RateMeter()
+        self.loop_period = PeriodMeter()
         self._latest: Perceived | None = None
         self.track_quality = TrackQualityMonitor()
         self._latest_image: Any = None  # the newest frame's pixels (a clicked point's proposal)
@@ -196,6 +198,7 @@ class LiveLoop:
                 metadata={"settings": self.settings.model_dump_json(), "simulated": str(self.simulated)},
                 status=self.status, events=self._events,
                 jpeg_quality=self.settings.api.jpeg_quality,
+                camera_height_m=self.settings.sim.camera.mount_height_m,
             )
         return self.recorder
 
@@ -248,6 +251,8 @@ class LiveLoop:
         """One control period on the backend's clock, then the world advances by ``dt_s``."""
         self.loop_hz.tick(time.monotonic())
         now_s = self.backend.now_s()
+        latest = self._latest
+        self.loop_period.tick(time.monotonic(), now_s - latest.stamp_s if latest is not None else None)
         try:
             nav: NavState | None = self.backend.nav.read(now_s)
         except Exception as exc:  # a broken driver gives no autonomy, not a dead loop
@@ -449,8 +454,8 @@ class LiveLoop:
         self._record(client_id, "arm")
 
     def disarm(self, client_id: str) -> None:
-        """Open to every operator: stopping is never refused."""
-        self.supervisor.disarm(f"disarmed by '{client_id}'")
+        """An armed boat: only the lease holder while one holds it (the e-stop is open to all)."""
+        self.supervisor.disarm(f"disarmed by '{client_id}'", client_id=client_id)
         self._record(client_id, "disarm")
 
     def estop(self, client_id: str | None) -> None:
@@ -459,7 +464,7 @@ class LiveLoop:
         self._record(client_id, "estop")
 
     def reset_estop(self, client_id: str, confirm: bool) -> None:
-        self.supervisor.reset_estop(confirm)
+        self.supervisor.reset_estop(confirm, client_id)
         self._record(client_id, "reset_estop")
 
     def acquire_lease(self, client_id: str, take_over: bool = False) -> None:
@@ -468,11 +473,12 @@ class LiveLoop:
     def release_lease(self, client_id: str) -> None:
         self.supervisor.release_lease(client_id)
 
-    def heartbeat(self, client_id: str) -> None:
-        self.supervisor.heartbeat(client_id)
+    def heartbeat(self, client_id: str, sent_s: float | None = None) -> None:
+        """``sent_s``: when the client sent it, on ``time.monotonic`` (None: now)."""
+        self.supervisor.heartbeat(client_id, sent_s)
 
-    def manual(self, client_id: str, surge: float, yaw: float) -> None:
-        self.supervisor.manual(client_id, surge, yaw)
+    def manual(self, client_id: str, surge: float, yaw: float, sent_s: float | None = None) -> None:
+        self.supervisor.manual(client_id, surge, yaw, sent_s)
         self._record(client_id, "manual", {"surge": surge, "yaw": yaw})
 
     def control_link_opened(self, client_id: str) -> None:
@@ -551,6 +557,7 @@ class LiveLoop:
             lease_holder=sup.lease_holder,
             link_age_s=None if sup.link_age_s is None else round(sup.link_age_s, 3),
             loop_hz=round(self.loop_hz.hz / self.sim_speed, 2),
+            loop_period=LoopPeriod.model_validate(p) if (p := self.loop_period.summary()) else None,
             camera_hz=round(self.camera_hz.hz / self.sim_speed, 2),
             tracker_ms=round(latest.tracker_ms, 2) if latest is not None else 0.0,
             t_s=round(self.backend.now_s(), 3),
@@ -564,8 +571,8 @@ class LiveLoop:
             events=self._events()[-20:],
             recording=self._recording_status(),
             keep_in=self._keep_in_payload(),
-            chart=ChartInfo(standoff_m=self.settings.pipeline.guidance.standoff_m,
-                            camera_hfov_rad=None if latest is None else latest.intrinsics.hfov_rad),
+            chart=chart_info(self.settings, geo_source(self.backend.nav, self.simulated),
+                             camera_hfov_rad=None if latest is None else latest.intrinsics.hfov_rad),
         ).model_dump()
 
     def _events(self) -> list[tuple[float, str]]:
@@ -648,6 +655,8 @@ class LiveLoop:
             avoidance_rule=av.rule if av else None,
             nearest_m=av.nearest_m if av else None,
             target_estimate_m=target_estimate_m(nav, latest),
+            target_uncertainty=target_uncertainty(nav, g) if latest is not None and latest.verdict != "none" else None,
+            usv_latlon_deg=geo.latlon_deg() if (geo := geo_source(self.backend.nav, self.simulated)) else None,
         ).model_dump()
         return telemetry
 

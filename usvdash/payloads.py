@@ -109,6 +109,17 @@ class AvoidanceView(_Payload):
     points; empty: the straight way is open."""
 
 
+class EllipseView(_Payload):
+    """A one-sigma uncertainty ellipse in the world frame (the chart draws it at two sigma)."""
+
+    along_m: float
+    """Semi-axis along ``axis_rad`` (for the target: the line of sight, from the range filter)."""
+    across_m: float
+    """Semi-axis across it (range times the bearing filter's sigma)."""
+    axis_rad: float
+    """The along axis, counter-clockwise from east."""
+
+
 class Telemetry(_Payload):
     """One control period, as the plots and the 3D view see it."""
 
@@ -139,6 +150,11 @@ class Telemetry(_Payload):
     target_estimate_m: tuple[float, float] | None = None
     """The target's estimated position (world frame, m) from guidance's range and bearing; None
     without a range or a position."""
+    target_uncertainty: EllipseView | None = None
+    """How sure the target filter is of ``target_estimate_m``; None without an estimate."""
+    usv_latlon_deg: tuple[float, float] | None = None
+    """The boat's latitude, longitude (deg): the autopilot's GLOBAL_POSITION_INT with a MAVLink
+    boat; None in the simulator (its chart is in local metres)."""
 
 
 class KeepInPayload(_Payload):
@@ -153,12 +169,59 @@ class KeepInPayload(_Payload):
     margin_m: float
 
 
+class FenceCircle(_Payload):
+    """A circle of the autopilot's fence."""
+
+    lat_deg: float
+    lon_deg: float
+    radius_m: float
+    inclusion: bool
+    """True: stay inside it; False: stay out."""
+
+
+class FencePayload(_Payload):
+    """The autopilot's own geofence (``usvdash.mavlink.fence``): shown on the chart; the autopilot
+    enforces it, not usvdash."""
+
+    enabled: bool
+    """``FENCE_ENABLE``; the chart draws a disabled fence not at all."""
+    inclusions_deg: list[list[tuple[float, float]]]
+    """Polygons to stay inside, ``(lat, lon)`` vertices."""
+    exclusions_deg: list[list[tuple[float, float]]]
+    """Polygons to stay out of."""
+    circles: list[FenceCircle]
+    """The fence mission's circles and ``FENCE_RADIUS`` round home."""
+
+
 class ChartInfo(_Payload):
     """What the chart draws that changes rarely: the stand-off ring and the camera's view."""
 
     standoff_m: float
     camera_hfov_rad: float | None
     """The camera's full horizontal field of view; None before a frame."""
+    crs: Literal["local", "latlon"] = "local"
+    """``latlon`` with a boat whose navigation knows the globe (MAVLink); ``local`` metres otherwise."""
+    datum_latlon_deg: tuple[float, float] | None = None
+    """Where the local frame's origin is (the EKF origin; the simulator's ``sim.datum_latlon_deg``)."""
+    tiles_url: str | None = None
+    """``api.chart_tiles`` (a tile URL template) in ``latlon``; None: no base map, nothing fetched."""
+    tiles_attribution: str = ""
+    fence: FencePayload | None = None
+    """The autopilot's fence; None without one (or before it was read)."""
+
+
+class LoopPeriod(_Payload):
+    """The control loop's own timing over its last ``window_s`` (wall clock), as it measured it."""
+
+    window_s: float
+    periods: int
+    median_ms: float
+    """Median time from one control period's start to the next."""
+    worst_ms: float
+    """The longest gap: how long the thrusters went at worst without a command."""
+    frame_age_median_ms: float | None
+    """Age of the newest frame at a period's start (the loop's clock), median; None: no frame yet."""
+    frame_age_worst_ms: float | None
 
 
 class RecordingStatus(_Payload):
@@ -188,6 +251,8 @@ class Status(_Payload):
     lease_holder: str | None
     link_age_s: float | None
     loop_hz: float
+    loop_period: LoopPeriod | None = None
+    """The loop's period and frame age over its last seconds (None before two periods)."""
     camera_hz: float
     tracker_ms: float
     t_s: float
@@ -228,7 +293,8 @@ def _ts_type(annotation: Any) -> str:
 
 
 MODELS: tuple[type[_Payload], ...] = (Pose, ThrustPayload, VideoMeta, ScanView, TrackView, AvoidanceView,
-                                      Telemetry, KeepInPayload, ChartInfo, RecordingStatus, Status)
+                                      EllipseView, Telemetry, KeepInPayload, FenceCircle, FencePayload,
+                                      ChartInfo, LoopPeriod, RecordingStatus, Status)
 
 
 def typescript() -> str:

@@ -5,6 +5,7 @@
 import { api, ApiError, showMessage } from './js/api.js';
 import { ReconnectingSocket } from './js/socket.js';
 import { VideoView, frameSeq } from './js/video.js';
+import { startVideo } from './js/webrtc.js';
 import { Plots } from './js/plots.js';
 import { Teleop } from './js/teleop.js';
 import { noteNames, renderQuality, renderStatus } from './js/status.js';
@@ -102,6 +103,7 @@ async function startDashboard(r) {
     roleEl.textContent = `${r}: replay`;
     $('estop-btn').hidden = true;  // nothing to stop in a recording
     $('commands-panel').hidden = true;  // nor to command (the buttons are disabled too)
+    $('drive-panel').hidden = true;
     applyRole('replay', status);
   }
 
@@ -144,17 +146,21 @@ async function startDashboard(r) {
   const radar = new RadarView($('radar'), $('radar-caption'), stats, $('radar-panel'));
   chart = new ChartPanel($('chart-panel'), $('chart'), $('chart-follow'), $('chart-caption'), stats);
 
-  // ?ack=1: the server adapts this viewer's video to its link from the acks (docs/api.md).
-  const videoSocket = new ReconnectingSocket('/ws/video?ack=1', {
-    binary: true,
-    onMessage: (d) => {
-      if (!(d instanceof ArrayBuffer)) return;
-      video.push(d);
-      videoSocket.send({ type: 'ack', seq: frameSeq(d) });
-    },
-    onState: (s) => setLink('video', s), onAuthLost: authLost,
-  });
-  sockets.push(videoSocket);
+  // WebRTC first (js/webrtc.js), the JPEG socket when WebRTC fails. ?ack=1: the server adapts this
+  // viewer's JPEG video to its link from the acks (docs/api.md).
+  const startJpeg = () => {
+    const videoSocket = new ReconnectingSocket('/ws/video?ack=1', {
+      binary: true,
+      onMessage: (d) => {
+        if (!(d instanceof ArrayBuffer)) return;
+        video.push(d);
+        videoSocket.send({ type: 'ack', seq: frameSeq(d) });
+      },
+      onState: (s) => setLink('video', s), onAuthLost: authLost,
+    });
+    sockets.push(videoSocket);
+  };
+  sockets.push(startVideo(video, $('rtc-video'), stats, { startJpeg, onState: (s) => setLink('video', s) }));
   sockets.push(new ReconnectingSocket('/ws/telemetry', {
     onMessage: (d) => {
       let msg;

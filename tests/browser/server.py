@@ -23,6 +23,11 @@ CHROMIUM_ARGS = [
     "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
+# WebRTC between chromium and the server on one machine: the server's host candidate on loopback
+# (api.webrtc.host_addresses) and chromium's loopback candidates shown, not hidden behind mDNS names.
+WEBRTC_ENV = {"USVDASH_API__WEBRTC__ENABLED": "true", "USVDASH_API__WEBRTC__HOST_ADDRESSES": '["127.0.0.1"]'}
+CHROMIUM_WEBRTC_ARGS = [*CHROMIUM_ARGS, "--allow-loopback-in-peer-connection",
+                        "--disable-features=WebRtcHideLocalIpsWithMdns"]
 OPERATOR_TOKEN = "op-token"
 VIEWER_TOKEN = "view-token"
 START_TIMEOUT_S = 60.0
@@ -72,10 +77,12 @@ class Server:
 
 
 def start_server(tmp_dir: Path, sim_speed: float, extra_args: list[str] | None = None,
-                 port: int | None = None, *, viser: bool = False) -> Server:
-    """``viser=True`` also starts the 3D scene (on a free port of its own)."""
+                 port: int | None = None, *, viser: bool = False, env_extra: dict[str, str] | None = None) -> Server:
+    """``viser=True`` also starts the 3D scene (on a free port of its own). WebRTC is off unless
+    ``env_extra`` turns it on (WEBRTC_ENV): the page then takes the JPEG socket at once, as these tests
+    expect, instead of an ICE attempt whose outcome depends on the machine's interfaces."""
     port = port or free_port()
-    env = dict(os.environ)
+    env = {**os.environ, "USVDASH_API__WEBRTC__ENABLED": "false", **(env_extra or {})}
     if viser:
         env["USVDASH_API__VISER_PORT"] = str(free_port())
     env["USVDASH_API__OPERATOR_TOKENS"] = f'["{OPERATOR_TOKEN}"]'

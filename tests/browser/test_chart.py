@@ -110,8 +110,10 @@ def test_the_chart_draws_the_boat_the_target_and_their_trails_moving(
         target = srv.truth()["target"]
         assert math.dist(c["target"], (target["x_m"], target["y_m"])) < 5.0, (c["target"], target)
         for sel in (".chart-usv", ".chart-target", ".chart-trail", ".chart-target-trail", ".chart-fov",
-                    ".chart-heading", ".chart-standoff"):
+                    ".chart-heading", ".chart-standoff", ".chart-uncertainty"):
             assert page.locator(f"#chart {sel}").count() >= 1, sel
+        along, across, _ = wait_for("the target's uncertainty", lambda: chart(page)["uncertainty"], 5)
+        assert 0 < along < 10 and 0 < across < 10, (along, across)  # two sigma, metres
         # following: the boat stays in the middle of the map; not following, it moves across it
         box = page.locator("#chart").bounding_box()
         mx, my = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
@@ -181,5 +183,139 @@ def test_pan_and_zoom_with_the_mouse_and_the_keyboard(browser: Any, settled: Ser
         page.wait_for_timeout(300)
         assert stats(page)["manualSent"] == manual_before, "the chart's keys drove the boat"
         keep_shot(page, "chart_pan_zoom_1366x768")
+    finally:
+        page.context.close()
+
+
+class _TileServer:
+    """A tile server on 127.0.0.1 (another origin than the page's): one small PNG for every tile."""
+
+    def __init__(self) -> None:
+        import http.server
+        import threading
+
+        import cv2
+        import numpy as np
+
+        ok, png = cv2.imencode(".png", np.full((256, 256, 3), (90, 60, 30), np.uint8))
+        assert ok
+        body = png.tobytes()
+        served: list[str] = []
+        self.served = served
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def do_GET(self) -> None:  # noqa: N802 (the stdlib's name)
+                served.append(self.path)
+                self.send_response(200)
+                self.send_header("Content-Type", "image/png")
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+            def log_message(self, *args: Any) -> None:
+                pass
+
+        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.origin = f"http://127.0.0.1:{self.httpd.server_address[1]}"
+        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
+        self.thread.start()
+
+    def close(self) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+def test_with_a_mavlink_boat_the_chart_is_in_latitude_longitude_with_its_fence_and_tiles(
+    browser: Any, scene_pool: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The fake autopilot (usvdash.fakeap) with a fence: the chart's boat agrees with the last
+    GLOBAL_POSITION_INT to 1 m, the fence's square and circle are drawn, and tiles come only from
+    the configured origin (the CSP names it)."""
+    from tests.browser.server import start_server, stop_server
+    from usvdash.fakeap.client import spawn
+    from usvdash.mavlink.frames import latlon_to_local_enu
+
+    scene_pool.drop()  # one server at a time on the shared cores
+    tiles = _TileServer()
+    with spawn(["--fence-box", "40", "--fence-radius", "120", "--fps", "10"]) as fake:
+        for key, value in {
+            "PIPELINE__SOURCE": "mjpeg", "PIPELINE__SOURCE_PARAMS": f'{{"url": "{fake.mjpeg}", "hfov_deg": 60}}',
+            "PIPELINE__NAV": "mavlink", "PIPELINE__NAV_PARAMS": f'{{"connection": "{fake.mavlink}"}}',
+            "CONTROL__ACTUATOR": "mavlink",
+            "CONTROL__ACTUATOR_PARAMS": f'{{"connection": "{fake.mavlink}", "mode": "guided"}}',
+            "API__CHART_TILES": tiles.origin + "/{z}/{x}/{y}.png", "API__CHART_TILES_ATTRIBUTION": "test tiles",
+        }.items():
+            monkeypatch.setenv(f"USVDASH_{key}", value)
+        srv = start_server(tmp_path, 1.0, ["--no-record"])
+        try:
+            csp = srv.operator.get("/").headers["content-security-policy"]
+            assert f"img-src 'self' data: blob: {tiles.origin};" in csp, csp
+            page = open_dashboard(browser, srv, OPERATOR_TOKEN, viewport=(1280, 720))
+            try:
+                open_chart_anywhere(page)
+                c = wait_for("the chart in latitude/longitude with the boat",
+                             lambda: (c := chart(page))["crs"] == "latlon" and c["usvLatLon"] and c, 20)
+                assert c["tiles"] == tiles.origin + "/{z}/{x}/{y}.png"
+
+                def gap_m() -> float:
+                    sent = fake.truth()["global_position_int"]
+                    drawn = chart(page)["usvLatLon"]
+                    return math.hypot(*latlon_to_local_enu(*drawn, *sent))
+
+                gaps = [gap_m() for _ in range(5)]
+                assert min(gaps) < 1.0, gaps  # the chart's boat is where GLOBAL_POSITION_INT put it
+                # the marker on the map is there too (Leaflet's own position of the drawn circle)
+                marker = page.evaluate("""() => { const m = document.querySelector('#chart .chart-usv');
+                    return m ? m.getBoundingClientRect().width : 0; }""")
+                assert marker > 0
+                wait_for("the autopilot's fence (square and circle)", lambda: chart(page)["fence"] >= 2, 20)
+                assert page.locator("#chart .chart-fence").count() >= 2
+                wait_for("tiles from the configured server",
+                         lambda: page.locator("#chart img.leaflet-tile-loaded").count() >= 1, 10)
+                assert tiles.served and all(p.endswith(".png") for p in tiles.served)
+                assert "test tiles" in page.locator("#chart .leaflet-control-attribution").inner_text()
+                scale = page.locator("#chart .leaflet-control-scale-line").inner_text()
+                assert scale.endswith(" m") or scale.endswith(" km"), scale
+                assert "autopilot fence" in (page.text_content("#chart-caption") or "")
+                keep_shot(page, "chart_mavlink_1280x720")
+            finally:
+                page.context.close()
+        finally:
+            stop_server(srv)
+            tiles.close()
+
+
+def open_chart_anywhere(page: Any) -> None:
+    """Open the chart without waiting for a local position (a MAVLink boat's may come later)."""
+    page.locator("#chart-summary").scroll_into_view_if_needed()
+    page.click("#chart-summary")
+    wait_for("the chart to load", lambda: chart(page)["loaded"], 10)
+    page.locator("#chart").scroll_into_view_if_needed()
+
+
+@pytest.mark.parametrize("viewport", [(1280, 720), (1366, 768)])
+def test_with_the_chart_open_the_arm_controls_stay_in_view(
+    browser: Any, settled: Server, viewport: tuple[int, int],
+) -> None:
+    page = open_dashboard(browser, settled, OPERATOR_TOKEN, viewport=viewport)
+    try:
+        open_chart(page)
+        for where in ("chart", "bottom"):
+            if where == "bottom":
+                page.evaluate("document.querySelector('.side-col').scrollTop = 1e6")
+                page.wait_for_timeout(200)
+            for button in ("#lease-btn", "#arm-btn", "#disarm-btn"):
+                bb = page.locator(button).bounding_box()
+                assert bb is not None and 0 <= bb["y"] and bb["y"] + bb["height"] <= viewport[1], (where, button, bb)
+                # on top: the point at its centre is the button (nothing scrolled over it)
+                hit = page.evaluate("([x, y]) => document.elementFromPoint(x, y).id",
+                                    [bb["x"] + bb["width"] / 2, bb["y"] + bb["height"] / 2])
+                assert hit == button[1:], (where, button, hit)
+        page.evaluate("document.querySelector('.side-col').scrollTop = 0")
+        page.locator("#chart").scroll_into_view_if_needed()
+        chart_box = page.locator("#chart").bounding_box()
+        arm = page.locator("#arm-btn").bounding_box()
+        assert chart_box["y"] >= arm["y"] + arm["height"], "the chart scrolled under the arm controls"
+        keep_shot(page, f"chart_side_column_{viewport[0]}x{viewport[1]}")
     finally:
         page.context.close()

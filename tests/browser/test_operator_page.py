@@ -135,8 +135,10 @@ def test_doubtful_track_turns_amber_and_armed_on_lost_track_raises_the_alarm(bro
         assert page.evaluate("window.__usvdash.alarmBeeps") >= 1  # the audible part: beeps were played
         assert _in_view(page, "#alarm")
         shot(page, "armed_on_lost_track_alarm")
-        # Disarming silences it.
-        srv.operator.post("/api/disarm")
+        # Disarming silences it (from the page: it holds control, so only it may disarm, docs/safety.md).
+        refused = srv.operator.post("/api/disarm")
+        assert refused.status_code == 403 and "lease" in refused.json()["detail"], refused.text
+        page.click("#disarm-btn")
         page.wait_for_function("() => window.__usvdash.alarm === null", timeout=5000)
     finally:
         page.context.close()

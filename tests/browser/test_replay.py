@@ -232,3 +232,41 @@ def test_the_page_says_replay_and_offers_no_commands_nor_tracebacks(browser: Any
     log = replay.log_path.read_text(errors="replace")
     assert "Traceback" not in log, log[-3000:]
     assert "ReadOnlyReplay" not in log, log[-3000:]
+
+
+def test_the_recording_has_the_charts_map_topics_for_foxglove(replay: Replay) -> None:
+    """``/map/usv`` (foxglove.LocationFix) is the recorded boat round the simulator's datum, and
+    ``/map/areas`` (foxglove.GeoJSON) a FeatureCollection (docs/recording.md)."""
+    import json
+    import math
+
+    from usvdash.config import Settings
+    from usvdash.mavlink.frames import latlon_to_local_enu
+
+    datum = Settings().sim.datum_latlon_deg
+    fixes = [m.json() for m in iter_messages(replay.recording, ["/map/usv"])]
+    telemetry = [m.json() for m in iter_messages(replay.recording, ["/usvdash/telemetry"])]
+    areas = [m.json() for m in iter_messages(replay.recording, ["/map/areas"])]
+    assert len(fixes) > 10 and areas, (len(fixes), len(areas))
+    assert json.loads(areas[-1]["geojson"])["type"] == "FeatureCollection"
+    x, y = latlon_to_local_enu(fixes[-1]["latitude"], fixes[-1]["longitude"], *datum)
+    # the boat's last fix is where one of the last telemetry messages put it (within a scene period)
+    near = min(math.dist((x, y), (t["usv"]["x_m"], t["usv"]["y_m"])) for t in telemetry[-40:] if t["usv"])
+    assert near < 0.5, near
+
+
+def test_the_chart_draws_the_recorded_boat_in_a_replay(browser: Any, replay: Replay) -> None:
+    _rewind(replay)
+    page = open_dashboard(browser, _Url(replay.base_url), OPERATOR_TOKEN)  # type: ignore[arg-type]
+    try:
+        page.locator("#chart-summary").scroll_into_view_if_needed()
+        page.click("#chart-summary")
+        first = wait_for("the chart to draw the recorded boat", lambda: (c := page.evaluate(
+            "() => JSON.parse(JSON.stringify(window.__usvdash.chart))"))["draws"] > 0 and c["usv"] and c, 15)
+        assert first["crs"] == "local" and page.locator("#chart .chart-usv").count() == 1
+        later = wait_for("the recorded trail to grow", lambda: (c := page.evaluate(
+            "() => JSON.parse(JSON.stringify(window.__usvdash.chart))"))["trail"] > first["trail"] and c, 15)
+        assert later["trail"] >= 2 and page.locator("#chart .chart-trail").count() == 1
+        shot(page, "replay-chart")
+    finally:
+        page.context.close()

@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -103,6 +104,106 @@ def test_serve_with_a_browser_logged_in_exits_0_within_2_s_of_sigint(
     files = sorted((tmp_path / "rec").glob("*.mcap"))
     assert len(files) == 1
     assert open_recording(files[0]).complete
+
+
+class _Flood:
+    """Load while the server stops: a viewer flooding ``/ws/video?ack=1`` with acks (reconnecting
+    when closed) and the lease holder driving by hand on ``/ws/control`` at 20 Hz; bounded in count
+    and time."""
+
+    def __init__(self, srv: Any) -> None:
+        self.srv, self.acks, self.manual = srv, 0, 0
+        self._stop = threading.Event()
+        self._threads = [threading.Thread(target=self._acks, daemon=True),
+                         threading.Thread(target=self._drive, daemon=True)]
+        for t in self._threads:
+            t.start()
+
+    def _ws(self, path: str, token: str) -> Any:
+        from websockets.sync.client import connect
+
+        return connect(self.srv.base_url.replace("http", "ws") + path,
+                       additional_headers={"Authorization": f"Bearer {token}"}, open_timeout=5)
+
+    def _acks(self) -> None:
+        deadline = time.monotonic() + 60
+        while not self._stop.is_set() and time.monotonic() < deadline and self.acks < 2_000_000:
+            try:
+                with self._ws("/ws/video?ack=1", VIEWER_TOKEN) as ws:
+                    while not self._stop.is_set() and time.monotonic() < deadline:
+                        ws.send('{"type":"ack","seq":1}')
+                        self.acks += 1
+            except Exception:  # closed by the server (a limit, or its stop): connect again
+                time.sleep(0.01)
+
+    def _drive(self) -> None:
+        deadline = time.monotonic() + 60
+        try:
+            with self._ws("/ws/control", OPERATOR_TOKEN) as ws:
+                while not self._stop.wait(0.05) and time.monotonic() < deadline:
+                    ws.send('{"type":"manual","surge":0.6,"yaw":0.0}')
+                    self.manual += 1
+        except Exception:  # the server stopped
+            return
+
+    def stop(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(5)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
+def test_serve_exits_0_within_2_s_during_an_ack_flood_with_zero_thrust_sent_last(
+        browser: Any, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, sig: signal.Signals) -> None:
+    """Issue 27: SIGTERM hung forever after an ack flood. Here the flood, a logged-in page and a
+    boat driven by hand are all live when the signal comes; the loop (its own process) records
+    every thrust it sent, so the recording's last one is the last sent."""
+    from usvdash.recording import records as R
+    from usvdash.recording.reader import open_recording
+
+    monkeypatch.setenv("USVDASH_RECORDING__ENABLED", "true")
+    srv = start_server(tmp_path, 1.0, ["--tracker", "csrt", "--record-dir", str(tmp_path / "rec")])
+    flood = None
+    try:
+        page = _logged_in_page(browser, srv.base_url)
+        assert srv.operator.post("/api/lease").status_code == 200
+        flood = _Flood(srv)
+        deadline = time.monotonic() + 20
+        while abs(srv.status()["thrust"]["left_n"]) < 0.1:
+            assert time.monotonic() < deadline, "the manual drive never reached the thrusters"
+            time.sleep(0.1)
+        time.sleep(1.0)  # the flood at full speed
+        acks_before = flood.acks
+        t0 = time.monotonic()
+        srv.proc.send_signal(sig)
+        try:
+            srv.proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            srv.proc.kill()
+            raise AssertionError("still running 30 s after the signal") from None
+        elapsed_s = time.monotonic() - t0
+        flood.stop()
+        page.context.close()
+    finally:
+        if flood is not None:
+            flood.stop()
+        if srv.proc.poll() is None:
+            srv.proc.kill()
+        srv.log_file.close()
+    log = srv.log_tail(20000)
+    print(f"serve stopped {elapsed_s:.2f} s after {sig.name} during a flood of {acks_before} acks")
+    assert acks_before > 100, "the flood ran"
+    assert srv.proc.returncode == 0, log
+    assert elapsed_s < STOP_BOUND_S, f"{elapsed_s:.2f} s\n{log[-2000:]}"
+    _assert_clean(log)
+    files = sorted((tmp_path / "rec").glob("*.mcap"))
+    assert len(files) == 1
+    recording = open_recording(files[0])
+    assert recording.complete
+    # driving was seen on the status above (the recorder may drop periods on a busy machine,
+    # counted in its stats); what it wrote last is what the loop sent last: zero
+    thrust = [(r["left_n"], r["right_n"]) for _, r in recording.series[R.THRUST.name]]
+    assert thrust and thrust[-1] == (0.0, 0.0), thrust[-10:]
 
 
 def test_replay_with_a_browser_logged_in_exits_0_within_2_s_of_sigint(browser: Any, tmp_path: Path) -> None:

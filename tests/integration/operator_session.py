@@ -1,5 +1,5 @@
-"""A scripted operator for recorded ``serve`` runs: lease, a pick, teleop, a controller switch,
-an e-stop and its reset, through the real REST API and ``/ws/control`` on 127.0.0.1.
+"""A scripted operator for recorded ``serve`` runs: lease, a pick, arming, teleop, a controller
+switch, an e-stop and its reset, through the real REST API and ``/ws/control`` on 127.0.0.1.
 
 Shared by the recording tests and the replay page's test, so both record the same kinds of commands.
 """
@@ -14,12 +14,30 @@ import httpx
 from websockets.sync.client import connect
 
 HEARTBEAT_S = 0.05
+ARM_TRIES = 20
+"""Arming waits for the tracker's verdict 'tracking'; tried this many times, a heartbeat period apart."""
+
+
+def arm(c: httpx.Client, sent: list[str], beat: Callable[[float], None]) -> None:
+    """Arm (with the heartbeat going); a 409 (the tracker not yet 'tracking') is tried again, a
+    bounded number of times. ``sent`` gets ``POST /api/arm``, or ``POST /api/arm refused: ...``."""
+    detail = ""
+    for _ in range(ARM_TRIES):
+        r = c.post("/api/arm")
+        if r.status_code == 200:
+            sent.append("POST /api/arm")
+            return
+        assert r.status_code == 409, f"POST /api/arm: {r.status_code} {r.text}"
+        detail = r.text
+        beat(HEARTBEAT_S * 2)
+    sent.append(f"POST /api/arm refused: {detail}")
 
 
 def operate(base_url: str, token: str, run_s: float, *, width_px: int = 640, height_px: int = 480,
             now_s: Callable[[], float] = time.monotonic) -> list[str]:
     """Operate for ``run_s`` seconds of ``now_s`` (the wall clock, or a loop's clock); returns the
-    commands sent, in order. Every REST answer must be 200."""
+    commands sent, in order. Every REST answer must be 200 (arming may answer 409 while the tracker
+    is not yet 'tracking': see ``arm``)."""
     ws_url = base_url.replace("http://", "ws://") + "/ws/control"
     headers = {"Authorization": f"Bearer {token}"}
     sent: list[str] = []
@@ -48,6 +66,7 @@ def operate(base_url: str, token: str, run_s: float, *, width_px: int = 640, hei
         rest("POST", "/api/target", {"x0": x / width_px, "y0": y / height_px,
                                      "x1": (x + w) / width_px, "y1": (y + h) / height_px})
         beat(run_s * 0.15)
+        arm(c, sent, beat)
         beat(run_s * 0.15, {"type": "manual", "surge": 0.5, "yaw": 0.2})
         sent.append("ws manual")
         ws.send(json.dumps({"type": "manual", "surge": 0.0, "yaw": 0.0}))

@@ -1,6 +1,8 @@
 """A hypothesis fuzzer on /ws/control: whatever an operator sends, the socket never closes abnormally.
 
-Allowed closes are the documented ones: 1003 (binary frame), 1008 (rate limit), 1009 (too big);
+Allowed closes are the documented ones (docs/api.md): 1003 (binary frame), 1008 (the client's own
+rate limit), 1009 (too big), 1013 (try again later: everyone's rate or the socket caps, which a
+fuzzer that opens a socket per example can reach);
 everything else must leave the socket open (a reply or silence). Bounded in examples and time.
 """
 
@@ -16,7 +18,7 @@ from websockets.sync.client import connect
 
 from .conftest import OPERATOR, LiveServer
 
-ALLOWED_CLOSES = {1003, 1008, 1009}
+ALLOWED_CLOSES = {1003, 1008, 1009, 1013}
 numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30),
                     st.text(max_size=5), st.booleans(), st.none())
 json_values = st.recursive(st.one_of(st.none(), st.booleans(), numbers, st.text(max_size=20)),

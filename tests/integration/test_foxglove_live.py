@@ -12,7 +12,9 @@ import time
 from typing import Any
 
 import pytest
+from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
+from websockets.typing import Subprotocol
 
 from usvdash.config import RecordingSettings
 from usvdash.errors import ConfigError
@@ -21,7 +23,7 @@ from usvdash.recording import records as R
 from usvdash.recording.foxglove_live import FoxgloveLive
 from usvdash.types import NavState, Setpoint, Thrust, Wrench
 
-SUBPROTOCOL: Any = "foxglove.sdk.v1"  # the SDK server speaks this (Foxglove app and foxglove.websocket clients)
+SUBPROTOCOL: Any = "foxglove.sdk.v1"  # the SDK's own; the front also takes foxglove.websocket.v1 or none
 
 
 def _period(t_s: float) -> PeriodItem:
@@ -72,3 +74,35 @@ def test_the_recorded_topics_stream_live_to_a_foxglove_client() -> None:
 def test_the_foxglove_server_refuses_a_non_loopback_host() -> None:
     with pytest.raises(ConfigError, match="loopback"):
         FoxgloveLive(port=0, host="0.0.0.0")
+
+
+@pytest.mark.parametrize("subprotocols", [["foxglove.websocket.v1"], None])
+def test_the_older_subprotocol_or_none_gets_the_advertisements(subprotocols: list[Any] | None) -> None:
+    """Foxglove Studio 1.x, Lichtblick before December 2025 and ws-protocol clients ask for
+    ``foxglove.websocket.v1``; the SDK alone answers them 400, its front relays them."""
+    live = FoxgloveLive(port=0)
+    try:
+        with connect(f"ws://127.0.0.1:{live.port}", subprotocols=subprotocols, open_timeout=10) as ws:
+            assert ws.subprotocol == (subprotocols[0] if subprotocols else None)
+            topics: set[str] = set()
+            deadline = time.monotonic() + 10
+            while len(topics) < len(R.TOPICS) and time.monotonic() < deadline:
+                msg = ws.recv(timeout=5)
+                if isinstance(msg, str) and json.loads(msg).get("op") == "advertise":
+                    topics |= {c["topic"] for c in json.loads(msg)["channels"]}
+            assert topics == {t.name for t in R.TOPICS}
+        with pytest.raises(InvalidStatus, match="400"):  # the SDK's own port: sdk.v1 only
+            connect(f"ws://127.0.0.1:{live.sdk_port}", subprotocols=[Subprotocol("foxglove.websocket.v1")],
+                    open_timeout=10)
+    finally:
+        live.close()
+
+
+def test_a_taken_port_is_a_clear_error() -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        with pytest.raises(ConfigError, match="foxglove_port"):
+            FoxgloveLive(port=int(s.getsockname()[1]))

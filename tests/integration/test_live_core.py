@@ -304,6 +304,42 @@ def test_a_tracker_that_raises_when_restarted_disarms_with_zero_thrust() -> None
     assert after and all(s.left_n == 0.0 and s.right_n == 0.0 for s in after[2:])
 
 
+class ReturnsBroken(Wrapped):
+    """Follows the real tracker, then returns ``box`` with ``score`` (a broken tracker's answer)."""
+
+    def __init__(self, inner: Any, after_frames: int, box: Box, score: float) -> None:
+        super().__init__(inner, after_frames)
+        self.box, self.score = box, score
+
+    def bad(self, real: TrackResult) -> TrackResult:
+        return TrackResult(self.box, self.score, True)
+
+
+@pytest.mark.parametrize(("box", "score"), [
+    (Box(float("nan"), 200.0, 40.0, 30.0), 0.9),
+    (Box(300.0, 200.0, float("inf"), 30.0), 0.9),
+    (Box(300.0, 200.0, 0.0, 30.0), 0.9),
+    (Box(300.0, 200.0, 40.0, 30.0), float("nan")),
+], ids=["nan-x", "inf-w", "zero-w", "nan-score"])
+def test_a_tracker_returning_a_broken_box_is_a_fault_with_zero_thrust_at_once(box: Box, score: float) -> None:
+    """Issue 27 item 5: not a lost target that coasts: disarmed, zero thrust from the next period."""
+    loop, backend = _sim_loop()
+    fps = loop.settings.sim.camera.fps
+    loop.tracker._tracker = ReturnsBroken(loop.tracker._tracker, after_frames=int(2 * fps), box=box, score=score)
+    loop.select_target(OP, backend.truth_box())
+    steps = _run(loop, 4.0)
+    assert steps[int(1.5 * loop.settings.control.rate_hz)].mode == "auto", "armed before the fault"
+    t_bad = 2.0 + 1.0 / fps  # the first broken answer comes on the frame after 2 s
+    period = 1.0 / loop.settings.control.rate_hz
+    after = [s for s in steps if s.t_s > t_bad + 1.0 / fps + period]
+    assert after and all(s.left_n == 0.0 and s.right_n == 0.0 for s in after), \
+        [(s.t_s, s.mode, s.left_n) for s in after if s.left_n or s.right_n][:3]
+    assert not any(s.mode in ("coast", "range") for s in after), "a broken tracker must not coast"
+    assert not loop.supervisor.armed
+    fault = loop.status()["fault"]
+    assert fault is not None and "broken tracker" in fault and "tracker" in fault
+
+
 def test_manual_driving_stops_at_the_next_period_when_the_socket_closes() -> None:
     loop, _ = _sim_loop()
     loop.manual(OP, 0.6, 0.0)

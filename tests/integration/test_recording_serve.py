@@ -2,8 +2,10 @@
 
 The 30 s run is 30 s of the loop's clock at ``sim_speed`` 3 (about 10 s of wall time); counts are
 compared with what the loop published on its bus, time stamps with each other, never with the
-wall clock's rate. An 8 s run with a scripted operator (commands, an e-stop, controller switches)
-has every record on the loop's one clock.
+wall clock's rate. A 60 s run on the wall clock with a scripted operator (a pick, arming, teleop,
+an e-stop and its reset, controller switches) has every record on the loop's one clock, a
+timeline within 1 s of the run's wall time, and replays as long (the suite's only long test: small
+frames at 10 fps and a few LiDAR beams keep it cheap).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import time
 from pathlib import Path
 
 import httpx
+import psutil
 import pytest
 from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
@@ -96,9 +99,14 @@ def test_a_30_s_serve_run_reads_back_with_every_topic(tmp_path: Path, monkeypatc
     assert stats.dropped_total == 0 or stats.dropped_total <= 0.02 * sum(stats.offered.values())
 
 
-CLOCK_RUN_S = 8.0
+CLOCK_RUN_S = 60.0
+"""Wall seconds of operating: the issue's 60 s run."""
+ONE_CLOCK_TOLERANCE_S = 1.0
+"""The issue's bound between the recording's time span and the run's wall time."""
 STAMP_TOLERANCE_NS = 2_000_000
 """The status' ``t_s`` is rounded to the millisecond; every other stamp is exact."""
+CHEAP = {"sim.camera.width_px": 160, "sim.camera.height_px": 120, "sim.camera.fps": 10.0, "sim.lidar.beams": 16}
+"""Small frames, few beams: the same loop and commands at a fraction of the load."""
 
 
 def _offset_ns(m: Message) -> int | None:
@@ -107,6 +115,8 @@ def _offset_ns(m: Message) -> int | None:
     body = m.json()
     if "t_s" in body:
         return m.log_time_ns - int(round(float(body["t_s"]) * 1e9))
+    if set(body) == {"geojson"}:  # foxglove.GeoJSON (the keep-in areas) has no stamp of its own
+        return None
     items = [body] if "timestamp" in body else [
         x for key in ("transforms", "entities", "points", "texts", "circles") for x in body.get(key, [])]
     assert items or "points" in body, f"{m.topic}: a record with no stamp: {sorted(body)}"
@@ -117,32 +127,38 @@ def _offset_ns(m: Message) -> int | None:
     return None
 
 
-def test_every_record_of_a_serve_run_with_commands_is_on_the_loop_clock(
+def test_a_60_s_serve_run_with_commands_is_on_one_clock_and_replays_as_long(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Operator commands, an e-stop and a controller switch: the supervisor's events, the operator's
-    commands, frames, navigation, thrust, telemetry and status share one clock (one offset between
-    ``t_s`` and the log time for the whole file), and the timeline spans the run, not hours."""
+    """Operator commands, arming, an e-stop and controller switches: the supervisor's events, the
+    operator's commands, frames, navigation, thrust, telemetry and status share one clock (one
+    offset between ``t_s`` and the log time for the whole file); the timeline spans the run's wall
+    time (within 1 s), not hours; the replay player's duration is that span."""
+    from usvdash.recording.player import ReplayPlayer
+
     monkeypatch.setenv("USVDASH_RECORDING__ENABLED", "true")
-    gen = _serve(1.0, **{"recording.folder": str(tmp_path), "pipeline.tracker": "csrt"})
+    t_start = time.monotonic()
+    gen = _serve(1.0, **{"recording.folder": str(tmp_path), "pipeline.tracker": "csrt", **CHEAP})
     server = next(gen)
     try:
         loop = server.loop
         deadline = time.monotonic() + 60
         while loop.frame_size() is None and time.monotonic() < deadline:
             time.sleep(0.05)
-        t0_s = loop.backend.now_s()
-        sent = operate(server.base_url, OPERATOR, CLOCK_RUN_S, now_s=loop.backend.now_s)
-        run_loop_s = loop.backend.now_s() - t0_s
+        t_operate = time.monotonic()
+        sent = operate(server.base_url, OPERATOR, CLOCK_RUN_S, width_px=160, height_px=120)
+        operate_wall_s = time.monotonic() - t_operate
     finally:
         with pytest.raises(StopIteration):
             next(gen)
+    run_wall_s = time.monotonic() - t_start  # from before the server started to after it stopped
     assert "ws estop" in sent and sent.count("PUT /api/selection") == 2
+    assert "POST /api/arm" in sent, sent
     files = sorted(tmp_path.glob("*.mcap"))
     assert len(files) == 1
     messages = list(iter_messages(files[0]))
     texts = [m.json()["text"] for m in messages if m.topic == R.EVENTS.name]
     assert any("E-STOP" in t for t in texts) and any("took the control lease" in t for t in texts), texts
-    assert any("switch_controller" in t for t in texts), texts
+    assert any("switch_controller" in t for t in texts) and any(": arm" in t for t in texts), texts
     offsets: dict[str, list[int]] = {}
     for m in messages:
         offset = _offset_ns(m)
@@ -153,8 +169,16 @@ def test_every_record_of_a_serve_run_with_commands_is_on_the_loop_clock(
     for topic, values in offsets.items():
         worst = max(abs(v - reference) for v in values)
         assert worst <= STAMP_TOLERANCE_NS, f"{topic}: a stamp {worst / 1e9:.3f} s off the loop's clock"
-    span_s = (max(m.log_time_ns for m in messages) - min(m.log_time_ns for m in messages)) / 1e9
-    assert run_loop_s <= span_s < run_loop_s + 10.0, (span_s, run_loop_s)
+    log_ns = [m.log_time_ns for m in messages]
+    wall_ns = [m.publish_time_ns for m in messages]  # the wall clock when the loop handed each over
+    span_s = (max(log_ns) - min(log_ns)) / 1e9
+    wall_s = (max(wall_ns) - min(wall_ns)) / 1e9
+    duration_s = ReplayPlayer(files[0]).replay_state()["duration_s"]
+    print(f"60 s run: recording spans {span_s:.3f} s, its messages' wall times {wall_s:.3f} s, the operator "
+          f"{operate_wall_s:.3f} s, the server {run_wall_s:.3f} s; replay duration {duration_s:.3f} s")
+    assert abs(span_s - wall_s) < ONE_CLOCK_TOLERANCE_S, (span_s, wall_s)
+    assert operate_wall_s - ONE_CLOCK_TOLERANCE_S < span_s < run_wall_s, (span_s, operate_wall_s, run_wall_s)
+    assert duration_s == pytest.approx(span_s, abs=0.001)  # replay_state rounds to the millisecond
 
 
 def _free_port() -> int:
@@ -190,6 +214,10 @@ def test_a_run_killed_with_sigkill_leaves_a_readable_file(tmp_path: Path) -> Non
         assert status is not None and status["recording"]["bytes"] > 0
         time.sleep(1.0)
         kill_ns = time.time_ns()
+        # both processes at once (the loop's own process writes the file; alone, a killed web
+        # server lets the loop finish it: tests/integration/test_loop_process.py)
+        for child in psutil.Process(proc.pid).children():
+            child.kill()
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
     finally:

@@ -11,7 +11,8 @@ The tests run in file order on that one autopilot, from its boot on:
    2 s gap in LOCAL_POSITION_NED; SITL frozen (SIGSTOP) for 3 s gives zero manual thrust and a
    navigation fault (zero auto thrust) within 0.5 s; the e-stop disarms it;
 2. ATTITUDE at the best rate Rover grants (>= 20 Hz received) and no navigation fault for
-   ``CLEAN_S`` (20 s on the wall clock at speedup 1: the rate check needs real time);
+   ``CLEAN_S`` (60 s) of SITL's own clock: the rate is counted against the messages'
+   ``time_boot_ms``, so it is the autopilot's rate whatever SITL's pace on a busy machine;
 3. the autopilot restarted under the open link: reconnect and ATTITUDE >= 20 Hz again within
    10 s, and a second link opened while it is down connects once it is up.
 """
@@ -42,7 +43,8 @@ pytestmark = pytest.mark.sitl
 
 SERIAL0 = "tcp:127.0.0.1:5760"
 SERIAL1 = "tcp:127.0.0.1:5762"
-CLEAN_S = 20.0
+CLEAN_S = 60.0
+"""Seconds of SITL's clock (ATTITUDE.time_boot_ms) the stream check covers."""
 
 
 @pytest.fixture(scope="module")
@@ -194,7 +196,7 @@ def test_prearm_reasons_driving_a_gap_a_frozen_autopilot_and_the_estop(server: L
             op.post("/api/reset", json={"confirm": True})
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(240)
 def test_streams_at_the_rates_rover_grants_and_no_navigation_fault(server: LiveServer) -> None:
     nav = nav_of(server)
     att = wait_for("ATTITUDE granted", lambda: (s := nav.streams.state("ATTITUDE")).granted_hz and s, 20)
@@ -203,21 +205,39 @@ def test_streams_at_the_rates_rover_grants_and_no_navigation_fault(server: LiveS
     wait_for("ATTITUDE >= 20 Hz", lambda: nav.link.received_hz("ATTITUDE", window_s=1.0,
                                                                 now_mono_s=time.monotonic()) >= 20.0, 15)
     assert "OBSTACLE_DISTANCE" in nav.streams.refused  # no proximity sensor on a default Rover
+    boot_ms: list[int] = []  # SITL's clock of every ATTITUDE received, from the reader thread
+
+    def keep(msg: Any) -> None:
+        if msg.get_type() == "ATTITUDE":
+            boot_ms.append(int(msg.time_boot_ms))
+
+    nav.link.add_listener(keep)
     faults: list[str] = []
-    rates: list[float] = []
-    count0, t0 = nav.link.count("ATTITUDE"), time.monotonic()
-    end = t0 + CLEAN_S
-    while time.monotonic() < end:
-        state = nav.read(0.0)
-        if state.fault:
-            faults.append(state.fault)
-        rates.append(nav.link.received_hz("ATTITUDE", window_s=1.0, now_mono_s=time.monotonic()))
-        time.sleep(0.02)
-    mean_hz = (nav.link.count("ATTITUDE") - count0) / (time.monotonic() - t0)
-    print(f"{CLEAN_S:g} s: ATTITUDE {mean_hz:.1f} Hz on average, {min(rates):.1f}..{max(rates):.1f} Hz"
-          f" over 1 s windows, {len(faults)} faulty reads of {len(rates)}")
+    reads = 0
+    t0 = time.monotonic()
+    try:  # CLEAN_S of SITL's time, or three times that on the wall clock (SITL far behind: fails)
+        while time.monotonic() - t0 < 3.0 * CLEAN_S and (
+                len(boot_ms) < 2 or boot_ms[-1] - boot_ms[0] < CLEAN_S * 1e3):
+            state = nav.read(0.0)
+            reads += 1
+            if state.fault:
+                faults.append(state.fault)
+            time.sleep(0.02)
+    finally:
+        nav.link.remove_listener(keep)
+    wall_s = time.monotonic() - t0
+    stamps = np.asarray(boot_ms, dtype=float) * 1e-3
+    span_s = float(stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0
+    mean_hz = (len(stamps) - 1) / span_s if span_s > 0 else 0.0
+    # messages in each whole second of SITL's clock
+    per_s = np.bincount(np.floor(stamps - stamps[0]).astype(int))[:int(span_s)] if span_s >= 1 else np.zeros(1)
+    print(f"{span_s:.1f} s of SITL time in {wall_s:.1f} s wall: ATTITUDE {mean_hz:.1f} Hz on average,"
+          f" {per_s.min():.0f}..{per_s.max():.0f} per SITL second, {len(faults)} faulty reads of {reads}")
+    assert span_s >= CLEAN_S, f"SITL's clock moved only {span_s:.1f} s in {wall_s:.1f} s"
+    assert stamps.size > 1 and bool(np.all(np.diff(stamps) >= 0))  # no reboot in the window
     assert not faults, faults[:3]
     assert mean_hz >= 20.0
+    assert per_s.min() >= 20  # and >= 20 Hz in every second of SITL time
 
 
 @pytest.mark.timeout(120)

@@ -149,11 +149,12 @@ def test_can_stop_sends_zero_immediately_and_is_idempotent(channel: str, db: can
         act.send(Thrust(8.0, 8.0))
         time.sleep(0.05)
         drain(rx)
-        t0 = time.monotonic()
         act.stop()
-        first = rx.recv(timeout=0.2)
-        assert first is not None and time.monotonic() - t0 < 0.1
-        second = rx.recv(timeout=0.2)
+        # python-can's virtual bus delivers on send: the zero is there as stop() returns, long
+        # before the next resend (0.5 s away), so it came from stop() itself.
+        first = rx.recv(timeout=0.0)
+        assert first is not None
+        second = rx.recv(timeout=0.0)
         assert second is not None
         assert {cid: a for cid, a in decode(db, [first, second])} == {1: 0.0, 2: 0.0}
         act.stop()

@@ -55,7 +55,8 @@ ARGUMENT_ERRORS = [
     ["trial", "--sea", "hurricane"], ["trial", "--scenario", "zigzag"], ["trial", "--controller", "mpc"],
     ["trial", "--tracker", "sift"], ["trial", "--seeds", "0"], ["identify", "--log-step", "a.csv"],
     ["fake-autopilot", "--loss", "2"], ["fake-autopilot", "--sea", "choppy"],
-    ["export", "missing.mcap", "--out", "o"], ["replay", "missing.mcap"], ["replay", "x.mcap", "--tracker", "nope"],
+    ["export", "missing.mcap", "--out", "o"], ["export-ros2", "missing.mcap", "o"],
+    ["replay", "missing.mcap"], ["replay", "x.mcap", "--tracker", "nope"],
     ["train", "nope", "--out", "o"], ["models", "list", "nope"], ["bench", "run"],
 ]
 """Bad options, names and files: refused (exit 2) before anything heavy loads."""

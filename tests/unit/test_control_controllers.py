@@ -15,7 +15,7 @@ from usvdash.config import VehicleSettings
 from usvdash.control import Mixer, available_controllers, make_controller
 from usvdash.control.base import BaseController, Plant
 from usvdash.control.pid import PidController
-from usvdash.control.smc import SmcController
+from usvdash.control.smc import SmcController, surface_integral_rate
 from usvdash.errors import ConfigError, UnknownNameError
 from usvdash.types import Setpoint, VehicleState, Wrench
 
@@ -23,10 +23,13 @@ NAMES = ["pid", "smc", "lqr"]
 
 
 def closed_loop(
-    name: str, setpoint: Setpoint | Callable[[float], Setpoint], *, duration_s: float = 15.0, moment_n_m: float = 0.0,
-    force_n: float = 0.0, psi0: float = 0.0, gains: dict[str, Any] | None = None,
+    name: str, setpoint: Setpoint | Callable[[float], Setpoint], *, duration_s: float = 15.0,
+    moment_n_m: float | Callable[[float], float] = 0.0, force_n: float = 0.0, psi0: float = 0.0,
+    gains: dict[str, Any] | None = None,
 ) -> list[VehicleState]:
-    """Control at 50 Hz on the nonlinear plant (semi-implicit Euler at 5 ms), through the mixer."""
+    """Control at 50 Hz on the nonlinear plant (semi-implicit Euler at 5 ms), through the mixer.
+
+    ``moment_n_m``: a constant yaw moment, or one of time (s), evaluated at every plant step."""
     p = Plant.from_settings(VehicleSettings())
     ctrl, mixer = make_controller(name, **dict(gains or {})), Mixer()
     u = r = 0.0
@@ -39,9 +42,10 @@ def closed_loop(
         thrust = mixer.mix(ctrl.step(state, sp, dt_c))
         assert ctrl.fault is None
         t1, t2 = thrust.left_n + thrust.right_n, thrust.right_n - thrust.left_n
-        for _ in range(int(dt_c / dt)):
+        for i in range(int(dt_c / dt)):
+            m_n_m = moment_n_m(k * dt_c + i * dt) if callable(moment_n_m) else moment_n_m
             u += dt * (t1 + force_n - p.surge_drag_n(u)) / p.m_kg
-            r += dt * (p.arm_m * t2 + moment_n_m - p.yaw_drag_n_m(r)) / p.i_kg_m2
+            r += dt * (p.arm_m * t2 + m_n_m - p.yaw_drag_n_m(r)) / p.i_kg_m2
             psi += dt * r
         out.append(state)
     return out
@@ -86,6 +90,35 @@ def test_smc_surface_integral_removes_the_bias() -> None:
     tail = run[-100:]
     assert abs(np.mean([wrapped(s.psi_rad - 0.5) for s in tail])) < 0.005
     assert abs(np.mean([s.u_m_s - 1.0 for s in tail])) < 0.02
+
+
+def test_smc_surface_integral_keeps_charging_when_only_the_rate_leaves_the_layer() -> None:
+    """Waves beyond the reaching bound (20 N m at 3 rad/s, above ``I k_psi`` = 14 N m, on a 3 N m
+    mean) kick ``s`` out of the layer every cycle while the heading error stays small. Charging at
+    the edge's rate there keeps the mean error small; the integral gated to the layer alone
+    (issue 34's first form) dropped the outer part of every kick and left 0.25 rad."""
+    run = closed_loop("smc", Setpoint(0.5, 1.0), duration_s=60.0,
+                      moment_n_m=lambda t_s: 3.0 + 20.0 * math.sin(3.0 * t_s))
+    tail = [wrapped(s.psi_rad - 0.5) for s in run[-1000:]]  # last 20 s
+    assert abs(float(np.mean(tail))) < 0.08, f"mean heading error {np.mean(tail):.3f} rad"
+    assert max(abs(e) for e in tail) < 0.3
+
+
+@given(s_rad_s=st.floats(-3.0, 3.0), e_rad=st.floats(-3.2, 3.2), phi_rad_s=st.floats(0.05, 1.0),
+       lambda_1_s=st.floats(0.2, 3.0), ds_rad_s=st.floats(-0.5, 0.5))
+def test_smc_surface_integral_rate(s_rad_s: float, e_rad: float, phi_rad_s: float,
+                                   lambda_1_s: float, ds_rad_s: float) -> None:
+    """``s`` inside the layer; outside it ``phi`` towards ``s`` near the setpoint (continuous across
+    the edge: no jump from ``phi`` to 0 as ``|s|`` crosses ``phi``), 0 while reaching a large error."""
+    rate = surface_integral_rate(s_rad_s, e_rad, lambda_1_s, phi_rad_s)
+    assert abs(rate) <= phi_rad_s and rate * s_rad_s >= 0.0
+    if abs(s_rad_s) < phi_rad_s:
+        assert rate == s_rad_s
+    elif abs(lambda_1_s * e_rad) >= phi_rad_s:
+        assert rate == 0.0
+    else:
+        other = surface_integral_rate(s_rad_s + ds_rad_s, e_rad, lambda_1_s, phi_rad_s)
+        assert abs(other - rate) <= abs(ds_rad_s) + 1e-12
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -11,6 +11,7 @@ import pytest
 
 from usvdash.cli import main
 from usvdash.config import load_settings
+from usvdash.errors import ConfigError
 from usvdash.pipeline.nav.mavlink import MavlinkNav
 from usvdash.sim.world import World
 from usvdash.sitl.backend import WayOnActuator, WorldFrameNav
@@ -87,20 +88,29 @@ def test_bad_sitl_options_are_refused_naming_them(tmp_path: Path, capsys: pytest
         check_sitl_dir(tmp_path)
 
 
-def test_a_turn_gets_way_on_a_straight_stop_does_not() -> None:
+def test_a_turn_gets_the_way_on_it_needs_a_straight_stop_does_not() -> None:
     act = WayOnActuator("udpout:127.0.0.1:9", mode="guided", manage_modes=False, way_on_m_s=0.3,
-                        vehicle=load_settings(None).vehicle)
+                        turn_per_speed_rad_m=0.8, vehicle=load_settings(None).vehicle)
     try:
-        pivot = act.targets_for(Thrust(-10.0, 10.0))  # a turn on the spot: 0 m/s asked
-        assert pivot[0] == 0.3 and pivot[1] > 0.05
-        back = act.targets_for(Thrust(-15.0, -5.0))  # backing off while turning: way on too
-        assert back[0] == 0.3 and abs(back[1]) > 0.05
+        pivot = act.targets_for(Thrust(-10.0, 10.0))  # a fast turn on the spot: 0 m/s asked
+        assert pivot[1] > 0.3 * 0.8 and pivot[0] == 0.3  # capped at way_on_m_s
+        slow = act.targets_for(Thrust(-2.0, 2.0))  # a slow turn on the spot
+        assert 0.05 < slow[1] < 0.24 and slow[0] == pytest.approx(slow[1] / 0.8)  # just what it needs
+        asked = super(WayOnActuator, act).targets_for
+        for thrust in (Thrust(-4.0, 2.0), Thrust(-15.0, -5.0)):  # backing off while turning: way on
+            u, r = asked(thrust)
+            assert u < 0 and abs(r) > 0.05
+            assert act.targets_for(thrust) == pytest.approx((min(0.3, abs(r) / 0.8), r))
+        right = act.targets_for(Thrust(2.0, -2.0))  # the same either way round
+        assert right[1] == pytest.approx(-slow[1]) and right[0] == pytest.approx(slow[0])
         assert act.targets_for(Thrust(-5.0, -5.0))[0] < 0  # backing straight off: as asked
         assert act.targets_for(Thrust(0.0, 0.0)) == (0.0, 0.0)  # stop is stop
         fast = act.targets_for(Thrust(20.0, 30.0))
         assert fast[0] > 0.3 and fast == super(WayOnActuator, act).targets_for(Thrust(20.0, 30.0))
     finally:
         act.close()
+    with pytest.raises(ConfigError, match="turn_per_speed_rad_m must be > 0, got 0"):
+        WayOnActuator("udpout:127.0.0.1:9", mode="guided", manage_modes=False, turn_per_speed_rad_m=0.0)
 
 
 class _NoLock:

@@ -316,10 +316,49 @@ def test_estop_latched_from_a_non_holder_and_reset_needs_strict_confirm(
     assert "e-stop reset (disarmed)" in texts(sup)
 
 
-def test_disarm_is_open_to_everyone(sup: Supervisor) -> None:
+def test_the_loops_own_disarm_needs_no_lease(sup: Supervisor) -> None:
     armed(sup)
-    sup.disarm("disarmed by 'op2'")
+    sup.disarm("disarmed: target cleared")
     assert not sup.armed and step(sup) == ZERO
+
+
+def test_only_the_holder_disarms_an_armed_boat_and_anyone_may_estop(sup: Supervisor) -> None:
+    armed(sup)
+    with pytest.raises(SupervisorError, match="cannot disarm the boat: client 'op2'") as exc:
+        sup.disarm("disarmed by 'op2'", client_id="op2")
+    assert exc.value.reason == "no_lease"
+    assert sup.armed and step(sup) == AUTO
+    sup.disarm("disarmed by 'op1'", client_id="op1")
+    assert not sup.armed and step(sup) == ZERO
+    sup.disarm("disarmed by 'op2'", client_id="op2")  # not armed: nothing to refuse
+    armed(sup)
+    sup.estop("op2")
+    assert sup.estopped and step(sup) == ZERO
+
+
+def test_only_the_holder_resets_the_estop_while_it_holds_the_lease(sup: Supervisor) -> None:
+    lease(sup)
+    sup.estop("op2")
+    with pytest.raises(SupervisorError, match="cannot reset the e-stop: client 'op2'") as exc:
+        sup.reset_estop(confirm=True, client_id="op2")
+    assert exc.value.reason == "no_lease"
+    assert sup.estopped and step(sup) == ZERO
+    sup.reset_estop(confirm=True, client_id="op1")
+    assert not sup.estopped and "e-stop reset by 'op1' (disarmed)" in texts(sup)
+    sup.release_lease("op1")
+    sup.estop("op2")
+    sup.reset_estop(confirm=True, client_id="op2")  # nobody holds the lease: any operator may
+    assert not sup.estopped and not sup.armed
+
+
+def test_a_reset_with_no_latch_does_not_disarm_an_armed_boat(sup: Supervisor) -> None:
+    armed(sup)
+    with pytest.raises(SupervisorError) as exc:
+        sup.reset_estop(confirm=True, client_id="op2")
+    assert exc.value.reason == "no_lease"
+    sup.reset_estop(confirm=True, client_id="op1")  # the holder, no latch: nothing changes
+    assert sup.armed and step(sup) == AUTO
+    assert not any(t.startswith("e-stop reset") for t in texts(sup))
 
 
 # ---------------------------------------------------------------------- loss: coast, hold, resume
@@ -662,3 +701,22 @@ def test_events_are_stamped_on_the_loop_clock_while_timeouts_run_on_their_own() 
     assert sup.step(AUTO, OK, MIXER).thrust == ZERO
     assert sup.events[-1] == (0.5, "no heartbeat for 0.5 s: thrust zeroed")
     assert sup.link_age_s == pytest.approx(0.6)
+
+
+def test_a_heartbeat_or_manual_command_counts_as_of_when_it_was_sent(sup: Supervisor, clock: FakeClock) -> None:
+    """Issue 27 item 6, the loop's side: what waited in a buffer arrives already old."""
+    lease(sup)
+    sup.manual("op1", 0.5, 0.0)
+    assert step(sup) != ZERO and sup.mode == "manual"
+    clock.advance(2.0)  # the server was frozen; these were queued meanwhile
+    sup.heartbeat("op1", sent_s=clock.t_s - 1.9)
+    sup.manual("op1", 0.5, 0.0, sent_s=clock.t_s - 1.0)  # older than manual_timeout_s: dropped
+    assert step(sup) == ZERO
+    assert str(sup.mode) == "idle"
+    assert sup.link_age_s == pytest.approx(1.0)  # the dropped command was still a sign of life then
+    sup.heartbeat("op1", sent_s=clock.t_s - 5.0)  # an older one never moves the age back
+    assert sup.link_age_s == pytest.approx(1.0)
+    sup.manual("op1", 0.5, 0.0, sent_s=clock.t_s - 0.01)  # fresh: drives again
+    assert step(sup) != ZERO and sup.link_age_s == pytest.approx(0.01)
+    sup.heartbeat("op1", sent_s=clock.t_s + 5.0)  # a send time in the future counts as now
+    assert sup.link_age_s == 0.0

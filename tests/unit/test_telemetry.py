@@ -75,20 +75,25 @@ def test_slow_or_failing_callback_never_blocks_publish(bus: TelemetryBus) -> Non
     calls: list[int] = []
     release = threading.Event()
 
+    entered = threading.Event()
+
     @bus.on("frame")
     def slow(value: int) -> None:
-        release.wait(2.0)
+        entered.set()
+        release.wait(10.0)
         calls.append(value)
 
     @bus.on("frame")
     def broken(value: int) -> None:
         raise RuntimeError("subscriber bug")
 
-    t0 = time.perf_counter()
+    bus.publish("frame", -1)
+    assert entered.wait(5.0)  # the callback is now stuck inside
     for i in range(1000):
         bus.publish("frame", i)
-    elapsed_s = time.perf_counter() - t0
-    assert elapsed_s < 0.5  # 1000 publishes while the callback is stuck
+    # All 1000 returned while the stuck callback had still not finished its first value.
+    assert calls == [] and not release.is_set()
+    assert bus.latest("frame") == 999
     release.set()
     assert wait_for(lambda: calls and calls[-1] == 999)
     assert len(calls) < 1000  # the slow subscriber skipped values instead of queueing them

@@ -1,7 +1,8 @@
 """The app factory: settings in, a FastAPI app (REST + WebSockets + the page) out.
 
 The live loop and the 3D scene start with the app (lifespan) and stop with it; thrust is zeroed
-on the way out. Middleware, outermost first: Host check, body-size limit, CSRF, security headers.
+on the way out. Middleware, outermost first: security headers, Host check, rate limits of the
+routes without a credential, body-size limit, CSRF.
 """
 
 from __future__ import annotations
@@ -22,25 +23,29 @@ from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from usvdash import __version__
-from usvdash.api import replay, routes, sockets, vizproxy
+from usvdash.api import replay, routes, sockets, vizproxy, webrtc_routes
 from usvdash.api.auth import Authenticator
 from usvdash.api.connections import Connections, end_client
 from usvdash.api.errors import validation_error
 from usvdash.api.middleware.body_limit import BodyLimitMiddleware
 from usvdash.api.middleware.csrf import CsrfMiddleware
 from usvdash.api.middleware.host_check import HostCheckMiddleware
+from usvdash.api.middleware.rate_limit import RateLimitMiddleware
 from usvdash.api.middleware.security_headers import SecurityHeadersMiddleware
 from usvdash.api.origins import allowed_host_names
 from usvdash.api.video import VideoLadder
 from usvdash.config import Settings
 from usvdash.errors import ConfigError
 from usvdash.live import LiveLoop
+from usvdash.operator import LoopUnavailable
+from usvdash.tiles import tile_origin
 
 log = logging.getLogger(__name__)
 
 SESSION_SWEEP_S = 1.0
 LOOP_STOP_TIMEOUT_S = 1.0
 """The loop's share of the 2 s a stop may take (usvdash.api.server: sockets and uvicorn first)."""
+RTC_CLOSE_TIMEOUT_S = 0.3
 
 
 def web_dir() -> Path:
@@ -81,13 +86,27 @@ def _start_video_rtp(settings: Settings, loop: Any) -> Any:
     return stream
 
 
+def _loop_client(settings: Settings, sim_speed: float) -> Any:
+    """The loop process's client, recording (and serving Foxglove) on the loop's side."""
+    from usvdash.loopproc import HostOptions, LoopClient, shm_prefix
+
+    rec, api = settings.recording, settings.api
+    options = HostOptions(sim_speed=sim_speed, record=rec.enabled, foxglove=rec.foxglove,
+                          raw_frames=api.video.rtp_target(api.gcs_connection) is not None,
+                          shm_prefix=shm_prefix())
+    return LoopClient(settings, options)
+
+
 def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.0,
-               make_loop: Callable[[], Any] | None = None) -> FastAPI:
+               make_loop: Callable[[], Any] | None = None, loop_process: bool = False) -> FastAPI:
     """Build the app. The loop is created and started in the lifespan, not here.
 
     Args:
         make_loop: builds what the API drives instead of a ``LiveLoop`` (``usvdash replay``: a
             ``ReplayPlayer``); it is not recorded and has no 3D scene.
+        loop_process: run the loop (and its recording) in a process of its own, driven through
+            ``usvdash.loopproc.LoopClient`` (``usvdash serve``); else in this process's threads
+            (in-thread test servers, which read the loop's state directly).
     """
     api = settings.api
 
@@ -96,6 +115,8 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
         loop: Any
         if make_loop is not None:
             loop = make_loop()
+        elif loop_process:
+            loop = _loop_client(settings, sim_speed)
         else:
             loop = LiveLoop(settings, sim_speed=sim_speed)
             rec = settings.recording
@@ -135,7 +156,10 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
             sweeper.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await sweeper
-            if isinstance(loop, LiveLoop):
+            if app.state.rtc_peers is not None:  # WebRTC viewers: DTLS closed, encoders dropped
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(app.state.rtc_peers.close_all(), RTC_CLOSE_TIMEOUT_S)
+            if isinstance(loop, LiveLoop) or loop_process:
                 loop.stop(timeout_s=LOOP_STOP_TIMEOUT_S)  # zero thrust, finish the recording
             else:
                 loop.stop()
@@ -148,22 +172,32 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
                   redoc_url=None, description="Operator API of usvdash (docs/api.md).")
     auth.configure(session_idle_s=api.session_idle_s, session_max_s=api.session_max_s,
                    max_sessions=api.max_sessions, max_failures=api.auth_max_failures,
-                   window_s=api.auth_window_s)
+                   window_s=api.auth_window_s, new_devices_per_address=api.limits.new_devices_per_address,
+                   new_devices_window_s=api.limits.new_devices_window_s)
     app.state.settings = settings
     app.state.auth = auth
     app.state.connections = Connections()
     app.state.ladder = VideoLadder()
     app.state.viewers = {}
+    app.state.rtc_peers = None  # usvdash.api.video.rtc_peers.RtcPeers, made on the first offer
     app.include_router(routes.router)
     app.include_router(sockets.router)
+    app.include_router(webrtc_routes.router)
     app.include_router(vizproxy.router)
-    # add_middleware wraps: the last added runs first.
-    app.add_middleware(SecurityHeadersMiddleware)
+    # add_middleware wraps: the last added runs first. Security headers outermost: the 400, 403,
+    # 413 and 429 answers of the checks inside carry them too.
     app.add_middleware(CsrfMiddleware, extra_origins=api.allowed_origins)
     app.add_middleware(BodyLimitMiddleware, max_bytes=api.max_body_bytes)
+    app.add_middleware(RateLimitMiddleware)
     app.add_middleware(HostCheckMiddleware, allowed=allowed_host_names(api.host, api.allowed_hosts))
+    app.add_middleware(SecurityHeadersMiddleware,
+                       tile_origin=tile_origin(api.chart_tiles) if api.chart_tiles else None)
     app.add_exception_handler(RequestValidationError, validation_error)
     app.include_router(replay.router)
+
+    @app.exception_handler(LoopUnavailable)
+    async def _loop_unavailable(request: Request, exc: LoopUnavailable) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=503)
 
     @app.exception_handler(ConfigError)
     async def _config_error(request: Request, exc: ConfigError) -> JSONResponse:

@@ -4,6 +4,13 @@ Programs send ``Authorization: Bearer <token>`` (sockets may use ``?token=``); t
 token for an HttpOnly session cookie at log-in. Every token check, on every path, goes through
 one ``CredentialThrottle`` (usvdash/api/throttle.py). A client's identity (``client_id``) is what
 the control lease is held by.
+
+Device ids (the throttle's key for a browser that logged in before) cannot be minted for free:
+one is given only at a successful log-in, at most ``new_devices_per_address`` new ones per client
+address per ``new_devices_window_s`` (``api.limits``), never by evicting another (the table only
+loses ids that expire), and a device that reaches the wrong-token limit loses its id for good.
+So holding a viewer token buys at most that many extra allowances, and a flood of log-ins
+cannot push an operator's browser out.
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ import hmac
 import secrets
 import threading
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 
 from starlette.requests import HTTPConnection
 
@@ -36,6 +43,8 @@ SESSION_COOKIE = "usvdash_session"
 DEVICE_COOKIE = "usvdash_device"
 DEVICE_LIFETIME_S = 30 * 86400.0
 MAX_DEVICES = 1000
+NEW_DEVICES_PER_ADDRESS = 5
+NEW_DEVICES_WINDOW_S = 3600.0
 
 
 class Authenticator:
@@ -50,13 +59,22 @@ class Authenticator:
         self.throttle = CredentialThrottle()
         self._devices: OrderedDict[str, float] = OrderedDict()  # device id -> expiry (monotonic)
         self._devices_lock = threading.Lock()
+        self._mints: dict[str, deque[float]] = {}  # address -> when its device ids were minted
+        self.new_devices_per_address = NEW_DEVICES_PER_ADDRESS
+        self.new_devices_window_s = NEW_DEVICES_WINDOW_S
 
     def configure(self, *, session_idle_s: float, session_max_s: float, max_sessions: int,
-                  max_failures: int, window_s: float) -> None:
-        """Apply the ``api.session_*`` and ``api.auth_*`` settings (called by the app factory)."""
+                  max_failures: int, window_s: float, new_devices_per_address: int | None = None,
+                  new_devices_window_s: float | None = None) -> None:
+        """Apply the ``api.session_*``, ``api.auth_*`` and ``api.limits.new_devices_*`` settings
+        (called by the app factory)."""
         self.sessions.idle_s, self.sessions.max_s = session_idle_s, session_max_s
         self.sessions.max_sessions = max_sessions
         self.throttle.max_failures, self.throttle.window_s = max_failures, window_s
+        if new_devices_per_address is not None:
+            self.new_devices_per_address = new_devices_per_address
+        if new_devices_window_s is not None:
+            self.new_devices_window_s = new_devices_window_s
 
     @classmethod
     def generated(cls) -> tuple[Authenticator, str, str]:
@@ -84,29 +102,50 @@ class Authenticator:
         role = self.role_of_token(token)
         if role is None:
             self.throttle.failed(key)
+            if key.startswith("device:") and self.throttle.over(key):
+                with self._devices_lock:  # a guessing device loses its own allowance for good
+                    self._devices.pop(key.removeprefix("device:"), None)
         return role
 
     # ------------------------------------------------------------------ sessions
-    def login(self, conn: HTTPConnection, token: str, name: str | None = None) -> tuple[str, Principal, str] | None:
-        """``(session id, principal, device id)`` for a right token, None for a wrong one.
+    def login(self, conn: HTTPConnection, token: str,
+              name: str | None = None) -> tuple[str, Principal, str | None] | None:
+        """``(session id, principal, device id or None)`` for a right token, None for a wrong one.
         ``name`` is the display name others see while this session holds control.
 
         Raises:
             Throttled: this client has sent too many wrong tokens lately.
+            NameTaken: another live session uses ``name`` (usvdash/api/sessions.py).
         """
         role = self._checked_role(conn, token)
         if role is None:
             return None
-        session_id, principal = self.sessions.create(role, name)
-        device = conn.cookies.get(DEVICE_COOKIE)
-        with self._devices_lock:
-            if not device or device not in self._devices:
-                device = secrets.token_urlsafe(18)
-            self._devices[device] = time.monotonic() + DEVICE_LIFETIME_S
-            self._devices.move_to_end(device)
-            while len(self._devices) > MAX_DEVICES:
-                self._devices.popitem(last=False)
+        session_id, principal = self.sessions.create(role, name, conn.cookies.get(DEVICE_COOKIE))
+        device = self._device_for(conn)
+        self.sessions.set_device(session_id, device)
         return session_id, principal, device
+
+    def _device_for(self, conn: HTTPConnection) -> str | None:
+        """The caller's device id, renewed; a new one only within its address's minting budget
+        (``new_devices_per_address`` per ``new_devices_window_s``) and while the table has room.
+        None: none could be given (the caller stays keyed by its address)."""
+        device = conn.cookies.get(DEVICE_COOKIE)
+        now = time.monotonic()
+        with self._devices_lock:
+            if device and self._devices.get(device, 0.0) > now:
+                self._devices[device] = now + DEVICE_LIFETIME_S
+                self._devices.move_to_end(device)
+                return device
+            address = conn.client.host if conn.client else "?"
+            minted = self._mints.setdefault(address, deque())
+            while minted and now - minted[0] >= self.new_devices_window_s:
+                minted.popleft()
+            if len(minted) >= self.new_devices_per_address or len(self._devices) >= MAX_DEVICES:
+                return None  # never evict: a flood of log-ins cannot push out a known browser
+            minted.append(now)
+            device = secrets.token_urlsafe(18)
+            self._devices[device] = now + DEVICE_LIFETIME_S
+            return device
 
     def display_name(self, client_id: str | None) -> str | None:
         """A person-readable name for ``client_id``: the log-in name, else the role and a short id."""
@@ -148,6 +187,9 @@ class Authenticator:
             for device, until in list(self._devices.items()):
                 if until <= now:
                     del self._devices[device]
+            for address, minted in list(self._mints.items()):
+                if not minted or now - minted[-1] >= self.new_devices_window_s:
+                    del self._mints[address]
         self.throttle.prune()
         return self.sessions.expire()
 

@@ -233,7 +233,7 @@ def _serve(settings: Settings, sock: socket.socket, args: argparse.Namespace, *,
           f"API schema at /openapi.json; Ctrl-C stops it", flush=True)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("websockets").setLevel(logging.WARNING)
-    app = create_app(settings, auth, sim_speed=args.sim_speed)
+    app = create_app(settings, auth, sim_speed=args.sim_speed, loop_process=True)  # the loop in its own process
     config = bounded_config(app, host=api.host, port=port, log_level="warning", **uvicorn_options(settings),
                             ssl_certfile=args.ssl_certfile, ssl_keyfile=args.ssl_keyfile)
     BoundedServer(config, app).run(sockets=[sock])

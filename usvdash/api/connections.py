@@ -1,5 +1,6 @@
 """The open WebSockets per client id, so that a log-out, an expired session or the server's stop
-closes them.
+closes them, and so that one client or all together cannot open more than ``api.limits`` allows
+(closed with 1013 and the setting's name).
 
 A handler runs its body through ``Connections.run``: when the server stops (``stop``), every body
 is cancelled, its ``finally`` runs (the control socket's zeroes thrust), the socket gets a close
@@ -15,8 +16,11 @@ from collections.abc import Awaitable, Callable, Iterator
 
 from fastapi import FastAPI, WebSocket
 
+from usvdash.config import LimitSettings
+
 CLOSE_SESSION_ENDED = 4401
 CLOSE_GOING_AWAY = 1001
+CLOSE_TRY_LATER = 1013
 CLOSE_FRAME_TIMEOUT_S = 0.2
 """A close frame to a client that stopped reading waits on a full buffer: give up after this."""
 
@@ -39,6 +43,10 @@ class Connections:
         """
         if self._stopping.is_set():
             await _close_quietly(ws, CLOSE_GOING_AWAY, "server stopping")
+            return
+        over = self.over_cap(client_id, ws.app.state.settings.api.limits)
+        if over is not None:
+            await _close_quietly(ws, CLOSE_TRY_LATER, over)
             return
         me = asyncio.current_task()
         if me is not None:
@@ -77,6 +85,15 @@ class Connections:
             task.cancel()
         return len(pending)
 
+    def over_cap(self, client_id: str, limits: LimitSettings) -> str | None:
+        """Why one more socket of ``client_id`` is refused (``api.limits.max_sockets_*``), or None."""
+        if self.count(client_id) >= limits.max_sockets_per_client:
+            n = limits.max_sockets_per_client
+            return f"too many sockets of this client (api.limits.max_sockets_per_client: {n})"
+        if self.count() >= limits.max_sockets_total:
+            return f"too many sockets on this server (api.limits.max_sockets_total: {limits.max_sockets_total})"
+        return None
+
     def count(self, client_id: str | None = None) -> int:
         if client_id is not None:
             return len(self._by_client.get(client_id, ()))
@@ -107,6 +124,9 @@ class Connections:
 async def end_client(app: FastAPI, client_id: str, reason: str) -> None:
     """A session ended: close its sockets (4401) and release its control lease if it held one."""
     await app.state.connections.close_client(client_id, reason)
+    peers = getattr(app.state, "rtc_peers", None)
+    if peers is not None:  # its WebRTC viewers too: they were signalled with this session
+        await peers.close_client(client_id)
     app.state.loop.release_lease(client_id)  # releasing a lease not held changes nothing
 
 

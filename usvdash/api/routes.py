@@ -10,6 +10,7 @@ from usvdash.api.auth import DEVICE_COOKIE, DEVICE_LIFETIME_S, SESSION_COOKIE, A
 from usvdash.api.connections import end_client
 from usvdash.api.deps import AuthDep, LoopDep, Operator, Viewer, throttled
 from usvdash.api.schemas import (
+    ERROR_RESPONSES,
     EnvironmentRequest,
     KeepInRequest,
     LeaseRequest,
@@ -21,6 +22,7 @@ from usvdash.api.schemas import (
     TargetPointRequest,
     TargetRequest,
 )
+from usvdash.api.sessions import NameTaken
 from usvdash.config import KeepInSettings
 from usvdash.control import available_controllers
 from usvdash.control.supervisor import SupervisorError
@@ -30,7 +32,7 @@ from usvdash.pipeline.trackers import available as trackers_available
 from usvdash.pipeline.trackers.registry import describe as describe_trackers
 from usvdash.types import Box
 
-router = APIRouter(prefix="/api")
+router = APIRouter(prefix="/api", responses=ERROR_RESPONSES)
 
 
 def _status(loop: LoopDep, who: Viewer, auth: Authenticator | None = None) -> dict[str, Any]:
@@ -51,7 +53,8 @@ def _conflict(exc: SupervisorError) -> HTTPException:
 def health(request: Request) -> dict[str, Any]:
     """Liveness without a token: the server answers and its live loop runs."""
     loop = getattr(request.app.state, "loop", None)
-    return {"ok": loop is not None, "version": request.app.version}
+    watch = getattr(loop, "watch", None)  # a loop process: false once it has exited
+    return {"ok": loop is not None and not (watch is not None and watch().dead), "version": request.app.version}
 
 
 @router.post("/login", response_model=LoginResponse, response_model_exclude_none=True)
@@ -60,13 +63,16 @@ def login(body: LoginRequest, auth: AuthDep, request: Request, response: Respons
         result = auth.login(request, body.token, body.name)
     except Throttled as exc:
         raise throttled(exc) from None
+    except NameTaken as exc:
+        raise HTTPException(422, str(exc)) from None
     if result is None:
         raise HTTPException(401, "token: unknown token")
     session_id, principal, device = result
     secure = request.url.scheme == "https"
     response.set_cookie(SESSION_COOKIE, session_id, httponly=True, samesite="strict", secure=secure)
-    response.set_cookie(DEVICE_COOKIE, device, httponly=True, samesite="strict", secure=secure,
-                        max_age=int(DEVICE_LIFETIME_S))
+    if device is not None:  # none once this address's budget of new device ids is spent
+        response.set_cookie(DEVICE_COOKIE, device, httponly=True, samesite="strict", secure=secure,
+                            max_age=int(DEVICE_LIFETIME_S))
     return LoginResponse(role=principal.role, name=principal.name)
 
 
@@ -97,8 +103,14 @@ def trackers(who: Viewer) -> list[dict[str, Any]]:
             "reason": ready.get(d["name"]),
         }
         for d in describe_trackers()
-        if d["name"] != "oracle"  # needs the simulator's truth: for trials, not for operators
+        if d["name"] != "oracle"  # see _operator_trackers
     ]
+
+
+def _operator_trackers() -> list[str]:
+    """The trackers an operator may pick: all but ``oracle`` (it needs the simulator's truth:
+    for trials, not for operators)."""
+    return [d["name"] for d in describe_trackers() if d["name"] != "oracle"]
 
 
 @router.get("/controllers")
@@ -110,6 +122,11 @@ def controllers(who: Viewer) -> list[dict[str, str]]:
 def selection(body: SelectionRequest, loop: LoopDep, who: Operator) -> dict[str, Any]:
     """Switch; the answer shows the state the loop will be in. A switch takes effect between two
     frames (tracker) or control periods (controller): until then its field is listed in ``pending``."""
+    if body.tracker is not None:
+        offered = _operator_trackers()
+        if body.tracker not in offered:  # e.g. "oracle": for trials; its error would show internals
+            raise HTTPException(422, f"tracker: '{body.tracker[:64]}' is not offered here; choose one of: "
+                                     f"{', '.join(offered)}")
     switches = (("tracker", body.tracker, loop.switch_tracker),
                 ("controller", body.controller, loop.switch_controller))
     for field, name, switch in switches:
@@ -201,7 +218,11 @@ def arm(loop: LoopDep, who: Operator) -> dict[str, Any]:
 
 @router.post("/disarm")
 def disarm(loop: LoopDep, who: Operator) -> dict[str, Any]:
-    loop.disarm(who.client_id)
+    """Disarm; an armed boat only by the lease holder while one holds it (403; the e-stop is open to all)."""
+    try:
+        loop.disarm(who.client_id)
+    except SupervisorError as exc:
+        raise _conflict(exc) from None
     return _status(loop, who)
 
 

@@ -12,6 +12,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from usvdash.api.names import check_display_name
+
 
 class _In(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
@@ -23,12 +25,10 @@ class LoginRequest(_In):
 
     @field_validator("name")
     @classmethod
-    def _printable_name(cls, v: str | None) -> str | None:
-        if v is None or not v.strip():
+    def _visible_name(cls, v: str | None) -> str | None:
+        if v is None or not v.strip(" "):
             return None
-        if not v.isprintable():
-            raise ValueError("name must be printable text")
-        return v.strip()
+        return check_display_name(v)  # visible, one script per word (usvdash/api/names.py)
 
 
 class LoginResponse(BaseModel):
@@ -81,6 +81,19 @@ class ResetRequest(_In):
     confirm: bool = False
 
 
+class WebRtcOfferRequest(_In):
+    """The page's SDP offer, ICE candidates gathered (no trickle): POST /api/webrtc/offer."""
+
+    sdp: str = Field(min_length=10, max_length=15000)
+    type: Literal["offer"]
+
+
+class WebRtcBitrateRequest(_In):
+    """This viewer's encoder bit rate (bit/s): PUT /api/webrtc/{peer_id}/bitrate."""
+
+    max_bitrate_bps: int = Field(ge=100_000, le=20_000_000)
+
+
 class EnvironmentRequest(_In):
     sea_state: Literal["calm", "moderate", "rough"] | None = None
     wind_m_s: tuple[float, float] | None = None
@@ -106,14 +119,20 @@ class SimResetRequest(_In):
     seed: int | None = Field(None, ge=0, le=2**31 - 1)
 
 
+SENT_MS = Field(None, ge=0, le=1e13, description="the client's monotonic clock when it sent this, ms"
+                " (the page's performance.now()): a message that waited in a buffer counts as old")
+
+
 class ManualMessage(_In):
     type: Literal["manual"]
     surge: float = Field(ge=-1, le=1)
     yaw: float = Field(ge=-1, le=1)
+    t_ms: float | None = SENT_MS
 
 
 class HeartbeatMessage(_In):
     type: Literal["heartbeat"]
+    t_ms: float | None = SENT_MS
 
 
 class EstopMessage(_In):
@@ -127,3 +146,24 @@ class KeepInRequest(_In):
     area: dict[str, Any] | None = None
     max_distance_m: float | None = Field(None, gt=0, le=1e6)
     margin_m: float = Field(1.0, ge=0, le=1000)
+
+
+class ErrorDetail(BaseModel):
+    """Every error answer of the API: one sentence naming the field or the state at fault."""
+
+    detail: str
+
+
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    code: {"model": ErrorDetail, "description": text}
+    for code, text in (
+        (400, "Host header not a name of this server (api.allowed_hosts)"),
+        (401, "no valid token or session"),
+        (403, "operator role, this server's Origin (CSRF) or the control lease needed"),
+        (409, "refused in the current state (e.g. arming with the e-stop latched)"),
+        (413, "request body over api.max_body_bytes"),
+        (422, "bad input: the field and the reason"),
+        (429, "too many wrong tokens or requests (api.limits); see Retry-After"),
+    )
+}
+"""The error codes every route may answer, each with ``{"detail": "..."}`` (docs/api.md)."""

@@ -8,7 +8,9 @@ Ctrl-C skips the app's shutdown (no zero thrust, no finished recording) and ends
    at most ``SOCKETS_TIMEOUT_S``;
 2. uvicorn's own shutdown with ``timeout_graceful_shutdown`` (what is left is cancelled);
 3. the app's lifespan shutdown: the loop's stop (thrust zeroed first, threads joined against one
-   deadline, the recording finished; ``usvdash.live.LiveLoop.stop``).
+   deadline, the recording finished; ``usvdash.live.LiveLoop.stop``). A loop in its own process
+   (``usvdash serve``) is told to stop before step 1 and does it meanwhile, within its own bound
+   (``usvdash.loopproc.client.LOOP_STOP_S``); step 3 then waits for its exit.
 
 A second Ctrl-C (or SIGTERM) while stopping is only acknowledged: the stop is already bounded.
 Then ``exit_now``: the interpreter's own teardown of OpenCV, onnxruntime, SciPy and the rest took
@@ -49,6 +51,10 @@ class BoundedServer(uvicorn.Server):
         self.should_exit = True
 
     async def shutdown(self, sockets: Any = None) -> None:
+        loop = getattr(self._app.state, "loop", None)
+        begin_stop = getattr(loop, "begin_stop", None)
+        if begin_stop is not None:  # a loop process: it stops (thrust zeroed) while the sockets close
+            begin_stop()
         connections = getattr(self._app.state, "connections", None)
         if connections is not None:
             await connections.stop(SOCKETS_TIMEOUT_S)

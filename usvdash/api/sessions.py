@@ -1,9 +1,9 @@
 """Page sessions: random ids with an idle and an absolute lifetime, in a bounded table.
 
-A session ends when unused for ``idle_s``, ``max_s`` after log-in, at log-out, or when the table
-is full and it is the least recently used. Ended sessions are reported by ``expire()`` so that
-their sockets can be closed and their control lease released. Thread-safe: routes run in a
-thread pool while the sweeper runs on the event loop.
+A session ends when unused (no request, no message on its sockets) for ``idle_s``, ``max_s``
+after log-in, at log-out, or when the table is full and it is the least recently used. Ended
+sessions are reported by ``expire()`` so that their sockets can be closed and their control
+lease released. Thread-safe: routes run in a thread pool while the sweeper runs on the event loop.
 """
 
 from __future__ import annotations
@@ -15,7 +15,14 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from usvdash.api.names import fold
 from usvdash.api.principal import Principal, Role
+
+TOUCH_EVERY_S = 1.0
+
+
+class NameTaken(ValueError):
+    """A display name another live session uses (the API answers 422)."""
 
 
 @dataclass
@@ -23,6 +30,7 @@ class _Session:
     principal: Principal
     created_s: float
     used_s: float
+    device: str | None = None  # the browser's device id at log-in (a reload may keep its name)
 
 
 class SessionStore:
@@ -32,17 +40,30 @@ class SessionStore:
         self._clock = clock
         self._sessions: OrderedDict[str, _Session] = OrderedDict()  # least recently used first
         self._ended: list[Principal] = []
+        self._touched: dict[str, float] = {}  # client id -> last touch()
         self._lock = threading.Lock()
 
     def __len__(self) -> int:
         return len(self._sessions)
 
-    def create(self, role: Role, name: str | None = None) -> tuple[str, Principal]:
+    def create(self, role: Role, name: str | None = None, device: str | None = None) -> tuple[str, Principal]:
+        """A new session; ``name`` must not be another live session's once folded (``names.fold``)
+        unless that session was opened by the same ``device``.
+
+        Raises:
+            NameTaken: the name is in use.
+        """
         session_id = secrets.token_urlsafe(24)
         principal = Principal(role, f"session:{secrets.token_hex(6)}", name)
         now = self._clock()
         with self._lock:
-            self._sessions[session_id] = _Session(principal, now, now)
+            if name is not None:
+                folded = fold(name)
+                for other in self._sessions.values():
+                    if other.principal.name is not None and fold(other.principal.name) == folded \
+                            and (device is None or other.device != device) and not self._expired(other, now):
+                        raise NameTaken(f"name: '{name}' is in use by another session; choose another")
+            self._sessions[session_id] = _Session(principal, now, now, device)
             while len(self._sessions) > self.max_sessions:
                 _, evicted = self._sessions.popitem(last=False)
                 self._ended.append(evicted.principal)
@@ -62,6 +83,31 @@ class SessionStore:
             session.used_s = now
             self._sessions.move_to_end(session_id)
             return session.principal
+
+    def set_device(self, session_id: str, device: str | None) -> None:
+        """Record the device id the session's browser was given at log-in."""
+        with self._lock:
+            session = self._sessions.get(session_id)
+            if session is not None:
+                session.device = device
+
+    def touch(self, client_id: str) -> bool:
+        """Mark the live session of ``client_id`` used (its sockets' traffic); at most once per
+        ``TOUCH_EVERY_S`` per client, so a socket's messages cost a dict lookup. Returns whether
+        a session was marked."""
+        now = self._clock()
+        with self._lock:
+            if now - self._touched.get(client_id, -TOUCH_EVERY_S) < TOUCH_EVERY_S:
+                return False
+            self._touched[client_id] = now
+            if len(self._touched) > 2 * self.max_sessions:
+                self._touched.clear()
+            for session_id, session in self._sessions.items():
+                if session.principal.client_id == client_id and not self._expired(session, now):
+                    session.used_s = now
+                    self._sessions.move_to_end(session_id)
+                    return True
+        return False
 
     def end(self, session_id: str) -> Principal | None:
         with self._lock:

@@ -17,11 +17,15 @@ from typing import Annotated
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from pydantic import Field, TypeAdapter, ValidationError
 
-from usvdash.api.admission import admit, receive_text
+from usvdash.api.admission import admit, first_of, message_allowed, read_messages, receive_text
+from usvdash.api.link_clock import LinkClock
+from usvdash.api.rate_limit import TokenBucket
 from usvdash.api.schemas import EstopMessage, HeartbeatMessage, ManualMessage
 from usvdash.api.video_socket import stream_video
+from usvdash.config import RateSettings
 from usvdash.control.supervisor import SupervisorError
 from usvdash.live import LiveLoop
+from usvdash.operator import LoopUnavailable
 
 router = APIRouter()
 
@@ -41,7 +45,7 @@ async def video(ws: WebSocket) -> None:
 
     async def body() -> None:
         with contextlib.suppress(*_GONE):
-            await stream_video(ws, adaptive=ws.query_params.get("ack") == "1")
+            await stream_video(ws, principal.client_id, adaptive=ws.query_params.get("ack") == "1")
 
     await ws.app.state.connections.run(principal.client_id, ws, body)
 
@@ -53,31 +57,18 @@ async def telemetry(ws: WebSocket) -> None:
         return
     loop = ws.app.state.loop
 
+    async def send_samples() -> None:
+        async for sample in loop.bus.stream("telemetry", min_interval_s=TELEMETRY_INTERVAL_S):
+            status = loop.status()
+            status["role"] = principal.role
+            status["you_hold_lease"] = status["lease_holder"] == principal.client_id
+            await ws.send_text(json.dumps({**sample, "status": status}))
+
     async def body() -> None:
-        with contextlib.suppress(*_GONE):
-            async for sample in loop.bus.stream("telemetry", min_interval_s=TELEMETRY_INTERVAL_S):
-                status = loop.status()
-                status["role"] = principal.role
-                status["you_hold_lease"] = status["lease_holder"] == principal.client_id
-                await ws.send_text(json.dumps({**sample, "status": status}))
+        with contextlib.suppress(*_GONE):  # a binary frame closes it with 1003
+            await first_of(send_samples(), read_messages(ws, principal.client_id, where="/ws/telemetry"))
 
     await ws.app.state.connections.run(principal.client_id, ws, body)
-
-
-class _RateLimiter:
-    """Token bucket: ``rate_per_s`` sustained, bursts up to one second's worth."""
-
-    def __init__(self, rate_per_s: float) -> None:
-        self.rate, self.tokens, self.last = rate_per_s, rate_per_s, time.monotonic()
-
-    def allow(self) -> bool:
-        now = time.monotonic()
-        self.tokens = min(self.rate, self.tokens + (now - self.last) * self.rate)
-        self.last = now
-        if self.tokens >= 1.0:
-            self.tokens -= 1.0
-            return True
-        return False
 
 
 @router.websocket("/ws/control")
@@ -87,18 +78,26 @@ async def control(ws: WebSocket) -> None:
         return
     api = ws.app.state.settings.api
     loop = ws.app.state.loop
-    limiter = _RateLimiter(api.max_messages_per_s)
+    per_socket = RateSettings(per_s=api.max_messages_per_s, burst=max(1.0, api.max_messages_per_s))
+    limiter = TokenBucket.full(per_socket, time.monotonic())  # this socket's own cap, bursts of 1 s
     client = principal.client_id
+    clock = LinkClock(stall_s=ws.app.state.settings.safety.heartbeat_timeout_s)
 
     async def body() -> None:
         while True:
             text = await receive_text(ws, max_bytes=api.max_message_bytes, where="/ws/control")
             if text is None:
                 return
-            if not limiter.allow():
-                await ws.close(code=1008, reason=f"over {api.max_messages_per_s:g} messages per second")
-                return
-            reply = _handle_control(loop, client, text)
+            arrival_s = time.monotonic()
+            message, error = _parse_control(text)
+            if not isinstance(message, EstopMessage):  # stopping is never refused or limited
+                kind = "other" if message is None else message.type
+                if not await message_allowed(ws, client, kind):
+                    return
+                if limiter.take(arrival_s) > 0.0:
+                    await ws.close(code=1008, reason=f"over {api.max_messages_per_s:g} messages per second")
+                    return
+            reply = error if message is None else _apply_control(loop, client, message, clock, arrival_s)
             if reply is not None:
                 await ws.send_text(json.dumps(reply))
 
@@ -111,21 +110,34 @@ async def control(ws: WebSocket) -> None:
         loop.control_link_closed(client)
 
 
-def _handle_control(loop: LiveLoop, client: str, text: str) -> dict | None:
-    """Apply one operator message; returns an error reply or None. Never raises."""
+_ControlMessage = HeartbeatMessage | ManualMessage | EstopMessage
+
+
+def _parse_control(text: str) -> tuple[_ControlMessage | None, dict | None]:
+    """The message, or None and the error reply naming the field."""
     try:
-        message = _control_message.validate_json(text)
+        return _control_message.validate_json(text), None
     except ValidationError as exc:
         err = exc.errors()[0]
         field = ".".join(str(p) for p in err["loc"]) or "message"
-        return {"type": "error", "detail": f"{field[:80]}: {err['msg'][:200]}"}
+        return None, {"type": "error", "detail": f"{field[:80]}: {err['msg'][:200]}"}
+
+
+def _apply_control(loop: LiveLoop, client: str, message: _ControlMessage, clock: LinkClock,
+                   arrival_s: float) -> dict | None:
+    """Apply one operator message; returns an error reply or None. Never raises."""
     try:
+        sent_s = None
+        if not isinstance(message, EstopMessage) and message.t_ms is not None:
+            sent_s = clock.sent_s(message.t_ms, arrival_s)
+            if sent_s is None:
+                return None  # sent while the link or the server was stalled: a backlog, not a sign of life
         if isinstance(message, EstopMessage):
             loop.estop(client)
         elif isinstance(message, ManualMessage):
-            loop.manual(client, message.surge, message.yaw)
+            loop.manual(client, message.surge, message.yaw, sent_s=sent_s)
         else:
-            loop.heartbeat(client)
-    except (SupervisorError, ValueError) as exc:
+            loop.heartbeat(client, sent_s=sent_s)
+    except (SupervisorError, ValueError, LoopUnavailable) as exc:  # a dead loop process: said, not raised
         return {"type": "error", "detail": str(exc)}
     return None

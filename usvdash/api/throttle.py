@@ -4,9 +4,10 @@ Wrong tokens are counted per client key in a sliding window; a key over ``max_fa
 429 for ANY token (right or wrong) until the window has passed, so a guesser learns nothing
 while blocked. The key is the peer address (proxy headers only from ``api.trusted_proxies``),
 or, for a browser that has logged in before, its device id (``usvdash_device`` cookie, set at
-each successful log-in). So someone else's guesses from the same address (every local process
-shares 127.0.0.1) do not lock out an operator's browser; a program on that address waits out
-the window. The table is bounded: expired keys are dropped, and the oldest go first when full.
+a successful log-in, within a budget per address: usvdash/api/auth.py). So someone else's
+guesses from the same address (every local process shares 127.0.0.1) do not lock out an
+operator's browser; a program on that address waits out the window. The table is bounded:
+expired keys are dropped, and the oldest go first when full.
 """
 
 from __future__ import annotations
@@ -43,6 +44,12 @@ class CredentialThrottle:
             recent = self._recent(key, now)
             if recent is not None and len(recent) >= self.max_failures:
                 raise Throttled(max(recent[0] + self.window_s - now, 0.0))
+
+    def over(self, key: str) -> bool:
+        """Whether ``key`` is at the limit now (its next try would get ``Throttled``)."""
+        with self._lock:
+            recent = self._recent(key, self._clock())
+            return recent is not None and len(recent) >= self.max_failures
 
     def failed(self, key: str) -> None:
         now = self._clock()

@@ -1,11 +1,13 @@
 """``/ws/video``: newest frame only, and, for viewers that ack, adapted to each viewer's link.
 
 Without ``?ack=1`` a viewer gets every newest frame at level 0 as fast as its socket takes them
-(each send waits for the previous one, so a slow viewer skips frames, never queues them). With
+(each send waits for the previous one, and the socket's send buffers are cut to 64 KiB, so a slow
+or paused viewer skips frames, never queues them). With
 ``?ack=1`` the viewer answers each frame with ``{"type": "ack", "seq": n}`` and gets the level,
 rate and window its ``ViewerFlow`` chooses (usvdash/api/video/flow.py); the encodings per level
 come from the app's shared ``VideoLadder``. Messages from the viewer are small text: a binary
-frame closes the socket with 1003, a message over 256 bytes with 1009.
+frame closes the socket with 1003, a message over 256 bytes with 1009, and acks or other messages
+over ``api.limits.socket_message`` with 1008 (1013 over everyone's share).
 """
 
 from __future__ import annotations
@@ -20,11 +22,13 @@ from dataclasses import dataclass, field
 
 from fastapi import WebSocket
 
-from usvdash.api.admission import receive_text
+from usvdash.api.admission import first_of, message_allowed, read_messages, receive_text
+from usvdash.api.send_buffer import limit_send_buffer
 from usvdash.api.video import VideoLadder, ViewerFlow
 from usvdash.pipeline.telemetry import TelemetryBus
 
 MAX_VIEWER_MESSAGE_BYTES = 256
+NON_ACK_BUFFER_BYTES = 65536
 _ids = itertools.count(1)
 
 
@@ -62,28 +66,41 @@ class FrameFanout:
                 event.set()
 
 
-async def stream_video(ws: WebSocket, *, adaptive: bool) -> None:
+async def stream_video(ws: WebSocket, client_id: str, *, adaptive: bool) -> None:
     bus = ws.app.state.loop.bus
     viewers: dict[int, ViewerStats] = ws.app.state.viewers
     viewer_id = next(_ids)
     stats = viewers[viewer_id] = ViewerStats(adaptive=adaptive)
     try:
         if not adaptive:
-            async for message in bus.stream("video"):
-                await ws.send_bytes(message)
-                stats.frames_sent += 1
-                stats.bytes_sent += len(message)
+            await _newest_only(ws, bus, stats, client_id)
             return
         state = ws.app.state
         if getattr(state, "video_fanout", None) is None or state.video_fanout.bus is not bus:
             state.video_fanout = FrameFanout(bus)
-        await _adaptive(ws, bus, state.ladder, state.video_fanout, stats)
+        await _adaptive(ws, bus, state.ladder, state.video_fanout, stats, client_id)
     finally:
         viewers.pop(viewer_id, None)
 
 
+async def _newest_only(ws: WebSocket, bus: TelemetryBus, stats: ViewerStats, client: str) -> None:
+    """A viewer without acks: the newest frame whenever its socket takes one. The socket's send
+    buffers are cut to ``NON_ACK_BUFFER_BYTES`` (``limit_send_buffer``), so a viewer that stops
+    reading holds a few frames in flight, not megabytes, and gets fresh frames when it reads
+    again. Its messages (none are expected) are read too: binary closes with 1003."""
+    limit_send_buffer(ws, NON_ACK_BUFFER_BYTES)
+
+    async def send_frames() -> None:
+        async for message in bus.stream("video"):
+            await ws.send_bytes(message)
+            stats.frames_sent += 1
+            stats.bytes_sent += len(message)
+
+    await first_of(send_frames(), read_messages(ws, client, where="/ws/video"))
+
+
 async def _adaptive(ws: WebSocket, bus: TelemetryBus, ladder: VideoLadder, fanout: FrameFanout,
-                    stats: ViewerStats) -> None:
+                    stats: ViewerStats, client: str) -> None:
     flow = stats.flow = ViewerFlow(time.time())
     wake = asyncio.Event()
     rendered: dict[int, float] = {}  # seq -> t_wall_s of the frames in flight
@@ -94,6 +111,8 @@ async def _adaptive(ws: WebSocket, bus: TelemetryBus, ladder: VideoLadder, fanou
             if text is None:
                 return
             seq = _ack_seq(text)
+            if not await message_allowed(ws, client, "ack" if seq is not None else "other"):
+                return
             if seq is not None:
                 now = time.time()
                 t_rendered = rendered.get(seq)

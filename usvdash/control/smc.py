@@ -24,13 +24,19 @@ integral of the surface removes it (conditional integration, after Seshagiri & K
 "Robust output feedback regulation of minimum-phase nonlinear systems using conditional
 integrators", Automatica 41):
 
-    T2 += -I ki_psi w,   w' = s   only inside the layer (|s| < phi_psi) and not while the mixer
-                                  clips T2 in the direction that would charge w further
+    T2 += -I ki_psi w,   w' = s               inside the layer (|s| < phi_psi)
+                         w' = phi sat(s / phi)  outside it while |lambda e| < phi_psi
+                         w' = 0                 outside it while |lambda e| >= phi_psi
+    and w' = 0 while the mixer clips T2 in the direction that would charge w further
 
 so in the layer ``s'' + (k / phi) s' + ki s = 0``: with ``ki <= (k / phi)^2 / 4`` it does not
-ring, and outside the layer (the reaching phase of a large step) ``w`` is frozen (before issue 34
-it ran at ``phi sat(s / phi)`` there: it charged at ``phi`` per second through a step's reaching
-phase, and agile boats overshot 12-13 %).
+ring. Outside the layer ``w`` holds only through the reaching phase of a large heading error
+(``|lambda e| >= phi``: before issue 34 it ran at ``phi sat(s / phi)`` there, charged at ``phi``
+per second through a step's reaching phase, and agile boats overshot 12-13 %). Where the heading
+error alone is inside the layer and only the rate ``r - r_d`` takes ``s`` out (a wave's yaw kick,
+a jump of the setpoint's rate while avoidance turns the boat), ``w`` keeps charging at the edge's
+rate ``phi``, so its rate does not drop from ``phi`` to 0 as ``|s|`` crosses ``phi``
+(``surface_integral_rate``).
 
 Surge: ``s_u = u - u_d``, ``T1 = D_u(u_w) - m k_u sat(s_u / phi_u) - m ki_u w_u``,
 ``w_u' = phi_u sat(s_u / phi_u)`` (frozen on saturation only, as before), ``D_u`` taken at the
@@ -69,6 +75,16 @@ class SmcGains:
     )
     NON_NEGATIVE: ClassVar[tuple[str, ...]] = (
         "psi_filter_rad_s", "rd_max_rad_s", "ki_psi_1_s2", "ki_u_1_s2")
+
+
+def surface_integral_rate(s_rad_s: float, e_psi_rad: float, lambda_1_s: float,
+                          phi_rad_s: float) -> float:
+    """``w'`` of the heading surface integral (module docstring), before the mixer's clip rule."""
+    if abs(s_rad_s) < phi_rad_s:
+        return s_rad_s
+    if abs(lambda_1_s * e_psi_rad) < phi_rad_s:
+        return math.copysign(phi_rad_s, s_rad_s)
+    return 0.0
 
 
 class SmcController(BaseController):
@@ -113,9 +129,9 @@ class SmcController(BaseController):
         d1, d2 = base1 - k1 * self._w_u, base2 - k2 * self._w_psi
         got1, got2 = self.mixer.achievable(d1, d2)
         # Charging w with s > 0 lowers the output: freeze when the output is clipped low, and
-        # outside the layer (the reaching phase of a step: charging there overshoots).
-        if abs(s) < g.phi_psi_rad_s and not (d2 != got2 and s * (d2 - got2) < 0):
-            self._w_psi += s * dt_s
+        # through the reaching phase of a large heading error (charging there overshoots).
+        if not (d2 != got2 and s * (d2 - got2) < 0):
+            self._w_psi += surface_integral_rate(s, e_psi, g.lambda_1_s, g.phi_psi_rad_s) * dt_s
         if not (d1 != got1 and s_u * (d1 - got1) < 0):
             self._w_u += g.phi_u_m_s * sat(s_u / g.phi_u_m_s) * dt_s
         return Wrench(base1 - k1 * self._w_u, base2 - k2 * self._w_psi)

@@ -33,6 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="refuse changes to this mode (MAV_RESULT_DENIED); repeatable")
     parser.add_argument("--gcs-failsafe-s", type=float, default=5.0,
                         help="HOLD after this long without a ground-station heartbeat")
+    parser.add_argument("--fence-radius", type=float, default=0.0, metavar="M",
+                        help="serve a geofence: a circle of M metres round home (FENCE_TYPE bit 2)")
+    parser.add_argument("--fence-box", type=float, default=0.0, metavar="M",
+                        help="serve a geofence: a square of half-side M metres round the origin (fence mission)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,6 +44,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--loss must be in [0, 1), got {args.loss}")
     if args.latency_ms < 0:
         raise ConfigError(f"--latency-ms must be >= 0, got {args.latency_ms}")
+    for name in ("fence_radius", "fence_box"):
+        if not getattr(args, name) >= 0:
+            raise ConfigError(f"--{name.replace('_', '-')} must be >= 0 m, got {getattr(args, name)}")
     from usvdash.config import load_settings, with_override
     from usvdash.presets import with_sea_preset
 
@@ -51,13 +58,15 @@ def run(args: argparse.Namespace) -> int:
                           ("sim.camera.fps", args.fps)):
         if value is not None:
             settings = with_override(settings, dotted, value)
+    from usvdash.fakeap.fence import FakeFence
     from usvdash.fakeap.http import make_http_server
     from usvdash.fakeap.server import FakeAutopilot, FakeOptions
 
     options = FakeOptions(mavlink=args.mavlink, http_host=args.http_host, http_port=args.http_port,
                           loss=args.loss, latency_s=args.latency_ms / 1000.0, seed=args.seed,
                           fps=args.fps, refuse_modes=tuple(args.refuse_mode),
-                          gcs_failsafe_s=args.gcs_failsafe_s)
+                          gcs_failsafe_s=args.gcs_failsafe_s,
+                          fence=fence if (fence := FakeFence(args.fence_radius, args.fence_box)).fence_type else None)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     fake = FakeAutopilot(settings, options)
     http = make_http_server(fake, options.http_host, options.http_port)

@@ -29,6 +29,7 @@ import numpy as np
 
 from usvdash.config import Settings
 from usvdash.fakeap.boat import SUPPORTED_MODES, Autopilot, BoatControl
+from usvdash.fakeap.fence import FakeFence, answer
 from usvdash.fakeap.lossy import LossyEndpoint
 from usvdash.mavlink import frames
 from usvdash.mavlink.rover import (
@@ -91,6 +92,8 @@ class FakeOptions:
     gps_fix_s: float = 1.0
     ekf_ready_s: float = 1.5
     log_hz: float = 10.0
+    fence: FakeFence | None = None
+    """The geofence it serves (FENCE_* parameters and the fence mission); None: FENCE_ENABLE 0."""
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -112,6 +115,7 @@ class FakeAutopilot:
         self._gcs_heartbeat_s = -math.inf
         self._booted = False
         self._origin_sent = False
+        self._global_sent: tuple[float, float] | None = None  # the last GLOBAL_POSITION_INT (deg)
         self.received: dict[str, int] = {}
         self.events: list[tuple[float, str]] = []
         self._log: dict[str, list[Any]] = {k: [] for k in (
@@ -165,6 +169,7 @@ class FakeAutopilot:
                          "loss": self.link.loss, "latency_s": self.link.latency_s,
                          "silent": self.link.silent},
                 "events": self.events[-30:],
+                "global_position_int": self._global_sent,
             }
 
     def log(self) -> dict[str, list[Any]]:
@@ -259,6 +264,9 @@ class FakeAutopilot:
                     self.ap.guided_u_m_s = float(msg.vx)
                     self.ap.guided_r_rad_s = frames.rate_frd_to_flu(float(msg.yaw_rate))
                     self.ap.guided_at_s = now
+        elif kind in ("PARAM_REQUEST_READ", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_ACK"):
+            answer(self.options.fence, ORIGIN_LATLON, msg, self.link.send,
+                   (msg.get_srcSystem(), msg.get_srcComponent()))
         elif kind == "RC_CHANNELS_OVERRIDE":
             with self.lock:
                 if msg.chan1_raw not in (0, 65535):
@@ -367,6 +375,7 @@ class FakeAutopilot:
                 lat, lon = frames.local_enu_to_latlon(usv.x_m, usv.y_m, *ORIGIN_LATLON)
                 if not fixed:
                     lat = lon = 0.0  # what Rover sends before a fix
+                self._global_sent = (int(lat * 1e7) * 1e-7, int(lon * 1e7) * 1e-7)
                 self.link.send("global_position_int", boot_ms, int(lat * 1e7), int(lon * 1e7), 0, 0,
                                int(vxn * 100), int(vye * 100), 0, int(yaw_deg * 100) % 36000)
             else:

@@ -35,6 +35,7 @@ rules apply to it as to the page (``LiveLoop.select_target`` / ``clear_target``)
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -43,6 +44,7 @@ from typing import Any, Protocol
 
 from usvdash.control.supervisor import SupervisorError
 from usvdash.mavlink.link import MavlinkLink
+from usvdash.operator import LoopUnavailable
 from usvdash.types import Box
 from usvdash.video.advert import VideoAdvertiser
 
@@ -68,7 +70,8 @@ LEGACY_STREAM_REQUESTS = {2504: MSG_VIDEO_STREAM_INFORMATION, 2505: MSG_VIDEO_ST
 
 
 class TrackingFacade(Protocol):
-    """What the camera needs of the live loop (``usvdash.live.LiveLoop``)."""
+    """What the camera needs of the operator interface (``usvdash.operator.OperatorInterface``:
+    the in-process loop, or the loop process's client, which may raise ``LoopUnavailable``)."""
 
     def frame_size(self) -> tuple[int, int] | None: ...
 
@@ -128,7 +131,10 @@ class GcsCamera:
         if msg.get_type() != "COMMAND_LONG" or msg.target_component not in (0, COMPONENT_ID) \
                 or msg.target_system not in (0, self.system_id):
             return  # through a router the camera sees the autopilot's commands too
-        result = self._command(msg)
+        try:
+            result = self._command(msg)
+        except LoopUnavailable:  # the loop process is gone or stopping: the station may try again
+            result = int(self._mav.MAV_RESULT_TEMPORARILY_REJECTED)
         if result is not None:
             self.link.send("command_ack", msg.command, result, 0, 0, msg.get_srcSystem(),
                            msg.get_srcComponent())
@@ -272,7 +278,8 @@ class GcsCamera:
                 self._rate_changed.clear()
                 next_s = time.monotonic()
                 continue
-            self._send_status()
+            with contextlib.suppress(LoopUnavailable):  # the status says the loop is gone
+                self._send_status()
             next_s += 1.0 / rate
             delay = next_s - time.monotonic()
             if delay <= 0:

@@ -108,6 +108,9 @@ class GuidanceOutput:
     range_error_m: float | None = None
     ranged: bool = False
     detoured: bool = False
+    bearing_sigma_rad: float | None = None
+    """One sigma of the target filter's world bearing (the chart's uncertainty ellipse)."""
+    range_sigma_m: float | None = None
 
 
 def pixel_bearing(
@@ -282,6 +285,8 @@ class Guidance:
             range_error_m=range_error,
             ranged=self._last_fix_ranged and (mode == "range" or (mode == "coast" and not detoured)),
             detoured=detoured,
+            bearing_sigma_rad=est.bearing_sigma_rad,
+            range_sigma_m=est.range_sigma_m,
         )
 
     def follow_range_fix(self, fix: RangeFix, t_s: float) -> None:

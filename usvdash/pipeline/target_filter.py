@@ -70,6 +70,12 @@ class CvKalman:
         self.p12 = (1 - k1) * p12
         self.p22 = p22 - k2 * p12
 
+    def sigma_at(self, t_s: float) -> float:
+        """One sigma of the position ``p`` predicted to ``t_s`` (``sqrt`` of ``F P F' + Q``'s first entry)."""
+        dt = max(0.0, t_s - self.t_s)
+        p11 = self.p11 + 2 * dt * self.p12 + dt * dt * self.p22 + self.q * dt**3 / 3
+        return math.sqrt(max(p11, 0.0))
+
     def value_at(self, t_s: float) -> float:
         """The prediction at ``t_s`` without changing the filter."""
         p = self.p + self.v * max(0.0, t_s - self.t_s)
@@ -84,6 +90,9 @@ class TargetEstimate:
     bearing_rate_rad_s: float
     range_m: float | None
     range_rate_m_s: float | None
+    bearing_sigma_rad: float = 0.0
+    """One sigma of the bearing now (the filter's own variance, grown by prediction)."""
+    range_sigma_m: float | None = None
 
 
 class TargetFilter:
@@ -128,4 +137,6 @@ class TargetFilter:
             bearing_rate_rad_s=self.bearing.v,
             range_m=max(0.0, self.range.value_at(t_s)) if has_range else None,
             range_rate_m_s=self.range.v if has_range else None,
+            bearing_sigma_rad=self.bearing.sigma_at(t_s),
+            range_sigma_m=self.range.sigma_at(t_s) if has_range else None,
         )

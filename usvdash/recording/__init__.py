@@ -4,6 +4,7 @@
 - ``open_recording``/``Recording`` (``reader.py``): read a file back, also one cut short by a kill.
 - ``RecordingFrames``, ``RecordingNav``, ``ReplayBackend`` (``replay.py``): a recording as the
   loop's world (open loop: the thrust goes nowhere).
+- ``export_ros2`` (``ros2.py``): a recording as a ROS 2 bag (rosbag2 folder, CDR; the ``ros2`` extra).
 
 Names are imported lazily (PEP 562): ``usvdash export --help`` loads neither the recorder nor MCAP.
 """

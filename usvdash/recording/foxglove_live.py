@@ -5,6 +5,11 @@ same topics, schemas and JSON as the MCAP file), and it logs them on a ``foxglov
 server bound to 127.0.0.1 (default port 8765). The server has no authentication of its own: reach
 it from another machine through an SSH tunnel (docs/recording.md), never by binding it wider.
 Messages on a topic nobody subscribes to are not even serialised again.
+
+Clients connect to a ``SubprotocolFront`` (``foxglove_front.py``) on the public port, which accepts
+the SDK's ``foxglove.sdk.v1`` and the older ``foxglove.websocket.v1`` (Foxglove Studio 1.x,
+Lichtblick before December 2025, ``@foxglove/ws-protocol``) and relays to the SDK's server on a
+loopback port of its own.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from usvdash.errors import ConfigError
+from usvdash.recording.foxglove_front import SubprotocolFront
 from usvdash.recording.records import TOPICS, Topic
 from usvdash.recording.schemas import schema_bytes
 
@@ -45,11 +51,22 @@ class FoxgloveLive:
             schema = foxglove.Schema(name=t.schema_name, encoding="jsonschema", data=schema_bytes(t.schema))
             self._channels[t.name] = foxglove.Channel(t.name, schema=schema, message_encoding="json",
                                                       context=self._context)
-        self._server = foxglove.start_server(name="usvdash", host=host, port=port, context=self._context)
+        self._server = foxglove.start_server(name="usvdash", host="127.0.0.1", port=0, context=self._context)
+        try:
+            self._front = SubprotocolFront(host, port, int(self._server.port))
+        except OSError as exc:
+            self._server.stop()
+            raise ConfigError(f"recording.foxglove_port {port} cannot be opened on {host}: {exc}") from None
         log.info("Foxglove WebSocket server on ws://%s:%d", host, self.port)
 
     @property
     def port(self) -> int:
+        """The port clients connect to (the front)."""
+        return self._front.port
+
+    @property
+    def sdk_port(self) -> int:
+        """The SDK server's own loopback port (``foxglove.sdk.v1`` only)."""
         return int(self._server.port)
 
     def __call__(self, topic: str, log_time_ns: int, data: bytes) -> None:
@@ -58,4 +75,5 @@ class FoxgloveLive:
             channel.log(data, log_time=log_time_ns)
 
     def close(self) -> None:
+        self._front.close()
         self._server.stop()

@@ -14,8 +14,9 @@ import bisect
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
+from usvdash.config import KeepInSettings
 from usvdash.errors import ConfigError
 from usvdash.payloads import VideoMeta
 from usvdash.pipeline.encode import pack_video_message
@@ -23,12 +24,18 @@ from usvdash.pipeline.telemetry import TelemetryBus
 from usvdash.recording import records as R
 from usvdash.recording.reader import RecordedFrame, Recording, open_recording
 from usvdash.recording.replay import ReplayClock
+from usvdash.types import Box
 
 TICK_S = 0.005
 
 
 class ReadOnlyReplay(ConfigError):
     """A command sent to a replay of what was recorded."""
+
+
+def _refuse(name: str) -> NoReturn:
+    raise ReadOnlyReplay(f"{name}: this is a replay of a recording as it was; it takes no commands"
+                         " (usvdash replay --tracker NAME re-runs a tracker on it)")
 
 
 class ReplayPlayer:
@@ -107,27 +114,75 @@ class ReplayPlayer:
     def control_link_closed(self, client_id: str) -> None:
         """Nothing to do: a replay has no lease to keep alive."""
 
-    def heartbeat(self, client_id: str) -> None:
+    def heartbeat(self, client_id: str, sent_s: float | None = None) -> None:
         """Nothing to do: a replay has no lease to keep alive."""
 
-    def __getattr__(self, name: str) -> Any:
-        # every operator command of LiveLoop (select_target, arm, manual, ...) lands here
-        def refuse(*args: Any, **kwargs: Any) -> Any:
-            raise ReadOnlyReplay(f"{name}: this is a replay of a recording as it was; it takes no commands"
-                                 " (usvdash replay --tracker NAME re-runs a tracker on it)")
-        if name.startswith("_"):
-            raise AttributeError(name)
-        return refuse
+    def tracked_box(self) -> Box | None:
+        """None: the recorded boxes are drawn from the video's metadata, not tracked here."""
+        return None
+
+    # Every command that would steer or change the world is refused: the operator interface in full
+    # (usvdash.operator.OperatorInterface), each one saying why.
+    def select_target(self, client_id: str, box: Box) -> None:
+        _refuse("select_target")
+
+    def select_point(self, client_id: str, x_px: float, y_px: float, radius_px: float) -> Box:
+        _refuse("select_point")
+
+    def clear_target(self, client_id: str) -> None:
+        _refuse("clear_target")
+
+    def switch_tracker(self, client_id: str, name: str) -> None:
+        _refuse("switch_tracker")
+
+    def switch_controller(self, client_id: str, name: str) -> None:
+        _refuse("switch_controller")
+
+    def arm(self, client_id: str) -> None:
+        _refuse("arm")
+
+    def disarm(self, client_id: str) -> None:
+        _refuse("disarm")
+
+    def estop(self, client_id: str | None) -> None:
+        _refuse("estop")
+
+    def reset_estop(self, client_id: str, confirm: bool) -> None:
+        _refuse("reset_estop")
+
+    def acquire_lease(self, client_id: str, take_over: bool = False) -> None:
+        _refuse("acquire_lease")
+
+    def release_lease(self, client_id: str) -> None:
+        _refuse("release_lease")
+
+    def set_keep_in(self, client_id: str, keep_in: KeepInSettings) -> None:
+        _refuse("set_keep_in")
+
+    def manual(self, client_id: str, surge: float, yaw: float, sent_s: float | None = None) -> None:
+        _refuse("manual")
+
+    def environment(self) -> dict[str, Any]:
+        _refuse("environment")
+
+    def set_environment(self, client_id: str, **changes: Any) -> dict[str, Any]:
+        _refuse("set_environment")
+
+    def reset_world(self, client_id: str, seed: int | None = None) -> None:
+        _refuse("reset_world")
+
+    def truth(self) -> dict[str, Any]:
+        _refuse("truth")
 
     # ------------------------------------------------------------------ the player's thread
     def start(self) -> None:
         self._thread = threading.Thread(target=self._run, name="usvdash-replay", daemon=True)
         self._thread.start()
 
-    def stop(self) -> None:
+    def stop(self, timeout_s: float | None = None) -> None:
         self._stop.set()
         if self._thread is not None:
-            self._thread.join(2.0)
+            self._thread.join(2.0 if timeout_s is None else timeout_s)
         self.bus.close()
 
     def _run(self) -> None:

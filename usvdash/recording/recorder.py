@@ -14,6 +14,7 @@ simulator restarted), the shift grows so the file's times stay increasing.
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import logging
 import math
@@ -30,11 +31,13 @@ import cv2
 import numpy as np
 
 from usvdash.config import RecordingSettings
+from usvdash.mavlink.frames import local_enu_to_latlon
 from usvdash.payloads import Status, Telemetry
 from usvdash.pipeline.encode import decode_video_message
 from usvdash.recording import records as R
+from usvdash.recording.geo import areas_geojson, location_fix
 from usvdash.recording.records import EventRecord, FrameRecord
-from usvdash.recording.schemas import LINE_LOOP
+from usvdash.recording.schemas import LINE_LOOP, NO_RETURN_M
 from usvdash.recording.writer import RotatingWriter
 from usvdash.types import LaserScan, NavState, Setpoint, Thrust, Wrench
 
@@ -44,7 +47,21 @@ RESET_JUMP_S = 1.0
 """A loop clock this far behind the newest time seen is a restart, not two threads' jitter."""
 
 SCENE_INTERVAL_S = 0.1
-"""The 3D scene's poses are kept at 10 Hz (the control loop runs at 50)."""
+"""The 3D scene's poses are kept at 10 Hz (the control loop runs at 50): on a 0.1 s grid of the
+loop's clock, so 50 Hz samples give exactly every fifth one (a gap of >= 0.1 s since the last one
+would skip the sample that lands a rounding error short, and give 8-9 Hz)."""
+
+AREAS_EVERY_S = 10.0
+"""``/map/areas`` (keep-in, the autopilot's fence) at least this often, and whenever it changes."""
+
+CAMERA_FRAME = "camera"
+"""The image's frame: optical axes (x right, y down, z forward) on the USV's mast."""
+
+_OPTICAL_IN_BODY = {"x": -0.5, "y": 0.5, "z": -0.5, "w": 0.5}
+"""Rotation from the body frame (x forward, y left, z up) to the camera's optical frame."""
+
+FINISH_SHARE = 0.6
+"""Of a close's time, the share spent writing what is queued; the rest finishes the file."""
 
 RESTART_GAP_S = 0.001
 """After a restart, the recording's time goes on this long after the newest time before it."""
@@ -128,6 +145,7 @@ class Recorder:
             (the Foxglove live server); closed with the recorder when they have ``close()``.
         blocking: a full queue makes the loop wait instead of dropping (trials, which run on the
             simulator's clock and must keep every frame; never for a live loop).
+        camera_height_m: the camera above the USV's origin (``/tf``: ``usv -> camera``).
     """
 
     def __init__(
@@ -144,8 +162,10 @@ class Recorder:
         files: bool = True,
         taps: Sequence[Tap] = (),
         blocking: bool = False,
+        camera_height_m: float = 0.6,
     ) -> None:
         self.settings = settings
+        self.camera_height_m = camera_height_m
         self._queue: queue.Queue[tuple[str, int, Any]] = queue.Queue(maxsize=settings.queue_size)
         self._clock = _Clock(time.time_ns() - int(round(now_s() * 1e9)))
         self._status, self._events = status, events
@@ -159,14 +179,17 @@ class Recorder:
         self._files = files
         self._blocking = blocking
         self._taps = tuple(taps)
-        self._scene_t_s = -float("inf")
+        self._scene_due_s: float | None = None
         self._scan_t_s: float | None = None
         self._counts = _Counts()
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._write_until_s = float("inf")
         self._error: str | None = None
         self._last_event: tuple[float, str] | None = None
         self._status_due_s = 0.0
+        self._datum: tuple[float, float] | None = None  # the chart's datum, from the status
+        self._areas: tuple[str, float] | None = None  # the last /map/areas written, and when
         self._thread = threading.Thread(target=self._run, name="usvdash-recorder", daemon=True)
         self._thread.start()
 
@@ -221,7 +244,9 @@ class Recorder:
         return dict(self._writer.counts)
 
     def close(self, timeout_s: float = 10.0) -> None:
-        """Write what is queued, finish the file, stop the thread."""
+        """Write what is queued, finish the file, stop the thread, within ``timeout_s``: what is
+        still queued after ``FINISH_SHARE`` of it is dropped (counted), so the file is finished."""
+        self._write_until_s = time.monotonic() + FINISH_SHARE * timeout_s
         self._stop.set()
         self._thread.join(timeout_s)
 
@@ -235,6 +260,9 @@ class Recorder:
                     if self._stop.is_set():
                         break
                 else:
+                    if self._stop.is_set() and time.monotonic() > self._write_until_s:
+                        self._drop_queued(kind)  # out of time: finish the file with what it has
+                        break
                     self._guarded(self._write_item, kind, publish_ns, payload)
                 self._guarded(self._poll)
                 self._guarded(self._writer.tick)
@@ -246,6 +274,15 @@ class Recorder:
                 close = getattr(tap, "close", None)
                 if callable(close):
                     close()
+
+    def _drop_queued(self, kind: str) -> None:
+        kinds = [kind]
+        with contextlib.suppress(queue.Empty):
+            while True:
+                kinds.append(self._queue.get_nowait()[0])
+        with self._lock:
+            for k in kinds:
+                self._counts.dropped[k] += 1
 
     def _guarded(self, fn: Callable[..., None], *args: Any) -> None:
         if self._error is not None:
@@ -294,9 +331,10 @@ class Recorder:
                 raise ValueError(f"JPEG encoding of frame {rec.seq} failed")
             jpeg = buf.tobytes()
         stamp = {"sec": stamp_ns // 1_000_000_000, "nsec": stamp_ns % 1_000_000_000}
-        image_msg = {"timestamp": stamp, "frame_id": "camera", "format": "jpeg",
+        image_msg = {"timestamp": stamp, "frame_id": CAMERA_FRAME, "format": "jpeg",
                      "data": base64.b64encode(jpeg).decode("ascii")}
         self._writer_write(R.IMAGE.name, stamp_ns, publish_ns, json.dumps(image_msg).encode())
+        self._writer_write(R.CALIBRATION.name, stamp_ns, publish_ns, json.dumps(_calibration(rec, stamp)).encode())
         self._writer_write(R.ANNOTATIONS.name, stamp_ns, publish_ns,
                            json.dumps(_annotations(rec, stamp)).encode())
         self._writer_write(R.FRAME.name, stamp_ns, publish_ns, rec.model_dump_json().encode())
@@ -326,10 +364,14 @@ class Recorder:
                 self._write_scene(tel.t_s, publish_ns, tel)
 
     def _scene_due(self, t_s: float) -> bool:
-        if t_s < self._scene_t_s or t_s - self._scene_t_s >= SCENE_INTERVAL_S:
-            self._scene_t_s = t_s
-            return True
-        return False
+        due = self._scene_due_s
+        if due is not None and due - SCENE_INTERVAL_S - RESET_JUMP_S <= t_s < due - 1e-6:
+            return False
+        if due is None or t_s < due - SCENE_INTERVAL_S - RESET_JUMP_S:  # the first, or a restarted clock
+            due = t_s
+        due += SCENE_INTERVAL_S
+        self._scene_due_s = due if t_s < due else t_s + SCENE_INTERVAL_S  # a late sample: from here on
+        return True
 
     def _write_scene(self, t_s: float, publish_ns: int, tel: Telemetry) -> None:
         """The boats' poses as frames (``/tf``: world -> usv, world -> target) and boxes (``/scene``)."""
@@ -342,15 +384,26 @@ class Recorder:
                        "translation": {"x": p.x_m, "y": p.y_m, "z": 0.0},
                        "rotation": {"x": 0.0, "y": 0.0, "z": math.sin(p.psi_rad / 2), "w": math.cos(p.psi_rad / 2)}}
                       for name, p in poses.items()]
+        if "usv" in poses:  # the camera on the mast, so the 3D panel can place the image
+            transforms.append({"timestamp": stamp, "parent_frame_id": "usv", "child_frame_id": CAMERA_FRAME,
+                               "translation": {"x": 0.0, "y": 0.0, "z": self.camera_height_m},
+                               "rotation": _OPTICAL_IN_BODY})
         self._writer_write(R.TF.name, ns, publish_ns, json.dumps({"transforms": transforms}).encode())
-        colors = {"usv": {"r": 1.0, "g": 0.6, "b": 0.1, "a": 1.0}, "target": {"r": 0.9, "g": 0.9, "b": 0.9, "a": 1.0}}
-        entities = [{"timestamp": stamp, "frame_id": name, "id": name, "lifetime": {"sec": 0, "nsec": 0},
-                     "frame_locked": True,
-                     "cubes": [{"pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.2},
-                                         "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
-                                "size": {"x": 1.5 if name == "usv" else 2.0, "y": 0.8, "z": 0.4},
-                                "color": colors[name]}]} for name in poses]
+        entities = [_boat_entity(name, stamp) for name in poses]
         self._writer_write(R.SCENE.name, ns, publish_ns, json.dumps({"deletions": [], "entities": entities}).encode())
+        self._write_map(ns, publish_ns, stamp, tel)
+
+    def _write_map(self, ns: int, publish_ns: int, stamp: dict[str, int], tel: Telemetry) -> None:
+        """Own ship and the target's estimate on the globe (``/map/*``, Foxglove's Map panel)."""
+        datum = self._datum
+        usv = tel.usv_latlon_deg or (local_enu_to_latlon(tel.usv.x_m, tel.usv.y_m, *datum)
+                                     if tel.usv is not None and datum is not None else None)
+        if usv is not None:
+            self._writer_write(R.MAP_USV.name, ns, publish_ns, json.dumps(location_fix(stamp, "usv", usv)).encode())
+        est = tel.target_estimate_m
+        if est is not None and datum is not None:
+            fix = location_fix(stamp, "target", local_enu_to_latlon(*est, *datum), tel.target_uncertainty)
+            self._writer_write(R.MAP_TARGET.name, ns, publish_ns, json.dumps(fix).encode())
 
     def _poll(self) -> None:
         now_ns = time.time_ns()
@@ -362,6 +415,19 @@ class Recorder:
             self._status_due_s = time.monotonic() + self.settings.status_interval_s
             status = Status.model_validate(self._status())
             self._emit(R.STATUS, status.t_s, now_ns, status.model_dump_json().encode())
+            self._write_areas(status, now_ns)
+
+    def _write_areas(self, status: Status, now_ns: int) -> None:
+        """The keep-in area and the autopilot's fence (``/map/areas``) when they change, and every
+        ``AREAS_EVERY_S`` (so each rotated file has them)."""
+        chart = status.chart
+        self._datum = chart.datum_latlon_deg if chart is not None else None
+        text = areas_geojson(status.keep_in, chart.fence if chart is not None else None, self._datum)
+        last = self._areas
+        if last is not None and last[0] == text and status.t_s - last[1] < AREAS_EVERY_S and status.t_s >= last[1]:
+            return
+        self._areas = (text, status.t_s)
+        self._emit(R.MAP_AREAS, status.t_s, now_ns, json.dumps({"geojson": text}).encode())
 
     def _new_events(self, events: list[tuple[float, str]]) -> list[tuple[float, str]]:
         last = self._last_event
@@ -412,18 +478,41 @@ def _annotations(rec: FrameRecord, stamp: dict[str, int]) -> dict[str, Any]:
     return {"circles": [], "points": points, "texts": texts}
 
 
+_BOAT_COLORS = {"usv": {"r": 1.0, "g": 0.6, "b": 0.1, "a": 1.0}, "target": {"r": 0.9, "g": 0.9, "b": 0.9, "a": 1.0}}
+
+
+def _boat_entity(name: str, stamp: dict[str, int]) -> dict[str, Any]:
+    """A boat as a ``foxglove.SceneEntity``: one cube in its own frame (every list the schema requires)."""
+    cube = {"pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.2},
+                     "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+            "size": {"x": 1.5 if name == "usv" else 2.0, "y": 0.8, "z": 0.4}, "color": _BOAT_COLORS[name]}
+    return {"timestamp": stamp, "frame_id": name, "id": name, "lifetime": {"sec": 0, "nsec": 0},
+            "frame_locked": True, "metadata": [{"key": "role", "value": name}],
+            "arrows": [], "cubes": [cube], "spheres": [], "cylinders": [], "lines": [], "triangles": [],
+            "texts": [], "models": []}
+
+
+def _calibration(rec: FrameRecord, stamp: dict[str, int]) -> dict[str, Any]:
+    """The frame's pinhole intrinsics as ``foxglove.CameraCalibration`` (no distortion: ``plumb_bob``, D = 0)."""
+    fx, fy, cx, cy = rec.fx_px, rec.fy_px, rec.cx_px, rec.cy_px
+    return {"timestamp": stamp, "frame_id": CAMERA_FRAME, "width": rec.width, "height": rec.height,
+            "distortion_model": "plumb_bob", "D": [0.0] * 5,
+            "K": [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0], "R": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            "P": [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0]}
+
+
 def _laser_scan(scan: LaserScan, stamp_ns: int) -> bytes:
-    """A sweep as ``foxglove.LaserScan`` in the USV's frame; a beam with no return has range 0 and
-    intensity 0 (JSON has no infinity), a return intensity 1, so a panel can colour by intensity."""
+    """A sweep as ``foxglove.LaserScan`` in the USV's frame; a beam with no return has range
+    ``NO_RETURN_M`` (see there) and intensity 0, a return intensity 1, so a panel can colour by intensity."""
     ok = scan.valid()
-    ranges = np.where(ok, scan.ranges_m, 0.0).astype(np.float64)
+    ranges = np.where(ok, np.asarray(scan.ranges_m, dtype=np.float64), NO_RETURN_M)
     msg = {"timestamp": {"sec": stamp_ns // 1_000_000_000, "nsec": stamp_ns % 1_000_000_000},
            "frame_id": "usv",
            "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.3},
                     "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
            "start_angle": scan.angle_min_rad,
            "end_angle": scan.angle_min_rad + scan.angle_step_rad * max(0, scan.n_beams - 1),
-           "ranges": [round(float(r), 3) for r in ranges],
+           "ranges": [round(float(r), 3) if hit else NO_RETURN_M for r, hit in zip(ranges, ok, strict=True)],
            "intensities": ok.astype(np.float64).tolist()}
     return json.dumps(msg).encode()
 

@@ -15,7 +15,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict
 
 from usvdash.payloads import Status, Telemetry
-from usvdash.recording import schemas
+from usvdash.recording import geo, schemas
 
 
 class _Record(BaseModel):
@@ -118,6 +118,7 @@ class Topic:
 
 
 IMAGE = Topic("/camera/image", "foxglove.CompressedImage", schemas.COMPRESSED_IMAGE)
+CALIBRATION = Topic("/camera/calibration", "foxglove.CameraCalibration", schemas.CAMERA_CALIBRATION)
 ANNOTATIONS = Topic("/camera/annotations", "foxglove.ImageAnnotations", schemas.IMAGE_ANNOTATIONS)
 FRAME = Topic("/usvdash/frame", "usvdash.Frame", schemas.model_schema(FrameRecord))
 NAV = Topic("/usvdash/nav", "usvdash.Nav", schemas.model_schema(NavRecord))
@@ -130,6 +131,9 @@ STATUS = Topic("/usvdash/status", "usvdash.Status", schemas.model_schema(Status)
 TF = Topic("/tf", "foxglove.FrameTransforms", schemas.FRAME_TRANSFORMS)
 SCENE = Topic("/scene", "foxglove.SceneUpdate", schemas.SCENE_UPDATE)
 SCAN = Topic("/lidar/scan", "foxglove.LaserScan", schemas.LASER_SCAN)
+MAP_USV = Topic("/map/usv", "foxglove.LocationFix", geo.LOCATION_FIX)
+MAP_TARGET = Topic("/map/target", "foxglove.LocationFix", geo.LOCATION_FIX)
+MAP_AREAS = Topic("/map/areas", "foxglove.GeoJSON", geo.GEOJSON)
 
-TOPICS: tuple[Topic, ...] = (IMAGE, ANNOTATIONS, FRAME, NAV, SETPOINT, WRENCH, THRUST, TELEMETRY,
-                             EVENTS, STATUS, TF, SCENE, SCAN)
+TOPICS: tuple[Topic, ...] = (IMAGE, CALIBRATION, ANNOTATIONS, FRAME, NAV, SETPOINT, WRENCH, THRUST, TELEMETRY,
+                             EVENTS, STATUS, TF, SCENE, SCAN, MAP_USV, MAP_TARGET, MAP_AREAS)

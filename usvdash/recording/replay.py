@@ -29,6 +29,7 @@ from usvdash.errors import ConfigError
 from usvdash.pipeline.nav.base import NavSource
 from usvdash.pipeline.sources.base import FrameSource, SourceBase
 from usvdash.recording.reader import RecordedFrame, Recording, open_recording
+from usvdash.recording.schemas import NO_RETURN_M
 from usvdash.types import Box, CameraFrame, CameraIntrinsics, LaserScan, NavState, Thrust
 
 
@@ -194,12 +195,13 @@ class RecordingNav:
         if found is None:
             return None
         t_rec, msg = found
-        ranges = np.asarray(msg["ranges"], dtype=np.float32)
-        hit = np.asarray(msg["intensities"], dtype=np.float32) > 0 if msg["intensities"] else ranges > 0
+        ranges = np.asarray(msg["ranges"], dtype=np.float64)  # float64: a no-return beam is 1e39
+        hit = np.asarray(msg["intensities"], dtype=np.float64) > 0 if msg["intensities"] else \
+            (ranges > 0) & (ranges < NO_RETURN_M)
         span = float(msg["end_angle"]) - float(msg["start_angle"])
         step = span / (ranges.size - 1) if ranges.size > 1 and span > 0 else 2.0 * math.pi
         return LaserScan(t_s=now_s - max(0.0, t_s - t_rec), angle_min_rad=float(msg["start_angle"]),
-                         angle_step_rad=step, ranges_m=np.where(hit, ranges, np.nan),
+                         angle_step_rad=step, ranges_m=np.where(hit, ranges, np.nan).astype(np.float32),
                          range_min_m=0.0, range_max_m=math.inf)
 
     def close(self) -> None:

@@ -49,20 +49,32 @@ TURNING_RAD_S = 0.05
 
 
 class WayOnActuator(MavlinkActuator):
-    """GUIDED targets with way on for a turn: a turn rate asked under ``way_on_m_s`` (a pivot, or
-    backing off while turning) gets ``way_on_m_s`` ahead. Rover SITL's motorboat turns the wrong
-    way at zero speed and astern (asked +0.5 rad/s at 0 m/s: -0.12 rad/s, drifting back at 0.08
-    m/s; at 0.5 m/s: +0.44 rad/s). Leaving astern turns as asked lost the triangle's target 13
-    times in 120 s (docs/hardware.md)."""
+    """GUIDED targets with the way on a turn needs: a turn rate ``r`` asked with a speed under
 
-    def __init__(self, connection: str, *, way_on_m_s: float = 0.3, **kwargs: Any) -> None:
+        u_turn = min(way_on_m_s, |r| / turn_per_speed_rad_m)
+
+    (a pivot, or backing off while turning) goes out at ``u_turn`` ahead. Rover SITL's motorboat
+    turns like a rudder boat, about ``1.1 u`` rad/s at full steering: nothing at zero speed and the
+    wrong way astern (asked +0.5 rad/s at 0 m/s: -0.12 rad/s, drifting back at 0.08 m/s), where
+    Rover's turn-rate loop, which does not know that, runs away (its integrator: 0.93-0.97 rad/s
+    backing straight at 0.5 m/s, no turn asked). ``u_turn`` is the least speed that makes the
+    turn with steering to spare (0.8 of 1.1), so backing off while the bow follows a turning target
+    closes in only as fast as the turn needs. Seen in the 120 s triangle: 0.3 m/s for every turn
+    came 3 m inside the stand-off at each corner (range RMS 1.71 m), ``u_turn`` 1.23 m; astern
+    turns as asked lost the target 13 times, backing off straight 3 times (docs/hardware.md)."""
+
+    def __init__(self, connection: str, *, way_on_m_s: float = 0.3, turn_per_speed_rad_m: float = 0.8,
+                 **kwargs: Any) -> None:
+        if not (math.isfinite(turn_per_speed_rad_m) and turn_per_speed_rad_m > 0):
+            raise ConfigError(f"sitl turn_per_speed_rad_m must be > 0, got {turn_per_speed_rad_m!r}")
         super().__init__(connection, **kwargs)
         self.way_on_m_s = float(way_on_m_s)
+        self.turn_per_speed_rad_m = float(turn_per_speed_rad_m)
 
     def targets_for(self, thrust: Thrust) -> tuple[float, float]:
         u, r = super().targets_for(thrust)
-        if abs(r) > TURNING_RAD_S and u < self.way_on_m_s:
-            u = self.way_on_m_s
+        if abs(r) > TURNING_RAD_S:
+            u = max(u, min(self.way_on_m_s, abs(r) / self.turn_per_speed_rad_m))
         return u, r
 
 

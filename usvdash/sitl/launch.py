@@ -5,9 +5,11 @@ process's main thread then joins that namespace (``setns``), so every socket it 
 on reaches SITL's ``127.0.0.1``, and goes back on ``stop()``. That needs root, like ``rover.sh``.
 Without ``--sitl-dir``, start SITL yourself and run usvdash inside it (``rover.sh exec DIR ...``).
 
-``CALM_PARAMS`` turn SITL's own weather off (the motorboat model's defaults blow 3 m/s of wind
-and make waves), so a ``calm`` scene is calm for the boat too, and set the boat's cruise point
-(what Rover's cruise learning would on a real boat); ``--sitl-params`` replaces them.
+``SCENARIO_PARAMS`` (``motorboat-skid.parm`` beside this module, loaded after the model's own
+defaults) turn SITL's weather off (the motorboat model's defaults blow 3 m/s of wind and make
+waves), so a ``calm`` scene is calm for the boat too, and tune the autopilot's cruise point and
+turn-rate loop for this hull (what a real boat's tuning does; docs/hardware.md); ``--sitl-params``
+replaces them.
 """
 
 from __future__ import annotations
@@ -21,10 +23,9 @@ from pathlib import Path
 from usvdash.errors import ConfigError
 
 CLONE_NEWNET = 0x40000000
-CALM_PARAMS = "SIM_WIND_SPD 0\nSIM_WAVE_ENABLE 0\nCRUISE_SPEED 2\nCRUISE_THROTTLE 4\n"
-"""Loaded last: no wind and no waves (over ``motorboat.parm``'s), and the cruise point of this
-model (2 m/s at 4 % throttle, measured here; ``rover-skid.parm`` says 3 m/s at 75 %, a feed-forward
-so far off that Rover's speed loop overshoots 50 % and brakes into reverse at every change)."""
+SCENARIO_PARAMS = Path(__file__).with_name("motorboat-skid.parm")
+"""Loaded last (ArduPilot's ``.parm`` format, the reasons in its comments): no wind, waves or tide,
+the cruise point of this model and its turn-rate loop's gains."""
 NEEDED = ("ardurover", "params", "rover.sh")
 """What a SITL folder holds (the binary, its parameter files, the launcher)."""
 
@@ -94,4 +95,4 @@ class SitlProcess:
         self.stop()
 
 
-__all__ = ["CALM_PARAMS", "SitlProcess", "check_sitl_dir"]
+__all__ = ["SCENARIO_PARAMS", "SitlProcess", "check_sitl_dir"]

@@ -75,7 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              " it was started with); below 1 where the loop cannot keep up in real time")
     parser.add_argument("--sitl-params", default=None, metavar="FILE",
                         help="--world sitl with --sitl-dir: extra SITL parameters (.parm) loaded last;"
-                             " default: SITL's wind and waves off and the cruise point set (usvdash/sitl/launch.py)")
+                             " default: usvdash/sitl/motorboat-skid.parm (no weather; cruise point, turn-rate loop)")
 
 
 def check_arguments(args: argparse.Namespace) -> None:
@@ -178,13 +178,11 @@ def _run_sitl(args: argparse.Namespace, specs: list[TrialSpec], settings: Settin
     with contextlib.ExitStack() as stack:
         speedup = args.sitl_speedup
         if args.sitl_dir:
-            from usvdash.sitl.launch import CALM_PARAMS, SitlProcess
+            from usvdash.sitl.launch import SCENARIO_PARAMS, SitlProcess
 
             state = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="usvdash-sitl-")))
-            params = Path(args.sitl_params).resolve() if args.sitl_params else state / "calm.parm"
-            if not args.sitl_params:
-                params.write_text(CALM_PARAMS)
-            elif not params.is_file():
+            params = Path(args.sitl_params).resolve() if args.sitl_params else SCENARIO_PARAMS
+            if not params.is_file():
                 raise ConfigError(f"--sitl-params: no such file {params}")
             stack.enter_context(SitlProcess(Path(args.sitl_dir), state, speedup=speedup, params=params))
             print(f"SITL started (speedup {speedup:g}); waiting for it to arm in GUIDED")

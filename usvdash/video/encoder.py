@@ -32,6 +32,9 @@ _LOW_LATENCY: dict[str, dict[str, str]] = {
     "libx264": {"preset": "veryfast", "tune": "zerolatency"},
     "libopenh264": {},
 }
+# Per encoder, its name for H.264's Constrained Baseline profile (what WebRTC peers negotiate: 42e01f).
+_BASELINE: dict[str, str] = {"h264_nvenc": "baseline", "h264_qsv": "baseline", "h264_vaapi": "constrained_baseline",
+                             "libx264": "baseline"}
 AUTO_ORDER = ("h264_nvenc", "h264_qsv", "h264_vaapi", "h264_v4l2m2m", "libx264", "libopenh264")
 TIME_BASE = Fraction(1, 90000)  # the RTP clock, so a packet's pts is its RTP timestamp
 
@@ -52,16 +55,19 @@ class H264Encoder:
         gop_frames: an IDR every this many frames.
         framerate_hz: the nominal frame rate (rate control; the real times come as ``pts``).
         codec: "auto" or an FFmpeg encoder name (``AUTO_ORDER`` lists those tuned here).
+        baseline: Constrained Baseline profile (no CABAC), which WebRTC browsers negotiate;
+            otherwise the encoder's default profile (High for libx264), ~10 % fewer bytes.
     """
 
     def __init__(self, *, bitrate_bps: int, gop_frames: int, framerate_hz: float,
-                 codec: str = "auto") -> None:
+                 codec: str = "auto", baseline: bool = False) -> None:
         self._av = _import_av()
         if codec != "auto" and codec not in self._av.codecs_available:
             h264 = sorted(c for c in self._av.codecs_available if "264" in c)
             raise ConfigError(f"api.video.encoder '{codec}' is not in this FFmpeg; choose auto or one of: "
                               + ", ".join(h264))
-        self.bitrate_bps = int(bitrate_bps)
+        self._bitrate_bps = int(bitrate_bps)
+        self.baseline = baseline
         self.gop_frames = int(gop_frames)
         self.framerate_hz = float(framerate_hz)
         self.codec = codec
@@ -70,6 +76,17 @@ class H264Encoder:
         self._size: tuple[int, int] | None = None
         self._last_pts = -1
         self.last_keyframe = False  # whether the last access unit was an IDR
+
+    @property
+    def bitrate_bps(self) -> int:
+        return self._bitrate_bps
+
+    @bitrate_bps.setter
+    def bitrate_bps(self, value: int) -> None:
+        """A new bit rate takes effect at the next frame, which is then an IDR (the encoder reopens)."""
+        if int(value) != self._bitrate_bps:
+            self._bitrate_bps = int(value)
+            self._size = None
 
     def encode(self, image_bgr: np.ndarray, pts_90khz: int) -> bytes:
         """The access unit for one frame (b"" while the encoder still holds it, never with these settings)."""
@@ -119,6 +136,8 @@ class H264Encoder:
         ctx.max_b_frames = 0
         ctx.options = {**_LOW_LATENCY.get(name, {}), "bf": "0", "g": str(self.gop_frames),
                        "maxrate": str(self.bitrate_bps), "bufsize": str(self.bitrate_bps // 2)}
+        if self.baseline and name in _BASELINE:
+            ctx.options = {**ctx.options, "profile": _BASELINE[name]}
         if name == "libx264":  # a fixed GOP: no scene-cut IDRs that would double a frame's size
             ctx.options = {**ctx.options, "x264-params": f"scenecut=0:min-keyint={self.gop_frames}"}
         ctx.open()

@@ -106,10 +106,13 @@ export function commandReasons(role, s) {
   else if (!st.you_hold_lease) arm = 'take control first';
   else if (!st.target_selected) arm = 'pick a target on the video first';
   else if (track !== 'tracking') arm = `the tracker has no lock (track: ${track})`;
+  // docs/safety.md "Who may do what": while another operator holds control, only they may disarm
+  // or reset the E-STOP (the server answers 403); everyone keeps the E-STOP.
+  const other = st.lease_holder && !st.you_hold_lease ? 'another operator has control: use E-STOP' : null;
   return {
     'arm-btn': arm,
-    'disarm-btn': st.armed ? null : 'not armed',
-    'reset-btn': st.estop ? null : 'E-STOP is not latched',
+    'disarm-btn': st.armed ? other : 'not armed',
+    'reset-btn': st.estop ? other : 'E-STOP is not latched',
     'clear-target-btn': st.target_selected ? null : 'no target picked',
     'lease-btn': null,
     'estop-btn': null,

@@ -67,6 +67,13 @@ export interface AvoidanceView {
   detour_m: [number, number][];
 }
 
+/** A one-sigma uncertainty ellipse in the world frame (the chart draws it at two sigma). */
+export interface EllipseView {
+  along_m: number;
+  across_m: number;
+  axis_rad: number;
+}
+
 /** One control period, as the plots and the 3D view see it. */
 export interface Telemetry {
   type: "telemetry";
@@ -87,6 +94,8 @@ export interface Telemetry {
   nearest_m: number | null;
   avoidance: AvoidanceView | null;
   target_estimate_m: [number, number] | null;
+  target_uncertainty: EllipseView | null;
+  usv_latlon_deg: [number, number] | null;
 }
 
 /** The keep-in area the supervisor enforces (world frame, m; docs/safety.md). */
@@ -97,10 +106,41 @@ export interface KeepInPayload {
   margin_m: number;
 }
 
+/** A circle of the autopilot's fence. */
+export interface FenceCircle {
+  lat_deg: number;
+  lon_deg: number;
+  radius_m: number;
+  inclusion: boolean;
+}
+
+/** The autopilot's own geofence (``usvdash.mavlink.fence``): shown on the chart; the autopilot */
+export interface FencePayload {
+  enabled: boolean;
+  inclusions_deg: [number, number][][];
+  exclusions_deg: [number, number][][];
+  circles: FenceCircle[];
+}
+
 /** What the chart draws that changes rarely: the stand-off ring and the camera's view. */
 export interface ChartInfo {
   standoff_m: number;
   camera_hfov_rad: number | null;
+  crs: "local" | "latlon";
+  datum_latlon_deg: [number, number] | null;
+  tiles_url: string | null;
+  tiles_attribution: string;
+  fence: FencePayload | null;
+}
+
+/** The control loop's own timing over its last ``window_s`` (wall clock), as it measured it. */
+export interface LoopPeriod {
+  window_s: number;
+  periods: number;
+  median_ms: number;
+  worst_ms: number;
+  frame_age_median_ms: number | null;
+  frame_age_worst_ms: number | null;
 }
 
 /** What the MCAP recorder has written so far (``recording.Recorder.stats``). */
@@ -126,6 +166,7 @@ export interface Status {
   lease_holder: string | null;
   link_age_s: number | null;
   loop_hz: number;
+  loop_period: LoopPeriod | null;
   camera_hz: number;
   tracker_ms: number;
   t_s: number;

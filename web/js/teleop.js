@@ -1,7 +1,9 @@
 // Manual driving with deadman semantics (ROS teleop / QGC style): while a key or a gamepad stick is
 // held, send {"type":"manual","surge","yaw"} at 20 Hz on /ws/control; otherwise a heartbeat at 20 Hz.
 // Letting go sends one zero command (stop now) and then only heartbeats; the server's 0.5 s expiry
-// of manual commands is the backstop when the page cannot send at all.
+// of manual commands is the backstop when the page cannot send at all. Each message carries t_ms
+// (performance.now()): a message that waited in a buffer, e.g. while the server was frozen,
+// counts as old on arrival, not as a fresh sign of life.
 // Positive yaw turns left (docs/api.md), so A / left arrow / stick left give yaw = +1.
 
 const PERIOD_MS = 50;
@@ -65,15 +67,15 @@ export class Teleop {
     const cmd = this.command();
     let sent;
     if (cmd) {
-      sent = this.control.send({ type: 'manual', surge: cmd.surge, yaw: cmd.yaw });
+      sent = this.control.send({ type: 'manual', surge: cmd.surge, yaw: cmd.yaw, t_ms: performance.now() });
       if (sent) this.stats.manualSent += 1;
     } else if (this.driving) {
       // Released: one zero command stops the thrusters now instead of after the server's 0.5 s
       // expiry of the last manual command; from the next tick on, heartbeats only.
-      sent = this.control.send({ type: 'manual', surge: 0, yaw: 0 });
+      sent = this.control.send({ type: 'manual', surge: 0, yaw: 0, t_ms: performance.now() });
       if (sent) { this.stats.stopsSent += 1; this.stats.manualAtLastStop = this.stats.manualSent; }
     } else {
-      sent = this.control.send({ type: 'heartbeat' });
+      sent = this.control.send({ type: 'heartbeat', t_ms: performance.now() });
       if (sent) this.stats.heartbeatsSent += 1;
     }
     this.driving = Boolean(cmd);

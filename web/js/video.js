@@ -101,9 +101,16 @@ export class VideoView {
     }
   }
 
+  /** A frame from WebRTC: ``source`` (the <video> element) now shows the frame ``meta`` describes. */
+  showFrame(source, meta) {
+    if (this.pending && this.pending.bitmap.close) this.pending.bitmap.close();
+    this.pending = { bitmap: source, meta };
+    this.draw();
+  }
+
   draw() {
     if (this.pending) {
-      if (this.shown) this.shown.bitmap.close();
+      if (this.shown && this.shown.bitmap.close && this.shown.bitmap !== this.pending.bitmap) this.shown.bitmap.close();
       this.shown = this.pending;
       this.pending = null;
       const m = this.shown.meta;

@@ -10,7 +10,8 @@ precondition holds, checked in this order (``reason`` codes for the API):
 5. ``tracker_unhealthy``: the loss detector's verdict is not "tracking".
 
 The e-stop is open to every operator, latches, and disarms; only a reset with ``confirm`` being
-the boolean True clears it, and the boat stays disarmed. Not locked on its own: the facade calls
+the boolean True clears it (from the lease holder while one holds it, checked by the facade), and
+the boat stays disarmed. Not locked on its own: the facade calls
 it under its lock.
 """
 
@@ -76,18 +77,25 @@ class Arming:
         return not was
 
     def reset(self, confirm: object) -> bool:
-        """Clear the latch, leaving the boat disarmed; returns whether it was latched.
+        """Clear the latch, leaving the boat disarmed; returns whether it was latched. With no
+        latch nothing changes (an armed boat stays armed: a reset is not a disarm).
 
         Raises:
             SupervisorError: ``no_confirm`` unless ``confirm is True`` (a strict boolean, so
                 ``1`` or ``"yes"`` do not clear an e-stop).
         """
-        if confirm is not True:
-            raise SupervisorError(
-                f"reset needs confirm=true (the boolean) to clear the e-stop, got {confirm!r}",
-                "no_confirm",
-            )
-        was = self.estopped
+        check_confirm(confirm)
+        if not self.estopped:
+            return False
         self.estopped = False
         self.armed = False
-        return was
+        return True
+
+
+def check_confirm(confirm: object) -> None:
+    """Raise SupervisorError ``no_confirm`` unless ``confirm is True`` (the boolean)."""
+    if confirm is not True:
+        raise SupervisorError(
+            f"reset needs confirm=true (the boolean) to clear the e-stop, got {confirm!r}",
+            "no_confirm",
+        )

@@ -66,10 +66,12 @@ class Lease:
         return holder
 
     def heartbeat(self, client_id: str, now_s: float) -> bool:
-        """A sign of life; only the holder's count. Returns whether it counted."""
+        """A sign of life sent at ``now_s``; only the holder's count, and one older than the last
+        never moves the link's age back. Returns whether it counted."""
         if self._holder is None or client_id != self._holder:
             return False
-        self._last_heartbeat_s = now_s
+        if self._last_heartbeat_s is None or now_s > self._last_heartbeat_s:
+            self._last_heartbeat_s = now_s
         return True
 
     def link_age_s(self, now_s: float) -> float | None:

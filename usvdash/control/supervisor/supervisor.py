@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 from usvdash.config import KeepInSettings, SafetySettings, VehicleSettings
 from usvdash.control.mixer import Mixer
-from usvdash.control.supervisor.arming import Arming
+from usvdash.control.supervisor.arming import Arming, check_confirm
 from usvdash.control.supervisor.errors import SupervisorError
 from usvdash.control.supervisor.events import EventLog
 from usvdash.control.supervisor.gate import (
@@ -162,11 +162,18 @@ class Supervisor:
             self._release(f"'{client_id}' released the control lease (disarmed)")
             return True
 
-    def heartbeat(self, client_id: str) -> bool:
-        """A sign of life; only the holder's count. Returns whether it counted."""
+    def heartbeat(self, client_id: str, sent_s: float | None = None) -> bool:
+        """A sign of life; only the holder's count. Returns whether it counted.
+
+        Args:
+            sent_s: when the client sent it, on this supervisor's clock (the API maps the
+                client's own clock onto it, usvdash/api/link_clock.py); None: now. A heartbeat
+                counts as of when it was sent, so heartbeats queued while the server was frozen
+                arrive already old, and a frozen operator link is a stale one.
+        """
         with self._lock:
             now = self._clock()
-            counted = self._lease.heartbeat(client_id, now)
+            counted = self._lease.heartbeat(client_id, now if sent_s is None else min(now, sent_s))
             if counted and self._hb_stale_logged:
                 self._hb_stale_logged = False
                 self._event("operator link restored")
@@ -195,8 +202,10 @@ class Supervisor:
             self._lease.require(client_id, action)
 
     # ------------------------------------------------------------------ commands
-    def manual(self, client_id: str, surge: float, yaw: float) -> None:
+    def manual(self, client_id: str, surge: float, yaw: float, sent_s: float | None = None) -> None:
         """A teleop command, surge and yaw in -1..1 (positive yaw turns left); also a heartbeat.
+        ``sent_s`` as for ``heartbeat``: a command older than ``manual_timeout_s`` when it
+        arrives has expired already and is dropped.
 
         Raises:
             ValueError: surge or yaw not a finite number in -1..1 (names the field).
@@ -206,11 +215,14 @@ class Supervisor:
         check_axis("yaw", yaw)
         with self._lock:
             now = self._clock()
+            t_s = now if sent_s is None else min(now, sent_s)
             self._lease.require(client_id, "drive manually")
-            self.heartbeat(client_id)
+            self.heartbeat(client_id, t_s)
             if self._arming.estopped:
                 raise SupervisorError("the e-stop is latched; reset it before driving", "estop")
-            if self._teleop.set(surge, yaw, now):
+            if now - t_s > self._teleop.manual_timeout_s:
+                return
+            if self._teleop.set(surge, yaw, t_s):
                 self._event(f"manual control by '{client_id}'")
 
     def arm(self, client_id: str, *, target_selected: bool, verdict: str) -> None:
@@ -232,9 +244,20 @@ class Supervisor:
                 self._stale_since_s = None
                 self._event(f"armed by '{client_id}'")
 
-    def disarm(self, why: str = "disarmed by an operator") -> None:
-        """No autonomous thrust (a live manual command still drives). Open to every operator."""
+    def disarm(self, why: str = "disarmed by an operator", *, client_id: str | None = None) -> None:
+        """No autonomous thrust (a live manual command still drives).
+
+        ``client_id`` None is the loop's own disarm (target cleared, tracker crashed): always
+        applied. An operator's request names its ``client_id``: while someone holds the lease,
+        only the holder may disarm an armed boat (anyone else has the e-stop); disarming a boat
+        that is not armed changes nothing and is never refused.
+
+        Raises:
+            SupervisorError: ``no_lease``, the boat is armed and another operator holds the lease.
+        """
         with self._lock:
+            if client_id is not None and self._arming.armed:
+                self._require_holder_if_held(client_id, "disarm the boat")
             self._disarm(why)
 
     def estop(self, client_id: str | None = None) -> None:
@@ -246,16 +269,23 @@ class Supervisor:
             if self._arming.estop():
                 self._event(f"E-STOP by '{client_id}'" if client_id else "E-STOP")
 
-    def reset_estop(self, confirm: bool) -> None:
-        """Clear the e-stop only with ``confirm is True``; the boat stays disarmed.
+    def reset_estop(self, confirm: bool, client_id: str | None = None) -> None:
+        """Clear the e-stop only with ``confirm is True``; the boat stays disarmed. While someone
+        holds the lease only the holder may reset (``client_id`` None: the loop itself, e.g. a
+        replay). With no latch this changes nothing: it never disarms an armed boat.
 
         Raises:
-            SupervisorError: ``no_confirm`` for anything but the boolean True.
+            SupervisorError: ``no_confirm`` for anything but the boolean True; ``no_lease`` when
+                another operator holds the lease.
         """
         with self._lock:
+            check_confirm(confirm)
+            if client_id is not None:
+                self._require_holder_if_held(client_id, "reset the e-stop")
             if self._arming.reset(confirm):
                 self._teleop.clear()
-                self._event("e-stop reset (disarmed)")
+                who = f" by '{client_id}'" if client_id else ""
+                self._event(f"e-stop reset{who} (disarmed)")
 
     def set_fault(self, source: str, text: str | None) -> None:
         """Set (``text``) or clear (None) a fault from ``source`` (e.g. "actuator"); the loop
@@ -461,6 +491,12 @@ class Supervisor:
             )
 
     # ------------------------------------------------------------------ internals
+    def _require_holder_if_held(self, client_id: str, action: str) -> None:
+        """Refuse ``action`` from anyone but the holder while the lease is held (nobody holding
+        it: any operator may)."""
+        if self._lease.holder is not None:
+            self._lease.require(client_id, action)
+
     def _apply_link_timeouts(self, now: float) -> None:
         s = self.settings
         age = self._lease.link_age_s(now)

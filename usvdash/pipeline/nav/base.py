@@ -8,9 +8,12 @@ at ``now_s``. The supervisor reads the ages and ``fault``: it does not trust a s
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from usvdash.types import NavState
+
+if TYPE_CHECKING:
+    from usvdash.mavlink.fence import AutopilotFence
 
 
 @runtime_checkable
@@ -20,3 +23,21 @@ class NavSource(Protocol):
     def read(self, now_s: float) -> NavState: ...
 
     def close(self) -> None: ...
+
+
+@runtime_checkable
+class GeoReferenced(Protocol):
+    """A source that knows where its local frame lies on the globe (an autopilot): the chart draws
+    in latitude and longitude with it, and shows the autopilot's own fence."""
+
+    def latlon_deg(self) -> tuple[float, float] | None:
+        """The newest position fix ``(lat, lon)`` in degrees; None without a fresh fix."""
+        ...
+
+    def datum_latlon_deg(self) -> tuple[float, float] | None:
+        """Where the local frame's origin (``x_m = y_m = 0``) is; None while unknown."""
+        ...
+
+    def fence(self) -> AutopilotFence | None:
+        """The autopilot's own geofence; None before it was read."""
+        ...

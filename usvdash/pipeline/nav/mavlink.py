@@ -27,6 +27,10 @@ arrives slower than ``min_rate_hz``, or the autopilot's heartbeat is older than
 Positions from ``GLOBAL_POSITION_INT`` (when ``LOCAL_POSITION_NED`` is stale) are measured from
 the EKF origin (``usvdash.mavlink.origin``), so the two agree; without a known origin, or with
 the lat = lon = 0 an autopilot sends before a fix, there is no position rather than a wrong one.
+
+It is also ``GeoReferenced`` (``usvdash.pipeline.nav.base``) for the chart: ``latlon_deg()`` is the
+newest ``GLOBAL_POSITION_INT``, ``datum_latlon_deg()`` the EKF origin the local metres start at,
+and ``fence()`` the autopilot's own geofence (``usvdash.mavlink.fence``), shown, not enforced here.
 """
 
 from __future__ import annotations
@@ -42,8 +46,9 @@ import numpy as np
 
 from usvdash.errors import ConfigError
 from usvdash.mavlink import frames
+from usvdash.mavlink.fence import AutopilotFence, FenceReader
 from usvdash.mavlink.link import MavlinkLink, open_link
-from usvdash.mavlink.origin import EkfOrigin
+from usvdash.mavlink.origin import EkfOrigin, valid_latlon
 from usvdash.mavlink.rover import is_armed, mode_name
 from usvdash.mavlink.streams import StreamRates
 from usvdash.types import LaserScan, NavField, NavState
@@ -55,6 +60,7 @@ DEFAULT_RATES_HZ: dict[str, float] = {
 }
 log = logging.getLogger(__name__)
 NO_OBSTACLE_CM = 65535  # OBSTACLE_DISTANCE: UINT16_MAX means "no information" in a sector
+GLOBAL_STALE_S = 3.0  # an older GLOBAL_POSITION_INT is not shown on the chart
 
 
 def scan_from_obstacle_distance(m: Any, t_s: float) -> LaserScan:
@@ -151,6 +157,7 @@ class MavlinkNav:
         self.link.add_listener(self._on_message)
         self.streams = StreamRates(self.link, rates)
         self.origin = EkfOrigin(self.link)
+        self.fence_reader = FenceReader(self.link)
         self._stop = threading.Event()
         self._requester = threading.Thread(target=self._request_streams, name="mavlink-streams",
                                            daemon=True)
@@ -213,7 +220,25 @@ class MavlinkNav:
         self.link.remove_listener(self._on_message)
         self.streams.close()
         self.origin.close()
+        self.fence_reader.close()
         self.link.close()
+
+    # ------------------------------------------------------------------ GeoReferenced (the chart)
+    def latlon_deg(self) -> tuple[float, float] | None:
+        """The newest ``GLOBAL_POSITION_INT`` (deg), None before a fix or when older than 3 s."""
+        got = self.link.latest("GLOBAL_POSITION_INT")
+        if got is None or time.monotonic() - got[1] > GLOBAL_STALE_S:
+            return None
+        lat, lon = got[0].lat * 1e-7, got[0].lon * 1e-7
+        return (lat, lon) if valid_latlon(lat, lon) else None
+
+    def datum_latlon_deg(self) -> tuple[float, float] | None:
+        """The EKF origin: where ``x_m = y_m = 0`` is (None until the autopilot says)."""
+        return self.origin.latlon_deg
+
+    def fence(self) -> AutopilotFence | None:
+        """The autopilot's fence as last read (None before the first read)."""
+        return self.fence_reader.fence()
 
     @property
     def streams_acknowledged(self) -> set[str]:

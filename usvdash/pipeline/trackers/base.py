@@ -76,6 +76,26 @@ def check_box(box: Box | Sequence[float], frame_shape: tuple[int, ...], *, field
     return clip_box(box, frame_shape)
 
 
+class TrackerFault(ValueError):
+    """A tracker answered with something no working tracker returns (a NaN box, a zero-size box):
+    the perception loop treats it as a crashed tracker, never as a lost target."""
+
+
+def check_result(result: TrackResult) -> TrackResult:
+    """``result`` if its box (when it has one) is finite with positive size and its score is finite.
+
+    Raises:
+        TrackerFault: naming the tracker and the bad values.
+    """
+    if not math.isfinite(result.score):
+        raise TrackerFault(f"returned a non-finite score ({result.score}): a broken tracker, not a lost target")
+    box = result.box
+    if box is not None and not (box.is_finite() and box.w > 0 and box.h > 0):
+        raise TrackerFault(f"returned a degenerate box {box.as_tuple()} (needs finite values and w, h > 0):"
+                           " a broken tracker, not a lost target")
+    return result
+
+
 def clip_box(box: Box, frame_shape: tuple[int, ...]) -> Box:
     """The part of ``box`` inside the frame (may be empty)."""
     height_px, width_px = frame_shape[:2]

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from usvdash.pipeline.trackers.base import Tracker, check_box, check_frame, clip_box
+from usvdash.pipeline.trackers.base import Tracker, check_box, check_frame, check_result, clip_box
 from usvdash.pipeline.trackers.loss import LossDetector, LossParams
 from usvdash.pipeline.trackers.registry import make_tracker
 from usvdash.types import Box, TrackResult
@@ -102,7 +102,7 @@ class SwitchableTracker:
             pending, self._pending = self._pending, None
         if pending is not None:
             self._hand_over(frame, *pending)
-        result = self._tracker.update(frame)
+        result = check_result(self._tracker.update(frame))  # TrackerFault: a crash, not a loss
         if self._initialised:
             self._loss.update(result, frame)
         if result.box is not None:

@@ -13,18 +13,21 @@ ice = pytest.importorskip("aioice.ice", reason="WebRTC needs aiortc: pip install
 
 
 def test_named_host_addresses_replace_aioices_choice_and_an_empty_list_restores_it() -> None:
+    from usvdash.api.video import rtc_ice
     from usvdash.api.video.rtc_ice import use_host_addresses
 
-    own = ice.get_host_addresses(use_ipv4=True, use_ipv6=True)
+    before = rtc_ice._chosen  # a server started earlier in this process may have named some
+    own = (rtc_ice._original or ice.get_host_addresses)(use_ipv4=True, use_ipv6=True)  # aioice's choice
     try:
         use_host_addresses(["127.0.0.1", "::1"])
         assert ice.get_host_addresses(use_ipv4=True, use_ipv6=False) == ["127.0.0.1"]
         assert ice.get_host_addresses(use_ipv4=True, use_ipv6=True) == ["127.0.0.1", "::1"]
         with pytest.raises(ValueError):
             use_host_addresses(["boat.local"])
-    finally:
         use_host_addresses([])
-    assert ice.get_host_addresses(use_ipv4=True, use_ipv6=True) == own
+        assert ice.get_host_addresses(use_ipv4=True, use_ipv6=True) == own
+    finally:
+        use_host_addresses(before)
     assert "127.0.0.1" not in own  # aioice's own rule: no loopback host candidate
 
 

@@ -180,6 +180,10 @@ def create_app(settings: Settings, auth: Authenticator, *, sim_speed: float = 1.
     app.state.ladder = VideoLadder()
     app.state.viewers = {}
     app.state.rtc_peers = None  # usvdash.api.video.rtc_peers.RtcPeers, made on the first offer
+    if api.webrtc.enabled and api.webrtc.host_addresses and importlib.util.find_spec("aiortc") is not None:
+        from usvdash.api.video.rtc_ice import use_host_addresses
+
+        use_host_addresses(api.webrtc.host_addresses)  # at start: every ICE agent of this process uses them
     app.include_router(routes.router)
     app.include_router(sockets.router)
     app.include_router(webrtc_routes.router)

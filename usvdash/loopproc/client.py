@@ -128,6 +128,8 @@ class LoopClient:
                 if isinstance(first, Failed):
                     self._process.join(5.0)
                     raise_error(first.error_kind, first.error)
+                if first is not None and time.monotonic() < deadline:
+                    continue  # the loop's first telemetry may overtake its Ready: not an exit
             if ready or time.monotonic() >= deadline:
                 self._kill()
                 code = self._process.exitcode

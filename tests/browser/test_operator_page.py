@@ -290,6 +290,33 @@ def test_emergency_controls_in_view_at_small_sizes_without_the_radar(
         stop_server(srv)
 
 
+def _pick_beside_the_boat(page: Any, srv: Server) -> dict[str, Any]:
+    """A box ~30 px beside the boat (towards the wider stretch of water); the first doubtful frame."""
+    meta = stats(page)["lastMeta"]
+    truth = srv.truth()["box"]
+    assert truth, "the boat must be in view"
+    x, y, w, h = truth
+    side = 1 if x + w / 2 < meta["width"] / 2 else -1
+    grow = max(0.0, (0.0015 * meta["width"] * meta["height"]) ** 0.5 - min(w, h))
+    w, h = w + grow, h + grow
+    x0 = x + w + 30 if side > 0 else x - 30 - 2 * w
+    box = {"x0": x0 / meta["width"], "y0": y / meta["height"],
+           "x1": (x0 + w) / meta["width"], "y1": (y + h) / meta["height"]}
+    assert 0 <= box["x0"] < box["x1"] <= 1, box
+    assert srv.operator.post("/api/target", json=box).status_code == 200
+    seen: dict[str, Any] = wait_for("a doubtful frame on the water", lambda: (m := stats(page)["lastMeta"])["box"]
+                                    and m["track_quality"] == "doubtful" and m, 10)
+    return seen
+
+
+def _arm_enabled_within(page: Any, seconds: float) -> bool:
+    try:
+        page.wait_for_function("() => !document.getElementById('arm-btn').disabled", timeout=seconds * 1000)
+    except Exception:  # Playwright's TimeoutError: the track is not armable now
+        return False
+    return True
+
+
 def test_a_pick_beside_the_boat_is_doubtful_and_label_and_alarm_show_one_number(
     browser: Any, boat_server: Server
 ) -> None:
@@ -298,25 +325,27 @@ def test_a_pick_beside_the_boat_is_doubtful_and_label_and_alarm_show_one_number(
     srv = boat_server
     page = open_dashboard(browser, srv, OPERATOR_TOKEN, viewport=(1366, 768))
     try:
-        meta = stats(page)["lastMeta"]
-        truth = srv.truth()["box"]
-        assert truth, "the boat must be in view"
-        x, y, w, h = truth
-        side = 1 if x + w / 2 < meta["width"] / 2 else -1  # towards the wider stretch of water
-        grow = max(0.0, (0.0015 * meta["width"] * meta["height"]) ** 0.5 - min(w, h))
-        w, h = w + grow, h + grow
-        x0 = x + w + 30 if side > 0 else x - 30 - 2 * w
-        box = {"x0": x0 / meta["width"], "y0": y / meta["height"],
-               "x1": (x0 + w) / meta["width"], "y1": (y + h) / meta["height"]}
-        assert 0 <= box["x0"] < box["x1"] <= 1, box
-        assert srv.operator.post("/api/target", json=box).status_code == 200
-        seen = wait_for("a doubtful frame on the water", lambda: (m := stats(page)["lastMeta"])["box"]
-                        and m["track_quality"] == "doubtful" and m, 10)
-        assert seen["score"] is not None and seen["score"] < 0.35, seen
-        assert "low confidence" in seen["track_quality_reason"], seen
+        # A box on the water may be declared lost before the page has taken control, and a lost
+        # track cannot be armed (the Arm button says so): then control is given back and the pick made
+        # again beside where the boat is now, at most three times.
+        for _ in range(3):
+            seen = _pick_beside_the_boat(page, srv)
+            assert seen["score"] is not None and seen["score"] < 0.35, seen
+            assert "low confidence" in seen["track_quality_reason"], seen
+            page.click("#lease-btn")
+            wait_for("the lease", lambda: page.evaluate("window.__usvdash.status.you_hold_lease"), 5)
+            if _arm_enabled_within(page, 2.0):
+                break
+            page.click("#lease-btn")  # give control back: the next pick comes from another client
+            wait_for("the lease given back", lambda: not page.evaluate("window.__usvdash.status.you_hold_lease"), 5)
+        else:
+            raise AssertionError("the pick beside the boat was lost before it could be armed, three times")
         shot(page, "pick_on_water_doubtful")
         # Label, badge and alarm read one frame's view: armed, all three carry its score.
-        take_control_and_arm(page, srv)
+        with page.expect_response("**/api/arm") as resp:
+            page.click("#arm-btn")
+        assert resp.value.status == 200, resp.value.text()
+        wait_for("armed", lambda: srv.status()["armed"], 5)
         got = wait_for("the alarm on the water pick", lambda: page.evaluate("""() => {
             const s = window.__usvdash, a = document.getElementById('alarm');
             return s.alarm && !a.hidden && s.track && s.track.score !== null

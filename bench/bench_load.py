@@ -29,7 +29,6 @@ import json
 import os
 import platform
 import struct
-import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -39,7 +38,12 @@ import httpx
 import numpy as np
 import psutil
 import websockets
-from serving import VIEWER_TOKEN, free_port, start_server  # bench/serving.py (scripts run from this folder)
+from serving import (  # bench/serving.py (scripts run from this folder)
+    VIEWER_TOKEN,
+    free_port,
+    start_server,
+    stop_server,
+)
 
 SLOW_BYTES_PER_S, SLOW_ONE_WAY_S = 125000.0, 0.1
 
@@ -149,11 +153,7 @@ async def main(args: argparse.Namespace) -> dict[str, Any]:
             out = [await run_case(base, port, client, proc, name, specs, args.seconds)
                    for name, specs in cases.items() if args.only is None or name in args.only]
     finally:
-        server.terminate()
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            server.wait(timeout=15)
-        if server.poll() is None:
-            server.kill()
+        stop_server(server)
     return {
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                     "load_avg_1m_at_end": round(os.getloadavg()[0], 2)},

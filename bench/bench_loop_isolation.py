@@ -31,7 +31,6 @@ import contextlib
 import json
 import os
 import platform
-import subprocess
 import tempfile
 import threading
 import time
@@ -43,7 +42,7 @@ import httpx
 import numpy as np
 import psutil
 import websockets
-from serving import OPERATOR_TOKEN, VIEWER_TOKEN, free_port, start_server  # bench/serving.py
+from serving import OPERATOR_TOKEN, VIEWER_TOKEN, free_port, start_server, stop_server  # bench/serving.py
 
 WINDOW_S = 2.0
 """The loop's own window (usvdash.pipeline.rates.PeriodMeter): samples start after it."""
@@ -200,11 +199,7 @@ def main(args: argparse.Namespace) -> dict[str, Any]:
                                                      / (time.monotonic() - t0), 1)
                 time.sleep(1.0)  # sockets closed, the server quiet again
     finally:
-        server.terminate()
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            server.wait(timeout=15)
-        if server.poll() is None:
-            server.kill()
+        stop_server(server)
     from usvdash.config import load_settings
 
     nominal_ms = 1000.0 / load_settings().control.rate_hz  # the server's settings: the same environment

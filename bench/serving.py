@@ -7,6 +7,7 @@ exits with the end of the server's log.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import socket
@@ -53,3 +54,12 @@ def start_server(
         time.sleep(0.2)
     proc.terminate()
     raise SystemExit(f"usvdash serve not up after {timeout_s:.0f} s:\n{log_path.read_text()[-3000:]}")
+
+
+def stop_server(proc: subprocess.Popen[bytes], timeout_s: float = 15.0) -> None:
+    """SIGTERM (serve's bounded stop), then SIGKILL if it has not exited within ``timeout_s``."""
+    proc.terminate()
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.wait(timeout=timeout_s)
+    if proc.poll() is None:
+        proc.kill()

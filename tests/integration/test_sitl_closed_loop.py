@@ -8,6 +8,10 @@ the truth comes from the same scene. At speedup 0.5: the shared CI machine canno
 and talk MAVLink in real time (docs/hardware.md).
 Checks: the target stayed in view, the range converged to the standoff, no collision, the boat
 was moved by SITL (it drove), and the run says how well the loop kept SITL's pace.
+
+The evasive target on the one-rudder hull (``--sitl-model motorboat``): at about 25 s it turns
+back at the boat, which must back off with its bow on the target, on Rover's own reversed
+steering (docs/hardware.md, "Two hulls").
 """
 
 from __future__ import annotations
@@ -30,20 +34,28 @@ SPEEDUP = 0.5
 RUN_TIMEOUT_S = 420.0  # 60 s of wall at speedup 0.5, SITL's EKF (up to ~45 s) and a loaded machine
 
 
-@pytest.mark.timeout(RUN_TIMEOUT_S + 60)
-def test_triangle_target_followed_through_sitl(tmp_path: Path) -> None:
-    folder = sitl_dir()
-    out = tmp_path / "trial"
-    cmd = [sys.executable, "-m", "usvdash", "trial", "--world", "sitl", "--sitl-dir", str(folder),
-           "--sitl-speedup", str(SPEEDUP), "--scenario", "triangle", "--sea", "calm",
+EVASIVE_S = 45.0  # the target turns back at the boat at about 25 s
+
+
+def _trial(out: Path, scenario: str, duration_s: float, *extra: str) -> dict[str, float]:
+    """One ``usvdash trial --world sitl`` subprocess; its metrics."""
+    cmd = [sys.executable, "-m", "usvdash", "trial", "--world", "sitl", "--sitl-dir", str(sitl_dir()),
+           "--sitl-speedup", str(SPEEDUP), "--scenario", scenario, "--sea", "calm",
            "--tracker", "nanotrack", "--controller", "pid", "--seeds", "1",
-           "--duration-s", str(DURATION_S), "--lock-s", "15", "--no-record", "--out", str(out)]
+           "--duration-s", str(duration_s), "--lock-s", "15", "--no-record", "--out", str(out), *extra]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=RUN_TIMEOUT_S, check=False,
                           env={**os.environ, "PYTHONUNBUFFERED": "1"})
     print(done.stdout[-2000:])
     assert done.returncode == 0, done.stderr[-3000:]
-    metrics = json.loads((out / "metrics.json").read_text())["runs"][0]["metrics"]
+    metrics: dict[str, float] = json.loads((out / "metrics.json").read_text())["runs"][0]["metrics"]
     print({k: metrics[k] for k in ("in_view_pct", "range_rms_m", "min_distance_m", "track_losses")})
+    return metrics
+
+
+@pytest.mark.timeout(RUN_TIMEOUT_S + 60)
+def test_triangle_target_followed_through_sitl(tmp_path: Path) -> None:
+    out = tmp_path / "trial"
+    metrics = _trial(out, "triangle", DURATION_S, "--sitl-model", "motorboat-skid")  # the twin-thruster hull
     assert metrics["in_view_pct"] >= 90.0
     assert metrics["min_distance_m"] >= 3.0  # followed, did not run into it
     run = np.load(next((out / "runs").glob("*.npz")))
@@ -61,3 +73,21 @@ def test_triangle_target_followed_through_sitl(tmp_path: Path) -> None:
     (entry,) = timing.values()
     print("loop against SITL:", entry)
     assert entry["periods"] > 0 and entry["stalls"] == 0
+
+
+@pytest.mark.timeout(RUN_TIMEOUT_S + 60)
+def test_a_target_coming_back_is_kept_in_view_backing_off_on_the_rudder_hull(tmp_path: Path) -> None:
+    out = tmp_path / "trial"
+    metrics = _trial(out, "evasive", EVASIVE_S)  # the default hull: one rudder
+    assert metrics["in_view_pct"] >= 90.0
+    assert metrics["min_distance_m"] >= 3.0  # it backed off instead of closing in
+    run = np.load(next((out / "runs").glob("*.npz")))
+    astern_s = float(np.sum(run["ctl_u"] < -0.2) * float(run["meta_ctl_dt_s"]))
+    print(f"astern for {astern_s:.1f} s, fastest {float(run['ctl_u'].min()):.2f} m/s")
+    assert astern_s > 5.0  # the target came back at it: SITL's boat backed
+    t, psi = run["ctl_t"], np.unwrap(run["ctl_psi"])
+    k = max(1, int(round(0.5 / float(run["meta_ctl_dt_s"]))))  # the turn rate over 0.5 s
+    rate = (psi[k:] - psi[:-k]) / (t[k:] - t[:-k])
+    astern = run["ctl_u"][k:] < -0.2
+    print(f"turn rate astern: max {float(np.max(np.abs(rate[astern]))):.2f} rad/s")
+    assert float(np.max(np.abs(rate[astern]))) < 0.6  # no spin astern (the skid hull's: 1.4-2.2 rad/s)

@@ -126,6 +126,10 @@ def test_the_bitrate_cap_is_applied_to_that_viewers_encoder(rtc_server: LiveServ
     high_bps = 8 * high["peer"]["bytes"] / high["peer"]["age_s"]
     assert low_bps < 1.5 * 150_000 + 100_000, low["peer"]  # the first IDR comes before the cap applies
     assert high_bps > 2 * low_bps, (low["peer"], high["peer"])
+    print("receiver estimates:", low["peer"]["estimate_bps"], high["peer"]["estimate_bps"])
+    # aiortc's receiver estimates the link from abs-send-time and sends REMB: the encoder hears it
+    assert high["peer"]["estimate_bps"] is not None and high["peer"]["estimate_bps"] > 0, high["peer"]
+    assert high["peer"]["target_bitrate_bps"] <= high["peer"]["max_bitrate_bps"]
 
 
 def test_signalling_needs_a_session_and_keeps_peers_apart(rtc_server: LiveServer) -> None:

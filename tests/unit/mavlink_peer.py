@@ -6,7 +6,7 @@ import threading
 import time
 from typing import Any
 
-from usvdash.mavlink.link import mavutil
+from usvdash.mavlink.link import mavutil, param_id
 from usvdash.mavlink.rover import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, MODES
 
 
@@ -19,12 +19,15 @@ class Peer:
         heartbeat_hz: send autopilot heartbeats with the current mode and arming (0: none).
         max_rate_hz: SET_MESSAGE_INTERVAL faster than this is DENIED (Rover's loop-rate limit).
         arm_refusal: refuse arming with MAV_RESULT_FAILED, this STATUSTEXT first (Rover's way).
+        params: PARAM_REQUEST_READ of these names is answered with PARAM_VALUE (others: silence).
     """
 
     def __init__(self, *, answer: bool = True, refuse_modes: tuple[str, ...] = (),
                  heartbeat_hz: float = 0.0, source_component: int = 1,
-                 max_rate_hz: float = 1e9, arm_refusal: str | None = None) -> None:
+                 max_rate_hz: float = 1e9, arm_refusal: str | None = None,
+                 params: dict[str, float] | None = None) -> None:
         self.max_rate_hz, self.arm_refusal = max_rate_hz, arm_refusal
+        self.params = dict(params or {})
         mu = mavutil()
         self.mavlink = mu.mavlink
         self.conn: Any = mu.mavlink_connection("udpin:127.0.0.1:0", source_system=1,
@@ -88,6 +91,10 @@ class Peer:
             self._peer_known.set()
             with self._lock:
                 self.got.append(msg)
+            if msg.get_type() == "PARAM_REQUEST_READ" and param_id(msg) in self.params:
+                name = param_id(msg)
+                self.send("param_value", name.encode(), self.params[name], self.mavlink.MAV_PARAM_TYPE_REAL32,
+                          len(self.params), list(self.params).index(name))
             if msg.get_type() == "COMMAND_LONG" and self.answer:
                 self.send("command_ack", msg.command, self._result(msg), 0, 0,
                           msg.get_srcSystem(), msg.get_srcComponent())

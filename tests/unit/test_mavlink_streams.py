@@ -135,3 +135,17 @@ def test_tcp_link_waits_for_the_autopilot_and_reconnects_after_eof(capfd: pytest
     finally:
         link.close()
     assert "EOF on TCP socket" not in capfd.readouterr().out
+
+
+def test_a_parameter_is_read_by_name_and_an_unanswered_one_is_none() -> None:
+    peer = Peer(params={"SERVO1_FUNCTION": 26.0, "SERVO3_FUNCTION": 70.0})
+    link = MavlinkLink(peer.url)
+    try:
+        assert link.read_param("SERVO3_FUNCTION", timeout_s=1.0) == 70.0
+        assert link.read_param("SERVO1_FUNCTION", timeout_s=1.0) == 26.0
+        assert link.read_param("NO_SUCH_PARAM", timeout_s=0.2, tries=2) is None
+        asked = [m for m in peer.messages("PARAM_REQUEST_READ") if "NO_SUCH" in str(m.param_id)]
+        assert len(asked) == 2  # asked again once per try
+    finally:
+        link.close()
+        peer.close()

@@ -117,3 +117,51 @@ class _NoLock:
     def __enter__(self) -> None: ...
 
     def __exit__(self, *exc: object) -> None: ...
+
+
+def test_on_a_hull_that_turns_astern_a_turn_while_backing_goes_out_astern() -> None:
+    act = WayOnActuator("udpout:127.0.0.1:9", mode="guided", manage_modes=False, way_on_m_s=0.3,
+                        turn_per_speed_rad_m=0.8, astern_turns=True, vehicle=load_settings(None).vehicle)
+    try:
+        asked = super(WayOnActuator, act).targets_for
+        for thrust in (Thrust(-4.0, 2.0), Thrust(-15.0, -5.0)):  # backing off while turning
+            u, r = asked(thrust)
+            assert u < 0 and abs(r) > 0.05
+            assert act.targets_for(thrust) == pytest.approx((min(u, -min(0.3, abs(r) / 0.8)), r))
+        pivot = act.targets_for(Thrust(-10.0, 10.0))  # a turn on the spot still goes ahead
+        assert pivot[0] == 0.3 and pivot[1] > 0.24
+        assert act.targets_for(Thrust(0.0, 0.0)) == (0.0, 0.0)
+    finally:
+        act.close()
+
+
+def test_every_sitl_hull_ships_its_parameters_and_maps_its_outputs() -> None:
+    from usvdash.sitl.launch import DEFAULT_HULL, HULLS
+
+    assert DEFAULT_HULL in HULLS
+    for name, hull in HULLS.items():
+        assert hull.model == name and hull.params.is_file(), name
+        lines = dict(line.split()[:2] for line in hull.params.read_text().splitlines()
+                     if line.strip() and not line.startswith("#"))
+        assert lines["SIM_WIND_SPD"] == "0" and "ATC_STR_RAT_FF" in lines, name
+    rudder = dict(line.split()[:2] for line in HULLS["motorboat"].params.read_text().splitlines()
+                  if line.strip() and not line.startswith("#"))
+    assert (rudder["SERVO1_FUNCTION"], rudder["SERVO3_FUNCTION"]) == ("26", "70")  # steering, throttle
+    assert HULLS["motorboat"].astern_turns and not HULLS["motorboat-skid"].astern_turns
+
+
+@pytest.mark.parametrize(("function", "astern_turns", "refused"), [
+    (26.0, True, False), (73.0, False, False), (73.0, True, True), (26.0, False, True), (None, True, False)])
+def test_the_hull_asked_must_be_the_hull_the_autopilot_drives(function: float | None, astern_turns: bool,
+                                                              refused: bool) -> None:
+    from types import SimpleNamespace
+
+    from usvdash.sitl.backend import SitlBackend
+
+    link = SimpleNamespace(read_param=lambda name, timeout_s: function if name == "SERVO1_FUNCTION" else None)
+    backend = SimpleNamespace(speedup=1.0, world_nav=SimpleNamespace(raw=SimpleNamespace(link=link)))
+    if refused:
+        with pytest.raises(ConfigError, match=r"SERVO1_FUNCTION \d+\) but --sitl-model is"):
+            SitlBackend._check_hull(cast(Any, backend), astern_turns)
+    else:
+        SitlBackend._check_hull(cast(Any, backend), astern_turns)

@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-from usvdash.mavlink.link import MavlinkLink, Message
+from usvdash.mavlink.link import MavlinkLink, Message, param_id
 from usvdash.mavlink.origin import valid_latlon
 
 log = logging.getLogger(__name__)
@@ -182,7 +182,7 @@ class FenceReader:
     def _param(self, name: str) -> float:
         ts, tc = self.link.target
         msg = self._ask(lambda: self.link.send("param_request_read", ts, tc, name.encode(), -1),
-                        lambda m: m.get_type() == "PARAM_VALUE" and _param_id(m) == name, name)
+                        lambda m: m.get_type() == "PARAM_VALUE" and param_id(m) == name, name)
         return float(msg.param_value)
 
     def _ask(self, send: Callable[[], None], match: Callable[[Any], bool], what: str) -> Any:
@@ -224,11 +224,6 @@ class FenceReader:
             while waited < wait_s and not self._stop.is_set() and self.link.generation == generation:
                 self._stop.wait(0.5)
                 waited += 0.5
-
-
-def _param_id(msg: Any) -> str:
-    pid = msg.param_id
-    return (pid.decode(errors="replace") if isinstance(pid, bytes) else str(pid)).rstrip("\x00")
 
 
 

@@ -274,6 +274,26 @@ class MavlinkLink:
                 if self._acks.get(command, (None,))[0] is event:
                     del self._acks[command]
 
+    def read_param(self, name: str, *, timeout_s: float = 1.5, tries: int = 3) -> float | None:
+        """One parameter's value (``PARAM_REQUEST_READ`` -> ``PARAM_VALUE``), or None unanswered."""
+        event = threading.Event()
+        box: list[float] = []
+
+        def _match(msg: Message) -> None:
+            if msg.get_type() == "PARAM_VALUE" and param_id(msg) == name and not box:
+                box.append(float(msg.param_value))
+                event.set()
+
+        self.add_listener(_match)
+        try:
+            for _ in range(tries):
+                self.send("param_request_read", *self.target, name.encode(), -1)
+                if event.wait(timeout_s):
+                    return box[0]
+            return None
+        finally:
+            self.remove_listener(_match)
+
     def request_interval(self, msg_id: int, rate_hz: float, *, timeout_s: float = 1.5) -> CommandResult:
         """``MAV_CMD_SET_MESSAGE_INTERVAL`` for ``msg_id`` at ``rate_hz``."""
         interval_us = 1e6 / rate_hz if rate_hz > 0 else -1.0
@@ -426,6 +446,12 @@ class MavlinkLink:
 
 _POOL: dict[str, MavlinkLink] = {}
 _POOL_LOCK = threading.Lock()
+
+
+def param_id(msg: Any) -> str:
+    """A PARAM_VALUE's name as text (pymavlink gives bytes or str, NUL-padded)."""
+    pid = msg.param_id
+    return (pid.decode(errors="replace") if isinstance(pid, bytes) else str(pid)).rstrip("\x00")
 
 
 def open_link(connection: str, **options: Any) -> MavlinkLink:

@@ -21,6 +21,7 @@ counted (``late_periods``, ``max_period_s``) so a run that could not keep up say
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from typing import Any
@@ -34,6 +35,7 @@ from usvdash.pipeline.nav.mavlink import MavlinkNav
 from usvdash.sim.backend import SimBackend
 from usvdash.types import NavState, Thrust, wrap_angle
 
+log = logging.getLogger(__name__)
 SERIAL0 = "tcp:127.0.0.1:5760"
 """SITL's first MAVLink port (SERIAL0), where ``rover.sh`` makes it listen."""
 EXTRAPOLATE_MAX_S = 0.1
@@ -46,6 +48,8 @@ STILL_M_S, STILL_RAD_S = 0.15, 0.05
 """The boat counts as stopped (ready for a run) under these speeds."""
 TURNING_RAD_S = 0.05
 """A turn-rate target above this is a turn (``WayOnActuator``)."""
+STEERING_OUTPUT = 26
+"""ArduPilot's SERVOn_FUNCTION of a rudder (GroundSteering); a skid hull's output 1 is 73 (ThrottleLeft)."""
 
 
 class WayOnActuator(MavlinkActuator):
@@ -61,20 +65,26 @@ class WayOnActuator(MavlinkActuator):
     turn with steering to spare (0.8 of 1.1), so backing off while the bow follows a turning target
     closes in only as fast as the turn needs. Seen in the 120 s triangle: 0.3 m/s for every turn
     came 3 m inside the stand-off at each corner (range RMS 1.71 m), ``u_turn`` 1.23 m; astern
-    turns as asked lost the target 13 times, backing off straight 3 times (docs/hardware.md)."""
+    turns as asked lost the target 13 times, backing off straight 3 times (docs/hardware.md).
+
+    With ``astern_turns`` (a hull on which Rover reverses the steering astern: ``SitlHull``) a turn
+    asked while backing goes out astern, at ``u_turn`` or faster, so the boat can open the range
+    while its bow follows the target."""
 
     def __init__(self, connection: str, *, way_on_m_s: float = 0.3, turn_per_speed_rad_m: float = 0.8,
-                 **kwargs: Any) -> None:
+                 astern_turns: bool = False, **kwargs: Any) -> None:
         if not (math.isfinite(turn_per_speed_rad_m) and turn_per_speed_rad_m > 0):
             raise ConfigError(f"sitl turn_per_speed_rad_m must be > 0, got {turn_per_speed_rad_m!r}")
         super().__init__(connection, **kwargs)
         self.way_on_m_s = float(way_on_m_s)
         self.turn_per_speed_rad_m = float(turn_per_speed_rad_m)
+        self.astern_turns = bool(astern_turns)
 
     def targets_for(self, thrust: Thrust) -> tuple[float, float]:
         u, r = super().targets_for(thrust)
         if abs(r) > TURNING_RAD_S:
-            u = max(u, min(self.way_on_m_s, abs(r) / self.turn_per_speed_rad_m))
+            u_turn = min(self.way_on_m_s, abs(r) / self.turn_per_speed_rad_m)
+            u = min(u, -u_turn) if self.astern_turns and u < 0 else max(u, u_turn)
         return u, r
 
 
@@ -136,13 +146,14 @@ class SitlBackend(SimBackend):
             links' staleness limits (wall seconds) are stretched by ``1 / speedup``.
         ready_timeout_s: how long (SITL seconds) to wait for it to be armed in GUIDED and still.
         way_on_m_s: the least speed target while turning (``WayOnActuator``; 0: as asked).
+        astern_turns: Rover reverses the steering astern on this hull (``SitlHull``).
     """
 
     is_simulated = True
 
     def __init__(self, settings: Settings, *, seed: int | None = None, render: bool = True,
                  connection: str = SERIAL0, speedup: float = 1.0, ready_timeout_s: float = 120.0,
-                 way_on_m_s: float = 0.3) -> None:
+                 way_on_m_s: float = 0.3, astern_turns: bool = False) -> None:
         if not (math.isfinite(speedup) and speedup > 0):
             raise ConfigError(f"sitl speedup must be > 0, got {speedup!r}")
         self.speedup = float(speedup)
@@ -150,7 +161,8 @@ class SitlBackend(SimBackend):
         raw = MavlinkNav(connection, stale_after_s=0.3 * slow, min_rate_hz=5.0 * self.speedup,
                          range_stale_s=0.5 * slow, heartbeat_timeout_s=3.0 * slow)
         actuator = WayOnActuator(connection, mode="guided", vehicle=settings.vehicle,
-                                 link_timeout_s=0.3 * slow, expiry_s=0.5 * slow, way_on_m_s=way_on_m_s)
+                                 link_timeout_s=0.3 * slow, expiry_s=0.5 * slow, way_on_m_s=way_on_m_s,
+                                 astern_turns=astern_turns)
         self.world_nav = WorldFrameNav(raw)
         super().__init__(settings, seed=seed, render=render, nav=self.world_nav, actuator=actuator)
         self.world_nav.attach(self.world, self.lock)
@@ -162,6 +174,7 @@ class SitlBackend(SimBackend):
         self._clock_s = -math.inf
         try:
             self._ready(ready_timeout_s)
+            self._check_hull(astern_turns)
         except BaseException:
             self.close()
             raise
@@ -261,6 +274,21 @@ class SitlBackend(SimBackend):
                 self._place(self.world_nav.pose(0.0))
             return
         raise ConfigError(f"sitl: the autopilot was not ready in {timeout_s:g} s of its time: {why}")
+
+    def _check_hull(self, astern_turns: bool) -> None:
+        """The autopilot's first output must be the hull's (``SERVO1_FUNCTION``: 26 a rudder, 73 the
+        left thruster): astern turns on a skid hull spin it. ConfigError on a mismatch."""
+        function = self.world_nav.raw.link.read_param("SERVO1_FUNCTION", timeout_s=1.0 / self.speedup)
+        if function is None:
+            log.warning("sitl: SERVO1_FUNCTION unanswered; trusting --sitl-model")
+            return
+        rudder = int(function) == STEERING_OUTPUT
+        if rudder != astern_turns:
+            hull, other = ("motorboat", "motorboat-skid") if rudder else ("motorboat-skid", "motorboat")
+            raise ConfigError(
+                f"sitl: the autopilot drives a {hull} hull (SERVO1_FUNCTION {int(function)}) but --sitl-model"
+                f" is {other}: pass --sitl-model {hull}, or start SITL with rover.sh --model {other} and its"
+                " parameters (usvdash/sitl/*.parm; docs/hardware.md)")
 
     def _ask_guided_armed(self, mode: str) -> str | None:
         """GUIDED first, then arm; the refusal's reason (STATUSTEXT) or None."""

@@ -5,11 +5,12 @@ process's main thread then joins that namespace (``setns``), so every socket it 
 on reaches SITL's ``127.0.0.1``, and goes back on ``stop()``. That needs root, like ``rover.sh``.
 Without ``--sitl-dir``, start SITL yourself and run usvdash inside it (``rover.sh exec DIR ...``).
 
-``SCENARIO_PARAMS`` (``motorboat-skid.parm`` beside this module, loaded after the model's own
-defaults) turn SITL's weather off (the motorboat model's defaults blow 3 m/s of wind and make
-waves), so a ``calm`` scene is calm for the boat too, and tune the autopilot's cruise point and
-turn-rate loop for this hull (what a real boat's tuning does; docs/hardware.md); ``--sitl-params``
-replaces them.
+``HULLS`` are the two motorboat models it runs (``--sitl-model``; the one-rudder ``motorboat`` by
+default, the model on which Rover's steering and SITL's physics agree astern). Each hull's
+``.parm`` (beside this module, loaded after the model's own defaults) turns SITL's weather off
+(the motorboat model's defaults blow 3 m/s of wind and make waves), so a ``calm`` scene is calm
+for the boat too, and tunes the autopilot's cruise point and turn-rate loop for that hull (what a
+real boat's tuning does; docs/hardware.md); ``--sitl-params`` replaces it.
 """
 
 from __future__ import annotations
@@ -18,14 +19,39 @@ import ctypes
 import os
 import subprocess
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 
 from usvdash.errors import ConfigError
 
 CLONE_NEWNET = 0x40000000
-SCENARIO_PARAMS = Path(__file__).with_name("motorboat-skid.parm")
-"""Loaded last (ArduPilot's ``.parm`` format, the reasons in its comments): no wind, waves or tide,
-the cruise point of this model and its turn-rate loop's gains."""
+
+
+@dataclass(frozen=True)
+class SitlHull:
+    """One of SITL's motorboat models and what usvdash loads and asks of it.
+
+    ``params`` (ArduPilot's ``.parm`` format beside this module, the reasons in its comments) is
+    loaded last: no wind, waves or tide, the cruise point of the model and its turn-rate loop.
+    ``astern_turns``: Rover's mixer turns the right way astern on this hull. On ``motorboat`` (one
+    rudder) Rover reverses the steering when the boat backs, as a rudder needs; on
+    ``motorboat-skid`` SITL's hull also turns like a rudder boat (reversed astern), but Rover's
+    skid-steer mixer does not reverse (twin thrusters need no reversing), so astern its turn-rate
+    loop runs away and usvdash keeps that hull's turns ahead (``WayOnActuator``).
+    """
+
+    model: str
+    params: Path
+    astern_turns: bool
+
+
+HULLS: dict[str, SitlHull] = {
+    "motorboat-skid": SitlHull("motorboat-skid", Path(__file__).with_name("motorboat-skid.parm"), False),
+    "motorboat": SitlHull("motorboat", Path(__file__).with_name("motorboat-rudder.parm"), True),
+}
+"""The SITL models ``--sitl-model`` offers (``rover.sh --model``)."""
+DEFAULT_HULL = "motorboat"
+"""``--sitl-model``'s default: the hull that can back off from a target coming at it."""
 NEEDED = ("ardurover", "params", "rover.sh")
 """What a SITL folder holds (the binary, its parameter files, the launcher)."""
 
@@ -52,12 +78,13 @@ class SitlProcess:
     """One SITL in ``state_dir`` (a fresh autopilot when that folder is new), joined until ``stop``."""
 
     def __init__(self, folder: Path, state_dir: Path, *, speedup: float = 1.0,
-                 params: Path | None = None) -> None:
+                 params: Path | None = None, model: str = DEFAULT_HULL) -> None:
         if os.geteuid() != 0:
             raise ConfigError("--sitl-dir needs root (rover.sh runs SITL in a network namespace);"
                               " or start SITL yourself and run usvdash with rover.sh exec")
         self.folder, self.dir, self.speedup = check_sitl_dir(folder), state_dir, float(speedup)
         self.params = params  # an extra .parm file, loaded after the model's defaults
+        self.model = model  # rover.sh --model
         self._home_fd: int | None = None
         self._ns_fd: int | None = None
 
@@ -65,7 +92,7 @@ class SitlProcess:
         self.dir.mkdir(parents=True, exist_ok=True)
         extra = ["--params", str(self.params)] if self.params is not None else []
         out = subprocess.run([str(self.folder / "rover.sh"), "start", str(self.dir), "--speedup",
-                              f"{self.speedup:g}", *extra], capture_output=True, text=True,
+                              f"{self.speedup:g}", "--model", self.model, *extra], capture_output=True, text=True,
                              timeout=timeout_s, check=False)
         if out.returncode != 0:
             raise ConfigError(f"rover.sh start failed: {out.stderr.strip() or out.stdout.strip()}")
@@ -95,4 +122,4 @@ class SitlProcess:
         self.stop()
 
 
-__all__ = ["SCENARIO_PARAMS", "SitlProcess", "check_sitl_dir"]
+__all__ = ["DEFAULT_HULL", "HULLS", "SitlHull", "SitlProcess", "check_sitl_dir"]

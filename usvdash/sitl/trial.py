@@ -38,7 +38,7 @@ def autopilot_gains(settings: Settings) -> tuple[Settings, bool]:
 
 
 def run_sitl_trials(specs: Sequence[TrialSpec], settings: Settings, out_dir: Path, *,
-                    connection: str, speedup: float = 1.0,
+                    connection: str, speedup: float = 1.0, astern_turns: bool = False,
                     record_dir: Path | None = None) -> tuple[dict[str, str], dict[str, Any]]:
     """Run every spec not yet on disk; returns ``({key: traceback}, {key: timing})``.
 
@@ -60,7 +60,8 @@ def run_sitl_trials(specs: Sequence[TrialSpec], settings: Settings, out_dir: Pat
         made: list[SitlBackend] = []
 
         def make(s: Settings, seed: int, render: bool, made: list[SitlBackend] = made) -> SitlBackend:
-            made.append(SitlBackend(s, seed=seed, render=render, connection=connection, speedup=speedup))
+            made.append(SitlBackend(s, seed=seed, render=render, connection=connection, speedup=speedup,
+                                    astern_turns=astern_turns))
             return made[-1]
 
         t0 = time.perf_counter()

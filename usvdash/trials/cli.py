@@ -73,9 +73,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sitl-speedup", type=float, default=1.0,
                         help="--world sitl: SITL's --speedup (given to rover.sh with --sitl-dir, else the one"
                              " it was started with); below 1 where the loop cannot keep up in real time")
+    parser.add_argument("--sitl-model", choices=["motorboat", "motorboat-skid"], default="motorboat",
+                        help="--world sitl: SITL's hull (rover.sh --model): one rudder (Rover reverses the"
+                             " steering astern, so the boat can back off) or twin thrusters (skid steer; SITL's"
+                             " hull turns the wrong way astern for Rover's mixer, so turns stay ahead); without"
+                             " --sitl-dir, the one SITL was started with (docs/hardware.md, \"Two hulls\")")
     parser.add_argument("--sitl-params", default=None, metavar="FILE",
                         help="--world sitl with --sitl-dir: extra SITL parameters (.parm) loaded last;"
-                             " default: usvdash/sitl/motorboat-skid.parm (no weather; cruise point, turn-rate loop)")
+                             " default: the hull's own in usvdash/sitl/ (no weather; cruise point, turn-rate loop)")
 
 
 def check_arguments(args: argparse.Namespace) -> None:
@@ -164,6 +169,7 @@ def _run_sitl(args: argparse.Namespace, specs: list[TrialSpec], settings: Settin
     import sys
     import tempfile
 
+    from usvdash.sitl.launch import HULLS
     from usvdash.sitl.trial import autopilot_gains, run_sitl_trials
     from usvdash.trials.metrics import MetricOptions
     from usvdash.trials.report import write_report
@@ -177,17 +183,20 @@ def _run_sitl(args: argparse.Namespace, specs: list[TrialSpec], settings: Settin
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # SITL is stopped on the way out
     with contextlib.ExitStack() as stack:
         speedup = args.sitl_speedup
+        hull = HULLS[args.sitl_model]
         if args.sitl_dir:
-            from usvdash.sitl.launch import SCENARIO_PARAMS, SitlProcess
+            from usvdash.sitl.launch import SitlProcess
 
             state = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="usvdash-sitl-")))
-            params = Path(args.sitl_params).resolve() if args.sitl_params else SCENARIO_PARAMS
+            params = Path(args.sitl_params).resolve() if args.sitl_params else hull.params
             if not params.is_file():
                 raise ConfigError(f"--sitl-params: no such file {params}")
-            stack.enter_context(SitlProcess(Path(args.sitl_dir), state, speedup=speedup, params=params))
-            print(f"SITL started (speedup {speedup:g}); waiting for it to arm in GUIDED")
+            stack.enter_context(SitlProcess(Path(args.sitl_dir), state, speedup=speedup, params=params,
+                                            model=hull.model))
+            print(f"SITL {hull.model} started (speedup {speedup:g}); waiting for it to arm in GUIDED")
         failures, timings = run_sitl_trials(specs, settings, out, connection=args.mavlink,
-                                            speedup=speedup, record_dir=record_dir)
+                                            speedup=speedup, astern_turns=hull.astern_turns,
+                                            record_dir=record_dir)
     wall_s = time.perf_counter() - t0
     doc = write_report(specs, out, standoff_m=settings.pipeline.guidance.standoff_m,
                        failures=failures, opts=MetricOptions(lock_s=args.lock_s), wall_s=wall_s)

@@ -75,6 +75,8 @@ class H264Encoder:
         self._ctx: Any = None
         self._size: tuple[int, int] | None = None
         self._last_pts = -1
+        self._target_bps: int | None = None  # below the cap: a congested viewer's (libx264 only)
+        self._keyframe_wanted = False
         self.last_keyframe = False  # whether the last access unit was an IDR
 
     @property
@@ -86,7 +88,26 @@ class H264Encoder:
         """A new bit rate takes effect at the next frame, which is then an IDR (the encoder reopens)."""
         if int(value) != self._bitrate_bps:
             self._bitrate_bps = int(value)
+            self._target_bps = None
             self._size = None
+
+    @property
+    def target_bps(self) -> int:
+        """The average the encoder aims at now: ``bitrate_bps`` unless a congested link lowered it."""
+        return self._target_bps or self._bitrate_bps
+
+    def set_target_bps(self, value: int) -> bool:
+        """Aim below the cap from the next frame, without an IDR (x264 reconfigures its rate control
+        in place; the VBV maximum stays the cap's). False where the encoder cannot (not libx264, or
+        not open yet): it keeps the cap."""
+        if self._ctx is None or self.codec_name != "libx264":
+            return False
+        self._target_bps = min(int(value), self._bitrate_bps)  # encode() applies it, on its thread
+        return True
+
+    def request_keyframe(self) -> None:
+        """The next frame is an IDR (a receiver lost a picture: PLI / FIR)."""
+        self._keyframe_wanted = True
 
     def encode(self, image_bgr: np.ndarray, pts_90khz: int) -> bytes:
         """The access unit for one frame (b"" while the encoder still holds it, never with these settings)."""
@@ -100,6 +121,11 @@ class H264Encoder:
         frame = frame.reformat(format="yuv420p")
         frame.pts = max(int(pts_90khz), self._last_pts + 1)
         frame.time_base = TIME_BASE
+        if self._target_bps is not None and self._ctx.bit_rate != self._target_bps:
+            self._ctx.bit_rate = self._target_bps
+        if self._keyframe_wanted:
+            frame.pict_type = self._av.video.frame.PictureType.I
+            self._keyframe_wanted = False
         self._last_pts = frame.pts
         packets = self._ctx.encode(frame)
         self.last_keyframe = any(p.is_keyframe for p in packets)
@@ -120,6 +146,7 @@ class H264Encoder:
                 errors.append(f"{name}: {exc}")
                 continue
             self.codec_name, self._size = name, (width, height)
+            self._target_bps = None
             log.info("H.264 encoder %s at %dx%d, %d bit/s", name, width, height, self.bitrate_bps)
             return
         raise ConfigError("api.video.encoder: no H.264 encoder opens (" + "; ".join(errors or ["none found"])
@@ -139,6 +166,6 @@ class H264Encoder:
         if self.baseline and name in _BASELINE:
             ctx.options = {**ctx.options, "profile": _BASELINE[name]}
         if name == "libx264":  # a fixed GOP: no scene-cut IDRs that would double a frame's size
-            ctx.options = {**ctx.options, "x264-params": f"scenecut=0:min-keyint={self.gop_frames}"}
+            ctx.options = {**ctx.options, "x264-params": f"scenecut=0:min-keyint={self.gop_frames}:forced-idr=1"}
         ctx.open()
         return ctx

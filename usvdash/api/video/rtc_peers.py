@@ -22,6 +22,7 @@ from typing import Any
 
 from aiortc import RTCConfiguration, RTCIceServer, RTCPeerConnection, RTCRtpSender, RTCSessionDescription
 
+from usvdash.api.video.rtc_feedback import follow_receiver_feedback
 from usvdash.api.video.rtc_ice import use_host_addresses
 from usvdash.api.video.rtc_track import SharedDecoder, TrackerVideoTrack
 from usvdash.config import VideoSettings, WebRtcSettings
@@ -56,7 +57,9 @@ class RtcPeer:
         c = self.track.counts
         age_s = max(1e-6, time.monotonic() - self.created_s)
         return {"peer_id": self.peer_id, "state": self.pc.connectionState,
-                "max_bitrate_bps": self.track.encoder.bitrate_bps, "encoder": self.track.encoder.codec_name,
+                "max_bitrate_bps": self.track.encoder.bitrate_bps, "target_bitrate_bps": self.track.encoder.target_bps,
+                "estimate_bps": self.track.rate.estimate_bps, "pictures_lost": c.pictures_lost,
+                "encoder": self.track.encoder.codec_name,
                 "frames": c.frames, "bytes": c.bytes, "keyframes": c.keyframes, "last_seq": c.last_seq,
                 "encode_ms_mean": round(1e3 * c.encode_s / c.frames, 2) if c.frames else None,
                 "age_s": round(age_s, 2)}
@@ -117,6 +120,7 @@ class RtcPeers:
         # Made before the offer is read, so that the offer's video section takes this transceiver and
         # its codecs are negotiated with these preferences (aiortc does it in setRemoteDescription).
         transceiver = pc.addTransceiver(track, direction="sendonly")
+        follow_receiver_feedback(transceiver.sender, track.on_estimate, track.on_picture_lost)
         transceiver.setCodecPreferences(
             [c for c in RTCRtpSender.getCapabilities("video").codecs if c.mimeType in ("video/H264", "video/rtx")])
         await pc.setRemoteDescription(RTCSessionDescription(sdp=sdp, type="offer"))
@@ -152,7 +156,7 @@ class RtcPeers:
             raise ValueError(f"max_bitrate_bps must be <= {self.settings.max_bitrate_bps} (api.webrtc."
                              f"max_bitrate_bps), got {bitrate_bps}")
         peer = self.get(client_id, peer_id)
-        peer.track.encoder.bitrate_bps = bitrate_bps  # the next frame is an IDR at the new rate
+        peer.track.set_cap(bitrate_bps)  # the next frame is an IDR at the new rate
         return peer
 
     async def close(self, peer_id: str) -> None:

@@ -4,7 +4,8 @@ Frames come from the bus's ``video`` topic, the same messages ``/ws/video`` send
 JPEG), so every video path of the page takes the same frames from the same place. Each frame is
 decoded once for all WebRTC viewers (``SharedDecoder``), then encoded by this viewer's own
 ``H264Encoder`` (Constrained Baseline, the viewer's bit rate cap, low-latency settings) and handed to
-aiortc as an ``av.Packet``: aiortc only packetizes it (RTP, NACK retransmissions, RTCP).
+aiortc as an ``av.Packet``: aiortc only packetizes it (RTP, NACK retransmissions, RTCP); the
+browser's REMB and PLI reach the encoder through ``rtc_feedback``.
 
 Per frame, the metadata goes on the viewer's data channel *before* the frame's packets, as
 ``{"type": "frame", "pts": <90 kHz encoder timestamp>, ...the frame's metadata}``. The frame's RTP
@@ -30,6 +31,7 @@ import numpy as np
 from aiortc import MediaStreamTrack
 from aiortc.mediastreams import MediaStreamError
 
+from usvdash.api.video.rtc_feedback import RateFollower
 from usvdash.pipeline.encode import decode_video_message
 from usvdash.pipeline.telemetry import TelemetryBus
 from usvdash.video.encoder import H264Encoder
@@ -72,6 +74,7 @@ class TrackCounts:
     keyframes: int = 0
     encode_s: float = 0.0  # encoder wall time, summed
     last_seq: int | None = None
+    pictures_lost: int = 0  # PLI / FIR from the browser
 
 
 class TrackerVideoTrack(MediaStreamTrack):
@@ -86,6 +89,7 @@ class TrackerVideoTrack(MediaStreamTrack):
         self._decoder = decoder
         self.encoder = H264Encoder(bitrate_bps=bitrate_bps, gop_frames=gop_frames, framerate_hz=framerate_hz,
                                    codec=codec, baseline=True)
+        self.rate = RateFollower(cap_bps=bitrate_bps)
         self.channel: Any = None  # the peer's RTCDataChannel, once the page's arrives
         self.counts = TrackCounts()
         self._t0_s: float | None = None
@@ -121,6 +125,20 @@ class TrackerVideoTrack(MediaStreamTrack):
             packet.time_base = TIME_BASE
             return packet
         raise MediaStreamError("the video track has ended")
+
+    def set_cap(self, bitrate_bps: int) -> None:
+        """The viewer's cap (the encoder reopens: the next frame is an IDR at the new rate)."""
+        self.encoder.bitrate_bps = bitrate_bps
+        self.rate.set_cap(bitrate_bps)
+
+    def on_estimate(self, estimate_bps: int, now_s: float) -> None:
+        """The browser's REMB: the encoder aims at what the link carries, never above the cap."""
+        self.encoder.set_target_bps(self.rate.on_estimate(estimate_bps, now_s))
+
+    def on_picture_lost(self) -> None:
+        """The browser's PLI / FIR: the next frame is an IDR."""
+        self.encoder.request_keyframe()
+        self.counts.pictures_lost += 1
 
     def _send_meta(self, meta: dict[str, Any]) -> None:
         channel = self.channel

@@ -11,8 +11,9 @@ because ``RTCPeerConnection`` is removed before its scripts run (the page's own 
 2. **server CPU**: the server process's (and its children's) CPU seconds per wall second (psutil)
    with no viewer, 1 and ``--viewers`` viewers per transport; ``per_viewer_cores`` = (N - idle) / N.
 3. **shaped link**: a network namespace joined by a veth pair shaped by ``tc tbf`` to 1 Mbit/s each
-   way, plus ``tc netem`` ``--delay-ms`` one way each direction where the kernel has it
-   (tests/integration/netlink.py). chromium runs inside the namespace; the server listens on the
+   way, plus ``tc netem`` ``--delay-ms`` one way each direction where the kernel has it; where it has
+   not, two TUN devices shaped by ``tc tbf`` and a user-space delay line between them
+   (tests/integration/netlink.py, ``DelayedLink``). chromium runs inside the namespace; the server listens on the
    veth's near end. Frames per second and frame age (the same latency figure) per transport, and for
    WebRTC once more with the page's bit rate select at ``--slow-bitrate-bps``. Needs
    root and iproute2: elsewhere the part is skipped and ``shaped.skipped`` says why.
@@ -48,7 +49,7 @@ from bench_video import h264, jpeg_ladder, render
 from serving import VIEWER_TOKEN, free_port, start_server
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from tests.integration.netlink import LinkUnavailable, ShapedLink  # noqa: E402
+from tests.integration.netlink import DelayedLink, LinkUnavailable, ShapedLink  # noqa: E402
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -125,12 +126,18 @@ def measure(page: Any, duration_s: float, cpu: ServerCpu, counter: VideoBytes | 
     kbps: list[float] = []
     levels: dict[str, int] = {}
     camera_hz: list[float] = []
-    status_url = "/".join(page.url.split("/")[:3]) + "/api/status"  # with the page's session cookie
+    targets: list[int] = []
+    origin = "/".join(page.url.split("/")[:3])
+    status_url = origin + "/api/status"  # with the page's session cookie
+    peer_id = page.evaluate("() => window.__usvdash.videoTransport === 'webrtc' ? window.__usvdash.rtcPeerId : null")
+    sent0 = page.request.get(f"{origin}/api/webrtc/{peer_id}").json()["bytes"] if peer_id else 0
     while time.monotonic() - t0 < duration_s:
         page.wait_for_timeout(min(1000.0, 1000 * (duration_s - (time.monotonic() - t0))) + 1)
         s = page.evaluate("() => ({kbps: window.__usvdash.rtc ? window.__usvdash.rtc.bitrate_kbps : null,"
                           " level: window.__usvdash.lastMeta ? window.__usvdash.lastMeta.level : null})")
         camera_hz.append(float(page.request.get(status_url).json()["camera_hz"]))
+        if peer_id:  # the server's side of this viewer: the encoder's target under the cap (REMB)
+            targets.append(int(page.request.get(f"{origin}/api/webrtc/{peer_id}").json()["target_bitrate_bps"]))
         if s["kbps"] is not None:
             kbps.append(float(s["kbps"]))
         if s["level"] is not None:
@@ -152,6 +159,14 @@ def measure(page: Any, duration_s: float, cpu: ServerCpu, counter: VideoBytes | 
         out["received_bytes_per_s"] = round(statistics.fmean(kbps) * 1000 / 8)
     if levels:
         out["jpeg_levels_sampled"] = levels
+    if peer_id:
+        peer = page.request.get(f"{origin}/api/webrtc/{peer_id}").json()
+        out["server_encoder"] = {k: peer.get(k) for k in ("max_bitrate_bps", "estimate_bps", "pictures_lost",
+                                                          "keyframes")}
+        out["server_encoder"]["encoded_bps"] = round(8 * (peer["bytes"] - sent0) / wall_s)
+        if targets:
+            out["server_encoder"]["target_bitrate_bps"] = {"min": min(targets), "median": statistics.median(targets),
+                                                           "last": targets[-1]}
     if rtc:  # frames the <video> painted, and how many found their metadata (only those are drawn)
         out["rtc_painted"] = {k: rtc.get(k) for k in ("frames", "matched", "unmatched", "fps", "rtt_ms",
                                                       "jitter_buffer_ms", "max_bitrate_bps")}
@@ -192,7 +207,7 @@ def loopback_rows(browser: Any, base: str, cpu: ServerCpu, args: argparse.Namesp
                                  str(args.viewers): round((many["server_cpu_cores"] - idle) / args.viewers, 3)}}
 
 
-def shaped_part(pw: Any, base: str, cpu: ServerCpu, link: ShapedLink, args: argparse.Namespace,
+def shaped_part(pw: Any, base: str, cpu: ServerCpu, link: ShapedLink | DelayedLink, args: argparse.Namespace,
                 work: Path) -> dict[str, Any]:
     """chromium inside the namespace (``ip netns exec`` around the binary; Playwright talks over a pipe)."""
     wrapper = work / "chromium-in-netns"
@@ -200,8 +215,9 @@ def shaped_part(pw: Any, base: str, cpu: ServerCpu, link: ShapedLink, args: argp
     wrapper.chmod(0o755)
     browser = pw.chromium.launch(executable_path=str(wrapper), args=CHROMIUM_ARGS)
     out: dict[str, Any] = {"rate": "1mbit", "delay_ms_each_way": args.delay_ms if link.netem else 0,
-                           "delay": "tc netem" if link.netem else
-                           "none: this kernel has no tc netem, so the link is 1 Mbit/s without the added delay"}
+                           "delay": ("a user-space delay line (two TUN devices; this kernel has no tc netem)"
+                                     if isinstance(link, DelayedLink) else "tc netem") if link.netem else
+                           "none: no tc netem and no /dev/net/tun, so the link is 1 Mbit/s without the added delay"}
     try:
         # The two transports as a new viewer gets them, then WebRTC with the operator's bit rate select
         # set to --slow-bitrate-bps (the cap a viewer on such a link would pick).
@@ -252,12 +268,14 @@ def main() -> int:
     ap.add_argument("--sea", default="moderate", help="sea preset of the scene (server and offline frames)")
     ap.add_argument("--delay-ms", type=int, default=100, help="the slow link's delay each way (tc netem)")
     ap.add_argument("--no-shaped", action="store_true", help="skip the slow-link part")
+    ap.add_argument("--only-shaped", action="store_true", help="only the slow-link part (no loopback, no bytes)")
     ap.add_argument("--slow-bitrate-bps", type=int, default=250_000,
                     help="the bit rate a WebRTC viewer picks on the slow link (one of the page's choices)")
     ap.add_argument("--offline-s", type=float, default=10.0, help="seconds of scene for the bytes part (RAM: 28 MB/s)")
     ap.add_argument("--bitrates", default="250000,500000,800000,1000000,2000000",
                     help="the WebRTC path's H.264 bit/s tried offline, comma-separated")
     ap.add_argument("--ssim", type=float, default=0.95, help="the matched quality: mean SSIM at least this")
+    ap.add_argument("--server-log", default=None, metavar="FILE", help="keep the server's log there")
     args = ap.parse_args()
     if args.viewers < 1 or not args.duration_s > 0 or not args.offline_s > 0 or args.settle_s < 0:
         ap.error("--viewers must be >= 1, --duration-s and --offline-s > 0, --settle-s >= 0")
@@ -271,11 +289,17 @@ def main() -> int:
     result: dict[str, Any] = {"bench": "video_transport", "cpus": os.cpu_count(),
                               "load_avg_1min_before": round(os.getloadavg()[0], 2), "duration_s": args.duration_s,
                               "viewers": args.viewers, "sea": args.sea, "video": "640x480 at 30 fps"}
-    link: ShapedLink | None = None
+    link: ShapedLink | DelayedLink | None = None
     skipped = "--no-shaped" if args.no_shaped else None
     if not args.no_shaped:
         try:
             link = ShapedLink.create(rate="1mbit", delay_ms=args.delay_ms)
+            if not link.netem and args.delay_ms > 0:  # no sch_netem here: the delay in user space
+                link.remove()
+                try:
+                    link = DelayedLink.create(rate="1mbit", delay_ms=args.delay_ms)
+                except LinkUnavailable:
+                    link = ShapedLink.create(rate="1mbit", delay_ms=args.delay_ms)
         except LinkUnavailable as exc:
             skipped = str(exc)
     proc = None
@@ -294,11 +318,12 @@ def main() -> int:
             time.sleep(args.settle_s)
             idle = idle_cores(cpu, args.duration_s)
             result["server_cpu_idle_cores"] = idle
-            browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            try:
-                result["loopback"] = loopback_part(browser, base, cpu, args, idle)
-            finally:
-                browser.close()
+            if not args.only_shaped:
+                browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+                try:
+                    result["loopback"] = loopback_part(browser, base, cpu, args, idle)
+                finally:
+                    browser.close()
             result["shaped"] = {"skipped": skipped} if link is None else shaped_part(pw, base, cpu, link, args, work)
     finally:
         if proc is not None:
@@ -309,7 +334,12 @@ def main() -> int:
                 proc.kill()
         if link is not None:
             link.remove()
+        if args.server_log and (work / "serve.log").is_file():
+            shutil.copyfile(work / "serve.log", args.server_log)
         shutil.rmtree(work, ignore_errors=True)
+    if args.only_shaped:
+        print(json.dumps(result, indent=1))
+        return 0
     result["bytes"] = bytes_part(args, settings.api.jpeg_quality, settings.api.video.gop_frames)
     lb, matched, shaped = result["loopback"], result["bytes"]["matched"], result["shaped"]
     p50 = {t: lb[t].get("one_viewer", {}).get("latency_ms", {}).get("p50") for t in TRANSPORTS}

@@ -10,7 +10,14 @@ import pytest
 
 pytest.importorskip("aiortc", reason="aiortc (usvdash[video]) is not installed")
 
-from aiortc.rtp import RTCP_PSFB_APP, RTCP_PSFB_PLI, RtcpPsfbPacket, RtcpRrPacket, pack_remb_fci  # noqa: E402
+from aiortc.rtp import (  # noqa: E402
+    RTCP_PSFB_APP,
+    RTCP_PSFB_PLI,
+    RtcpPsfbPacket,
+    RtcpReceiverInfo,
+    RtcpRrPacket,
+    pack_remb_fci,
+)
 
 from usvdash.api.video.rtc_feedback import RateFollower, follow_receiver_feedback  # noqa: E402
 
@@ -31,6 +38,21 @@ def test_the_target_drops_at_once_and_climbs_back_slowly_within_floor_and_cap() 
     assert rate.set_cap(600_000) == 150_000  # the last estimate still holds under a new cap
 
 
+def test_heavy_loss_cuts_the_target_by_half_the_loss_once_a_second_and_holds_the_raise() -> None:
+    rate = RateFollower(cap_bps=800_000, raise_after_s=3.0)
+    assert rate.on_loss(0.05, 0.0) == 800_000  # light loss: the delay-based estimate's business
+    assert rate.on_loss(0.40, 0.5) == 640_000  # 40 % lost: x 0.8
+    assert rate.on_loss(0.40, 1.0) == 640_000  # the same burst in the next report: not cut twice
+    assert rate.on_loss(0.40, 1.6) == 512_000
+    assert rate.on_estimate(2_000_000, 2.0) == 512_000  # no raise right after a cut
+    assert rate.on_estimate(2_000_000, 4.7) == round(1.15 * 512_000)
+
+
+def _report(ssrc: int, fraction_lost: int) -> RtcpReceiverInfo:
+    return RtcpReceiverInfo(ssrc=ssrc, fraction_lost=fraction_lost, packets_lost=0, highest_sequence=0,
+                            jitter=0, lsr=0, dlsr=0)
+
+
 class FakeSender:
     """aiortc's sender as the hook sees it: its stream's ssrc and its RTCP handler."""
 
@@ -46,13 +68,16 @@ def test_remb_for_this_stream_and_pli_reach_the_callbacks_and_aiortc_still_sees_
     sender = FakeSender()
     estimates: list[int] = []
     lost: list[bool] = []
-    follow_receiver_feedback(sender, lambda bps, now_s: estimates.append(bps), lambda: lost.append(True))
+    losses: list[float] = []
+    follow_receiver_feedback(sender, lambda bps, now_s: estimates.append(bps), lambda: lost.append(True),
+                             lambda fraction, now_s: losses.append(fraction))
     packets = [
         RtcpPsfbPacket(fmt=RTCP_PSFB_APP, ssrc=1, media_ssrc=0, fci=pack_remb_fci(420_000, [1234])),
         RtcpPsfbPacket(fmt=RTCP_PSFB_APP, ssrc=1, media_ssrc=0, fci=pack_remb_fci(99_000, [999])),  # another
         RtcpPsfbPacket(fmt=RTCP_PSFB_APP, ssrc=1, media_ssrc=0, fci=b"not a remb"),
         RtcpPsfbPacket(fmt=RTCP_PSFB_PLI, ssrc=1, media_ssrc=1234),
         RtcpRrPacket(ssrc=1),
+        RtcpRrPacket(ssrc=1, reports=[_report(999, 200), _report(1234, 64)]),  # 64/256 of ours lost
     ]
 
     async def feed() -> None:
@@ -62,6 +87,7 @@ def test_remb_for_this_stream_and_pli_reach_the_callbacks_and_aiortc_still_sees_
     asyncio.run(feed())
     assert estimates == [420_000]
     assert lost == [True]
+    assert losses == [0.25]
     assert sender.handled == packets
 
 

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 from usvdash.errors import ConfigError, check_choice
 from usvdash.presets import scenario_help, scenario_names, sea_presets
+from usvdash.sitl.launch import DEFAULT_HULL, HULLS
 
 if TYPE_CHECKING:
     from usvdash.config import Settings
@@ -73,7 +74,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sitl-speedup", type=float, default=1.0,
                         help="--world sitl: SITL's --speedup (given to rover.sh with --sitl-dir, else the one"
                              " it was started with); below 1 where the loop cannot keep up in real time")
-    parser.add_argument("--sitl-model", choices=["motorboat", "motorboat-skid"], default="motorboat",
+    parser.add_argument("--sitl-model", choices=sorted(HULLS), default=DEFAULT_HULL,
                         help="--world sitl: SITL's hull (rover.sh --model): one rudder (Rover reverses the"
                              " steering astern, so the boat can back off) or twin thrusters (skid steer; SITL's"
                              " hull turns the wrong way astern for Rover's mixer, so turns stay ahead); without"
@@ -169,7 +170,6 @@ def _run_sitl(args: argparse.Namespace, specs: list[TrialSpec], settings: Settin
     import sys
     import tempfile
 
-    from usvdash.sitl.launch import HULLS
     from usvdash.sitl.trial import autopilot_gains, run_sitl_trials
     from usvdash.trials.metrics import MetricOptions
     from usvdash.trials.report import write_report

@@ -6,6 +6,9 @@ which aiortc applies only to encoders of its own, must reach that encoder here:
 - REMB (the receiver's estimated maximum bit rate): the encoder's target follows it, never above
   the viewer's cap (``RateFollower``), so a link slower than the cap gets a stream it can carry
   instead of a queue that grows until nothing is painted;
+- receiver reports' loss: above 10 % the target drops by half the loss (the loss-based half of
+  Google's congestion control, GCC): a drop-tail queue that stays full has a flat delay, which
+  REMB's delay-based estimate cannot see, while NACK retransmissions add to the load;
 - PLI / FIR (the receiver lost a picture): the next frame is an IDR, so the picture comes back now,
   not at the next GOP.
 
@@ -21,7 +24,15 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any
 
-from aiortc.rtp import RTCP_PSFB_APP, RTCP_PSFB_FIR, RTCP_PSFB_PLI, RtcpPsfbPacket, unpack_remb_fci
+from aiortc.rtp import (
+    RTCP_PSFB_APP,
+    RTCP_PSFB_FIR,
+    RTCP_PSFB_PLI,
+    RtcpPsfbPacket,
+    RtcpRrPacket,
+    RtcpSrPacket,
+    unpack_remb_fci,
+)
 
 log = logging.getLogger(__name__)
 
@@ -43,8 +54,11 @@ class RateFollower:
     estimate_bps: int | None = None
     _raised_s: float = -1e9
 
+    _cut_s: float = -1e9
+
     DOWN = 0.85
     UP = 1.15
+    LOSS_CUT = 0.10  # GCC: above 10 % loss, rate x (1 - loss / 2)
 
     def __post_init__(self) -> None:
         self.target_bps = self.target_bps or self.cap_bps
@@ -66,18 +80,33 @@ class RateFollower:
             self._raised_s = now_s
         return self.target_bps
 
+    def on_loss(self, fraction_lost: float, now_s: float) -> int:
+        """The target after one receiver report (``fraction_lost`` 0..1 since the last report); cut at
+        most once a second, so one burst of loss seen in several reports is not cut for twice."""
+        if fraction_lost > self.LOSS_CUT and now_s - self._cut_s >= 1.0:
+            self.target_bps = self._clamp(round(self.target_bps * (1.0 - 0.5 * fraction_lost)))
+            self._cut_s = now_s
+            self._raised_s = now_s  # and no raise for a while after it
+        return self.target_bps
+
     def _clamp(self, bps: int) -> int:
         return max(min(int(bps), self.cap_bps), min(self.floor_bps, self.cap_bps))
 
 
 def follow_receiver_feedback(sender: Any, on_estimate: Callable[[int, float], None],
-                             on_picture_lost: Callable[[], None]) -> None:
-    """Call ``on_estimate(bps, now_s)`` for each REMB naming ``sender``'s stream, ``on_picture_lost()``
-    for each PLI or FIR; aiortc's handling of every packet runs as before."""
+                             on_picture_lost: Callable[[], None],
+                             on_loss: Callable[[float, float], None] = lambda fraction, now_s: None) -> None:
+    """Call ``on_estimate(bps, now_s)`` for each REMB naming ``sender``'s stream, ``on_loss(fraction,
+    now_s)`` for each receiver report on it, ``on_picture_lost()`` for each PLI or FIR; aiortc's
+    handling of every packet runs as before."""
     handle: Callable[[Any], Awaitable[None]] = sender._handle_rtcp_packet
 
     async def _handle(packet: Any) -> None:
-        if isinstance(packet, RtcpPsfbPacket):
+        if isinstance(packet, (RtcpRrPacket, RtcpSrPacket)):
+            for report in packet.reports:
+                if report.ssrc == sender._ssrc:
+                    on_loss(report.fraction_lost / 256.0, time.monotonic())
+        elif isinstance(packet, RtcpPsfbPacket):
             try:
                 if packet.fmt in (RTCP_PSFB_PLI, RTCP_PSFB_FIR):
                     on_picture_lost()

@@ -120,7 +120,7 @@ class RtcPeers:
         # Made before the offer is read, so that the offer's video section takes this transceiver and
         # its codecs are negotiated with these preferences (aiortc does it in setRemoteDescription).
         transceiver = pc.addTransceiver(track, direction="sendonly")
-        follow_receiver_feedback(transceiver.sender, track.on_estimate, track.on_picture_lost)
+        follow_receiver_feedback(transceiver.sender, track.on_estimate, track.on_picture_lost, track.on_loss)
         transceiver.setCodecPreferences(
             [c for c in RTCRtpSender.getCapabilities("video").codecs if c.mimeType in ("video/H264", "video/rtx")])
         await pc.setRemoteDescription(RTCSessionDescription(sdp=sdp, type="offer"))

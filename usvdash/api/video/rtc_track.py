@@ -133,7 +133,19 @@ class TrackerVideoTrack(MediaStreamTrack):
 
     def on_estimate(self, estimate_bps: int, now_s: float) -> None:
         """The browser's REMB: the encoder aims at what the link carries, never above the cap."""
-        self.encoder.set_target_bps(self.rate.on_estimate(estimate_bps, now_s))
+        self._retarget(self.rate.target_bps, self.rate.on_estimate(estimate_bps, now_s),
+                       f"the browser estimates {estimate_bps} bit/s")
+
+    def on_loss(self, fraction_lost: float, now_s: float) -> None:
+        """A receiver report: heavy loss cuts the target (``RateFollower.on_loss``)."""
+        self._retarget(self.rate.target_bps, self.rate.on_loss(fraction_lost, now_s),
+                       f"the browser lost {100 * fraction_lost:.0f} % of packets")
+
+    def _retarget(self, before: int, target: int, why: str) -> None:
+        if target != before:
+            log.info("WebRTC viewer: %s; encoder target %d -> %d bit/s (cap %d)", why, before, target,
+                     self.rate.cap_bps)
+        self.encoder.set_target_bps(target)
 
     def on_picture_lost(self) -> None:
         """The browser's PLI / FIR: the next frame is an IDR."""

@@ -226,7 +226,6 @@ class FenceReader:
                 waited += 0.5
 
 
-
 def _is_item(seq: int, msg: Any) -> bool:
     return bool(msg.get_type() == "MISSION_ITEM_INT" and msg.seq == seq
                 and getattr(msg, "mission_type", 0) == MISSION_TYPE_FENCE)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Awaitable, Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from aiortc.rtp import (
@@ -52,9 +52,8 @@ class RateFollower:
     raise_after_s: float = 3.0
     target_bps: int = 0
     estimate_bps: int | None = None
-    _raised_s: float = -1e9
-
-    _cut_s: float = -1e9
+    _raised_s: float = field(default=-1e9, init=False, repr=False)  # the last raise, monotonic s
+    _cut_s: float = field(default=-1e9, init=False, repr=False)  # the last loss cut
 
     DOWN = 0.85
     UP = 1.15

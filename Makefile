@@ -56,7 +56,7 @@ serve: install
 	$(BIN)/usvdash serve $(ARGS)
 
 test: install-dev browser
-	$(BIN)/python -m pytest -q $(ARGS)
+	$(BIN)/python -m pytest -q --durations=20 $(ARGS)
 
 # Only the tests on real water (UAV123 / OTB sequences) and against ArduPilot's own firmware (SITL).
 test-shared: install-dev

@@ -145,6 +145,7 @@ class Perception:
         self._generation = 0
         self._pending: tuple[int, Box] | None = None
         self._selected = False
+        self._initialising = False  # a pick taken from _pending, its tracker init not done yet
         self._crashed: str | None = None
         self._seq = 0
         self._picks = 0
@@ -169,13 +170,14 @@ class Perception:
         with self._lock:
             self._generation += 1
             self._pending = None
+            self._initialising = False
             self._selected = False
             self._crashed = None
 
     @property
     def target_selected(self) -> bool:
         with self._lock:
-            return self._selected or self._pending is not None
+            return self._selected or self._pending is not None or self._initialising
 
     # ------------------------------------------------------------------ the perception thread
     def step(self, frame: CameraFrame, stamp_s: float, nav: NavState) -> Perceived:
@@ -183,6 +185,8 @@ class Perception:
         with self._lock:
             pending, self._pending = self._pending, None
             generation, selected, crashed = self._generation, self._selected, self._crashed
+            # a pick being taken is still selected: a status read during the tracker's init says so
+            self._initialising = pending is not None and pending[0] == generation
         started = time.perf_counter()
         track: TrackResult | None = None
         crash: str | None = None
@@ -197,6 +201,7 @@ class Perception:
                 if self._generation == generation:  # not cleared meanwhile
                     self._selected, self._crashed = crash is None, crash
                     selected, crashed = self._selected, crash
+                    self._initialising = False
             self.guidance.reset()
             self._reset_track_state()
             self._pick = _Pick(Appearance(frame.image, pending[1]), pending[1]) if crash is None else None

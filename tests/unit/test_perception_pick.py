@@ -10,6 +10,7 @@ import threading
 from typing import Any
 
 import numpy as np
+import pytest
 
 from usvdash.config import GuidanceSettings
 from usvdash.pipeline.guidance import Guidance
@@ -18,7 +19,8 @@ from usvdash.pipeline.trackers.switching import SwitchableTracker
 from usvdash.types import Box, CameraFrame, CameraIntrinsics, NavState
 
 
-def test_target_selected_holds_through_the_trackers_init_and_a_clear_ends_it() -> None:
+def test_target_selected_holds_through_the_trackers_init_and_a_clear_ends_it(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     tracker = SwitchableTracker("csrt")
     started, release = threading.Event(), threading.Event()
     real_init = tracker.init
@@ -28,7 +30,7 @@ def test_target_selected_holds_through_the_trackers_init_and_a_clear_ends_it() -
         assert release.wait(5.0)
         return real_init(image, box)
 
-    tracker.init = slow_init  # type: ignore[method-assign]
+    monkeypatch.setattr(tracker, "init", slow_init)
     perception = Perception(tracker, Guidance(GuidanceSettings()))
     image = np.zeros((120, 160, 3), np.uint8)
     image[40:80, 60:100] = 200

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from tests.browser.server import Server
@@ -12,12 +13,14 @@ MIN_PICK_AREA_FRAC = 0.0012  # a little over the page's 0.1 %: smaller drags are
 
 
 def open_dashboard(browser: Any, server: Server, token: str, *, viewport: tuple[int, int] = (1440, 900),
-                   name: str | None = None) -> Any:
+                   name: str | None = None, setup: Callable[[Any], None] | None = None) -> Any:
     """A fresh browser context (own cookie jar) logged in with ``token`` (and the display ``name``);
-    frames already showing."""
+    frames already showing. ``setup(page)`` runs before the page loads (init scripts, routes)."""
     context = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
     page = context.new_page()
     page.on("dialog", lambda d: d.accept())  # confirm() for take-over and reset
+    if setup is not None:
+        setup(page)
     page.goto(server.base_url + "/")
     page.fill("#token-input", token)
     if name is not None:

@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from tests.browser.pages import FRAME_TIMEOUT_S, pick_box
+from tests.browser.pages import FRAME_TIMEOUT_S, open_dashboard, pick_box
 from tests.browser.server import (
     CHROMIUM,
     CHROMIUM_WEBRTC_ARGS,
@@ -44,16 +44,9 @@ def rtc_browser(browser: Any) -> Iterator[Any]:
 
 
 def _open(b: Any, srv: Server, token: str, setup: Callable[[Any], None] | None = None) -> Any:
-    context = b.new_context(viewport={"width": 1440, "height": 900})
-    page = context.new_page()
-    if setup is not None:
-        setup(page)
-    page.goto(srv.base_url + "/")
-    page.fill("#token-input", token)
-    page.click("#login-btn")
-    page.wait_for_selector("#dashboard", state="visible", timeout=10_000)
-    page.wait_for_function("() => window.__usvdash.framesShown >= 5 && window.__usvdash.videoTransport",
-                           timeout=FRAME_TIMEOUT_S * 1000)
+    """The dashboard logged in, frames showing, and the page settled on a video transport."""
+    page = open_dashboard(b, srv, token, setup=setup)
+    page.wait_for_function("() => window.__usvdash.videoTransport", timeout=FRAME_TIMEOUT_S * 1000)
     return page
 
 

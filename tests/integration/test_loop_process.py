@@ -50,6 +50,16 @@ def loop_process(srv: Server) -> psutil.Process:
     found: psutil.Process = wait_for("the loop process", find, 30)
     return found
 
+def end_run(srv: Server, beat: Beat | None) -> None:
+    """The ground station's heartbeat stopped, and the server, unless a test killed it already."""
+    if beat is not None:
+        beat.close()
+    if srv.proc.poll() is None:
+        stop_server(srv)
+    else:
+        srv.log_file.close()
+
+
 
 class Beat:
     """The operator's control socket, beating at 20 Hz until stopped (or the server goes)."""
@@ -117,12 +127,7 @@ def test_kill_9_of_the_api_while_armed_zeroes_thrust_and_ends_the_loop(tmp_path:
         loop.wait(timeout=10)  # the loop process ends by itself
         took_s = time.monotonic() - killed_at
     finally:
-        if beat is not None:
-            beat.close()
-        if srv.proc.poll() is None:
-            stop_server(srv)
-        else:
-            srv.log_file.close()
+        end_run(srv, beat)
     print(f"API killed -> loop process gone after {took_s:.2f} s")
     log = srv.log_tail(20000)
     assert "the API process is gone: stopping the loop" in log, log
@@ -203,12 +208,7 @@ def test_kill_9_of_the_loop_process_is_reported_and_the_autopilot_holds(
         srv.proc.send_signal(signal.SIGTERM)
         assert srv.proc.wait(10) == 0
     finally:
-        if beat is not None:
-            beat.close()
-        if srv.proc.poll() is None:
-            stop_server(srv)
-        else:
-            srv.log_file.close()
+        end_run(srv, beat)
 
 
 @pytest.mark.slow
@@ -231,10 +231,5 @@ def test_kill_9_of_the_api_over_mavlink_zeroes_the_boat_at_once(
         wait_for("HOLD once the loop is gone", lambda: fake_boat.truth()["mode"] == "HOLD", 10)
         wait_for("zero thrust on the boat", lambda: max(map(abs, fake_boat.truth()["thrust"])) < 0.05, 5)
     finally:
-        if beat is not None:
-            beat.close()
-        if srv.proc.poll() is None:
-            stop_server(srv)
-        else:
-            srv.log_file.close()
+        end_run(srv, beat)
     print(f"API killed -> zero target or HOLD on the boat after {took_s:.2f} s")

@@ -16,7 +16,7 @@ INSTALL_DEPS := pyproject.toml $(wildcard usvdash/models/*)
 # information, not a problem; it is silenced so that a warning that matters stands out.
 PIP_ENV := PYTHONWARNINGS="ignore:Editable installation"
 
-.PHONY: serve test test-shared install install-dev browser foxglove-check smoke clean
+.PHONY: serve test test-shared coverage install install-dev browser foxglove-check smoke clean
 
 $(BIN)/activate:
 	$(PY) -m venv $(VENV)
@@ -62,9 +62,17 @@ test: install-dev browser
 test-shared: install-dev
 	USVDASH_REQUIRE_SHARED=1 $(BIN)/python -m pytest -q -m "real_sequences or sitl" $(ARGS)
 
+# The suite (without the shared-file tests) under coverage.py: the lines of usvdash/ it runs, the
+# servers and loop processes it starts included; fails under [tool.coverage.report] fail_under.
+coverage: install-dev browser
+	rm -rf .coverage-data && mkdir -p .coverage-data
+	$(BIN)/python -m coverage run -m pytest -q -p no:cacheprovider -m "not real_sequences and not sitl" $(ARGS)
+	$(BIN)/python -m coverage combine -q
+	$(BIN)/python -m coverage report --sort=cover > .coverage-data/report.txt; status=$$?; tail -40 .coverage-data/report.txt; exit $$status
+
 # The README's first command on a fresh venv with only the base install (what CI runs first).
 smoke:
 	bash .ci/smoke
 
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache .coverage-data

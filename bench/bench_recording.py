@@ -58,7 +58,7 @@ class Probe:
             t0 = time.perf_counter()
             out = control(dt_s)
             dt = time.perf_counter() - t0
-            age = loop.health(loop.backend.now_s()).frame_age_s
+            age = loop.core.health(loop.backend.now_s()).frame_age_s
             with self.lock:
                 self.control_ms.append(dt * 1e3)
                 if age is not None:
@@ -131,7 +131,7 @@ def main() -> None:
             "perceive_ms_p95": round(_pct(perceive_ms, 0.95), 2),
         }
         if rec is not None:
-            loop.recorder = None  # the loop stops handing it items; then it finishes its file
+            loop.core.recorder = None  # the loop stops handing it items; then it finishes its file
             rec.close()
             s = rec.stats()
             phase.update(messages_per_s=round(s.messages / wall_s, 1), mbytes_per_s=round(s.bytes / wall_s / 1e6, 2),

@@ -33,6 +33,8 @@ from usvdash.live import LiveLoop, build_backend
 from usvdash.types import Box
 
 PACKAGE = Path(usvdash.__file__).resolve().parent
+WORLD = "usvdash/sim/"
+"""The simulated world's files: they run in a tick on the simulator, not on a boat."""
 CLIENT = "trace"
 PERIOD_S = 0.02
 
@@ -64,7 +66,13 @@ class CallTrace:
             self.hops[(caller, callee)] += 1
 
     def summary(self, *, with_files: bool) -> dict[str, Any]:
-        out: dict[str, Any] = {"files": len(self.files), "cross_file_hops": sum(self.hops.values())}
+        loop_files = {f for f in self.files if not f.startswith(WORLD)}
+        out: dict[str, Any] = {
+            "files": len(self.files), "cross_file_hops": sum(self.hops.values()),
+            # the same without the simulated world's own files (what a real boat runs instead)
+            "loop_files": len(loop_files),
+            "loop_cross_file_hops": sum(n for (a, b), n in self.hops.items() if a in loop_files and b in loop_files),
+        }
         if with_files:
             out["file_list"] = sorted(self.files)
             out["hop_list"] = [f"{a} -> {b}: {n}" for (a, b), n in self.hops.most_common()]

@@ -15,8 +15,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict
 
-TrackState = Literal["none", "tracking", "doubtful", "lost"]
-GateMode = Literal["estop", "idle", "manual", "auto", "coast", "hold", "stale", "range"]
+from usvdash.types import GateMode, Verdict
+
+TrackState = Verdict
 ColregRule = Literal["head-on", "crossing-give-way", "crossing-stand-on", "overtaking", "overtaken"]
 """As ``usvdash.pipeline.avoidance.ColregRule`` (a test checks they agree)."""
 

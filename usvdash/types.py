@@ -11,12 +11,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
 Visibility = Literal["visible", "partly_out_of_view", "out_of_view", "too_small"]
 """Ground-truth visibility state of the target in a rendered camera frame."""
+
+Verdict = Literal["none", "tracking", "doubtful", "lost"]
+"""The loss detector's verdict on the track, what the supervisor gates on. none: no target
+selected; tracking: the loss detector is happy; doubtful: some frames looked bad but no loss yet;
+lost: the loss detector declared the target lost."""
+VERDICTS: tuple[str, ...] = get_args(Verdict)
+
+GateMode = Literal["estop", "idle", "manual", "auto", "coast", "hold", "stale", "range"]
+"""What the supervisor's gate decided this period (rules: docs/safety.md)."""
+GATE_MODES: tuple[str, ...] = get_args(GateMode)
 
 
 def wrap_angle(angle_rad: float) -> float:

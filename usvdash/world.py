@@ -9,7 +9,7 @@ protocol; the composition root (``usvdash.live``) picks one.
 from __future__ import annotations
 
 import time
-from typing import Protocol
+from typing import Any, Protocol, cast
 
 from usvdash.control.actuators.registry import Actuator
 from usvdash.pipeline.nav.base import NavSource
@@ -34,6 +34,27 @@ class WorldBackend(Protocol):
         ...
 
     def close(self) -> None: ...
+
+
+class SimulatedWorld(WorldBackend, Protocol):
+    """A simulated world's extra controls: its truth and weather, and a restart (the dashboard's sim panel)."""
+
+    def truth(self) -> dict[str, Any]: ...
+
+    def poses(self) -> dict[str, Any]:
+        """The USV's and the target's true poses (``x_m``, ``y_m``, ``psi_rad``, ``u_m_s``)."""
+        ...
+
+    def environment(self) -> dict[str, Any]: ...
+
+    def set_environment(self, **changes: Any) -> dict[str, Any]: ...
+
+    def reset(self, seed: int | None = None) -> None: ...
+
+
+def simulator_of(backend: WorldBackend) -> SimulatedWorld | None:
+    """``backend`` as a simulated world, or None for real devices (and recordings)."""
+    return cast(SimulatedWorld, backend) if backend.is_simulated else None
 
 
 class DeviceBackend:

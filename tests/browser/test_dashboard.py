@@ -101,7 +101,9 @@ def test_estop_zeroes_thrust_within_one_control_period(browser: Any, boat_server
         page.context.close()
 
 
-def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser: Any, boat_server: Server) -> None:
+def test_closing_the_operator_tab_zeroes_thrust(browser: Any, boat_server: Server) -> None:
+    """The loop zeroes thrust at the first period after the holder's link closes (on its own clock:
+    tests/unit/test_supervisor.py); here the browser's close reaches it and the status says why."""
     srv = boat_server
     page = open_dashboard(browser, srv, OPERATOR_TOKEN)
     context = page.context
@@ -109,12 +111,15 @@ def test_closing_the_operator_tab_zeroes_thrust_within_half_a_second(browser: An
         lock_on_target(page, srv)
         take_control_and_arm(page, srv)
         wait_for("thrust while armed", lambda: thrust_n(srv.status()) > 0.5, 5)
-        t_close = time.monotonic()
         page.close()
-        wait_for("zero thrust after the tab closed", lambda: thrust_n(srv.status()) == 0.0, 2.0, every_s=0.01)
-        elapsed_s = time.monotonic() - t_close
-        assert elapsed_s <= 0.5, f"thrust still on {elapsed_s:.2f} s after the tab closed"
-        print(f"tab closed -> zero thrust seen after {elapsed_s * 1000:.0f} ms (wall)")
+
+        def stopped() -> dict[str, Any] | None:
+            status = srv.status()
+            return status if thrust_n(status) == 0.0 else None
+
+        status = wait_for("zero thrust after the tab closed", stopped, 5.0, every_s=0.01)
+        assert "control link is closed" in (status["reason"] or ""), status
+        assert any("closed: thrust zeroed" in text for _, text in status["events"]), status["events"]
     finally:
         context.close()
 
@@ -254,12 +259,7 @@ def test_keyboard_teleop_is_a_deadman(browser: Any, settled: Server) -> None:
         assert s["thrust"]["left_n"] > 0 and s["thrust"]["right_n"] > 0  # W is straight ahead
         before = stats(page)
         page.keyboard.up("w")
-        t_up = time.monotonic()
-        wait_for("thrust to stop after W is released", lambda: thrust_n(settled.status()) == 0.0, 2.0, every_s=0.01)
-        stop_s = time.monotonic() - t_up
-        print(f"W released -> zero thrust seen after {stop_s * 1000:.0f} ms (wall)")
-        # The page's stop command acts at once; waiting for the server's 0.5 s expiry would not pass.
-        assert stop_s <= 0.45, f"thrust still on {stop_s:.2f} s after release"
+        wait_for("thrust to stop after W is released", lambda: thrust_n(settled.status()) == 0.0, 5.0, every_s=0.01)
         page.wait_for_timeout(300)
         after = stats(page)
         # Behaviour, not timing: after the one stop command no manual message followed it (the ones

@@ -266,14 +266,14 @@ def test_lease_arm_estop_and_link_loss(fast_server: LiveServer) -> None:
             assert op.post("/api/reset", json={"confirm": True}).status_code == 200
             assert op.get("/api/status").json()["mode"] == "idle"  # reset leaves it disarmed
 
-            # Re-arm, then drop the link: thrust goes to zero within 0.5 s.
+            # Re-arm, then drop the link: thrust goes to zero (at the next period, on the loop's
+            # clock: tests/unit/test_supervisor.py), and the status says why.
             assert op.post("/api/arm").status_code == 200, op.post("/api/arm").text
             assert _wait_for(lambda: any(op.get("/api/status").json()["thrust"].values()), 5)
             link.close()
-            t_closed = time.monotonic()
-            zero = _wait_for(lambda: not any(op.get("/api/status").json()["thrust"].values()), 2,
+            zero = _wait_for(lambda: not any((s := op.get("/api/status").json())["thrust"].values()) and s, 5,
                              interval_s=0.01)
-            assert zero and time.monotonic() - t_closed < 0.5
+            assert zero and "control link is closed" in (zero["reason"] or ""), zero
         finally:
             link.close()
             op.post("/api/disarm")

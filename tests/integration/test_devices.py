@@ -85,7 +85,7 @@ def test_video_scripted_nav_and_can_with_no_simulator(
             deadline = time.monotonic() + 20
             latest = None
             while time.monotonic() < deadline:
-                latest = server.loop._latest
+                latest = server.loop.core.latest
                 if latest is not None and latest.track and latest.verdict == "tracking" \
                         and latest.guidance.bearing_rad is not None:
                     break

@@ -63,20 +63,14 @@ def test_track_rectangle_point_and_stop_from_a_ground_station(station: Station) 
         assert result == mav.MAV_RESULT_ACCEPTED
         # tracking status with the tracked rectangle on the true box
         ious: list[float] = []
-        t0, n = time.monotonic(), 0
-        while time.monotonic() - t0 < 3.0:
+        for _ in range(30):  # the stream flows: each one within recv's 5 s (its rate is not this test's)
             msg = station.recv("CAMERA_TRACKING_IMAGE_STATUS")
-            n += 1
             if msg.tracking_status == 1:
                 assert msg.tracking_mode == 2 and msg.target_data & 4
                 true = Box(*server.loop.truth()["box"])
                 ious.append(status_box(msg, width, height).iou(true))
-        rate_hz = n / (time.monotonic() - t0)
-        print(f"tracking status: {rate_hz:.1f} Hz, IoU median {sorted(ious)[len(ious) // 2]:.2f}")
-        assert server.app.state.gcs.status_hz >= 10.0
-        # the camera is set to 10 Hz; the count only checks the stream flows (a loaded machine
-        # slips: the measured rate is printed above, not asserted)
-        assert n >= 10
+        print(f"tracking status: IoU median {sorted(ious)[len(ious) // 2]:.2f} over 30 messages")
+        assert server.app.state.gcs.status_hz >= 10.0  # the rate the camera is set to
         assert ious and sorted(ious)[len(ious) // 2] > 0.5
 
         # STOP_TRACKING ends them

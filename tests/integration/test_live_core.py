@@ -58,7 +58,7 @@ def _run(loop: LiveLoop, duration_s: float, *, arm: bool = True) -> list[Step]:
         loop.heartbeat(OP)
         sp = loop.setpoint
         out = loop.control_once(dt)
-        latest = loop._latest
+        latest = loop.core.latest
         steps.append(Step(loop.backend.now_s(), out.decision.mode, out.thrust.left_n,
                           out.thrust.right_n, sp.psi_rad if sp else None,
                           latest.verdict if latest else "none"))

@@ -37,12 +37,12 @@ class Recorder:
 
     def __init__(self, loop: LiveLoop, limit: int = 20000) -> None:
         self.samples: list[dict[str, Any]] = []
-        step = loop.control_once
+        step = loop.core.control_once
 
         def recorded(dt_s: float) -> ControlOutput:  # wraps the real step; the thread calls it as before
             t_s = loop.backend.now_s()
             out = step(dt_s)
-            latest = loop._latest
+            latest = loop.core.latest
             if len(self.samples) < limit:
                 self.samples.append({
                     "t_s": t_s, "thrust_left_n": out.thrust.left_n, "thrust_right_n": out.thrust.right_n,
@@ -50,7 +50,7 @@ class Recorder:
                 })
             return out
 
-        loop.control_once = recorded  # type: ignore[method-assign]
+        loop.core.control_once = recorded  # type: ignore[method-assign]
 
 
 @pytest.fixture()
@@ -117,8 +117,8 @@ def test_a_hung_tracker_gives_zero_thrust_within_the_frame_age_limit_and_no_burs
     # wait for the stall to be seen, then for one hung frame to finish (the burst chance)
     assert _wait_for(lambda: loop.status()["fault"] and "stale" in loop.status()["fault"], 10), \
         loop.status()
-    last_stamp_s = loop._latest.stamp_s if loop._latest else 0.0
-    assert _wait_for(lambda: loop._latest is not None and loop._latest.stamp_s > last_stamp_s, 10)
+    last_stamp_s = loop.core.latest.stamp_s if loop.core.latest else 0.0
+    assert _wait_for(lambda: loop.core.latest is not None and loop.core.latest.stamp_s > last_stamp_s, 10)
     assert _wait_for(lambda: not loop.supervisor.armed, 10), "stall_disarm_s must disarm"
     release.set()
     samples = list(recorder.samples)

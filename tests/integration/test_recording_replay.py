@@ -153,13 +153,13 @@ def test_the_live_loop_runs_another_tracker_on_a_played_recording_open_loop(tmp_
         deadline = time.monotonic() + 20
         while loop.frame_size() is None and time.monotonic() < deadline:
             time.sleep(0.02)
-        latest = loop._latest
+        latest = loop.core.latest
         assert latest is not None and latest.truth_box is not None
         loop.select_target("op", latest.truth_box)
         while not loop.perception.target_selected and time.monotonic() < deadline:
             time.sleep(0.02)
         seq0 = latest.seq
-        while (loop._latest is None or loop._latest.seq < seq0 + 10) and time.monotonic() < deadline:
+        while (loop.core.latest is None or loop.core.latest.seq < seq0 + 10) and time.monotonic() < deadline:
             time.sleep(0.02)
         status = loop.status()
         assert OPEN_LOOP in (status["fault"] or "")

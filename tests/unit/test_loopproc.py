@@ -12,6 +12,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from tests.waiting import wait_for
 from usvdash.control.supervisor import SupervisorError
 from usvdash.errors import ConfigError
 from usvdash.live import LiveLoop
@@ -66,13 +67,6 @@ def test_a_larger_frame_gets_a_new_segment(ring: tuple[FrameWriter, FrameReader]
     assert got is not None and len(got.message) == 200_000 and got.image_bgr.shape == (100, 120, 3)  # type: ignore[union-attr]
 
 
-def _until(what: str, check: object, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not check():  # type: ignore[operator]
-        assert time.monotonic() < deadline, what
-        time.sleep(0.005)
-
-
 BIG = b"x" * (1 << 20)
 """Larger than a pipe's buffer: the sender thread blocks in its write until someone reads."""
 
@@ -81,7 +75,7 @@ def test_the_outbox_keeps_the_newest_stream_messages_and_sends_replies_first() -
     receive, send = mp.Pipe(duplex=False)
     box = Outbox(send, keep=4)
     box.stream(BIG)
-    _until("the sender took the big message", lambda: not box._stream)
+    wait_for("the sender took the big message", lambda: not box._stream, 10.0, every_s=0.005)
     for i in range(10):  # the API reads nothing meanwhile: only the newest 4 are kept
         box.stream(i)
     box.send_now(Reply(7))
@@ -96,7 +90,7 @@ def test_the_outbox_takes_messages_after_the_api_is_gone() -> None:
     receive.close()  # the API process died
     box = Outbox(send, keep=2)
     box.stream("first")
-    _until("the broken pipe seen", lambda: box.broken)
+    wait_for("the broken pipe seen", lambda: box.broken, 10.0, every_s=0.005)
     for i in range(1000):  # the loop keeps publishing: nothing raises, at most 2 kept
         box.stream(i)
     assert len(box._stream) == 2 and box.dropped >= 998

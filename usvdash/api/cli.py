@@ -216,8 +216,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _serve(settings: Settings, sock: socket.socket, args: argparse.Namespace, *, tls: bool) -> int:
     from usvdash.api.app import create_app
-    from usvdash.api.server import BoundedServer, bounded_config, exit_now
+    from usvdash.api.server import BoundedServer, bounded_config
     from usvdash.api.server_options import uvicorn_options
+    from usvdash.fast_exit import exit_now
 
     api = settings.api
     port = sock.getsockname()[1]

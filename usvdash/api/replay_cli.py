@@ -30,8 +30,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"recording '{args.file}' not found")
     from usvdash.api.app import create_app
     from usvdash.api.cli import _authenticator
-    from usvdash.api.server import BoundedServer, bounded_config, exit_now
+    from usvdash.api.server import BoundedServer, bounded_config
     from usvdash.config import load_settings, with_override
+    from usvdash.fast_exit import exit_now
     from usvdash.recording.player import ReplayPlayer
     from usvdash.recording.reader import open_recording
 

@@ -19,12 +19,10 @@ Then ``exit_now``: the interpreter's own teardown of OpenCV, onnxruntime, SciPy 
 
 from __future__ import annotations
 
-import logging
 import os
 import signal
-import sys
 from types import FrameType
-from typing import Any, NoReturn
+from typing import Any
 
 import uvicorn
 
@@ -66,10 +64,3 @@ def bounded_config(app: Any, **options: Any) -> uvicorn.Config:
     return uvicorn.Config(app, timeout_graceful_shutdown=GRACEFUL_TIMEOUT_S, **options)
 
 
-def exit_now(code: int) -> NoReturn:
-    """End the process once the server, the loop and the recording have stopped: logs and stdio
-    flushed, then no interpreter teardown (every thread that matters has been joined)."""
-    logging.shutdown()
-    for stream in (sys.stdout, sys.stderr):
-        stream.flush()
-    os._exit(code)

@@ -21,13 +21,13 @@ from __future__ import annotations
 import logging
 import os
 import signal
-import sys
 import threading
 import time
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
+from usvdash.fast_exit import exit_now
 from usvdash.loopproc.channel import Outbox
 from usvdash.loopproc.frames import FrameWriter
 from usvdash.loopproc.messages import (
@@ -78,10 +78,10 @@ def run(settings: Any, options: HostOptions, commands: Connection, events: Conne
         kind, text, _ = error_of(exc)
         outbox.send_now(Failed(kind, text))
         outbox.close(timeout_s=2.0)
-        _exit(1)
+        exit_now(1)
     host = _Host(loop, options, outbox)
     code = host.serve(commands, stopping)
-    _exit(code)
+    exit_now(code)
 
 
 def _set_priority(niceness: int) -> None:
@@ -207,9 +207,3 @@ class _Host:
                 log.exception("status failed")
 
 
-def _exit(code: int) -> None:
-    """End without the interpreter's teardown (seconds of library finalisers, as in the API process)."""
-    logging.shutdown()
-    for stream in (sys.stdout, sys.stderr):
-        stream.flush()
-    os._exit(code)

@@ -39,18 +39,15 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
 
 from usvdash.pipeline.guidance import Guidance, GuidanceOutput, RangeFix, bearing_pixel_x, pixel_bearing
 from usvdash.pipeline.trackers.loss import Appearance
 from usvdash.pipeline.trackers.switching import SwitchableTracker
-from usvdash.types import Box, CameraFrame, CameraIntrinsics, NavState, TrackResult, wrap_angle
+from usvdash.types import Box, CameraFrame, CameraIntrinsics, NavState, TrackResult, Verdict, wrap_angle
 
 log = logging.getLogger(__name__)
 
-Verdict = Literal["none", "tracking", "doubtful", "lost"]
 
 
 @dataclass(frozen=True)
@@ -130,17 +127,10 @@ class Perception:
 
     def __init__(
         self, tracker: SwitchableTracker, guidance: Guidance, params: ReacquireParams | None = None,
-        range_fix: Callable[[], RangeFix | None] | None = None,
-        detour_fix: Callable[[], RangeFix | None] | None = None,
     ) -> None:
-        """``range_fix``: the range sensor's newest fix of the target (None: no range sensor);
-        ``detour_fix``: where the target should be while the avoidance layer's way round an
-        obstacle has the camera off it (None: no avoidance)."""
         self.tracker = tracker
         self.guidance = guidance
         self.params = params or ReacquireParams()
-        self.range_fix = range_fix
-        self.detour_fix = detour_fix
         self._lock = threading.Lock()
         self._generation = 0
         self._pending: tuple[int, Box] | None = None
@@ -180,8 +170,14 @@ class Perception:
             return self._selected or self._pending is not None or self._initialising
 
     # ------------------------------------------------------------------ the perception thread
-    def step(self, frame: CameraFrame, stamp_s: float, nav: NavState) -> Perceived:
-        """Track on ``frame`` (captured at ``stamp_s``) and run guidance with ``nav``."""
+    def step(self, frame: CameraFrame, stamp_s: float, nav: NavState, *, range_fix: RangeFix | None = None,
+             detour_fix: RangeFix | None = None) -> Perceived:
+        """Track on ``frame`` (captured at ``stamp_s``) and run guidance with ``nav``.
+
+        ``range_fix``: the range sensor's newest fix of the target (None: no range sensor or no
+        fix); ``detour_fix``: where the target should be while the avoidance layer's way round an
+        obstacle has the camera off it (None: no detour). Both are values the loop passes in.
+        """
         with self._lock:
             pending, self._pending = self._pending, None
             generation, selected, crashed = self._generation, self._selected, self._crashed
@@ -216,7 +212,7 @@ class Perception:
                     if self._generation == generation:
                         self._crashed = crashed = crash
         tracker_ms = (time.perf_counter() - started) * 1000.0
-        fix = self.range_fix() if self.range_fix is not None and selected else None
+        fix = range_fix if selected else None
         verdict, reason = self._verdict(selected, crashed, track, frame.intrinsics, nav, stamp_s, fix)
         off = self._box_off_range_track(track, fix, frame.intrinsics, nav, stamp_s) \
             if verdict in ("tracking", "doubtful") else None
@@ -241,7 +237,7 @@ class Perception:
         lost = verdict == "lost"
         out = self.guidance.update(steer if selected else None, nav, stamp_s, frame.intrinsics,
                                    fix if lost else None,
-                                   detour=self.detour_fix() if lost and self.detour_fix is not None else None)
+                                   detour=detour_fix if lost else None)
         self._seq += 1
         lost_for = 0.0 if self._lost_since_s is None else max(0.0, stamp_s - self._lost_since_s)
         return Perceived(

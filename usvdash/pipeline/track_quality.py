@@ -21,11 +21,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
-from usvdash.types import Box, TrackResult
+from usvdash.types import Box, TrackResult, Verdict
 
-TrackQualityState = Literal["none", "tracking", "doubtful", "lost"]
+TrackQualityState = Verdict
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict
 
 from usvdash.payloads import Status, Telemetry
 from usvdash.recording import geo, schemas
+from usvdash.types import Verdict
 
 
 class _Record(BaseModel):
@@ -40,7 +41,7 @@ class FrameRecord(_Record):
     init_box: list[float] | None = None
     """The operator's pick when the tracker was initialised on this frame."""
     score: float | None
-    track_state: Literal["none", "tracking", "doubtful", "lost"]
+    track_state: Verdict
     track_reason: str | None
     tracker_ms: float
     range_m: float | None

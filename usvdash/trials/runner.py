@@ -26,16 +26,13 @@ import numpy as np
 from usvdash.config import Settings
 from usvdash.errors import ConfigError
 from usvdash.trials.scenarios import TrialSpec, sim_settings_for
-from usvdash.types import wrap_angle
+from usvdash.types import GATE_MODES, VERDICTS, wrap_angle
 
 MODES = ("track", "coast", "search", "hold", "range")
 """Guidance modes, stored by index in ``cam_mode``."""
 
-VERDICTS = ("none", "tracking", "doubtful", "lost")
-"""Perception verdicts, stored by index in ``cam_verdict``."""
-
-GATE_MODES = ("estop", "idle", "manual", "auto", "coast", "hold", "stale", "range")
-"""Supervisor gate modes, stored by index in ``ctl_gate``."""
+# Perception verdicts are stored by index (usvdash.types.VERDICTS) in ``cam_verdict``, the
+# supervisor's gate modes (usvdash.types.GATE_MODES) in ``ctl_gate``.
 
 VIS_CODES = {"visible": 0, "partly_out_of_view": 1, "too_small": 2, "out_of_view": 3}
 

@@ -33,13 +33,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 from usvdash.control.supervisor.health import TrackingHealth
 from usvdash.control.supervisor.keep_in import KeepInView
-from usvdash.types import Thrust
+from usvdash.types import GateMode, Thrust
 
-Mode = Literal["estop", "idle", "manual", "auto", "coast", "hold", "stale", "range"]
+Mode = GateMode
 
 
 @dataclass(frozen=True)

@@ -8,13 +8,9 @@ setpoints made from them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, cast, get_args
+from typing import cast
 
-Verdict = Literal["none", "tracking", "doubtful", "lost"]
-"""none: no target selected; tracking: the loss detector is happy; doubtful: some frames looked
-bad but no loss yet; lost: the loss detector declared the target lost."""
-
-VERDICTS: tuple[str, ...] = get_args(Verdict)
+from usvdash.types import VERDICTS, Verdict
 
 
 def check_verdict(verdict: object) -> Verdict:

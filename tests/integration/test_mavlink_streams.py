@@ -8,12 +8,11 @@ import time
 
 import pytest
 
+from tests.unit.mavlink_peer import Peer
 from tests.waiting import until
 from usvdash.mavlink.link import MavlinkLink, mavutil
 from usvdash.mavlink.origin import origin_from_home, valid_latlon
 from usvdash.mavlink.streams import StreamRates
-
-from .mavlink_peer import Peer
 
 
 def test_a_denied_rate_is_asked_lower_and_a_silent_stream_again() -> None:

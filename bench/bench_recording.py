@@ -52,7 +52,7 @@ class Probe:
     def __init__(self, loop: LiveLoop) -> None:
         self.lock = threading.Lock()
         self.reset()
-        control, perceive = loop.control_once, loop.perceive_once
+        control, perceive = loop.core.control_once, loop.core.perceive_once  # what the threads call
 
         def control_once(dt_s: float) -> Any:
             t0 = time.perf_counter()
@@ -73,8 +73,8 @@ class Probe:
                     self.perceive_ms.append((time.perf_counter() - t0) * 1e3)
             return out
 
-        loop.control_once = control_once  # type: ignore[method-assign]
-        loop.perceive_once = perceive_once  # type: ignore[method-assign]
+        loop.core.control_once = control_once  # type: ignore[method-assign]
+        loop.core.perceive_once = perceive_once  # type: ignore[method-assign]
 
     def reset(self) -> None:
         with self.lock:

@@ -31,7 +31,7 @@ STAGES = {
     "tracker": (("switching.py", "update"),),
     "encode": (("encode.py", "encode_jpeg"), ("encode.py", "encode_video_message")),
     "world": (("world.py", "step"),),
-    "control_once": (("live.py", "control_once"),),
+    "control_once": (("loop/core.py", "control_once"),),
     "total": (("runner.py", "run_one"),),
 }
 

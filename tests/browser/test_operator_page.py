@@ -325,9 +325,15 @@ def test_a_pick_beside_the_boat_is_doubtful_and_label_and_alarm_show_one_number(
     srv = boat_server
     page = open_dashboard(browser, srv, OPERATOR_TOKEN, viewport=(1366, 768))
     try:
-        # A box on the water may be declared lost before the page has taken control, and a lost
-        # track cannot be armed (the Arm button says so): then control is given back and the pick made
-        # again beside where the boat is now, at most three times.
+        # A box on the water may be declared lost before the page has taken control, or just after
+        # arming (the alarm then says "lost", with no score): a lost track cannot be armed, so control
+        # is given back and the pick made again beside where the boat is now, at most three times.
+        alarm_js = """() => {
+            const s = window.__usvdash, a = document.getElementById('alarm');
+            return s.alarm && !a.hidden && s.track && s.track.score !== null
+              ? { label: s.boxLabel, alarm: a.textContent, score: s.track.scoreText, meta: s.lastMeta.score }
+              : null; }"""
+        got = None
         for _ in range(3):
             seen = _pick_beside_the_boat(page, srv)
             assert seen["score"] is not None and seen["score"] < 0.35, seen
@@ -335,23 +341,24 @@ def test_a_pick_beside_the_boat_is_doubtful_and_label_and_alarm_show_one_number(
             page.click("#lease-btn")
             wait_for("the lease", lambda: page.evaluate("window.__usvdash.status.you_hold_lease"), 5)
             if _arm_enabled_within(page, 2.0):
-                break
-            page.click("#lease-btn")  # give control back: the next pick comes from another client
+                shot(page, "pick_on_water_doubtful")
+                # Label, badge and alarm read one frame's view: armed, all three carry its score.
+                try:
+                    with page.expect_response("**/api/arm", timeout=5000) as resp:
+                        page.click("#arm-btn", timeout=5000)
+                    armed_ok = resp.value.status == 200
+                except Exception:  # Playwright's TimeoutError: lost meanwhile, the button went disabled
+                    armed_ok = False
+                if armed_ok:
+                    try:
+                        wait_for("armed", lambda: srv.status()["armed"], 5)
+                        got = wait_for("the alarm on the water pick", lambda: page.evaluate(alarm_js), 10)
+                        break
+                    except AssertionError:  # lost before the alarm showed a score: again
+                        pass
+            page.click("#lease-btn")  # give control back (and disarm): the next pick comes from another client
             wait_for("the lease given back", lambda: not page.evaluate("window.__usvdash.status.you_hold_lease"), 5)
-        else:
-            raise AssertionError("the pick beside the boat was lost before it could be armed, three times")
-        shot(page, "pick_on_water_doubtful")
-        # Label, badge and alarm read one frame's view: armed, all three carry its score.
-        with page.expect_response("**/api/arm") as resp:
-            page.click("#arm-btn")
-        assert resp.value.status == 200, resp.value.text()
-        wait_for("armed", lambda: srv.status()["armed"], 5)
-        got = wait_for("the alarm on the water pick", lambda: page.evaluate("""() => {
-            const s = window.__usvdash, a = document.getElementById('alarm');
-            return s.alarm && !a.hidden && s.track && s.track.score !== null
-              ? { label: s.boxLabel, alarm: a.textContent, score: s.track.scoreText, meta: s.lastMeta.score }
-              : null; }"""),
-            10)
+        assert got is not None, "the pick beside the boat was lost before its alarm showed a score, three times"
         assert got["score"] == f"{got['meta']:.2f}"
         assert got["score"] in got["label"] and f"score {got['score']}" in got["alarm"], got
         assert not got["label"].startswith("tracking"), got

@@ -92,3 +92,10 @@ def test_judge_is_never_better_than_the_supervisors_verdict() -> None:
     q = mon.judge(huge, FRAME, "tracking", None)  # the supervisor still trusts it; the page warns
     assert q.state == "doubtful" and "of the frame" in (q.reason or "")
     assert mon.judge(None, FRAME, "none", None).state == "none"
+
+
+def test_a_new_pick_is_no_jump_from_the_last_targets_box() -> None:
+    mon = TrackQualityMonitor()
+    assert mon.update(TrackResult(Box(300, 220, 20, 10), 0.9, True), FRAME, lost=False).state == "tracking"
+    mon.new_pick()  # the operator picked the boat: its box is 9 times the old one's, and no jump
+    assert mon.update(TrackResult(BOAT, 0.9, True), FRAME, lost=False).state == "tracking"

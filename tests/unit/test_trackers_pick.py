@@ -118,3 +118,27 @@ def test_pick_contrast_of_a_box_off_the_frame_or_filling_it() -> None:
     frame[20:28, 30:40] = (240, 240, 240)
     assert pick_contrast(frame, Box(30, 20, 10, 8)) >= MIN_PICK_CONTRAST
     assert pick_contrast(frame[..., 0], Box(30, 20, 10, 8)) >= MIN_PICK_CONTRAST  # grey frames too
+
+
+def test_the_picks_own_frame_is_capped_too(calm_with_truth: tuple[list[np.ndarray], list[Box]]) -> None:
+    """The frame the tracker is initialised on reads the pick's score, not 1.00: the page showed
+    "1.00" on empty sea for that one frame."""
+    from usvdash.config import GuidanceSettings
+    from usvdash.pipeline.guidance import Guidance
+    from usvdash.pipeline.perception import Perception
+    from usvdash.pipeline.trackers.switching import SwitchableTracker
+    from usvdash.types import CameraFrame, CameraIntrinsics, NavState
+
+    frames, truths = calm_with_truth
+    boat = truths[0]
+    h_px, w_px = frames[0].shape[:2]
+    frame = CameraFrame(frames[0], 0.0, CameraIntrinsics.from_hfov(w_px, h_px, 60.0))
+    nav = NavState(t_s=0.0, psi_rad=0.0)
+    scores = {}
+    for where, box in (("water", Box(boat.x + boat.w + 30, boat.y, boat.w, boat.h)), ("boat", boat)):
+        perception = Perception(SwitchableTracker("nanotrack"), Guidance(GuidanceSettings()))
+        perception.select_target(box)
+        track = perception.step(frame, 0.0, nav).track
+        assert track is not None
+        scores[where] = track.score
+    assert scores == {"water": NOT_A_TARGET_SCORE, "boat": 1.0}

@@ -38,11 +38,15 @@ class FramePublisher:
         self.bus = bus
         self.jpeg_quality = jpeg_quality
         self._quality = TrackQualityMonitor()
+        self._pick = 0  # the operator's pick the monitor's previous box belongs to
 
     def publish(self, image: Any, out: Perceived, shown_wall_s: float, jpeg: bytes | None) -> bytes:
         """Publish ``out`` with its pixels; returns the packed video message (the recording keeps it)."""
         g = out.guidance
         width, height = out.frame_size
+        if out.pick != self._pick:
+            self._quality.new_pick()
+            self._pick = out.pick
         quality = self._quality.judge(out.track, (height, width), out.verdict, out.reason)
         meta = VideoMeta(
             seq=out.seq, t_wall_s=shown_wall_s, t_s=out.stamp_s, width=width, height=height,

@@ -189,7 +189,7 @@ class Perception:
         if pending is not None and pending[0] == generation:
             try:
                 self.tracker.init(frame.image, pending[1])
-                track = TrackResult(pending[1], 1.0, True)
+                track = TrackResult(pending[1], self.tracker.pick_score, True)  # a pick on open water: capped
             except Exception as exc:  # a bad pick or a broken tracker: report, never steer
                 log.exception("tracker init failed")
                 crash = f"tracker {self.tracker.name}: {exc}"

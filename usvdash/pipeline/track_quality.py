@@ -121,6 +121,10 @@ class TrackQualityMonitor:
         self._prev_box = track.box if track is not None else None
         return self.last
 
+    def new_pick(self) -> None:
+        """The operator picked another target: its first box is no jump from the last one's."""
+        self._prev_box = None
+
     def judge(self, track: TrackResult | None, frame_shape: tuple[int, ...], verdict: str,
               reason: str | None) -> TrackQuality:
         """The worse of the perception ``verdict`` (with its ``reason``) and this frame's assessment."""

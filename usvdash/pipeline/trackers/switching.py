@@ -7,6 +7,7 @@ it on that frame from the last good box and returns its result for that same fra
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from typing import Any
@@ -15,6 +16,7 @@ import numpy as np
 
 from usvdash.pipeline.trackers.base import Tracker, check_box, check_frame, check_result, clip_box
 from usvdash.pipeline.trackers.loss import LossDetector, LossParams
+from usvdash.pipeline.trackers.pick import MIN_PICK_CONTRAST, NOT_A_TARGET_SCORE
 from usvdash.pipeline.trackers.registry import make_tracker
 from usvdash.types import Box, TrackResult
 
@@ -76,6 +78,13 @@ class SwitchableTracker:
         self._loss.reset(box, frame)
         self._last_box = box
         self._initialised = True
+
+    @property
+    def pick_score(self) -> float:
+        """The score of the pick's own frame (no update has run on it yet): 1 for a pick that stands
+        out from the water, capped like every update after it for one that does not (``pick.py``)."""
+        contrast = getattr(self._tracker, "pick_contrast", math.inf)  # a calibrated tracker measures it
+        return NOT_A_TARGET_SCORE if contrast < MIN_PICK_CONTRAST else 1.0
 
     def reaim(self, frame: np.ndarray, box: Box) -> None:
         """Restart the tracker on ``box`` while the target is lost (where another sensor puts it).

@@ -30,7 +30,7 @@ from usvdash.pipeline.avoidance import Avoidance, AvoidanceDecision
 from usvdash.pipeline.calibration import load_calibration
 from usvdash.pipeline.guidance import Guidance
 from usvdash.pipeline.nav import make_nav
-from usvdash.pipeline.perception import Perception
+from usvdash.pipeline.perception import Perceived, Perception
 from usvdash.pipeline.sources import make_source
 from usvdash.pipeline.telemetry import TelemetryBus
 from usvdash.pipeline.trackers.switching import SwitchableTracker
@@ -179,7 +179,7 @@ class LiveLoop(LoopCommands):
         return bool(self.backend.is_simulated)
 
     # ------------------------------------------------------------------ one step of each (trials, re-runs)
-    def perceive_once(self) -> Any:
+    def perceive_once(self) -> Perceived | None:
         """The newest frame through the perception line (``LoopCore.perceive_once``)."""
         return self.core.perceive_once()
 

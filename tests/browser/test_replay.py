@@ -39,8 +39,6 @@ class Replay:
     base_url: str
     log_path: Path
     recording: Path
-    up_to_sigterm_s: float
-    """Wall seconds from the recording server answering to its SIGTERM (shorter than the run)."""
     launch_to_exit_s: float
     """Wall seconds from launching the recording server to its exit (longer than the run)."""
 
@@ -70,7 +68,7 @@ def _stop(proc: subprocess.Popen[bytes]) -> None:
         proc.wait(5)
 
 
-def _record_serve_run(folder: Path) -> tuple[Path, float, float]:
+def _record_serve_run(folder: Path) -> tuple[Path, float]:
     port = free_port()
     base = f"http://127.0.0.1:{port}"
     log_path = folder / "serve.log"
@@ -82,23 +80,21 @@ def _record_serve_run(folder: Path) -> tuple[Path, float, float]:
             env=_env(), stdout=log, stderr=subprocess.STDOUT)
         try:
             _wait_up(proc, base + "/api/status", log_path)
-            t_up = time.monotonic()
             operate(base, OPERATOR_TOKEN, RUN_S)
-            t_sigterm = time.monotonic()
         finally:
             _stop(proc)
         t_exit = time.monotonic()
     assert "Traceback" not in log_path.read_text(errors="replace")
     files = sorted((folder / "rec").glob("*.mcap"))
     assert len(files) == 1, files
-    return files[0], t_sigterm - t_up, t_exit - t_launch
+    return files[0], t_exit - t_launch
 
 
 @pytest.fixture(scope="module")
 def replay(tmp_path_factory: pytest.TempPathFactory, scene_pool: ScenePool) -> Iterator[Replay]:
     scene_pool.drop()  # one server at a time on the shared cores
     folder = tmp_path_factory.mktemp("replay")
-    path, up_to_sigterm_s, launch_to_exit_s = _record_serve_run(folder)
+    path, launch_to_exit_s = _record_serve_run(folder)
     port = free_port()
     log_path = folder / "replay.log"
     with log_path.open("wb") as log:
@@ -107,7 +103,7 @@ def replay(tmp_path_factory: pytest.TempPathFactory, scene_pool: ScenePool) -> I
         base = f"http://127.0.0.1:{port}"
         try:
             _wait_up(proc, base + "/api/replay", log_path)
-            yield Replay(base, log_path, path, up_to_sigterm_s, launch_to_exit_s)
+            yield Replay(base, log_path, path, launch_to_exit_s)
         finally:
             _stop(proc)
 
